@@ -1,0 +1,93 @@
+"""``engine.simulate``: one case in, one dict of metrics out."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .cases import param_vector, resolve_params, resolve_settings, settings_vector
+from .core import DERIVED_CHANNELS, derived_channels, run_case
+from .integrator.settings import SETTING_NAMES
+from .integrator.status import STATUS_NAMES
+from .metrics.classify import classify, derived_columns
+from .metrics.online import METRIC_NAMES, N_METRICS
+from .model.params import N_STATE
+
+STATE_NAMES = ("x_m", "y_m", "theta_rad", "phi_rad", "vx_m_s", "vy_m_s", "omega_rad_s", "phi_dot_rad_s")
+
+
+def split_settings(kwargs: dict) -> tuple[dict, dict]:
+    """Separate run settings from model parameters in one keyword dict."""
+    settings = {k: v for k, v in kwargs.items() if k in SETTING_NAMES}
+    params = {k: v for k, v in kwargs.items() if k not in SETTING_NAMES}
+    return params, settings
+
+
+def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> list[dict]:
+    """Metrics, derived ratios and labels of a block, one dict per case."""
+    labels = classify(P, OUT, status, thresholds)
+    derived = derived_columns(P, OUT)
+    rows = []
+    for i in range(OUT.shape[0]):
+        row = {"status": STATUS_NAMES[int(status[i])]}
+        row.update({name: float(OUT[i, j]) for j, name in enumerate(METRIC_NAMES)})
+        row.update({name: float(v[i]) for name, v in derived.items()})
+        row.update({name: (bool(v[i]) if v.dtype == bool else v[i]) for name, v in labels.items()})
+        rows.append(row)
+    return rows
+
+
+def simulate(*, record: float | None = None, thresholds: dict | None = None, **kwargs):
+    """Simulate one case and return its metrics.
+
+    Parameters
+    ----------
+    record : float, optional
+        Also return the trajectory sampled every ``record`` seconds.
+    thresholds : dict, optional
+        Classification thresholds (``engine.metrics.classify.THRESHOLDS``).
+    **kwargs
+        Model parameters by name (``engine.model.params.FIELDS``: ``mu``, ``gap_mm`` or
+        ``gap_m``, ``speed_hz``, ``torque_scale``, ``drive="motor"``,
+        ``contact_model="paper"``, ``zeta_b`` ...) and run settings
+        (``engine.integrator.settings.SETTINGS``: ``t_end_s``, ``rtol`` ...).  Anything
+        not given takes the paper's value.
+
+    Returns
+    -------
+    dict, or (dict, pandas.DataFrame) with ``record``
+        Metrics with unit suffixes, ``status``, the labels ``regime``,
+        ``whirl_direction`` and ``contact_regime``, and ``runtime_s``.  The trajectory
+        has a ``t_s`` column, the state and ``engine.core.DERIVED_CHANNELS``.
+
+    Raises
+    ------
+    ValueError
+        On an unknown name or an impossible value; the message names both.
+    """
+    params, settings = split_settings(kwargs)
+    p = param_vector(resolve_params(params))
+    s = settings_vector(resolve_settings(settings))
+    if record is not None and not (isinstance(record, (int, float)) and math.isfinite(record) and record > 0):
+        raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")
+    n_rec = int(math.floor(s[SETTING_NAMES.index("t_end_s")] / record)) + 1 if record else 0
+    rec_t = np.zeros(n_rec)
+    rec_y = np.zeros((n_rec, N_STATE))
+    out = np.zeros(N_METRICS)
+    start = time.perf_counter()
+    status, n_done = run_case(p, s, out, float(record or 0.0), rec_t, rec_y)
+    runtime = time.perf_counter() - start
+    row = metrics_row(p[None, :], out[None, :], np.array([status]), thresholds)[0]
+    row["runtime_s"] = runtime
+    if not record:
+        return row
+    import pandas as pd
+
+    extra = np.zeros((n_done, len(DERIVED_CHANNELS)))
+    derived_channels(rec_y[:n_done], p, extra)
+    traj = pd.DataFrame(rec_y[:n_done], columns=STATE_NAMES)
+    traj.insert(0, "t_s", rec_t[:n_done])
+    for j, name in enumerate(DERIVED_CHANNELS):
+        traj[name] = extra[:, j]
+    return row, traj

@@ -1,0 +1,158 @@
+"""Build and validate parameter and settings vectors from names.
+
+This is where a case's names meet the kernels' vectors: units are resolved (``*_mm`` for
+any ``*_m`` length), enumerations are turned into codes, damping ratios into
+coefficients, and every value is checked before anything runs.  Errors are
+``ValueError`` messages that name the parameter and the value.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .integrator.settings import N_SETTINGS, SETTING_DEFAULTS, SETTING_NAMES
+from .model.params import DEFAULTS, ENUMS, N_PARAMS, NAMES, P_DRIVE, DRIVE_CONSTANT_SPEED
+
+DAMPING_RATIOS = ("zeta_b", "zeta_t")
+
+# Bounds: (lower, lower-inclusive?) for each parameter that has one.
+_POSITIVE = {"m_d", "R_d_m", "gap_m", "k_b", "k_t", "K_c", "J", "J_m", "v_eps_m_s", "diverge_radius_m"}
+_NON_NEGATIVE = {"c_b", "c_t", "C_c", "m_e", "mu", "torque_scale", "zeta_b", "zeta_t"}
+_BINARY = {"ring"}
+
+
+def _suggest(name: str, known) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
+    """Resolve a name with its unit to (field name, factor to SI); ``gap_mm`` -> ("gap_m", 1e-3)."""
+    if name in known or name in DAMPING_RATIOS:
+        return name, 1.0
+    if name.endswith("_mm") and name[:-3] + "_m" in known:
+        return name[:-3] + "_m", 1e-3
+    if name.endswith("_mm_s") and name[:-5] + "_m_s" in known:
+        return name[:-5] + "_m_s", 1e-3
+    raise ValueError(f"unknown parameter {name!r}{_suggest(name, list(known) + list(DAMPING_RATIOS))}")
+
+
+def _number(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"parameter {name!r} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"parameter {name!r} must be finite, got {value!r}")
+    return value
+
+
+def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
+    """Full SI parameter dict from user names: defaults filled, units and enums resolved.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, a duplicate (``gap_m`` and ``gap_mm``), a wrong type, a
+        non-finite or out-of-range value, or a damping given both ways.
+    """
+    values: dict[str, float] = {}
+    source: dict[str, str] = {}
+    for raw, value in given.items():
+        name, factor = canonical_name(raw)
+        if name in source:
+            raise ValueError(f"parameter {name!r} given twice: as {source[name]!r} and as {raw!r}")
+        source[name] = raw
+        if name in ENUMS:
+            codes = ENUMS[name]
+            if isinstance(value, str):
+                if value not in codes:
+                    raise ValueError(f"parameter {raw!r} must be one of {sorted(codes)}, got {value!r}")
+                values[name] = float(codes[value])
+                continue
+            code = _number(raw, value)
+            if code not in codes.values():
+                raise ValueError(f"parameter {raw!r} must be one of {sorted(codes)}, got {value!r}")
+            values[name] = code
+            continue
+        values[name] = _number(raw, value) * factor
+    for ratio, coeff in (("zeta_b", "c_b"), ("zeta_t", "c_t")):
+        if ratio in values and coeff in values:
+            raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")
+    params = {**DEFAULTS, **{k: v for k, v in values.items() if k in DEFAULTS}}
+    for name, value in {**params, **values}.items():
+        label = source.get(name, name)
+        if name in _POSITIVE and not value > 0.0:
+            raise ValueError(f"parameter {label!r} must be > 0, got {given.get(label, value)!r}")
+        if name in _NON_NEGATIVE and value < 0.0:
+            raise ValueError(f"parameter {label!r} must be >= 0, got {given.get(label, value)!r}")
+        if name in _BINARY and value not in (0.0, 1.0):
+            raise ValueError(f"parameter {label!r} must be 0 or 1, got {given.get(label, value)!r}")
+    if params["drive"] == DRIVE_CONSTANT_SPEED and not params["speed_hz"] > 0.0:
+        raise ValueError(
+            f"parameter 'speed_hz' must be > 0 in constant_speed mode, got {given.get('speed_hz', params['speed_hz'])!r}"
+        )
+    if params["diverge_radius_m"] <= params["gap_m"]:
+        raise ValueError(
+            f"parameter 'diverge_radius_m' ({params['diverge_radius_m']!r}) must exceed the gap ({params['gap_m']!r})"
+        )
+    # Damping ratios: c_b = 2 zeta_b sqrt(k_b m1) for the bending mode, c_t = 2 zeta_t
+    # sqrt(k_t J_disk) for torsion of the disk (inertia J + m_e e^2) against the shaft.
+    m1 = params["m_d"] + params["m_e"]
+    if "zeta_b" in values:
+        params["c_b"] = 2.0 * values["zeta_b"] * math.sqrt(params["k_b"] * m1)
+    if "zeta_t" in values:
+        j_disk = params["J"] + params["m_e"] * (params["ex_m"] ** 2 + params["ey_m"] ** 2)
+        params["c_t"] = 2.0 * values["zeta_t"] * math.sqrt(params["k_t"] * j_disk)
+    return params
+
+
+def param_vector(params: Mapping[str, float]) -> np.ndarray:
+    """Vector of a resolved parameter dict (``resolve_params``), in field order."""
+    return np.array([params[name] for name in NAMES], dtype=np.float64)
+
+
+def params_from_vector(p: np.ndarray) -> dict[str, float]:
+    return {name: float(p[i]) for i, name in enumerate(NAMES)}
+
+
+def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
+    """Full settings dict from user names, validated."""
+    settings = dict(SETTING_DEFAULTS)
+    for name, value in given.items():
+        if name not in SETTING_DEFAULTS:
+            raise ValueError(f"unknown setting {name!r}{_suggest(name, SETTING_NAMES)}")
+        settings[name] = _number(name, value)
+    checks = {
+        "rtol": lambda v: 0.0 < v < 1.0,
+        "atol_pos": lambda v: v > 0.0,
+        "atol_vel": lambda v: v > 0.0,
+        "h_max_s": lambda v: v > 0.0,
+        "h0_s": lambda v: v >= 0.0,
+        "t_end_s": lambda v: v > 0.0,
+        "max_steps": lambda v: v >= 1.0 and v == int(v),
+        "fifth_order": lambda v: v in (0.0, 1.0),
+        "impact_step_fraction": lambda v: v > 0.0,
+        "window_start_fraction": lambda v: 0.0 <= v < 1.0,
+        "peak_drop_fraction": lambda v: 0.0 < v < 1.0,
+    }
+    rules = {
+        "rtol": "in (0, 1)", "atol_pos": "> 0", "atol_vel": "> 0", "h_max_s": "> 0",
+        "h0_s": ">= 0", "t_end_s": "> 0", "max_steps": "a whole number >= 1",
+        "fifth_order": "0 or 1", "impact_step_fraction": "> 0",
+        "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)",
+    }
+    for name, ok in checks.items():
+        if not ok(settings[name]):
+            raise ValueError(f"setting {name!r} must be {rules[name]}, got {given.get(name, settings[name])!r}")
+    return settings
+
+
+def settings_vector(settings: Mapping[str, float]) -> np.ndarray:
+    return np.array([settings[name] for name in SETTING_NAMES], dtype=np.float64)
+
+
+assert len(NAMES) == N_PARAMS and len(SETTING_NAMES) == N_SETTINGS
+assert P_DRIVE == NAMES.index("drive")

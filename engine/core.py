@@ -1,0 +1,250 @@
+"""The case loop: the rotor's RHS, the RKF45 step and the online metrics, in one jitted kernel.
+
+``run_case`` integrates one parameter vector and fills a metrics vector; ``run_block``
+does the same for a ``(n_cases, N_PARAMS)`` block in one compiled loop, which is what a
+sweep task calls.  Neither raises: each returns an integer status per case.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ._jit import jit
+from .integrator.rkf45 import MIN_FACTOR, N_STAGES, bind_rhs, error_norm, min_step, step_factor
+from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
+from .integrator.settings import (
+    S_ATOL_POS,
+    S_ATOL_VEL,
+    S_FIFTH_ORDER,
+    S_H0_S,
+    S_H_MAX_S,
+    S_IMPACT_STEP_FRACTION,
+    S_MAX_STEPS,
+    S_RTOL,
+    S_T_END_S,
+)
+from .metrics.online import N_ACC, N_METRICS, metrics_finalize, metrics_init, metrics_update
+from .model.contact import contact_forces
+from .model.params import (
+    DRIVE_CONSTANT_SPEED,
+    N_STATE,
+    P_DIVERGE_RADIUS_M,
+    P_DRIVE,
+    P_GAP_M,
+    P_K_C,
+    P_M_D,
+    P_M_E,
+    P_RING,
+    P_SPEED_HZ,
+    P_VX0_M_S,
+    P_VY0_M_S,
+    P_X0_M,
+    P_Y0_M,
+)
+from .model.rhs import drive_torque_from_contact, rhs
+
+_rotor = bind_rhs(rhs, "rotor")
+rkf45_step = _rotor.rkf45_step
+initial_step = _rotor.initial_step
+
+
+
+@jit
+def initial_state(p, y):
+    """The state at t = 0: the given disk offset and velocity, at rest otherwise.
+
+    In ``constant_speed`` mode theta' starts (and stays) at 2 pi speed_hz.
+    """
+    y[:] = 0.0
+    y[0] = p[P_X0_M]
+    y[1] = p[P_Y0_M]
+    y[4] = p[P_VX0_M_S]
+    y[5] = p[P_VY0_M_S]
+    if p[P_DRIVE] == DRIVE_CONSTANT_SPEED:
+        y[6] = 2.0 * math.pi * p[P_SPEED_HZ]
+
+
+@jit
+def _hermite(t0, y0, f0, t1, y1, f1, t, out):
+    """Cubic Hermite interpolation on [t0, t1] from end values and derivatives."""
+    h = t1 - t0
+    u = (t - t0) / h
+    u2 = u * u
+    u3 = u2 * u
+    h00 = 2.0 * u3 - 3.0 * u2 + 1.0
+    h10 = u3 - 2.0 * u2 + u
+    h01 = -2.0 * u3 + 3.0 * u2
+    h11 = u3 - u2
+    for i in range(y0.shape[0]):
+        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
+
+
+@jit
+def run_case(p, s, out, rec_dt, rec_t, rec_y):
+    """Integrate one case from t = 0 to t_end and fill its metrics.
+
+    Parameters
+    ----------
+    p : ndarray, shape (N_PARAMS,)
+        Case parameters.
+    s : ndarray, shape (N_SETTINGS,)
+        Run settings.
+    out : ndarray, shape (N_METRICS,)
+        Output metrics (``engine.metrics.online.METRICS``).
+    rec_dt : float
+        Sampling interval (s) of the recorded trajectory; <= 0 records nothing.
+    rec_t : ndarray, shape (n_rec,)
+    rec_y : ndarray, shape (n_rec, 8)
+        Output trajectory samples, interpolated (cubic Hermite) at multiples of rec_dt.
+
+    Returns
+    -------
+    (int, int)
+        The status code and the number of samples recorded.
+    """
+    n = N_STATE
+    y = np.empty(n)
+    y_new = np.empty(n)
+    y_stage = np.empty(n)
+    y_err = np.empty(n)
+    f_new = np.empty(n)
+    K = np.empty((N_STAGES, n))
+    acc = np.empty(N_ACC)
+    # theta grows without bound and is held through theta' and phi instead (see rkf45).
+    atol = np.empty(n)
+    atol[:] = s[S_ATOL_VEL]
+    atol[0] = s[S_ATOL_POS]
+    atol[1] = s[S_ATOL_POS]
+    atol[2] = math.inf
+    atol[3] = s[S_ATOL_POS]
+    rtol = s[S_RTOL]
+    h_max = s[S_H_MAX_S]
+    t_end = s[S_T_END_S]
+    max_steps = s[S_MAX_STEPS]
+    fifth = s[S_FIFTH_ORDER] != 0.0
+    ring = p[P_RING] != 0.0
+    gap = p[P_GAP_M]
+    r_diverge = p[P_DIVERGE_RADIUS_M]
+    contact_time = math.pi * math.sqrt((p[P_M_D] + p[P_M_E]) / p[P_K_C])
+    overshoot = s[S_IMPACT_STEP_FRACTION] * contact_time
+
+    initial_state(p, y)
+    metrics_init(acc, out, y, p, s)
+    rhs(0.0, y, p, K[0])
+    n_rhs = 1
+    if s[S_H0_S] > 0.0:
+        h = min(s[S_H0_S], h_max, t_end)
+    else:
+        h = initial_step(0.0, y, K[0], p, rtol, atol, h_max, t_end, y_stage, y_err)
+        n_rhs += 1
+    n_rec = 0
+    if rec_dt > 0.0 and rec_t.shape[0] > 0:
+        rec_t[0] = 0.0
+        rec_y[0, :] = y
+        n_rec = 1
+    t = 0.0
+    n_acc = 0
+    n_rej = 0
+    status = OK
+    rejected = False
+    last_nonfinite = False
+    while t < t_end:
+        if n_acc + n_rej >= max_steps:
+            status = MAX_STEPS
+            break
+        h = min(h, h_max, t_end - t)
+        if ring:
+            r = math.hypot(y[0], y[1])
+            if r > 0.0:
+                pen_rate = (y[0] * y[4] + y[1] * y[5]) / r
+                if r < gap and pen_rate > 0.0:
+                    h = min(h, (gap - r) / pen_rate + overshoot)
+        if h < min_step(t):
+            status = NONFINITE if last_nonfinite else STEP_TOO_SMALL
+            break
+        rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth)
+        n_rhs += 5
+        norm = error_norm(y, y_new, y_err, rtol, atol)
+        if not math.isfinite(norm):
+            n_rej += 1
+            rejected = True
+            last_nonfinite = True
+            h *= MIN_FACTOR
+            continue
+        if norm >= 1.0:
+            n_rej += 1
+            rejected = True
+            last_nonfinite = False
+            h *= step_factor(norm, True)
+            continue
+        t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
+        rhs(t_new, y_new, p, f_new)
+        n_rhs += 1
+        metrics_update(acc, out, t, y, t_new, y_new, p, s)
+        while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
+            rec_t[n_rec] = n_rec * rec_dt
+            _hermite(t, y, K[0], t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
+            n_rec += 1
+        t = t_new
+        y[:] = y_new
+        K[0, :] = f_new
+        n_acc += 1
+        h *= step_factor(norm, rejected)
+        rejected = False
+        last_nonfinite = False
+        if math.hypot(y[0], y[1]) > r_diverge:
+            status = DIVERGED
+            break
+    metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p)
+    return status, n_rec
+
+
+@jit
+def run_block(P, s, OUT, status, runtime):
+    """Run every row of ``P`` (shape (n_cases, N_PARAMS)) in one compiled loop.
+
+    Fills ``OUT`` (n_cases, N_METRICS), ``status`` (n_cases,) int64 and ``runtime``
+    (n_cases,) float64, the wall time of each case in seconds.
+    """
+    empty_t = np.empty(0)
+    empty_y = np.empty((0, N_STATE))
+    for i in range(P.shape[0]):
+        with numba.objmode(t0="float64"):
+            t0 = _perf_counter()
+        st, _ = run_case(P[i], s, OUT[i], 0.0, empty_t, empty_y)
+        status[i] = st
+        with numba.objmode(t1="float64"):
+            t1 = _perf_counter()
+        runtime[i] = t1 - t0
+
+
+def _perf_counter() -> float:
+    import time
+
+    return time.perf_counter()
+
+
+@jit
+def derived_channels(rec_y, p, out):
+    """Per-sample channels of a recorded trajectory, from the same kernels as the run.
+
+    ``out`` has shape (n, 6): R (m), psi' (rad/s), F_n (N), v_s (m/s), drive torque (N m)
+    and penetration (m).
+    """
+    for k in range(rec_y.shape[0]):
+        y = rec_y[k]
+        f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
+            y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p
+        )
+        r2 = y[0] * y[0] + y[1] * y[1]
+        out[k, 0] = math.sqrt(r2)
+        out[k, 1] = (y[0] * y[5] - y[1] * y[4]) / r2 if r2 > 0.0 else 0.0
+        out[k, 2] = f_n if pen > 0.0 else 0.0
+        out[k, 3] = v_s
+        out[k, 4] = drive_torque_from_contact(y, p, q_theta, q_phi)
+        out[k, 5] = pen
+
+
+DERIVED_CHANNELS = ("r_m", "psi_dot_rad_s", "fn_n", "v_slip_m_s", "torque_nm", "pen_m")

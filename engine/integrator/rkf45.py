@@ -1,0 +1,282 @@
+"""Runge-Kutta-Fehlberg 4(5), written by hand for Numba.
+
+The tableau is Fehlberg's (E. Fehlberg, "Low-order classical Runge-Kutta formulas with
+stepsize control and their application to some heat transfer problems", NASA TR R-315,
+1969), as tabulated in Hairer, Norsett & Wanner, *Solving Ordinary Differential
+Equations I*, 2nd ed., section II.4, Table 4.1.  The solution is propagated with the
+5th-order weights (local extrapolation; the paper's "5th order"), or optionally with the
+4th-order ones, and the difference of the two is the error estimate.
+
+The step-size controller follows ``scipy.integrate._ivp.rk``: an RMS norm of the error
+scaled by ``atol + rtol * max(|y|, |y_new|)``, the factors SAFETY, MIN_FACTOR and
+MAX_FACTOR, no growth right after a rejection, a floor of 10 ulp of t from ``nextafter``,
+and scipy's automatic initial step (Hairer, Norsett & Wanner, II.4).
+
+A component whose ``atol`` is ``inf`` is left out of the norm.  The engine does this for
+the motor angle theta, which grows without bound: its accuracy is held through theta' and
+phi, which are in the norm, instead of letting a huge |theta| dilute the RMS.
+
+The functions that call the right-hand side (``rkf45_step``, ``initial_step``,
+``integrate_fixed``, ``integrate_adaptive``) are templates over a global ``rhs``:
+``bind_rhs(rhs, tag)`` compiles them for one jitted ``rhs(t, y, p, dydt)``.  Passing
+``rhs`` as an argument would be simpler, but Numba cannot cache a function that takes
+a dispatcher argument, and a cold compile of the engine costs seconds per process.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from types import SimpleNamespace
+
+from .._jit import jit, specialise
+
+C = np.array([0.0, 1.0 / 4.0, 3.0 / 8.0, 12.0 / 13.0, 1.0, 1.0 / 2.0])
+A = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0 / 4.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 32.0, 9.0 / 32.0, 0.0, 0.0, 0.0],
+        [1932.0 / 2197.0, -7200.0 / 2197.0, 7296.0 / 2197.0, 0.0, 0.0],
+        [439.0 / 216.0, -8.0, 3680.0 / 513.0, -845.0 / 4104.0, 0.0],
+        [-8.0 / 27.0, 2.0, -3544.0 / 2565.0, 1859.0 / 4104.0, -11.0 / 40.0],
+    ]
+)
+B5 = np.array([16.0 / 135.0, 0.0, 6656.0 / 12825.0, 28561.0 / 56430.0, -9.0 / 50.0, 2.0 / 55.0])
+B4 = np.array([25.0 / 216.0, 0.0, 1408.0 / 2565.0, 2197.0 / 4104.0, -1.0 / 5.0, 0.0])
+E = B5 - B4
+N_STAGES = 6
+ORDER = 5
+ERROR_ESTIMATOR_ORDER = 4
+
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+_ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+
+# Scalars for the unrolled kernel, taken from the arrays above so the two cannot drift.
+_C2, _C3, _C4, _C5, _C6 = (float(c) for c in C[1:])
+_A21 = float(A[1, 0])
+_A31, _A32 = (float(a) for a in A[2, :2])
+_A41, _A42, _A43 = (float(a) for a in A[3, :3])
+_A51, _A52, _A53, _A54 = (float(a) for a in A[4, :4])
+_A61, _A62, _A63, _A64, _A65 = (float(a) for a in A[5, :5])
+_B5_1, _B5_3, _B5_4, _B5_5, _B5_6 = (float(B5[i]) for i in (0, 2, 3, 4, 5))
+_B4_1, _B4_3, _B4_4, _B4_5, _B4_6 = (float(B4[i]) for i in (0, 2, 3, 4, 5))
+_E1, _E3, _E4, _E5, _E6 = (float(E[i]) for i in (0, 2, 3, 4, 5))
+
+
+def rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order):
+    """One RKF45 step from (t, y) with step h.
+
+    Parameters
+    ----------
+    t : float
+    y : ndarray, shape (n,)
+    h : float
+    p : ndarray
+        Parameters passed through to ``rhs``.
+    K : ndarray, shape (6, n)
+        Stage derivatives; ``K[0]`` must hold f(t, y) on entry, rows 1-5 are filled.
+    y_stage : ndarray, shape (n,)
+        Scratch.
+    y_new, y_err : ndarray, shape (n,)
+        Output: the propagated solution and the local error estimate (5th minus 4th order).
+    fifth_order : bool
+        Propagate the 5th-order solution (True) or the 4th-order one.
+    """
+    n = y.shape[0]
+    for i in range(n):
+        y_stage[i] = y[i] + h * _A21 * K[0, i]
+    rhs(t + _C2 * h, y_stage, p, K[1])
+    for i in range(n):
+        y_stage[i] = y[i] + h * (_A31 * K[0, i] + _A32 * K[1, i])
+    rhs(t + _C3 * h, y_stage, p, K[2])
+    for i in range(n):
+        y_stage[i] = y[i] + h * (_A41 * K[0, i] + _A42 * K[1, i] + _A43 * K[2, i])
+    rhs(t + _C4 * h, y_stage, p, K[3])
+    for i in range(n):
+        y_stage[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i] + _A54 * K[3, i])
+    rhs(t + _C5 * h, y_stage, p, K[4])
+    for i in range(n):
+        y_stage[i] = y[i] + h * (
+            _A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i] + _A64 * K[3, i] + _A65 * K[4, i]
+        )
+    rhs(t + _C6 * h, y_stage, p, K[5])
+    for i in range(n):
+        k1 = K[0, i]
+        k3 = K[2, i]
+        k4 = K[3, i]
+        k5 = K[4, i]
+        k6 = K[5, i]
+        if fifth_order:
+            y_new[i] = y[i] + h * (_B5_1 * k1 + _B5_3 * k3 + _B5_4 * k4 + _B5_5 * k5 + _B5_6 * k6)
+        else:
+            y_new[i] = y[i] + h * (_B4_1 * k1 + _B4_3 * k3 + _B4_4 * k4 + _B4_5 * k5)
+        y_err[i] = h * (_E1 * k1 + _E3 * k3 + _E4 * k4 + _E5 * k5 + _E6 * k6)
+
+
+@jit
+def error_norm(y, y_new, y_err, rtol, atol):
+    """RMS of ``y_err / (atol + rtol max(|y|, |y_new|))`` over the components with finite atol."""
+    total = 0.0
+    count = 0
+    for i in range(y.shape[0]):
+        if math.isinf(atol[i]):
+            continue
+        scale = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
+        e = y_err[i] / scale
+        total += e * e
+        count += 1
+    return math.sqrt(total / max(count, 1))
+
+
+@jit
+def step_factor(norm, rejected_before):
+    """Factor for the next step after an error norm ``norm`` (< 1 means accepted)."""
+    if norm < 1.0:
+        if norm == 0.0:
+            factor = MAX_FACTOR
+        else:
+            factor = min(MAX_FACTOR, SAFETY * norm**_ERROR_EXPONENT)
+        if rejected_before:
+            factor = min(1.0, factor)
+        return factor
+    return max(MIN_FACTOR, SAFETY * norm**_ERROR_EXPONENT)
+
+
+@jit
+def min_step(t):
+    """The smallest step allowed at time t: 10 ulp, as scipy does."""
+    return 10.0 * abs(np.nextafter(t, np.inf) - t)
+
+
+@jit
+def _scaled_rms(v, y, rtol, atol):
+    total = 0.0
+    count = 0
+    for i in range(y.shape[0]):
+        if math.isinf(atol[i]):
+            continue
+        e = v[i] / (atol[i] + rtol * abs(y[i]))
+        total += e * e
+        count += 1
+    return math.sqrt(total / max(count, 1))
+
+
+def initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1):
+    """scipy's ``select_initial_step`` (Hairer, Norsett & Wanner, II.4), using scratch y1, f1."""
+    if span <= 0.0:
+        return 0.0
+    d0 = _scaled_rms(y0, y0, rtol, atol)
+    d1 = _scaled_rms(f0, y0, rtol, atol)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    h0 = min(h0, span)
+    for i in range(y0.shape[0]):
+        y1[i] = y0[i] + h0 * f0[i]
+    rhs(t0 + h0, y1, p, f1)
+    for i in range(y0.shape[0]):
+        y1[i] = f1[i] - f0[i]
+    d2 = _scaled_rms(y1, y0, rtol, atol) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / (ERROR_ESTIMATOR_ORDER + 1))
+    return min(100.0 * h0, h1, span, h_max)
+
+
+def integrate_fixed(t0, y0, t_end, n_steps, p, fifth_order):
+    """Integrate with ``n_steps`` equal steps; for convergence-order checks.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The state at ``t_end``.
+    """
+    n = y0.shape[0]
+    K = np.empty((N_STAGES, n))
+    y = y0.copy()
+    y_stage = np.empty(n)
+    y_new = np.empty(n)
+    y_err = np.empty(n)
+    h = (t_end - t0) / n_steps
+    t = t0
+    for _ in range(n_steps):
+        rhs(t, y, p, K[0])
+        rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order)
+        y[:] = y_new
+        t += h
+    return y
+
+
+def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_order):
+    """Integrate with step-size control to ``t_end``; for generic problems and tests.
+
+    Returns
+    -------
+    (ndarray, int, int, int)
+        The state at ``t_end``, accepted steps, rejected steps and RHS evaluations.
+        The rotor's own loop, with its metrics and status codes, is ``engine.core.run_case``.
+    """
+    n = y0.shape[0]
+    K = np.empty((N_STAGES, n))
+    y = y0.copy()
+    y_stage = np.empty(n)
+    y_new = np.empty(n)
+    y_err = np.empty(n)
+    rhs(t0, y, p, K[0])
+    h = initial_step(t0, y, K[0], p, rtol, atol, h_max, t_end - t0, y_stage, y_err)
+    n_fev = 2
+    n_acc = 0
+    n_rej = 0
+    t = t0
+    while t < t_end and n_acc + n_rej < max_steps:
+        h = min(h, h_max, t_end - t)
+        rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order)
+        n_fev += 5
+        norm = error_norm(y, y_new, y_err, rtol, atol)
+        rejected = False
+        while norm >= 1.0 and h > min_step(t):
+            n_rej += 1
+            rejected = True
+            h *= step_factor(norm, True)
+            rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order)
+            n_fev += 5
+            norm = error_norm(y, y_new, y_err, rtol, atol)
+        t = t_end if t_end - t <= h else t + h
+        y[:] = y_new
+        n_acc += 1
+        rhs(t, y, p, K[0])
+        n_fev += 1
+        h *= step_factor(norm, rejected)
+    return y, n_acc, n_rej, n_fev
+
+
+_TEMPLATES = (rkf45_step, initial_step, integrate_fixed, integrate_adaptive)
+
+
+def bind_rhs(rhs, tag: str) -> SimpleNamespace:
+    """Compile the integrator for one right-hand side.
+
+    Parameters
+    ----------
+    rhs : numba dispatcher
+        ``rhs(t, y, p, dydt)``, jitted with ``engine._jit.jit``.
+    tag : str
+        A name unique to this ``rhs``; it keeps the cached code of different bindings apart.
+
+    Returns
+    -------
+    SimpleNamespace
+        ``rkf45_step``, ``initial_step``, ``integrate_fixed`` and ``integrate_adaptive``,
+        with the signatures of the templates, ``rhs`` bound.
+    """
+    bound = {"rhs": rhs}
+    for template in _TEMPLATES:
+        bound[template.__name__] = specialise(template, tag, bound)
+    del bound["rhs"]
+    return SimpleNamespace(**bound)

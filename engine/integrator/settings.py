@@ -1,0 +1,41 @@
+"""The run-settings vector: solver tolerances, the time span and the analysis window.
+
+Like the parameter vector, one ordered field list makes the index constants
+(``S_<NAME>``).  One settings vector serves a whole sweep; it goes into every case id.
+"""
+from __future__ import annotations
+
+from ..model.params import Field
+
+SETTINGS: tuple[Field, ...] = (
+    Field("rtol", 1e-6, "-", "relative tolerance"),
+    Field("atol_pos", 1e-9, "m, rad", "absolute tolerance on x, y and phi"),
+    Field("atol_vel", 1e-6, "m/s, rad/s", "absolute tolerance on x', y', theta' and phi'"),
+    Field("h_max_s", 1e-2, "s", "largest step"),
+    Field("h0_s", 0.0, "s", "first step; 0 chooses it automatically"),
+    Field("t_end_s", 5.0, "s", "simulated time"),
+    Field("max_steps", 5.0e6, "-", "budget of step attempts (accepted + rejected)"),
+    Field("fifth_order", 1.0, "0/1", "1 propagates the 5th-order solution, 0 the 4th-order one"),
+    Field(
+        "impact_step_fraction",
+        0.25,
+        "-",
+        "while the disk approaches the ring, a step may end at most this fraction of the "
+        "contact time pi sqrt(m1/K_c) past the predicted touch-down, so no impact is stepped over",
+    ),
+    Field("window_start_fraction", 0.5, "-", "the analysis window is [fraction * t_end, t_end]"),
+    Field(
+        "peak_drop_fraction",
+        0.2,
+        "-",
+        "the resonance (first-passage) peak is the running maximum of R until R first falls "
+        "this fraction below it",
+    ),
+)
+
+SETTING_NAMES = tuple(f.name for f in SETTINGS)
+N_SETTINGS = len(SETTINGS)
+SETTING_DEFAULTS = {f.name: f.default for f in SETTINGS}
+for _i, _f in enumerate(SETTINGS):
+    globals()["S_" + _f.name.upper()] = _i
+del _i, _f

@@ -1,0 +1,1 @@
+"""Whirl, contact and drive statistics accumulated online, and the regime classification."""

@@ -1,0 +1,130 @@
+"""Regime labels from the metrics, with documented, configurable thresholds.
+
+Vectorised over a block: every function takes arrays with one entry per case.
+
+whirl_direction
+    ``forward`` if whirl_ratio > +whirl_ratio_min, ``backward`` if < -whirl_ratio_min,
+    ``none`` otherwise (or when there is no window).
+contact_regime
+    ``no_contact`` if the window has no contact at all, ``full_rub`` if the disk is in
+    contact at least ``full_rub_fraction`` of the window, ``impacting`` in between.
+regime
+    ``diverged`` (status diverged), ``failed`` (any other non-ok status), ``no_contact``,
+    ``impacting``, ``forward_rub`` (full rub, forward or no net whirl), and, for a full rub
+    whirling backward, ``backward_rolling`` when slip_ratio <= rolling_slip_max, else
+    ``backward_slipping``.
+pen_exceeded
+    max penetration > pen_flag_fraction x gap: the penalty contact is outside its validity.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..integrator.status import DIVERGED, OK
+from ..model.params import P_GAP_M, P_K_B, P_M_D, P_M_E
+from .online import (
+    M_PEAK_SPEED_HZ,
+    M_AMP_MAX_SPEED_HZ,
+    M_PEN_MAX_M,
+    M_SLIP_RATIO,
+    M_WHIRL_RATIO,
+    M_WIN_CONTACT_FRACTION,
+)
+
+THRESHOLDS = {
+    "whirl_ratio_min": (0.05, "|mean psi'/theta'| below this is no net whirl"),
+    "full_rub_fraction": (0.95, "window contact share from which the contact is a full rub"),
+    "rolling_slip_max": (0.10, "slip_ratio up to which a backward full rub counts as rolling"),
+    "pen_flag_fraction": (0.5, "penetration / gap above which the contact model is flagged"),
+}
+DEFAULT_THRESHOLDS = {k: v[0] for k, v in THRESHOLDS.items()}
+
+WHIRL_DIRECTIONS = ("forward", "backward", "none")
+CONTACT_REGIMES = ("no_contact", "impacting", "full_rub")
+REGIMES = (
+    "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
+    "diverged", "failed",
+)
+
+DERIVED = (
+    ("omega_c_hz", "Hz", "the model's own critical speed sqrt(k_b / (m_d + m_e)) / 2pi"),
+    ("peak_speed_ratio", "-", "peak_speed_hz / omega_c_hz"),
+    ("amp_max_speed_ratio", "-", "amp_max_speed_hz / omega_c_hz"),
+    ("pen_ratio", "-", "pen_max_m / gap_m"),
+)
+
+
+def critical_speed_hz(P: np.ndarray) -> np.ndarray:
+    """The model's own critical speed (Hz) for each row of a parameter block."""
+    P = np.atleast_2d(P)
+    return np.sqrt(P[:, P_K_B] / (P[:, P_M_D] + P[:, P_M_E])) / (2.0 * math.pi)
+
+
+def derived_columns(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
+    """Ratios that need both the parameters and the metrics, named as in ``DERIVED``."""
+    P = np.atleast_2d(P)
+    OUT = np.atleast_2d(OUT)
+    f_c = critical_speed_hz(P)
+    return {
+        "omega_c_hz": f_c,
+        "peak_speed_ratio": OUT[:, M_PEAK_SPEED_HZ] / f_c,
+        "amp_max_speed_ratio": OUT[:, M_AMP_MAX_SPEED_HZ] / f_c,
+        "pen_ratio": OUT[:, M_PEN_MAX_M] / P[:, P_GAP_M],
+    }
+
+
+def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> dict[str, np.ndarray]:
+    """Label every case of a block.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, N_PARAMS)
+    OUT : ndarray, shape (n, N_METRICS)
+    status : ndarray, shape (n,), int
+    thresholds : dict, optional
+        Overrides of ``DEFAULT_THRESHOLDS``.
+
+    Returns
+    -------
+    dict
+        ``whirl_direction``, ``contact_regime``, ``regime`` (object arrays of labels) and
+        ``pen_exceeded`` (bool).
+    """
+    th = dict(DEFAULT_THRESHOLDS)
+    if thresholds:
+        unknown = set(thresholds) - set(th)
+        if unknown:
+            raise ValueError(f"unknown classification threshold(s): {sorted(unknown)}")
+        th.update(thresholds)
+    P = np.atleast_2d(P)
+    OUT = np.atleast_2d(OUT)
+    status = np.atleast_1d(status)
+    ratio = OUT[:, M_WHIRL_RATIO]
+    direction = np.full(len(ratio), "none", dtype=object)
+    direction[ratio > th["whirl_ratio_min"]] = "forward"
+    direction[ratio < -th["whirl_ratio_min"]] = "backward"
+
+    share = OUT[:, M_WIN_CONTACT_FRACTION]
+    contact = np.full(len(share), "impacting", dtype=object)
+    contact[~(share > 0.0)] = "no_contact"
+    contact[share >= th["full_rub_fraction"]] = "full_rub"
+
+    regime = contact.copy()
+    full = contact == "full_rub"
+    backward = full & (direction == "backward")
+    rolling = OUT[:, M_SLIP_RATIO] <= th["rolling_slip_max"]
+    regime[full] = "forward_rub"
+    regime[backward & rolling] = "backward_rolling"
+    regime[backward & ~rolling] = "backward_slipping"
+    regime[status != OK] = "failed"
+    regime[status == DIVERGED] = "diverged"
+
+    pen_exceeded = OUT[:, M_PEN_MAX_M] > th["pen_flag_fraction"] * P[:, P_GAP_M]
+    return {
+        "whirl_direction": direction,
+        "contact_regime": contact,
+        "regime": regime,
+        "pen_exceeded": pen_exceeded,
+    }

@@ -1,0 +1,227 @@
+"""Metrics accumulated after every accepted step; no trajectory is stored.
+
+``out`` is a float64 vector of ``N_METRICS`` named results (``M_<NAME>``, names with unit
+suffixes, which become Parquet columns).  ``acc`` is a scratch vector of running sums
+(``A_<NAME>``).  Quantities are evaluated at the step's end point and weighted by the step
+length; while the disk approaches the ring the integrator limits the step (see
+``impact_step_fraction``), and in contact the error control keeps steps short, so this
+quadrature resolves every impact.
+
+The analysis window is [window_start_fraction * t_end, t_end]; a step that straddles its
+start counts with the part inside.  Means "while in contact" are over the time with
+penetration R - gap > 0.
+"""
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+from ..integrator.settings import (
+    S_PEAK_DROP_FRACTION,
+    S_T_END_S,
+    S_WINDOW_START_FRACTION,
+)
+from ..model.contact import contact_forces
+from ..model.params import P_R_D_M, P_RING
+from ..model.rhs import drive_torque_from_contact
+
+TWO_PI = 2.0 * math.pi
+
+METRICS = (
+    ("t_final_s", "s", "time reached"),
+    ("n_accepted", "-", "accepted steps"),
+    ("n_rejected", "-", "rejected steps"),
+    ("n_rhs", "-", "right-hand-side evaluations"),
+    ("amp_max_m", "m", "largest R = |(x, y)| over the run"),
+    ("amp_max_time_s", "s", "time of amp_max_m"),
+    ("amp_max_speed_hz", "Hz", "spin speed theta'/2pi at amp_max_m"),
+    ("peak_amp_m", "m", "first-passage resonance peak of R (see peak_drop_fraction)"),
+    ("peak_time_s", "s", "time of the first-passage peak"),
+    ("peak_speed_hz", "Hz", "spin speed at the first-passage peak"),
+    ("win_amp_max_m", "m", "largest R in the analysis window"),
+    ("win_amp_mean_m", "m", "mean R in the window"),
+    ("win_amp_rms_m", "m", "RMS of R in the window"),
+    ("contact_fraction", "-", "share of the run with penetration > 0"),
+    ("n_impacts", "-", "contact onsets over the run"),
+    ("impact_rate_hz", "Hz", "contact onsets per second over the run"),
+    ("fn_max_n", "N", "largest normal force"),
+    ("fn_mean_n", "N", "mean normal force while in contact"),
+    ("pen_max_m", "m", "largest penetration R - gap"),
+    ("friction_energy_j", "J", "energy friction took out of the rotor (negative: put in)"),
+    ("win_contact_fraction", "-", "share of the window in contact"),
+    ("win_n_impacts", "-", "contact onsets in the window"),
+    ("win_impact_rate_hz", "Hz", "contact onsets per second in the window"),
+    ("win_fn_max_n", "N", "largest normal force in the window"),
+    ("win_fn_mean_n", "N", "mean normal force while in contact in the window"),
+    ("whirl_speed_rad_s", "rad/s", "mean whirl speed: unwrapped change of psi over the window / its length"),
+    ("whirl_ratio", "-", "mean psi' / mean theta' over the window (+1 synchronous forward, < 0 backward)"),
+    ("whirl_freq_hz", "Hz", "whirl_speed_rad_s / 2pi (negative: backward)"),
+    ("backward_fraction", "-", "share of the window with psi' < 0"),
+    ("slip_ratio", "-", "mean |v_s| / (R_d theta') while in contact in the window (0 = rolling)"),
+    ("speed_final_hz", "Hz", "spin speed theta'/2pi at the end"),
+    ("speed_mean_hz", "Hz", "mean spin speed over the window"),
+    ("torque_mean_nm", "N m", "mean drive torque over the window (motor curve, or torque to hold the speed)"),
+    ("torque_max_nm", "N m", "largest drive torque over the window"),
+)
+METRIC_NAMES = tuple(m[0] for m in METRICS)
+N_METRICS = len(METRICS)
+for _i, _m in enumerate(METRICS):
+    globals()["M_" + _m[0].upper()] = _i
+
+_ACCUMULATORS = (
+    "time", "win_time", "win_r_dt", "win_r2_dt", "contact_time", "win_contact_time",
+    "fn_dt", "win_fn_dt", "psi_win", "backward_time", "slip_dt", "slip_time",
+    "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
+    "win_started",
+)
+N_ACC = len(_ACCUMULATORS)
+for _i, _a in enumerate(_ACCUMULATORS):
+    globals()["A_" + _a.upper()] = _i
+del _i, _m, _a
+
+# An R below this is numerical noise around the centre, too small to define a peak on.
+_PEAK_FLOOR_M = 1e-6
+
+
+@jit
+def metrics_init(acc, out, y, p, s):
+    """Reset ``acc`` and ``out`` for a run that starts at state ``y`` at t = 0."""
+    acc[:] = 0.0
+    out[:] = 0.0
+    out[M_TORQUE_MAX_NM] = -math.inf
+    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
+        y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p
+    )
+    acc[A_IN_CONTACT] = 1.0 if pen > 0.0 else 0.0
+    acc[A_FRICTION_POWER] = power
+    r = math.hypot(y[0], y[1])
+    out[M_AMP_MAX_M] = r
+    out[M_AMP_MAX_SPEED_HZ] = y[6] / TWO_PI
+    out[M_PEAK_AMP_M] = r
+    out[M_PEAK_SPEED_HZ] = y[6] / TWO_PI
+    if s[S_WINDOW_START_FRACTION] <= 0.0:
+        acc[A_WIN_STARTED] = 1.0
+        acc[A_THETA_WIN] = y[2]
+
+
+@jit
+def metrics_update(acc, out, t0, y0, t1, y1, p, s):
+    """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics."""
+    dt = t1 - t0
+    t_win = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
+    dt_win = t1 - max(t0, t_win)
+    if dt_win < 0.0:
+        dt_win = 0.0
+    x0 = y0[0]
+    yy0 = y0[1]
+    x1 = y1[0]
+    yy1 = y1[1]
+    vx = y1[4]
+    vy = y1[5]
+    omega = y1[6]
+    r = math.hypot(x1, yy1)
+    speed_hz = omega / TWO_PI
+    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
+        x1, yy1, vx, vy, omega + y1[7], y1[7], p
+    )
+    in_contact = pen > 0.0 and p[P_RING] != 0.0
+
+    acc[A_TIME] += dt
+    if r > out[M_AMP_MAX_M]:
+        out[M_AMP_MAX_M] = r
+        out[M_AMP_MAX_TIME_S] = t1
+        out[M_AMP_MAX_SPEED_HZ] = speed_hz
+    if acc[A_PEAK_FROZEN] == 0.0:
+        if r > out[M_PEAK_AMP_M]:
+            out[M_PEAK_AMP_M] = r
+            out[M_PEAK_TIME_S] = t1
+            out[M_PEAK_SPEED_HZ] = speed_hz
+        elif out[M_PEAK_AMP_M] > _PEAK_FLOOR_M and r < (1.0 - s[S_PEAK_DROP_FRACTION]) * out[M_PEAK_AMP_M]:
+            acc[A_PEAK_FROZEN] = 1.0
+
+    onset = in_contact and acc[A_IN_CONTACT] == 0.0
+    if in_contact:
+        acc[A_CONTACT_TIME] += dt
+        acc[A_FN_DT] += f_n * dt
+        if f_n > out[M_FN_MAX_N]:
+            out[M_FN_MAX_N] = f_n
+        if pen > out[M_PEN_MAX_M]:
+            out[M_PEN_MAX_M] = pen
+    if onset:
+        out[M_N_IMPACTS] += 1.0
+    acc[A_IN_CONTACT] = 1.0 if in_contact else 0.0
+    out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + power) * dt
+    acc[A_FRICTION_POWER] = power
+
+    if dt_win > 0.0:
+        share = dt_win / dt
+        if acc[A_WIN_STARTED] == 0.0:
+            acc[A_WIN_STARTED] = 1.0
+            acc[A_THETA_WIN] = y0[2] + (1.0 - share) * (y1[2] - y0[2])
+        acc[A_WIN_TIME] += dt_win
+        acc[A_WIN_R_DT] += r * dt_win
+        acc[A_WIN_R2_DT] += r * r * dt_win
+        if r > out[M_WIN_AMP_MAX_M]:
+            out[M_WIN_AMP_MAX_M] = r
+        # Unwrapped whirl angle: the angle between successive positions, no atan2 branch cut.
+        cross = x0 * yy1 - yy0 * x1
+        dot = x0 * x1 + yy0 * yy1
+        if cross != 0.0 or dot != 0.0:
+            acc[A_PSI_WIN] += share * math.atan2(cross, dot)
+        if x1 * vy - yy1 * vx < 0.0:
+            acc[A_BACKWARD_TIME] += dt_win
+        if in_contact:
+            acc[A_WIN_CONTACT_TIME] += dt_win
+            acc[A_WIN_FN_DT] += f_n * dt_win
+            if f_n > out[M_WIN_FN_MAX_N]:
+                out[M_WIN_FN_MAX_N] = f_n
+            surface_speed = p[P_R_D_M] * omega
+            if surface_speed > 0.0:
+                acc[A_SLIP_DT] += abs(v_s) / surface_speed * dt_win
+                acc[A_SLIP_TIME] += dt_win
+        if onset:
+            out[M_WIN_N_IMPACTS] += 1.0
+        torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
+        acc[A_TORQUE_DT] += torque * dt_win
+        if torque > out[M_TORQUE_MAX_NM]:
+            out[M_TORQUE_MAX_NM] = torque
+
+
+@jit
+def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p):
+    """Turn the running sums into means and rates once the run has ended at (t, y)."""
+    out[M_T_FINAL_S] = t
+    out[M_N_ACCEPTED] = n_accepted
+    out[M_N_REJECTED] = n_rejected
+    out[M_N_RHS] = n_rhs
+    out[M_SPEED_FINAL_HZ] = y[6] / TWO_PI
+    total = acc[A_TIME]
+    if total > 0.0:
+        out[M_CONTACT_FRACTION] = acc[A_CONTACT_TIME] / total
+        out[M_IMPACT_RATE_HZ] = out[M_N_IMPACTS] / total
+    if acc[A_CONTACT_TIME] > 0.0:
+        out[M_FN_MEAN_N] = acc[A_FN_DT] / acc[A_CONTACT_TIME]
+    win = acc[A_WIN_TIME]
+    nan = math.nan
+    if win > 0.0:
+        out[M_WIN_AMP_MEAN_M] = acc[A_WIN_R_DT] / win
+        out[M_WIN_AMP_RMS_M] = math.sqrt(acc[A_WIN_R2_DT] / win)
+        out[M_WIN_CONTACT_FRACTION] = acc[A_WIN_CONTACT_TIME] / win
+        out[M_WIN_IMPACT_RATE_HZ] = out[M_WIN_N_IMPACTS] / win
+        out[M_WHIRL_SPEED_RAD_S] = acc[A_PSI_WIN] / win
+        out[M_WHIRL_FREQ_HZ] = out[M_WHIRL_SPEED_RAD_S] / TWO_PI
+        out[M_BACKWARD_FRACTION] = acc[A_BACKWARD_TIME] / win
+        spin = (y[2] - acc[A_THETA_WIN]) / win
+        out[M_SPEED_MEAN_HZ] = spin / TWO_PI
+        out[M_WHIRL_RATIO] = out[M_WHIRL_SPEED_RAD_S] / spin if spin != 0.0 else nan
+        out[M_TORQUE_MEAN_NM] = acc[A_TORQUE_DT] / win
+    else:
+        for i in (M_WIN_AMP_MEAN_M, M_WIN_AMP_RMS_M, M_WHIRL_SPEED_RAD_S, M_WHIRL_FREQ_HZ,
+                  M_WHIRL_RATIO, M_BACKWARD_FRACTION, M_SPEED_MEAN_HZ, M_TORQUE_MEAN_NM,
+                  M_TORQUE_MAX_NM):
+            out[i] = nan
+    if acc[A_WIN_CONTACT_TIME] > 0.0:
+        out[M_WIN_FN_MEAN_N] = acc[A_WIN_FN_DT] / acc[A_WIN_CONTACT_TIME]
+    out[M_SLIP_RATIO] = acc[A_SLIP_DT] / acc[A_SLIP_TIME] if acc[A_SLIP_TIME] > 0.0 else nan
+    if out[M_TORQUE_MAX_NM] == -math.inf:
+        out[M_TORQUE_MAX_NM] = nan

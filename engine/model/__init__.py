@@ -1,0 +1,1 @@
+"""The rotor's equations of motion: parameters, motor torque, contact forces, right-hand side."""

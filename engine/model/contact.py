@@ -1,0 +1,87 @@
+"""Contact between the disk and the fixed annular ring (paper, section 2.2; notes, section 4).
+
+Two models, chosen per case by ``p[P_CONTACT_MODEL]``:
+
+``paper`` (code 1), exactly as printed:
+    F_n = (K_c p + C_c p') H(p),  F = -F_n n - mu F_n t,  torque -mu F_n R_d on phi only.
+    Friction always opposes spin, F_n may pull (negative), and the motor never feels friction.
+
+``consistent`` (code 0, the default):
+    F_n = max(0, K_c p + C_c p') for p > 0; friction -mu F_n sgn_eps(v_s) t, opposing the
+    slip speed v_s = R psi' + R_d (theta' + phi') of the disk's contact point, with
+    sgn_eps(v) = v / sqrt(v^2 + v_eps^2); its torque -mu F_n sgn_eps(v_s) R_d enters both
+    Q_theta and Q_phi, because the disk angle is theta + phi (virtual work).
+
+With the ring at the origin: R = |(x, y)|, p = R - gap, n = (x, y)/R, t = (-y, x)/R.
+"""
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+from .params import (
+    CONTACT_PAPER,
+    P_C_C,
+    P_CONTACT_MODEL,
+    P_GAP_M,
+    P_K_C,
+    P_MU,
+    P_R_D_M,
+    P_RING,
+    P_V_EPS_M_S,
+)
+
+
+@jit
+def contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p):
+    """Contact loads on the disk for the state given.
+
+    Parameters
+    ----------
+    x, y : float
+        Disk-centre position (m).
+    vx, vy : float
+        Disk-centre velocity (m/s).
+    alpha_dot, phi_dot : float
+        Disk spin speed theta' + phi' and torsion rate phi' (rad/s).
+    p : ndarray, shape (N_PARAMS,)
+        Case parameters.
+
+    Returns
+    -------
+    tuple of float
+        ``(f_n, f_x, f_y, q_theta, q_phi, v_slip, penetration, friction_power)``: normal
+        force (N), force on the disk (N), generalised torques on theta and phi (N m),
+        contact-point slip speed (m/s), penetration R - gap (m, <= 0 out of contact) and
+        the power friction takes out of the rotor (W; the ``paper`` law can make it < 0).
+    """
+    gap = p[P_GAP_M]
+    r_sq = x * x + y * y
+    if p[P_RING] == 0.0 or r_sq <= gap * gap:
+        r = math.sqrt(r_sq)
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, r - gap, 0.0
+    r = math.sqrt(r_sq)
+    nx = x / r
+    ny = y / r
+    pen = r - gap
+    pen_rate = nx * vx + ny * vy
+    tangential_speed = nx * vy - ny * vx  # R psi', the centre's speed along t
+    r_d = p[P_R_D_M]
+    v_slip = tangential_speed + r_d * alpha_dot
+    f_n = p[P_K_C] * pen + p[P_C_C] * pen_rate
+    mu = p[P_MU]
+    if p[P_CONTACT_MODEL] == CONTACT_PAPER:
+        f_t = mu * f_n  # fixed direction: always against spin
+        f_x = -f_n * nx + f_t * ny
+        f_y = -f_n * ny - f_t * nx
+        q_phi = -f_t * r_d
+        power = f_t * (tangential_speed + r_d * phi_dot)
+        return f_n, f_x, f_y, 0.0, q_phi, v_slip, pen, power
+    if f_n < 0.0:
+        f_n = 0.0  # a ring cannot pull the disk back on separation
+    v_eps = p[P_V_EPS_M_S]
+    f_t = mu * f_n * v_slip / math.sqrt(v_slip * v_slip + v_eps * v_eps)
+    f_x = -f_n * nx + f_t * ny
+    f_y = -f_n * ny - f_t * nx
+    q = -f_t * r_d
+    return f_n, f_x, f_y, q, q, v_slip, pen, f_t * v_slip

@@ -1,0 +1,56 @@
+"""The motor's torque-speed curve (paper, section 2.2)."""
+from __future__ import annotations
+
+from .._jit import jit
+
+# T_m(w) = C [a3 (w/C)^3 + a2 (w/C)^2 + a1 (w/C) + a0] in N mm, C = 150/66.
+_C = 150.0 / 66.0
+_A3, _A2, _A1, _A0 = -0.002441, 0.177, -5.608, 290.65
+_NMM_TO_NM = 1.0e-3
+
+
+@jit
+def _polynomial_nm(w):
+    u = w / _C
+    return _C * (((_A3 * u + _A2) * u + _A1) * u + _A0) * _NMM_TO_NM
+
+
+@jit
+def _polynomial_slope(w):
+    u = w / _C
+    return (3.0 * _A3 * u * u + 2.0 * _A2 * u + _A1) * _NMM_TO_NM
+
+
+def _no_load_speed() -> float:
+    """The root of the polynomial between 0 and 300 rad/s, found by bisection once at import."""
+    lo, hi = 0.0, 300.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _polynomial_nm.py_func(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+#: Speed (rad/s) where the measured polynomial crosses zero, about 148 rad/s (23.6 Hz).
+NO_LOAD_SPEED = _no_load_speed()
+_NO_LOAD_SLOPE = _polynomial_slope.py_func(NO_LOAD_SPEED)
+_STALL_TORQUE = _polynomial_nm.py_func(0.0)
+
+
+@jit
+def motor_torque(w, scale):
+    """Motor torque (N m) at shaft speed ``w`` (rad/s), scaled by ``scale``.
+
+    Between rest and the no-load speed this is the paper's measured cubic.  Beyond the
+    no-load speed it is extrapolated *linearly* with the cubic's slope there: a braking
+    torque that grows with overspeed, as an induction motor's does, instead of the
+    cubic's own runaway.  Below rest (the rotor driven backwards) it is held at the
+    stall torque T_m(0).  Both are choices, documented in the README.
+    """
+    if w <= 0.0:
+        return scale * _STALL_TORQUE
+    if w >= NO_LOAD_SPEED:
+        return scale * _NO_LOAD_SLOPE * (w - NO_LOAD_SPEED)
+    return scale * _polynomial_nm(w)

@@ -1,0 +1,111 @@
+"""The equations of motion, Eq. (11): M(alpha) q'' + C q' + K q + P(alpha, alpha') = Q.
+
+The 4x4 mass matrix is solved in closed form.  Subtracting row 4 from row 3 leaves
+J_m theta'' = r3 - r4, because m4 - m5 = J_m.  Rows 1, 2 and 4 hold only the disk angle's
+acceleration alpha'' = theta'' + phi'', and eliminating x'' and y'' from them gives
+
+    alpha'' = (r4 - (m2 r1 + m3 r2) / m1) / (m5 - (m2^2 + m3^2) / m1),
+
+whose denominator is J + m_e e^2 - m_e^2 e^2 / m1 > 0 for any configuration.  In
+``constant_speed`` mode theta'' = 0 and the same rows give x'', y'' and phi''; the theta row
+then says what torque the drive must supply (``drive_torque``).
+"""
+from __future__ import annotations
+
+import math
+
+from .._jit import jit
+from .contact import contact_forces
+from .motor import motor_torque
+from .params import (
+    DRIVE_MOTOR,
+    P_C_B,
+    P_C_T,
+    P_DRIVE,
+    P_EX_M,
+    P_EY_M,
+    P_J,
+    P_J_M,
+    P_K_B,
+    P_K_T,
+    P_M_D,
+    P_M_E,
+    P_TORQUE_SCALE,
+)
+
+
+@jit
+def rhs(t, s, p, dsdt):
+    """Write ds/dt for state ``s`` = [x, y, theta, phi, x', y', theta', phi'] into ``dsdt``.
+
+    Parameters
+    ----------
+    t : float
+        Time (s); the system is autonomous, ``t`` is there for the integrator's signature.
+    s : ndarray, shape (8,)
+        State, SI units (m, rad, m/s, rad/s).
+    p : ndarray, shape (N_PARAMS,)
+        Case parameters.
+    dsdt : ndarray, shape (8,)
+        Output.
+    """
+    x = s[0]
+    y = s[1]
+    phi = s[3]
+    vx = s[4]
+    vy = s[5]
+    omega = s[6]
+    phi_dot = s[7]
+    alpha = s[2] + phi
+    alpha_dot = omega + phi_dot
+    sin_a = math.sin(alpha)
+    cos_a = math.cos(alpha)
+    m_e = p[P_M_E]
+    ex = p[P_EX_M]
+    ey = p[P_EY_M]
+    m1 = p[P_M_D] + m_e
+    m2 = -m_e * (ex * sin_a + ey * cos_a)
+    m3 = m_e * (ex * cos_a - ey * sin_a)
+    m5 = m_e * (ex * ex + ey * ey) + p[P_J]
+    # Centrifugal terms of the unbalance: P_x = -alpha'^2 m3, P_y = alpha'^2 m2.
+    ad2 = alpha_dot * alpha_dot
+    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p)
+    r1 = f_x - p[P_C_B] * vx - p[P_K_B] * x + ad2 * m3
+    r2 = f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
+    r4 = q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
+    alpha_dd = (r4 - (m2 * r1 + m3 * r2) / m1) / (m5 - (m2 * m2 + m3 * m3) / m1)
+    if p[P_DRIVE] == DRIVE_MOTOR:
+        theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + q_theta - r4) / p[P_J_M]
+    else:
+        theta_dd = 0.0
+    dsdt[0] = vx
+    dsdt[1] = vy
+    dsdt[2] = omega
+    dsdt[3] = phi_dot
+    dsdt[4] = (r1 - m2 * alpha_dd) / m1
+    dsdt[5] = (r2 - m3 * alpha_dd) / m1
+    dsdt[6] = theta_dd
+    dsdt[7] = alpha_dd - theta_dd
+
+
+@jit
+def drive_torque_from_contact(s, p, q_theta, q_phi):
+    """Torque (N m) the drive puts into the motor shaft, given the contact torques at ``s``.
+
+    ``motor``: the motor curve at the current speed.  ``constant_speed``: the torque that
+    holds theta'' = 0.  Row 3 minus row 4 of Eq. (11) reads J_m theta'' = T + q_theta - r4,
+    so T = r4 - q_theta = q_phi - c_t phi' - k_t phi - q_theta.
+    """
+    if p[P_DRIVE] == DRIVE_MOTOR:
+        return motor_torque(s[6], p[P_TORQUE_SCALE])
+    return q_phi - p[P_C_T] * s[7] - p[P_K_T] * s[3] - q_theta
+
+
+@jit
+def drive_torque(s, p):
+    """Torque (N m) the drive puts into the motor shaft at state ``s``."""
+    phi_dot = s[7]
+    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
+        s[0], s[1], s[4], s[5], s[6] + phi_dot, phi_dot, p
+    )
+    return drive_torque_from_contact(s, p, q_theta, q_phi)
