@@ -28,8 +28,9 @@ SETTINGS: tuple[Field, ...] = (
         "peak_drop_fraction",
         0.2,
         "-",
-        "the resonance (first-passage) peak is the running maximum of R until R first falls "
-        "this fraction below it",
+        "the resonance (first-passage) peak is the running maximum of R until, once the spin "
+        "speed is past the critical speed, R first falls this fraction below it; the later "
+        "beats of the undamped free whirl are not the resonance",
     ),
 )
 

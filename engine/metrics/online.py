@@ -22,7 +22,7 @@ from ..integrator.settings import (
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact import contact_forces
-from ..model.params import P_R_D_M, P_RING
+from ..model.params import P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
 
 TWO_PI = 2.0 * math.pi
@@ -35,7 +35,8 @@ METRICS = (
     ("amp_max_m", "m", "largest R = |(x, y)| over the run"),
     ("amp_max_time_s", "s", "time of amp_max_m"),
     ("amp_max_speed_hz", "Hz", "spin speed theta'/2pi at amp_max_m"),
-    ("peak_amp_m", "m", "first-passage resonance peak of R (see peak_drop_fraction)"),
+    ("peak_amp_m", "m", "first-passage resonance peak: the running max of R until, with the spin past "
+     "the critical speed, R first falls peak_drop_fraction below it"),
     ("peak_time_s", "s", "time of the first-passage peak"),
     ("peak_speed_hz", "Hz", "spin speed at the first-passage peak"),
     ("win_amp_max_m", "m", "largest R in the analysis window"),
@@ -72,15 +73,12 @@ _ACCUMULATORS = (
     "time", "win_time", "win_r_dt", "win_r2_dt", "contact_time", "win_contact_time",
     "fn_dt", "win_fn_dt", "psi_win", "backward_time", "slip_dt", "slip_time",
     "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
-    "win_started",
+    "win_started", "omega_c",
 )
 N_ACC = len(_ACCUMULATORS)
 for _i, _a in enumerate(_ACCUMULATORS):
     globals()["A_" + _a.upper()] = _i
 del _i, _m, _a
-
-# An R below this is numerical noise around the centre, too small to define a peak on.
-_PEAK_FLOOR_M = 1e-6
 
 
 @jit
@@ -94,6 +92,7 @@ def metrics_init(acc, out, y, p, s):
     )
     acc[A_IN_CONTACT] = 1.0 if pen > 0.0 else 0.0
     acc[A_FRICTION_POWER] = power
+    acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
     r = math.hypot(y[0], y[1])
     out[M_AMP_MAX_M] = r
     out[M_AMP_MAX_SPEED_HZ] = y[6] / TWO_PI
@@ -136,7 +135,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
             out[M_PEAK_AMP_M] = r
             out[M_PEAK_TIME_S] = t1
             out[M_PEAK_SPEED_HZ] = speed_hz
-        elif out[M_PEAK_AMP_M] > _PEAK_FLOOR_M and r < (1.0 - s[S_PEAK_DROP_FRACTION]) * out[M_PEAK_AMP_M]:
+        elif omega > acc[A_OMEGA_C] and r < (1.0 - s[S_PEAK_DROP_FRACTION]) * out[M_PEAK_AMP_M]:
             acc[A_PEAK_FROZEN] = 1.0
 
     onset = in_contact and acc[A_IN_CONTACT] == 0.0

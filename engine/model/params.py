@@ -23,8 +23,8 @@ class Field(NamedTuple):
 
 #: The motor-rotor inertia J_m is not in the paper.  This value is calibrated so that
 #: the 100 % run-up without the ring peaks at 3.10 x omega_c (the model's own
-#: omega_c), see ``engine/model/calibration.py`` and the README.
-J_M_CALIBRATED = 2.0e-3
+#: omega_c), see ``engine/calibration.py`` and the README.
+J_M_CALIBRATED = 2.4e-4
 
 FIELDS: tuple[Field, ...] = (
     Field("m_d", 2.5, "kg", "disk mass"),

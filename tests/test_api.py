@@ -1,0 +1,119 @@
+"""simulate(): validation, status codes, recording, and the compiled-code cache."""
+import ast
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import engine
+
+ENGINE = pathlib.Path(engine.__file__).parent
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"gap_mm": -0.5}, ["gap_mm", "-0.5"]),
+        ({"gap_m": 0.0}, ["gap_m", "0.0"]),
+        ({"mu": -0.1}, ["mu", "-0.1"]),
+        ({"speed_hz": 0.0}, ["speed_hz", "0.0", "constant_speed"]),
+        ({"speed_hz": -2.0}, ["speed_hz", "-2.0"]),
+        ({"mu": float("nan")}, ["mu", "nan"]),
+        ({"k_b": float("inf")}, ["k_b", "inf"]),
+        ({"frobnicate": 1.0}, ["frobnicate"]),
+        ({"gap": 1e-3}, ["gap", "gap_m"]),
+        ({"drive": "turbo"}, ["drive", "turbo"]),
+        ({"mu": "high"}, ["mu", "high"]),
+        ({"gap_m": 1e-3, "gap_mm": 1.0}, ["gap_m", "gap_mm"]),
+        ({"c_b": 0.1, "zeta_b": 0.01}, ["c_b", "zeta_b"]),
+        ({"rtol": 2.0}, ["rtol", "2.0"]),
+        ({"t_end_s": -1.0}, ["t_end_s", "-1.0"]),
+        ({"ring": 0.5}, ["ring", "0.5"]),
+    ],
+)
+def test_bad_parameters_name_the_parameter_and_the_value(kwargs, words):
+    with pytest.raises(ValueError) as info:
+        engine.simulate(**kwargs)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_speed_may_be_anything_in_motor_mode():
+    row = engine.simulate(drive="motor", speed_hz=0.0, t_end_s=0.05)
+    assert row["status"] == "ok"
+
+
+def test_units_in_names_are_converted():
+    a = engine.simulate(gap_mm=1.2, ex_mm=20.0, t_end_s=0.5)
+    b = engine.simulate(gap_m=1.2e-3, ex_m=0.02, t_end_s=0.5)
+    assert a == {**b, "runtime_s": a["runtime_s"]}
+
+
+@pytest.mark.parametrize(
+    "kwargs, status",
+    [
+        ({"contact_model": "paper", "mu": 0.3}, "diverged"),
+        ({"max_steps": 100}, "max_steps"),
+        ({"K_c": 1e30}, "step_too_small"),
+        ({"K_c": 1e300, "mu": 0.3}, "nonfinite"),
+    ],
+)
+def test_failing_cases_end_with_their_status(kwargs, status):
+    row = engine.simulate(t_end_s=3.0, **kwargs)
+    assert row["status"] == status
+    assert row["regime"] == ("diverged" if status == "diverged" else "failed")
+    assert row["n_accepted"] + row["n_rejected"] <= 5e6
+
+
+def test_record_samples_the_trajectory_at_the_interval():
+    row, traj = engine.simulate(mu=0.01, t_end_s=1.0, record=0.01)
+    assert len(traj) == 101
+    np.testing.assert_allclose(traj["t_s"], np.arange(101) * 0.01, atol=1e-12)
+    assert traj["r_m"].max() <= row["amp_max_m"] * (1 + 1e-6)
+    assert set(engine.core.DERIVED_CHANNELS) <= set(traj.columns)
+    with pytest.raises(ValueError, match="record"):
+        engine.simulate(record=-1.0)
+
+
+def test_metrics_have_units_and_labels():
+    row = engine.simulate(mu=0.3, t_end_s=6.0)
+    assert row["regime"] == "backward_rolling"
+    assert row["whirl_direction"] == "backward"
+    assert row["contact_regime"] == "full_rub"
+    # Rolling: psi' = -(R_d / R) Omega, with R = gap + penetration ~ 1.7 mm here.
+    assert -80 < row["whirl_freq_hz"] < -60
+    assert row["pen_exceeded"]  # the penalty contact sinks more than half the gap here
+    assert row["torque_mean_nm"] > 0  # holding the speed against friction takes torque
+
+
+KERNEL_PACKAGES = ("model", "integrator", "metrics")
+FORBIDDEN = {"pandas", "dask", "distributed", "pyarrow", "matplotlib", "tomllib", "scipy"}
+
+
+@pytest.mark.parametrize("package", KERNEL_PACKAGES)
+def test_kernels_are_pure(package):
+    for path in (ENGINE / package).glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            for name in names:
+                assert name.split(".")[0] not in FORBIDDEN, f"{path.name} imports {name}"
+
+
+def test_a_second_process_compiles_nothing(tmp_path):
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1", RUBMAP_CACHE_DIR=str(tmp_path))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = "import engine; engine.simulate(mu=0.2, t_end_s=0.2)"
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert "data saved" in first.stdout + first.stderr
+    log = second.stdout + second.stderr
+    assert "data loaded" in log
+    assert "data saved" not in log, log[-2000:]
