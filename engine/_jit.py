@@ -46,8 +46,11 @@ import numba  # noqa: E402  (the cache directory must be set before numba reads 
 
 numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
-jit = functools.partial(numba.njit, cache=True, nogil=True)
-"""``numba.njit(cache=True, nogil=True)``: the decorator for every kernel."""
+jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+"""``numba.njit(cache=True, nogil=True, error_model="numpy")``: the decorator for every kernel.
+
+``error_model="numpy"``: a division by zero gives inf or nan, which the integrator turns into
+a status, instead of a Python exception check on every division of the hot path."""
 
 
 def specialise(template, tag: str, bindings: dict):

@@ -7,12 +7,13 @@ sweep task calls.  Neither raises: each returns an integer status per case.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numba
 import numpy as np
 
 from ._jit import jit
-from .integrator.rkf45 import MIN_FACTOR, N_STAGES, bind_rhs, error_norm, min_step, step_factor
+from .integrator.rkf45 import MIN_FACTOR, bind_rhs, error_norm, min_step, step_factor
 from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
 from .integrator.settings import (
     S_ATOL_POS,
@@ -45,7 +46,7 @@ from .model.params import (
 )
 from .model.rhs import drive_torque_from_contact, rhs
 
-_rotor = bind_rhs(rhs, "rotor")
+_rotor = bind_rhs(rhs, "rotor", N_STATE)
 rkf45_step = _rotor.rkf45_step
 initial_step = _rotor.initial_step
 
@@ -110,7 +111,12 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     y_stage = np.empty(n)
     y_err = np.empty(n)
     f_new = np.empty(n)
-    K = np.empty((N_STAGES, n))
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    k5 = np.empty(n)
+    k6 = np.empty(n)
     acc = np.empty(N_ACC)
     # theta grows without bound and is held through theta' and phi instead (see rkf45).
     atol = np.empty(n)
@@ -132,12 +138,12 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
-    rhs(0.0, y, p, K[0])
+    rhs(0.0, y, p, k1)
     n_rhs = 1
     if s[S_H0_S] > 0.0:
         h = min(s[S_H0_S], h_max, t_end)
     else:
-        h = initial_step(0.0, y, K[0], p, rtol, atol, h_max, t_end, y_stage, y_err)
+        h = initial_step(0.0, y, k1, p, rtol, atol, h_max, t_end, y_stage, y_err)
         n_rhs += 1
     n_rec = 0
     if rec_dt > 0.0 and rec_t.shape[0] > 0:
@@ -156,15 +162,16 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             break
         h = min(h, h_max, t_end - t)
         if ring:
-            r = math.hypot(y[0], y[1])
+            r = math.sqrt(y[0] * y[0] + y[1] * y[1])
             if r > 0.0:
                 pen_rate = (y[0] * y[4] + y[1] * y[5]) / r
                 if r < gap and pen_rate > 0.0:
                     h = min(h, (gap - r) / pen_rate + overshoot)
-        if h < min_step(t):
+        # 10 ulp of t is below 3e-15 |t|: only a step under 1e-12 |t| needs the exact floor.
+        if h < 1e-12 * abs(t) + 1e-300 and h < min_step(t):
             status = NONFINITE if last_nonfinite else STEP_TOO_SMALL
             break
-        rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth)
+        rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
         n_rhs += 5
         norm = error_norm(y, y_new, y_err, rtol, atol)
         if not math.isfinite(norm):
@@ -185,20 +192,26 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         metrics_update(acc, out, t, y, t_new, y_new, p, s)
         while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
             rec_t[n_rec] = n_rec * rec_dt
-            _hermite(t, y, K[0], t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
+            _hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
             n_rec += 1
         t = t_new
-        y[:] = y_new
-        K[0, :] = f_new
+        for i in range(n):
+            y[i] = y_new[i]
+            k1[i] = f_new[i]
         n_acc += 1
         h *= step_factor(norm, rejected)
         rejected = False
         last_nonfinite = False
-        if math.hypot(y[0], y[1]) > r_diverge:
+        if y[0] * y[0] + y[1] * y[1] > r_diverge * r_diverge:
             status = DIVERGED
             break
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p)
     return status, n_rec
+
+
+# The two clock reads per case in run_block take the GIL for well under a microsecond;
+# numba warns about any object-mode block in a nogil function all the same.
+warnings.filterwarnings("ignore", message="Code running in object mode won't allow parallel execution")
 
 
 @jit

@@ -42,8 +42,8 @@ def _exponential(t, y, p, dydt):
     dydt[0] = p[0] * y[0]
 
 
-_kepler = bind_rhs(_kepler_like, "test_duffing")
-_exp = bind_rhs(_exponential, "test_exponential")
+_kepler = bind_rhs(_kepler_like, "test_duffing", 2)
+_exp = bind_rhs(_exponential, "test_exponential", 1)
 
 
 @pytest.mark.parametrize("fifth, expected", [(True, 5.0), (False, 4.0)])

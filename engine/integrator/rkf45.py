@@ -67,7 +67,7 @@ _B4_1, _B4_3, _B4_4, _B4_5, _B4_6 = (float(B4[i]) for i in (0, 2, 3, 4, 5))
 _E1, _E3, _E4, _E5, _E6 = (float(E[i]) for i in (0, 2, 3, 4, 5))
 
 
-def rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order):
+def rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_order):
     """One RKF45 step from (t, y) with step h.
 
     Parameters
@@ -77,8 +77,10 @@ def rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order):
     h : float
     p : ndarray
         Parameters passed through to ``rhs``.
-    K : ndarray, shape (6, n)
-        Stage derivatives; ``K[0]`` must hold f(t, y) on entry, rows 1-5 are filled.
+    k1, ..., k6 : ndarray, shape (n,)
+        Stage derivatives; ``k1`` must hold f(t, y) on entry, the others are filled.
+        Separate arrays, not rows of one 2-D array: a row view costs reference counting
+        on every stage, which measured as much as the RHS itself.
     y_stage : ndarray, shape (n,)
         Scratch.
     y_new, y_err : ndarray, shape (n,)
@@ -86,35 +88,30 @@ def rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order):
     fifth_order : bool
         Propagate the 5th-order solution (True) or the 4th-order one.
     """
-    n = y.shape[0]
+    n = N_STATE  # bound at compile time: the loops unroll and need no alias checks
     for i in range(n):
-        y_stage[i] = y[i] + h * _A21 * K[0, i]
-    rhs(t + _C2 * h, y_stage, p, K[1])
+        y_stage[i] = y[i] + h * _A21 * k1[i]
+    rhs(t + _C2 * h, y_stage, p, k2)
     for i in range(n):
-        y_stage[i] = y[i] + h * (_A31 * K[0, i] + _A32 * K[1, i])
-    rhs(t + _C3 * h, y_stage, p, K[2])
+        y_stage[i] = y[i] + h * (_A31 * k1[i] + _A32 * k2[i])
+    rhs(t + _C3 * h, y_stage, p, k3)
     for i in range(n):
-        y_stage[i] = y[i] + h * (_A41 * K[0, i] + _A42 * K[1, i] + _A43 * K[2, i])
-    rhs(t + _C4 * h, y_stage, p, K[3])
+        y_stage[i] = y[i] + h * (_A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i])
+    rhs(t + _C4 * h, y_stage, p, k4)
     for i in range(n):
-        y_stage[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i] + _A54 * K[3, i])
-    rhs(t + _C5 * h, y_stage, p, K[4])
+        y_stage[i] = y[i] + h * (_A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i])
+    rhs(t + _C5 * h, y_stage, p, k5)
     for i in range(n):
-        y_stage[i] = y[i] + h * (
-            _A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i] + _A64 * K[3, i] + _A65 * K[4, i]
-        )
-    rhs(t + _C6 * h, y_stage, p, K[5])
+        y_stage[i] = y[i] + h * (_A61 * k1[i] + _A62 * k2[i] + _A63 * k3[i] + _A64 * k4[i] + _A65 * k5[i])
+    rhs(t + _C6 * h, y_stage, p, k6)
+    if fifth_order:
+        for i in range(n):
+            y_new[i] = y[i] + h * (_B5_1 * k1[i] + _B5_3 * k3[i] + _B5_4 * k4[i] + _B5_5 * k5[i] + _B5_6 * k6[i])
+    else:
+        for i in range(n):
+            y_new[i] = y[i] + h * (_B4_1 * k1[i] + _B4_3 * k3[i] + _B4_4 * k4[i] + _B4_5 * k5[i])
     for i in range(n):
-        k1 = K[0, i]
-        k3 = K[2, i]
-        k4 = K[3, i]
-        k5 = K[4, i]
-        k6 = K[5, i]
-        if fifth_order:
-            y_new[i] = y[i] + h * (_B5_1 * k1 + _B5_3 * k3 + _B5_4 * k4 + _B5_5 * k5 + _B5_6 * k6)
-        else:
-            y_new[i] = y[i] + h * (_B4_1 * k1 + _B4_3 * k3 + _B4_4 * k4 + _B4_5 * k5)
-        y_err[i] = h * (_E1 * k1 + _E3 * k3 + _E4 * k4 + _E5 * k5 + _E6 * k6)
+        y_err[i] = h * (_E1 * k1[i] + _E3 * k3[i] + _E4 * k4[i] + _E5 * k5[i] + _E6 * k6[i])
 
 
 @jit
@@ -198,7 +195,12 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, fifth_order):
         The state at ``t_end``.
     """
     n = y0.shape[0]
-    K = np.empty((N_STAGES, n))
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    k5 = np.empty(n)
+    k6 = np.empty(n)
     y = y0.copy()
     y_stage = np.empty(n)
     y_new = np.empty(n)
@@ -206,8 +208,8 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, fifth_order):
     h = (t_end - t0) / n_steps
     t = t0
     for _ in range(n_steps):
-        rhs(t, y, p, K[0])
-        rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order)
+        rhs(t, y, p, k1)
+        rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_order)
         y[:] = y_new
         t += h
     return y
@@ -223,20 +225,25 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
         The rotor's own loop, with its metrics and status codes, is ``engine.core.run_case``.
     """
     n = y0.shape[0]
-    K = np.empty((N_STAGES, n))
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    k5 = np.empty(n)
+    k6 = np.empty(n)
     y = y0.copy()
     y_stage = np.empty(n)
     y_new = np.empty(n)
     y_err = np.empty(n)
-    rhs(t0, y, p, K[0])
-    h = initial_step(t0, y, K[0], p, rtol, atol, h_max, t_end - t0, y_stage, y_err)
+    rhs(t0, y, p, k1)
+    h = initial_step(t0, y, k1, p, rtol, atol, h_max, t_end - t0, y_stage, y_err)
     n_fev = 2
     n_acc = 0
     n_rej = 0
     t = t0
     while t < t_end and n_acc + n_rej < max_steps:
         h = min(h, h_max, t_end - t)
-        rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order)
+        rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_order)
         n_fev += 5
         norm = error_norm(y, y_new, y_err, rtol, atol)
         rejected = False
@@ -244,13 +251,13 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
             n_rej += 1
             rejected = True
             h *= step_factor(norm, True)
-            rkf45_step(t, y, h, p, K, y_stage, y_new, y_err, fifth_order)
+            rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_order)
             n_fev += 5
             norm = error_norm(y, y_new, y_err, rtol, atol)
         t = t_end if t_end - t <= h else t + h
         y[:] = y_new
         n_acc += 1
-        rhs(t, y, p, K[0])
+        rhs(t, y, p, k1)
         n_fev += 1
         h *= step_factor(norm, rejected)
     return y, n_acc, n_rej, n_fev
@@ -259,7 +266,7 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
 _TEMPLATES = (rkf45_step, initial_step, integrate_fixed, integrate_adaptive)
 
 
-def bind_rhs(rhs, tag: str) -> SimpleNamespace:
+def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
     """Compile the integrator for one right-hand side.
 
     Parameters
@@ -268,6 +275,8 @@ def bind_rhs(rhs, tag: str) -> SimpleNamespace:
         ``rhs(t, y, p, dydt)``, jitted with ``engine._jit.jit``.
     tag : str
         A name unique to this ``rhs``; it keeps the cached code of different bindings apart.
+    n_state : int
+        The length of the state vector, a compile-time constant in the step.
 
     Returns
     -------
@@ -275,8 +284,8 @@ def bind_rhs(rhs, tag: str) -> SimpleNamespace:
         ``rkf45_step``, ``initial_step``, ``integrate_fixed`` and ``integrate_adaptive``,
         with the signatures of the templates, ``rhs`` bound.
     """
-    bound = {"rhs": rhs}
+    bound = {"rhs": rhs, "N_STATE": int(n_state)}
     for template in _TEMPLATES:
         bound[template.__name__] = specialise(template, tag, bound)
-    del bound["rhs"]
+    del bound["rhs"], bound["N_STATE"]
     return SimpleNamespace(**bound)

@@ -118,7 +118,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     vx = y1[4]
     vy = y1[5]
     omega = y1[6]
-    r = math.hypot(x1, yy1)
+    r = math.sqrt(x1 * x1 + yy1 * yy1)
     speed_hz = omega / TWO_PI
     f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
         x1, yy1, vx, vy, omega + y1[7], y1[7], p

@@ -61,8 +61,9 @@ def contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p):
         r = math.sqrt(r_sq)
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, r - gap, 0.0
     r = math.sqrt(r_sq)
-    nx = x / r
-    ny = y / r
+    inv_r = 1.0 / r
+    nx = x * inv_r
+    ny = y * inv_r
     pen = r - gap
     pen_rate = nx * vx + ny * vy
     tangential_speed = nx * vy - ny * vx  # R psi', the centre's speed along t

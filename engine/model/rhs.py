@@ -64,16 +64,20 @@ def rhs(t, s, p, dsdt):
     ex = p[P_EX_M]
     ey = p[P_EY_M]
     m1 = p[P_M_D] + m_e
+    inv_m1 = 1.0 / m1
+    m_e_e2 = m_e * (ex * ex + ey * ey)
+    # m2^2 + m3^2 = m_e^2 e^2 whatever alpha is, so the pivot below is a constant; with
+    # reciprocals taken off the sin/cos path, no division waits on another.
+    inv_pivot = 1.0 / (m_e_e2 + p[P_J] - m_e * m_e_e2 * inv_m1)
     m2 = -m_e * (ex * sin_a + ey * cos_a)
     m3 = m_e * (ex * cos_a - ey * sin_a)
-    m5 = m_e * (ex * ex + ey * ey) + p[P_J]
     # Centrifugal terms of the unbalance: P_x = -alpha'^2 m3, P_y = alpha'^2 m2.
     ad2 = alpha_dot * alpha_dot
     f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p)
     r1 = f_x - p[P_C_B] * vx - p[P_K_B] * x + ad2 * m3
     r2 = f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
     r4 = q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
-    alpha_dd = (r4 - (m2 * r1 + m3 * r2) / m1) / (m5 - (m2 * m2 + m3 * m3) / m1)
+    alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
     if p[P_DRIVE] == DRIVE_MOTOR:
         theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + q_theta - r4) / p[P_J_M]
     else:
@@ -82,8 +86,8 @@ def rhs(t, s, p, dsdt):
     dsdt[1] = vy
     dsdt[2] = omega
     dsdt[3] = phi_dot
-    dsdt[4] = (r1 - m2 * alpha_dd) / m1
-    dsdt[5] = (r2 - m3 * alpha_dd) / m1
+    dsdt[4] = (r1 - m2 * alpha_dd) * inv_m1
+    dsdt[5] = (r2 - m3 * alpha_dd) * inv_m1
     dsdt[6] = theta_dd
     dsdt[7] = alpha_dd - theta_dd
 

@@ -1,0 +1,219 @@
+"""``make bench``: measurements, side by side in one run.  Not a test: nothing is asserted.
+
+Prints, for the simulation core:
+- the cost of one RHS evaluation, free and in contact;
+- per bench case, the engine's microseconds per accepted step, its overhead over six RHS
+  calls, and scipy ``solve_ivp(RK45)`` (Python RHS, the same rtol and atol) against the
+  engine in wall time, steps, and error against a tight DOP853 reference;
+- the throughput in cases/s on one core on a 200-case constant-speed mix;
+- the cold compile time and the warm start time of a fresh process.
+and, for the sweep engine (``--sweep``, on by default), 2 workers against 1 on the same
+blocks, the sweep's wall time over the summed in-kernel time, and the peak RSS.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from .cases import param_vector, resolve_params, resolve_settings, settings_vector
+from .core import initial_state, run_block, run_case
+from .metrics.online import METRIC_NAMES, N_METRICS
+from .model.params import N_STATE
+from .model.rhs import rhs
+from ._jit import jit
+
+BENCH_CASES = {
+    "no contact": {"ring": 0, "speed_hz": 2.29},
+    "gap 0.9 mm, 2.29 Hz, mu 0.01": {"gap_mm": 0.9, "speed_hz": 2.29, "mu": 0.01},
+    "gap 0.9 mm, 2.29 Hz, mu 0.3": {"gap_mm": 0.9, "speed_hz": 2.29, "mu": 0.3},
+}
+# Impacting motion is chaotic: past the first impacts a pointwise error measures the
+# chaos, not the integrator, so accuracy is compared over the first 0.5 s in contact cases.
+CONTACT_ERROR_HORIZON_S = 0.5
+RTOL = 1e-6
+ATOL = 1e-9
+T_END = 2.0
+
+
+@jit
+def _rhs_loop(y, p, n):
+    d = np.empty(8)
+    acc = 0.0
+    for i in range(n):
+        y[0] += 1e-18  # defeats hoisting the call out of the loop
+        rhs(0.0, y, p, d)
+        acc += d[4]
+    return acc
+
+
+def rhs_cost_ns(p, y, n=2_000_000):
+    _rhs_loop(y.copy(), p, 10)
+    best = math.inf
+    for _ in range(3):
+        yy = y.copy()
+        t0 = time.perf_counter()
+        _rhs_loop(yy, p, n)
+        best = min(best, (time.perf_counter() - t0) / n * 1e9)
+    return best
+
+
+def _settings(**extra):
+    return settings_vector(resolve_settings({"rtol": RTOL, "atol_pos": ATOL, "atol_vel": ATOL, "t_end_s": T_END, **extra}))
+
+
+def _engine_run(p, s):
+    """Best of three wall times and the metrics, recording nothing (as a sweep runs)."""
+    out = np.zeros(N_METRICS)
+    rec_t = np.zeros(0)
+    rec_y = np.zeros((0, N_STATE))
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        run_case(p, s, out, 0.0, rec_t, rec_y)
+        best = min(best, time.perf_counter() - t0)
+    return best, out.copy()
+
+
+def python_rhs():
+    """The engine's own RHS source run by the Python interpreter, all callees included.
+
+    This is what a user writing the model for ``solve_ivp`` would have: the same
+    equations, executed as Python.
+    """
+    import types
+
+    from .model import contact, motor
+    from .model import rhs as rhs_module
+
+    def unjit(dispatcher, **bindings):
+        fn = dispatcher.py_func
+        return types.FunctionType(fn.__code__, {**fn.__globals__, **bindings}, fn.__name__)
+
+    poly = motor._polynomial_nm.py_func
+    motor_py = unjit(motor.motor_torque, _polynomial_nm=poly)
+    contact_py = unjit(contact.contact_forces)
+    return unjit(rhs_module.rhs, contact_forces=contact_py, motor_torque=motor_py)
+
+
+def _scipy_run(p, method, rtol, atol, python=False):
+    from scipy.integrate import solve_ivp
+
+    y0 = np.zeros(N_STATE)
+    initial_state(p, y0)
+    d = np.empty(N_STATE)
+    fun = python_rhs() if python else rhs
+
+    def f(t, y):
+        fun(t, y, p, d)
+        return d.copy()
+
+    t0 = time.perf_counter()
+    sol = solve_ivp(f, (0.0, T_END), y0, method=method, rtol=rtol, atol=atol, dense_output=True)
+    return time.perf_counter() - t0, sol
+
+
+def _engine_error(p, horizon, ref):
+    """Position error (m) of the engine's own step-end state at ``horizon`` against ``ref``.
+
+    A separate run that ends at ``horizon``, so that no interpolation enters the figure.
+    """
+    s = _settings(t_end_s=horizon)
+    out = np.zeros(N_METRICS)
+    rec_t = np.zeros(2)
+    rec_y = np.zeros((2, N_STATE))
+    run_case(p, s, out, horizon, rec_t, rec_y)
+    return float(np.max(np.abs(rec_y[1, :2] - ref.sol(horizon)[:2])))
+
+
+def bench_core() -> None:
+    print("== simulation core ==")
+    p_free = param_vector(resolve_params({"ring": 0}))
+    y_free = np.array([0.5e-3, 0.2e-3, 1.0, 0.0, 0.01, 0.01, 14.4, 0.0])
+    p_contact = param_vector(resolve_params({"mu": 0.3}))
+    y_contact = np.array([1.5e-3, 0.2e-3, 1.0, -0.01, 0.1, -0.7, 14.4, 0.1])
+    print(f"RHS evaluation: {rhs_cost_ns(p_free, y_free):.1f} ns free, {rhs_cost_ns(p_contact, y_contact):.1f} ns in contact")
+    scipy_atol = np.full(N_STATE, ATOL)
+    scipy_atol[2] = 1e30  # theta out of the norm, as in the engine
+    s = _settings()
+    header = (f"{'case':<30}{'steps':>7}{'us/step':>8}{'/6RHS':>6}{'engine s':>9}{'RK45 py s':>10}{'ratio':>6}"
+              f"{'RK45 jit s':>11}{'ratio':>6}{'steps':>7}{'err eng m':>10}{'err RK45':>10}")
+    print(f"solve_ivp(RK45) against the engine, rtol {RTOL}, atol {ATOL}, t_end {T_END} s.  'py': the RHS as Python")
+    print("source (a user's own solve_ivp model); 'jit': the engine's compiled RHS called from Python for each")
+    print(f"evaluation.  Errors: largest |x|, |y| error against DOP853 at rtol 1e-12 at t_end (no contact) or")
+    print(f"at {CONTACT_ERROR_HORIZON_S} s (contact: past the first impacts chaos, not accuracy, rules the error).")
+    print(header)
+    for name, given in BENCH_CASES.items():
+        p = param_vector(resolve_params(given))
+        t_eng, out = _engine_run(p, s)
+        t_py, _ = _scipy_run(p, "RK45", RTOL, scipy_atol, python=True)
+        t_sp, sol = _scipy_run(p, "RK45", RTOL, scipy_atol)
+        _, ref = _scipy_run(p, "DOP853", 1e-12, 1e-15)
+        horizon = T_END if given.get("ring", 1) == 0 else CONTACT_ERROR_HORIZON_S
+        n_acc = out[METRIC_NAMES.index("n_accepted")]
+        per_step = t_eng / n_acc * 1e6
+        cost = rhs_cost_ns(p, y_contact if given.get("ring", 1) else y_free, 200_000)
+        overhead = per_step * 1e3 / (6 * cost)
+        print(
+            f"{name:<30}{n_acc:>7.0f}{per_step:>8.3f}{overhead:>6.2f}{t_eng:>9.4f}{t_py:>10.3f}{t_py / t_eng:>6.0f}"
+            f"{t_sp:>11.3f}{t_sp / t_eng:>6.0f}{sol.t.size - 1:>7d}{_engine_error(p, horizon, ref):>10.1e}"
+            f"{float(np.max(np.abs(sol.sol(horizon)[:2] - ref.sol(horizon)[:2]))):>10.1e}"
+        )
+    throughput()
+    compile_times()
+
+
+def mix_block(n=200, seed=7, t_end=2.0):
+    """The 200-case constant-speed mix: mu in [0, 0.4], gap in [0.5, 2] mm, speed in [1, 12] Hz."""
+    rng = np.random.default_rng(seed)
+    rows = [
+        param_vector(resolve_params({"mu": rng.uniform(0, 0.4), "gap_mm": rng.uniform(0.5, 2.0), "speed_hz": rng.uniform(1, 12)}))
+        for _ in range(n)
+    ]
+    return np.array(rows), settings_vector(resolve_settings({"t_end_s": t_end}))
+
+
+def throughput() -> None:
+    P, s = mix_block()
+    OUT = np.zeros((len(P), N_METRICS))
+    status = np.zeros(len(P), dtype=np.int64)
+    runtime = np.zeros(len(P))
+    run_block(P[:2], s, OUT[:2], status[:2], runtime[:2])
+    t0 = time.perf_counter()
+    run_block(P, s, OUT, status, runtime)
+    wall = time.perf_counter() - t0
+    print(f"throughput on the 200-case mix (t_end 2 s, default tolerances), one core: {len(P) / wall:.1f} cases/s "
+          f"({wall:.2f} s; statuses {np.bincount(status, minlength=6).tolist()})")
+
+
+def compile_times() -> None:
+    code = "import time; t=time.perf_counter(); import engine; engine.simulate(t_end_s=0.1); print(time.perf_counter()-t)"
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, RUBMAP_CACHE_DIR=cache)
+        env.pop("NUMBA_CACHE_DIR", None)
+        cold = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
+        warm = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
+    print(f"fresh process, import + one short case: cold compile {cold:.1f} s, warm start {warm:.2f} s")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m engine.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--no-sweep", action="store_true", help="measure the simulation core only")
+    args = parser.parse_args(argv)
+    bench_core()
+    if not args.no_sweep:
+        try:
+            from .sweep.bench import bench_sweep
+        except ImportError:
+            return
+        bench_sweep()
+
+
+if __name__ == "__main__":
+    main()
