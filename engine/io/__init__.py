@@ -1,0 +1,1 @@
+"""The edges to files: the TOML sweep config and the Parquet dataset."""
