@@ -1,0 +1,174 @@
+"""The sweep engine end to end: the smoke sweep, determinism, resume, kill-and-resume, failures."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from engine.io.config import load_config
+from engine.io.parquet import MANIFEST, read_manifest
+from engine.sweep.run import SweepConflict, run_sweep
+
+SMALL = """
+name = "small"
+block_size = 3
+[solver]
+t_end_s = 0.5
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.0, 0.3]
+gap_mm = [0.9, 1.5]
+speed_hz = [2.29, 5.0]
+[[grid]]
+name = "ru"
+drive = "motor"
+[grid.solver]
+t_end_s = 0.4
+[grid.axes]
+mu = [0.05, 0.3]
+torque_scale = [0.5, 1.0]
+"""
+
+
+def config_file(tmp_path, text=SMALL, name="small.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return load_config(path)
+
+
+def comparable(df):
+    return df.drop(columns=["_runtime_s"]).sort_values("_case_id").reset_index(drop=True)
+
+
+def test_smoke_sweep_output(tmp_path):
+    config = load_config("sweeps/smoke.toml")
+    result = run_sweep(config, out=tmp_path / "smoke", workers=2, progress=False)
+    df = pd.read_parquet(tmp_path / "smoke")
+    assert len(df) == config.n_cases == result.n_cases
+    assert (df["_status"] == "ok").all(), df.loc[df["_status"] != "ok", ["_case_id", "_status"]]
+    assert df["_case_id"].is_unique
+    for col in ("grid", "regime", "whirl_direction", "contact_regime", "_status", "drive", "contact_model"):
+        assert isinstance(df[col].dtype, pd.CategoricalDtype), col
+    for col in ("mu", "gap_m", "speed_hz", "torque_scale", "amp_max_m", "whirl_ratio", "fn_max_n", "_runtime_s"):
+        assert df[col].dtype == "float64", col
+    for col in ("n_impacts", "_n_steps", "_n_rhs"):
+        assert df[col].dtype == "int64", col
+    assert set(df["grid"]) == {"constant_speed", "runup"}
+    manifest = read_manifest(tmp_path / "smoke")
+    assert manifest["n_cases"] == config.n_cases and manifest["fingerprint"] == config.fingerprint
+    assert "mu" in manifest["config_text"] and manifest["status_counts"] == {"ok": config.n_cases}
+    meta = pq.read_metadata(next((tmp_path / "smoke").glob("part-*.parquet"))).metadata
+    assert b"rubmap" in meta
+
+
+def test_results_do_not_depend_on_the_worker_count_or_scheduler(tmp_path):
+    from distributed import Client, LocalCluster
+
+    config = config_file(tmp_path)
+    one = run_sweep(config, out=tmp_path / "w1", workers=1, progress=False)
+    two = run_sweep(config, out=tmp_path / "w2", workers=2, progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            dist = run_sweep(config, out=tmp_path / "dist", scheduler=client, progress=False)
+    assert one.n_computed == two.n_computed == dist.n_computed == config.n_cases
+    a, b, c = (comparable(pd.read_parquet(tmp_path / d)) for d in ("w1", "w2", "dist"))
+    pd.testing.assert_frame_equal(a, b)
+    pd.testing.assert_frame_equal(a, c)
+
+
+def test_resume_recomputes_only_missing_or_torn_parts(tmp_path):
+    config = config_file(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(config, out=out, workers=2, progress=False)
+    reference = comparable(pd.read_parquet(out))
+    parts = sorted(out.glob("part-*.parquet"))
+    parts[0].unlink()  # missing
+    parts[1].write_bytes(parts[1].read_bytes()[:200])  # torn
+    (out / ".part-00002.parquet.x.tmp").write_bytes(b"half")  # a killed write
+    again = run_sweep(config, out=out, workers=2, progress=False)
+    assert again.n_computed == 6  # two blocks of 3
+    assert again.n_blocks_resumed == len(parts) - 2
+    assert not list(out.glob(".*.tmp"))
+    pd.testing.assert_frame_equal(comparable(pd.read_parquet(out)), reference)
+    third = run_sweep(config, out=out, workers=2, progress=False)
+    assert third.n_computed == 0
+
+
+def test_a_changed_config_refuses_to_mix_results(tmp_path):
+    config = config_file(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(config, out=out, workers=2, progress=False)
+    changed = config_file(tmp_path, SMALL.replace("mu = [0.0, 0.3]", "mu = [0.0, 0.2]"), "changed.toml")
+    with pytest.raises(SweepConflict, match="--force"):
+        run_sweep(changed, out=out, workers=2, progress=False)
+    assert read_manifest(out)["fingerprint"] == config.fingerprint  # nothing touched
+    forced = run_sweep(changed, out=out, workers=2, progress=False, force=True)
+    assert forced.n_computed == changed.n_cases
+    df = pd.read_parquet(out)
+    assert sorted(df["mu"].unique()) == [0.0, 0.05, 0.2, 0.3]
+
+
+def test_failed_and_diverged_cases_are_rows(tmp_path):
+    text = SMALL.replace('name = "small"', 'name = "bad"').replace(
+        "[solver]\nt_end_s = 0.5", '[fixed]\ncontact_model = "paper"\n[solver]\nt_end_s = 3.0\nmax_steps = 20000')
+    config = config_file(tmp_path, text)
+    result = run_sweep(config, out=tmp_path / "bad", workers=2, progress=False)
+    df = pd.read_parquet(tmp_path / "bad")
+    assert len(df) == config.n_cases
+    assert result.status_counts.get("diverged", 0) > 0
+    assert (df.loc[df["_status"] == "diverged", "regime"] == "diverged").all()
+
+
+SLOW = """
+name = "slow"
+block_size = 2
+[solver]
+t_end_s = 3.0
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.2, 0.25, 0.3, 0.35]
+gap_mm = [0.9, 1.2]
+speed_hz = [2.29, 3.0, 4.0]
+"""
+
+
+def _sweep_cmd(path, out):
+    return [sys.executable, "-m", "engine", "sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]
+
+
+def test_kill_and_resume_gives_the_same_dataset(tmp_path):
+    path = tmp_path / "slow.toml"
+    path.write_text(textwrap.dedent(SLOW))
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(_sweep_cmd(path, killed), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(killed.glob("part-*.parquet"))) < 2:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_before = len(list(killed.glob("part-*.parquet")))
+    assert 2 <= n_before < 12, "the sweep must be killed part-way"
+    subprocess.run(_sweep_cmd(path, killed), check=True, capture_output=True)
+    clean = tmp_path / "clean"
+    subprocess.run(_sweep_cmd(path, clean), check=True, capture_output=True)
+    pd.testing.assert_frame_equal(comparable(pd.read_parquet(killed)), comparable(pd.read_parquet(clean)))
+
+
+def test_dry_run_writes_nothing(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(textwrap.dedent(SMALL))
+    out = tmp_path / "never"
+    proc = subprocess.run([sys.executable, "-m", "engine", "sweep", str(path), "--out", str(out), "--dry-run"],
+                          capture_output=True, text=True, check=True)
+    assert "cases: 12" in proc.stdout and str(out) in proc.stdout and "estimated run time" in proc.stdout
+    assert not out.exists()
+    assert not (out / MANIFEST).exists()
