@@ -23,11 +23,13 @@ def cmd_sweep(args) -> int:
     from .io.config import ConfigError, load_config, resolve_config_path
     from .sweep.run import SweepConflict, default_workers, estimate, output_dir, run_sweep
 
+    from .sweep.grid import Plan
+
     try:
         config = load_config(resolve_config_path(args.config))
-        from .sweep.grid import expand
-
-        cases = expand(config)
+        plan = Plan(config)
+        if args.dry_run:
+            plan.digests()  # every case is checked, as a real run does before it writes anything
     except (ConfigError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -40,17 +42,17 @@ def cmd_sweep(args) -> int:
         for g in config.grids:
             axes = " x ".join(f"{a.key}[{len(a.values)}]" for a in g.axes)
             print(f"  grid {g.name!r} ({g.drive}): {axes} = {g.n_cases} cases, t_end {g.solver['t_end_s']} s")
-        print(f"cases: {cases.n_cases} in {len(cases.blocks)} blocks of up to {config.block_size}")
+        print(f"cases: {plan.n_cases} in {len(plan.blocks)} blocks of up to {config.block_size}")
         print(f"estimated run time: {seconds:.0f} s on {where} (from {n_timed} timed cases)")
         print(f"output: {out}")
         return 0
-    print(f"sweep {config.name!r}: {cases.n_cases} cases in {len(cases.blocks)} blocks on {where} -> {out}",
+    print(f"sweep {config.name!r}: {plan.n_cases} cases in {len(plan.blocks)} blocks on {where} -> {out}",
           file=sys.stderr)
     t0 = time.perf_counter()
     try:
         result = run_sweep(config, out=args.out, workers=workers, scheduler=args.scheduler, force=args.force,
                            progress=not args.quiet)
-    except SweepConflict as exc:
+    except (SweepConflict, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
@@ -58,6 +60,7 @@ def cmd_sweep(args) -> int:
               f"rerun the same command to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(result.summary(config.name))
+    print(f"(kernels compiled or loaded in {result.load_s:.1f} s before the clock started)", file=sys.stderr)
     return 0
 
 

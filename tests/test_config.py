@@ -129,4 +129,6 @@ def test_shipped_configs_are_valid():
     friction = expand(load_config("sweeps/friction.toml"))
     smoke = expand(load_config("sweeps/smoke.toml"))
     assert friction.n_cases >= 2000
-    assert set(friction.grid_names) == set(smoke.grid_names) == {"constant_speed", "runup"}
+    names = {g.name for g in load_config("sweeps/friction.toml").grids}
+    assert names == {g.name for g in load_config("sweeps/smoke.toml").grids} == {"constant_speed", "runup"}
+    assert smoke.n_cases < 50

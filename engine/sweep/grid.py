@@ -1,14 +1,17 @@
-"""Expand a sweep config into cases, stable case ids, and blocks.
+"""A sweep config's cases, ids and blocks, expanded lazily.
 
 A case is one row of a ``(n_cases, N_PARAMS)`` parameter block plus the settings vector of
 its sub-grid.  Its id is a hash of both, so the same physics under the same solver settings
 has the same id in any sweep.  Blocks never cross sub-grids (they share one settings vector)
 and depend only on the config, never on the worker count, so a rerun finds the same blocks.
+
+Nothing here holds all cases at once: a block's rows are made from the axes when asked
+for, so the memory a sweep needs does not grow with its number of cases.
 """
 from __future__ import annotations
 
 import hashlib
-import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,28 +23,14 @@ from ..io.config import ConfigError, SweepConfig
 @dataclass(frozen=True)
 class Block:
     index: int
-    grid: int  # index into CaseSet.grid_names / settings
-    start: int  # rows [start, stop) of the case set
+    grid: int  # index into config.grids
+    start: int  # rows [start, stop) of the whole sweep
     stop: int
-    digest: str  # hash of the block's case ids: a part is valid only for this exact block
+    offset: int  # row of the grid at which the block starts
 
     @property
     def n_cases(self) -> int:
         return self.stop - self.start
-
-
-@dataclass(frozen=True)
-class CaseSet:
-    P: np.ndarray  # (n_cases, N_PARAMS)
-    grid_of_case: np.ndarray  # (n_cases,) int
-    grid_names: tuple[str, ...]
-    settings: np.ndarray  # (n_grids, N_SETTINGS)
-    case_ids: np.ndarray  # (n_cases,) str
-    blocks: tuple[Block, ...]
-
-    @property
-    def n_cases(self) -> int:
-        return len(self.case_ids)
 
 
 def case_id(p: np.ndarray, s: np.ndarray) -> str:
@@ -52,49 +41,87 @@ def case_id(p: np.ndarray, s: np.ndarray) -> str:
     return digest.hexdigest()[:16]
 
 
-def grid_cases(grid) -> list[dict]:
-    """The grid's cases as parameter dicts in user keys, the last axis varying fastest."""
-    keys = [a.key for a in grid.axes]
-    return [
-        {**grid.fixed, "drive": grid.drive, **dict(zip(keys, combo))}
-        for combo in itertools.product(*(a.values for a in grid.axes))
-    ]
+def block_digest(case_ids) -> str:
+    """A part is valid only for this exact list of cases."""
+    return hashlib.sha256("".join(case_ids).encode()).hexdigest()[:16]
+
+
+class Plan:
+    """The blocks of a sweep, and the cases of any block on demand."""
+
+    def __init__(self, config: SweepConfig):
+        self.config = config
+        self.settings = [settings_vector(g.solver) for g in config.grids]
+        blocks = []
+        start = 0
+        for gi, grid in enumerate(config.grids):
+            for offset in range(0, grid.n_cases, config.block_size):
+                n = min(config.block_size, grid.n_cases - offset)
+                blocks.append(Block(len(blocks), gi, start + offset, start + offset + n, offset))
+            start += grid.n_cases
+        self.blocks = tuple(blocks)
+        self.n_cases = start
+
+    def grid_case(self, gi: int, row: int) -> dict:
+        """Parameters (user keys) of row ``row`` of grid ``gi``; the last axis varies fastest."""
+        grid = self.config.grids[gi]
+        shape = [len(a.values) for a in grid.axes]
+        index = np.unravel_index(row, shape)
+        return {**grid.fixed, "drive": grid.drive, **{a.key: a.values[i] for a, i in zip(grid.axes, index)}}
+
+    def block_cases(self, block: Block) -> tuple[np.ndarray, list[str]]:
+        """The parameter rows ``(n, N_PARAMS)`` and the case ids of one block.
+
+        Raises
+        ------
+        ConfigError
+            For a combination of axis values that is impossible.
+        """
+        grid = self.config.grids[block.grid]
+        s = self.settings[block.grid]
+        rows = []
+        for row in range(block.offset, block.offset + block.n_cases):
+            given = self.grid_case(block.grid, row)
+            try:
+                rows.append(param_vector(resolve_params(given)))
+            except ValueError as exc:
+                axes = {a.key: given[a.key] for a in grid.axes}
+                raise ConfigError(f"{self.config.path}: grid[{block.grid}] ({grid.name}) case {axes}: {exc}") from None
+        P = np.array(rows)
+        return P, [case_id(p, s) for p in P]
+
+    def digests(self) -> list[str]:
+        """Every block's digest, checking every case on the way (no case is kept)."""
+        return [block_digest(self.block_cases(b)[1]) for b in self.blocks]
+
+
+@dataclass(frozen=True)
+class CaseSet:
+    """All cases of a (small) sweep at once, for tests and single-case tools."""
+
+    P: np.ndarray
+    grid_of_case: np.ndarray
+    settings: np.ndarray
+    case_ids: np.ndarray
+    blocks: tuple[Block, ...]
+
+    @property
+    def n_cases(self) -> int:
+        return len(self.case_ids)
 
 
 def expand(config: SweepConfig) -> CaseSet:
-    """All cases and blocks of a config.
-
-    Raises
-    ------
-    ConfigError
-        If a combination of axis values is impossible (for example a gap beyond the
-        divergence radius), naming the grid and the values.
-    """
-    rows, grid_of_case, ids, blocks, settings = [], [], [], [], []
-    for gi, grid in enumerate(config.grids):
-        s = settings_vector(grid.solver)
-        settings.append(s)
-        start = len(rows)
-        for given in grid_cases(grid):
-            try:
-                p = param_vector(resolve_params(given))
-            except ValueError as exc:
-                axes = {a.key: given[a.key] for a in grid.axes}
-                raise ConfigError(f"{config.path}: grid[{gi}] ({grid.name}) case {axes}: {exc}") from None
-            rows.append(p)
-            ids.append(case_id(p, s))
-            grid_of_case.append(gi)
-        stop = len(rows)
-        for b0 in range(start, stop, config.block_size):
-            b1 = min(b0 + config.block_size, stop)
-            digest = hashlib.sha256("".join(ids[b0:b1]).encode()).hexdigest()[:16]
-            blocks.append(Block(len(blocks), gi, b0, b1, digest))
-    case_ids = np.array(ids)
+    plan = Plan(config)
+    parts = [plan.block_cases(b) for b in plan.blocks]
+    ids = [i for _, block_ids in parts for i in block_ids]
     if len(set(ids)) != len(ids):
-        _, first = np.unique(case_ids, return_index=True)
-        dup = sorted(set(range(len(ids))) - set(first))[0]
-        raise ConfigError(f"{config.path}: case {dup} repeats an earlier case exactly (same parameters and settings)")
+        raise ConfigError(f"{config.path}: two cases are identical (same parameters and settings)")
     return CaseSet(
-        P=np.array(rows), grid_of_case=np.array(grid_of_case), grid_names=tuple(g.name for g in config.grids),
-        settings=np.array(settings), case_ids=case_ids, blocks=tuple(blocks),
+        P=np.concatenate([P for P, _ in parts]),
+        grid_of_case=np.concatenate([np.full(b.n_cases, b.grid) for b in plan.blocks]),
+        settings=np.array(plan.settings), case_ids=np.array(ids), blocks=plan.blocks,
     )
+
+
+def total_cases(config: SweepConfig) -> int:
+    return sum(math.prod(len(a.values) for a in g.axes) for g in config.grids)

@@ -34,7 +34,7 @@ from ..io.parquet import (
 )
 from ..metrics.online import N_METRICS
 from ..model.params import N_STATE
-from .grid import CaseSet, expand
+from .grid import Plan, block_digest
 from .progress import Progress
 
 
@@ -51,6 +51,7 @@ class SweepResult:
     status_counts: dict = field(default_factory=dict)
     wall_s: float = 0.0
     kernel_s: float = 0.0
+    load_s: float = 0.0  # compiling or loading the kernels, before the clock starts
 
     @property
     def rate(self) -> float:
@@ -75,13 +76,21 @@ def output_dir(config: SweepConfig, out: str | Path | None) -> Path:
     return Path(out or config.output or Path("results") / config.name)
 
 
-def compute_block(P, s, case_ids, block, digest, grid_name, grid_names, thresholds, out_dir, fingerprint):
+def compute_block(config: SweepConfig, block, out_dir):
     """Run one block in the jitted loop and write its part; return a small summary.
 
-    A case the kernel cannot finish comes back with its status code.  Should the block
-    loop itself fail (it is not expected to), every case is retried alone and a case that
-    still raises becomes a row with status ``failed``.
+    The block's cases are made here, from the config, so a task carries only the config
+    and the block.  A case the kernel cannot finish comes back with its status code.
+    Should the block loop itself fail (it is not expected to), every case is retried
+    alone, and a case that still raises becomes a row with status ``failed``.
     """
+    plan = Plan(config)
+    P, case_ids = plan.block_cases(block)
+    s = plan.settings[block.grid]
+    grid_names = [g.name for g in config.grids]
+    grid_name = grid_names[block.grid]
+    digest = block_digest(case_ids)
+    fingerprint = config.fingerprint
     n = len(case_ids)
     OUT = np.zeros((n, N_METRICS))
     status = np.zeros(n, dtype=np.int64)
@@ -98,22 +107,31 @@ def compute_block(P, s, case_ids, block, digest, grid_name, grid_names, threshol
                 OUT[i] = np.nan
                 status[i] = FAILED
             runtime[i] = time.perf_counter() - t0
-    metadata = {"fingerprint": fingerprint, "block": block, "digest": digest, "engine_version": __version__,
-                "grid": grid_name, "n_cases": n, "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    table = block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata)
-    write_atomic(table, Path(out_dir) / part_name(block))
     counts = np.bincount(status, minlength=len(STATUS_NAMES))
-    return {"block": block, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum())}
+    status_counts = {STATUS_NAMES[i]: int(c) for i, c in enumerate(counts) if c}
+    metadata = {"fingerprint": fingerprint, "block": block.index, "digest": digest, "engine_version": __version__,
+                "grid": grid_name, "n_cases": n, "status_counts": status_counts,
+                "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata)
+    write_atomic(table, Path(out_dir) / part_name(block.index))
+    return {"block": block.index, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum()),
+            "status_counts": status_counts}
 
 
-def prepare_output(config: SweepConfig, cases: CaseSet, out_dir: Path, force: bool) -> set[int]:
-    """Make the output folder ready and return the indices of blocks already done.
+def prepare_output(config: SweepConfig, plan: Plan, out_dir: Path, force: bool) -> dict[int, dict]:
+    """Check every case, make the output folder ready, and return the blocks already done.
+
+    Returns
+    -------
+    dict
+        Block index -> status counts of its valid part.
 
     Raises
     ------
     SweepConflict
         If the folder holds another config's (or engine version's) results and not ``force``.
     """
+    digests = plan.digests()  # raises ConfigError before anything is written
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest = read_manifest(out_dir)
     if manifest is not None and not force:
@@ -135,34 +153,25 @@ def prepare_output(config: SweepConfig, cases: CaseSet, out_dir: Path, force: bo
         manifest = None
     for tmp in out_dir.glob(".*.tmp"):  # a write that was killed before its rename
         tmp.unlink()
-    done = set()
-    by_index = {b.index: b for b in cases.blocks}
+    done = {}
+    by_index = {b.index: b for b in plan.blocks}
     for path in out_dir.glob(PART_GLOB):
         meta = part_metadata(path)
         block = by_index.get(meta.get("block")) if meta else None
         valid = (
             block is not None
             and meta.get("fingerprint") == config.fingerprint
-            and meta.get("digest") == block.digest
+            and meta.get("digest") == digests[block.index]
             and meta.get("_num_rows") == block.n_cases
             and path.name == part_name(block.index)
         )
         if valid:
-            done.add(block.index)
+            done[block.index] = meta.get("status_counts", {})
         else:
             path.unlink()  # torn, foreign or stale: recomputed below
     if manifest is None:
-        write_json_atomic(new_manifest(config, cases.n_cases, len(cases.blocks)), out_dir / MANIFEST)
+        write_json_atomic(new_manifest(config, plan.n_cases, len(plan.blocks)), out_dir / MANIFEST)
     return done
-
-
-def _block_args(config: SweepConfig, cases: CaseSet, block, out_dir: Path):
-    rows = slice(block.start, block.stop)
-    return (
-        np.ascontiguousarray(cases.P[rows]), cases.settings[block.grid], list(cases.case_ids[rows]), block.index,
-        block.digest, cases.grid_names[block.grid], list(cases.grid_names), dict(config.classify), str(out_dir),
-        config.fingerprint,
-    )
 
 
 def _run_threads(args_list, workers, progress, results):
@@ -175,7 +184,11 @@ def _run_threads(args_list, workers, progress, results):
                 results.append(result)
                 progress.update(result["n"], result["failed"])
 
-    tasks = [dask.delayed(compute_block, pure=False)(*args) for args in args_list]
+    # traverse=False: dask would otherwise unpack the dataclasses field by field.
+    tasks = [
+        dask.delayed(compute_block, pure=False)(*(dask.delayed(a, traverse=False) for a in args))
+        for args in args_list
+    ]
     with _Report():
         dask.compute(*tasks, scheduler="threads", num_workers=workers)
 
@@ -195,14 +208,6 @@ def _run_distributed(args_list, scheduler, progress, results):
             client.close()
 
 
-def dataset_status_counts(out_dir: Path) -> tuple[int, dict]:
-    import pyarrow.parquet as pq
-
-    table = pq.read_table(out_dir, columns=["_status"])
-    values = table.column("_status").to_pylist()
-    return len(values), dict(Counter(values))
-
-
 def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force=False,
               progress=True, stream=None) -> SweepResult:
     """Run (or resume) a sweep and return its summary.
@@ -220,13 +225,14 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
         Start over in a folder that holds other results.
     """
     stream = stream or sys.stderr
-    cases = expand(config)
+    plan = Plan(config)
     out_dir = output_dir(config, out)
-    done = prepare_output(config, cases, out_dir, force)
-    pending = [b for b in cases.blocks if b.index not in done]
-    already = sum(b.n_cases for b in cases.blocks if b.index in done)
-    bar = Progress(cases.n_cases, already=already, stream=stream, enabled=progress)
-    args_list = [_block_args(config, cases, b, out_dir) for b in pending]
+    done = prepare_output(config, plan, out_dir, force)
+    pending = [b for b in plan.blocks if b.index not in done]
+    already = sum(b.n_cases for b in plan.blocks if b.index in done)
+    bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
+    args_list = [(config, b, str(out_dir)) for b in pending]
+    load_s = warm_up()
     results: list[dict] = []
     start = time.perf_counter()
     try:
@@ -239,29 +245,54 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
     finally:
         bar.close()
     wall = time.perf_counter() - start
-    n_rows, counts = dataset_status_counts(out_dir)
-    if n_rows != cases.n_cases:
-        raise RuntimeError(f"{out_dir} holds {n_rows} rows after the sweep, expected {cases.n_cases}")
+    # Counted from the parts' own summaries, not by reading the dataset back: that would
+    # make the memory a sweep needs grow with its size.
+    counts = Counter()
+    for part_counts in [*done.values(), *(r["status_counts"] for r in results)]:
+        counts.update(part_counts)
+    if len(done) + len(results) != len(plan.blocks) or sum(counts.values()) != plan.n_cases:
+        raise RuntimeError(f"{out_dir}: {len(done) + len(results)} of {len(plan.blocks)} blocks written")
+    counts = dict(counts)
     manifest = read_manifest(out_dir)
     manifest["finished_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     manifest["status_counts"] = counts
     write_json_atomic(manifest, out_dir / MANIFEST)
-    return SweepResult(out_dir, cases.n_cases, sum(r["n"] for r in results), len(done), counts, wall,
-                       sum(r["kernel_s"] for r in results))
+    return SweepResult(out_dir, plan.n_cases, sum(r["n"] for r in results), len(done), counts, wall,
+                       sum(r["kernel_s"] for r in results), load_s)
 
 
-def estimate(config: SweepConfig, workers: int, samples: int = 8) -> tuple[float, int]:
-    """Seconds the sweep should take on ``workers`` workers, from a few timed cases."""
-    cases = expand(config)
-    picks = np.unique(np.linspace(0, cases.n_cases - 1, min(samples, cases.n_cases)).astype(int))
+def warm_up() -> float:
+    """Compile (or load from the cache) the block kernel; return the seconds it took."""
+    from ..model.params import N_PARAMS
+    from ..integrator.settings import N_SETTINGS
+
+    t0 = time.perf_counter()
+    run_block(np.zeros((0, N_PARAMS)), np.zeros(N_SETTINGS), np.zeros((0, N_METRICS)),
+              np.zeros(0, dtype=np.int64), np.zeros(0))
+    return time.perf_counter() - t0
+
+
+def estimate(config: SweepConfig, workers: int, samples: int = 12) -> tuple[float, int]:
+    """Seconds the sweep should take on ``workers`` workers, from a few timed cases.
+
+    The cases are spread evenly over the sweep, so every grid and axis range is sampled;
+    the figure is rough where a few cases (rolling contact) cost far more than the rest.
+    """
+    plan = Plan(config)
+    picks = np.unique(np.linspace(0, plan.n_cases - 1, min(samples, plan.n_cases)).astype(int))
     out = np.zeros(N_METRICS)
     empty_t, empty_y = np.zeros(0), np.zeros((0, N_STATE))
-    run_case(cases.P[picks[0]], cases.settings[cases.grid_of_case[picks[0]]], out, 0.0, empty_t, empty_y)  # compile/load
-    t0 = time.perf_counter()
+    rows = []
     for i in picks:
-        run_case(cases.P[i], cases.settings[cases.grid_of_case[i]], out, 0.0, empty_t, empty_y)
-    per_case = (time.perf_counter() - t0) / len(picks)
-    return per_case * cases.n_cases / max(1, workers), len(picks)
+        block = next(b for b in plan.blocks if b.start <= i < b.stop)
+        P, _ = plan.block_cases(block)
+        rows.append((P[i - block.start], plan.settings[block.grid]))
+    run_case(rows[0][0], rows[0][1], out, 0.0, empty_t, empty_y)  # compile or load first
+    t0 = time.perf_counter()
+    for p, s in rows:
+        run_case(p, s, out, 0.0, empty_t, empty_y)
+    per_case = (time.perf_counter() - t0) / len(rows)
+    return per_case * plan.n_cases / max(1, workers), len(rows)
 
 
 def remove_results(out_dir: Path) -> None:
