@@ -262,13 +262,24 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
 
 
 def warm_up() -> float:
-    """Compile (or load from the cache) the block kernel; return the seconds it took."""
-    from ..model.params import N_PARAMS
+    """Start-up work done once per process; return the seconds it took.
+
+    Compiles (or loads from the cache) the block kernel, and builds and writes one empty
+    part in memory, which imports and initialises pyarrow's writer.  The sweep's clock
+    starts after this, so its wall time is the sweep's own.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     from ..integrator.settings import N_SETTINGS
+    from ..model.params import N_PARAMS
 
     t0 = time.perf_counter()
-    run_block(np.zeros((0, N_PARAMS)), np.zeros(N_SETTINGS), np.zeros((0, N_METRICS)),
-              np.zeros(0, dtype=np.int64), np.zeros(0))
+    P, OUT = np.zeros((0, N_PARAMS)), np.zeros((0, N_METRICS))
+    status, runtime = np.zeros(0, dtype=np.int64), np.zeros(0)
+    run_block(P, np.zeros(N_SETTINGS), OUT, status, runtime)
+    table = block_table(P, OUT, status, runtime, [], 0, "warm-up", ["warm-up"], {}, {})
+    pq.write_table(table, pa.BufferOutputStream())
     return time.perf_counter() - t0
 
 

@@ -1,0 +1,35 @@
+"""Analyse a friction map with pandas.
+
+    python examples/analyse_friction.py [results/friction]
+
+Prints the regime counts per friction coefficient, the smallest mu at which backward
+whirl appears for each (gap, speed) of the constant-speed grid, and the share of cases
+in contact.
+"""
+import sys
+
+import pandas as pd
+
+path = sys.argv[1] if len(sys.argv) > 1 else "results/friction"
+df = pd.read_parquet(path)
+print(f"{len(df)} cases from {path}; statuses: {df['_status'].value_counts().to_dict()}")
+
+print("\nregime counts per mu (all grids):")
+print(pd.crosstab(df["mu"].round(4), df["regime"]).to_string())
+
+cs = df[df["grid"] == "constant_speed"]
+backward = cs[cs["whirl_direction"] == "backward"]
+onset = (
+    backward.groupby(["gap_m", "speed_hz"], observed=True)["mu"].min()
+    .rename("mu_backward_onset")
+    .reset_index()
+)
+onset["gap_mm"] = onset.pop("gap_m") * 1e3
+print("\nsmallest mu with backward whirl, per gap (mm, rows) and speed (Hz, columns); blank: none up to the largest mu:")
+table = onset.pivot(index="gap_mm", columns="speed_hz", values="mu_backward_onset")
+table.columns = [f"{c:.2f}" for c in table.columns]
+print(table.to_string(na_rep=""))
+
+in_contact = (df["contact_regime"] != "no_contact").mean()
+print(f"\nshare of cases in contact in the analysis window: {in_contact:.1%}")
+print(f"share whose penetration exceeded the penalty model's validity (pen_exceeded): {df['pen_exceeded'].mean():.1%}")
