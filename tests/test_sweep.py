@@ -172,3 +172,12 @@ def test_dry_run_writes_nothing(tmp_path):
     assert "cases: 12" in proc.stdout and str(out) in proc.stdout and "estimated run time" in proc.stdout
     assert not out.exists()
     assert not (out / MANIFEST).exists()
+
+
+def test_the_pandas_example_runs_on_the_smoke_map(tmp_path):
+    run_sweep(load_config("sweeps/smoke.toml"), out=tmp_path / "smoke", workers=2, progress=False)
+    proc = subprocess.run([sys.executable, "examples/analyse_friction.py", str(tmp_path / "smoke")],
+                          capture_output=True, text=True, check=True)
+    assert "regime counts per mu" in proc.stdout
+    assert "smallest mu with backward whirl" in proc.stdout
+    assert "share of cases in contact" in proc.stdout
