@@ -1,0 +1,248 @@
+"""Figures from maps and single cases.  Each function takes a DataFrame (and an Axes where it
+draws one panel) and returns the Figure; none computes physics.
+
+Colours: one fixed colour per regime, so every map reads the same; failed and diverged
+cases are drawn in black and dark red with a cross, never hidden.
+"""
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display is needed or assumed
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.patches import Circle, Patch  # noqa: E402
+
+REGIME_COLOURS = {
+    "no_contact": "#d9d9d9",
+    "impacting": "#fdb863",
+    "forward_rub": "#1b9e77",
+    "backward_rolling": "#2166ac",
+    "backward_slipping": "#92c5de",
+    "diverged": "#67001f",
+    "failed": "#000000",
+}
+FAILED_REGIMES = ("diverged", "failed")
+
+# Units from the column-name suffixes, for axis labels and colour bars.
+_SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_hz", "Hz"), ("_mm", "mm"), ("_m", "m"), ("_n", "N"), ("_nm", "N m"),
+                 ("_j", "J"), ("_s", "s"))
+
+
+def label(column: str) -> str:
+    """'gap_m' -> 'gap (m)', 'whirl_ratio' -> 'whirl ratio'."""
+    for suffix, unit in _SUFFIX_UNITS:
+        if column.endswith(suffix):
+            return f"{column[: -len(suffix)].replace('_', ' ')} ({unit})"
+    return column.replace("_", " ")
+
+
+def _new_axes(ax):
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    return ax.figure, ax
+
+
+def _grid_image(df, x, y, values):
+    """Values on the (x, y) lattice of the map, as an image with cell edges."""
+    xs = np.sort(df[x].unique())
+    ys = np.sort(df[y].unique())
+    image = np.full((len(ys), len(xs)), np.nan)
+    ix = np.searchsorted(xs, df[x].to_numpy())
+    iy = np.searchsorted(ys, df[y].to_numpy())
+    image[iy, ix] = values
+    return xs, ys, image
+
+
+def _edges(v):
+    v = np.asarray(v, dtype=float)
+    if len(v) == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5]) if v[0] == 0 else np.array([v[0] * 0.9, v[0] * 1.1])
+    if np.all(v > 0) and v[-1] / v[0] > 5:  # log-spaced axes get geometric edges
+        mid = np.sqrt(v[1:] * v[:-1])
+        return np.concatenate([[v[0] ** 2 / mid[0]], mid, [v[-1] ** 2 / mid[-1]]])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+def _set_scale(ax, x, y, xs, ys):
+    for values, setter in ((xs, ax.set_xscale), (ys, ax.set_yscale)):
+        if len(values) > 1 and np.all(values > 0) and values[-1] / values[0] > 5:
+            setter("log")
+    ax.set_xlabel(label(x))
+    ax.set_ylabel(label(y))
+
+
+def _check_single_valued(df, x, y):
+    dup = df.duplicated([x, y])
+    if dup.any():
+        raise ValueError(
+            f"the map has several cases per ({x}, {y}) point: fix or facet the other axes first "
+            f"(for example df[df.gap_m == 0.0009])"
+        )
+
+
+def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | None = None):
+    """Regimes over two axes, one colour each; failed and diverged cases are crossed.
+
+    Parameters
+    ----------
+    df : DataFrame
+        One case per (x, y) point: filter or facet the other axes first.
+    x, y : str
+        Columns for the two axes (``"mu"``, ``"speed_hz"``, ``"gap_m"`` ...).
+    """
+    _check_single_valued(df, x, y)
+    fig, ax = _new_axes(ax)
+    names = list(REGIME_COLOURS)
+    codes = df["regime"].astype(str).map({n: i for i, n in enumerate(names)}).to_numpy(dtype=float)
+    xs, ys, image = _grid_image(df, x, y, codes)
+    cmap = ListedColormap(list(REGIME_COLOURS.values()))
+    ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, vmin=-0.5,
+                  vmax=len(names) - 0.5, shading="flat")
+    bad = df[df["regime"].astype(str).isin(FAILED_REGIMES)]
+    if len(bad):
+        ax.scatter(bad[x], bad[y], marker="x", color="white", s=25, linewidths=1.2, zorder=3)
+    _set_scale(ax, x, y, xs, ys)
+    if title:
+        ax.set_title(title, fontsize=10)
+    if legend:
+        present = [n for n in names if n in set(df["regime"].astype(str))]
+        handles = [Patch(facecolor=REGIME_COLOURS[n], edgecolor="0.4", label=n.replace("_", " ")) for n in present]
+        ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return fig
+
+
+def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str = "viridis"):
+    """A metric column as continuous colour over two axes, with a colour bar in its unit."""
+    _check_single_valued(df, x, y)
+    fig, ax = _new_axes(ax)
+    xs, ys, image = _grid_image(df, x, y, df[metric].to_numpy(dtype=float))
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, shading="flat")
+    fig.colorbar(mesh, ax=ax, label=label(metric))
+    _set_scale(ax, x, y, xs, ys)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
+    """One panel of ``plot`` (``regime_map`` or ``metric_map``) per value of ``facet``."""
+    values = np.sort(df[facet].unique())
+    nrows = math.ceil(len(values) / ncols)
+    fig, axes = plt.subplots(nrows, min(ncols, len(values)), figsize=(4.2 * min(ncols, len(values)) + 1.5, 3.4 * nrows),
+                             layout="constrained", squeeze=False)
+    for k, value in enumerate(values):
+        ax = axes.flat[k]
+        scale = 1e3 if facet.endswith("_m") else 1.0
+        name = facet[:-2] + " (mm)" if facet.endswith("_m") else label(facet)
+        last = k == len(values) - 1
+        extra = {"legend": last} if plot is regime_map else {}
+        plot(df[df[facet] == value], x, y, ax=ax, title=f"{name} = {value * scale:g}", **extra, **kwargs)
+    for ax in list(axes.flat)[len(values):]:
+        ax.set_visible(False)
+    return fig
+
+
+def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None):
+    """Amplitude against spin speed for several run-ups, with the critical speed marked.
+
+    Parameters
+    ----------
+    curves : DataFrame
+        Columns ``torque_scale``, ``speed_hz`` and ``r_m`` (one run-up per torque scale).
+    omega_c_hz : float
+    peaks : DataFrame, optional
+        Columns ``torque_scale``, ``peak_speed_hz``, ``peak_amp_m``: marked with a dot.
+    """
+    fig, ax = _new_axes(ax)
+    for scale, one in curves.groupby("torque_scale"):
+        ax.plot(one["speed_hz"] / omega_c_hz, one["r_m"] * 1e3, lw=0.8, label=f"{scale:.0%} torque")
+    if peaks is not None:
+        ax.plot(peaks["peak_speed_hz"] / omega_c_hz, peaks["peak_amp_m"] * 1e3, "ko", ms=4, label="first-passage peak")
+    ax.axvline(1.0, color="0.3", ls="--", lw=0.8)
+    ax.text(1.02, 0.97, r"$\omega_c$", transform=ax.get_xaxis_transform(), va="top")
+    ax.set_xlabel(f"spin speed / omega_c (omega_c = {omega_c_hz:.2f} Hz)")
+    ax.set_ylabel("R (mm)")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def orbit(traj, gap_m: float, ax=None, title: str | None = None, t_from: float = 0.0):
+    """The disk-centre orbit inside the ring's clearance circle (R = gap)."""
+    fig, ax = _new_axes(ax)
+    part = traj[traj["t_s"] >= t_from]
+    ax.plot(part["x_m"] * 1e3, part["y_m"] * 1e3, lw=0.4)
+    ax.add_patch(Circle((0, 0), gap_m * 1e3, fill=False, color="k", lw=1.0, ls="--"))
+    lim = max(gap_m * 1.2, float(np.nanmax(part["r_m"])) * 1.05) * 1e3
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = None):
+    """|FFT of x + iy| over positive (forward) and negative (backward) frequencies."""
+    fig, ax = _new_axes(ax)
+    part = traj[traj["t_s"] >= t_from]
+    t = part["t_s"].to_numpy()
+    z = (part["x_m"].to_numpy() + 1j * part["y_m"].to_numpy())
+    z = (z - z.mean()) * np.hanning(len(z))
+    dt = float(np.median(np.diff(t)))
+    spec = np.fft.fftshift(np.abs(np.fft.fft(z))) * 2 / len(z)
+    freq = np.fft.fftshift(np.fft.fftfreq(len(z), dt))
+    ax.plot(freq, spec * 1e3, lw=0.7)
+    ax.axvline(0, color="0.5", lw=0.5)
+    if max_hz:
+        ax.set_xlim(-max_hz, max_hz)
+    ax.set_xlabel("frequency (Hz): < 0 backward, > 0 forward")
+    ax.set_ylabel("|X + iY| (mm)")
+    return fig
+
+
+def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
+    """One case in detail: orbit, R, F_n, spin speed, whirl ratio over time, full spectrum.
+
+    Parameters
+    ----------
+    traj : DataFrame
+        A recorded trajectory (``engine.simulate(..., record=dt)``).
+    row : dict
+        The case's metrics (for the title and the analysis window).
+    gap_m : float
+    """
+    fig = plt.figure(figsize=(12, 7.5), layout="constrained")
+    grid = fig.add_gridspec(4, 3)
+    t_win = row.get("t_final_s", traj["t_s"].iloc[-1]) * row.get("window_start_fraction", 0.5)
+    orbit(traj, gap_m, ax=fig.add_subplot(grid[0:2, 0]), title="orbit (analysis window)", t_from=t_win)
+    t = traj["t_s"]
+    ax = fig.add_subplot(grid[0, 1:])
+    ax.plot(t, traj["r_m"] * 1e3, lw=0.6)
+    ax.axhline(gap_m * 1e3, color="k", ls="--", lw=0.8)
+    ax.set_ylabel("R (mm)")
+    ax = fig.add_subplot(grid[1, 1:], sharex=ax)
+    ax.plot(t, traj["fn_n"], lw=0.6, color="C3")
+    ax.set_ylabel("F_n (N)")
+    ax = fig.add_subplot(grid[2, 1:], sharex=ax)
+    ax.plot(t, traj["omega_rad_s"] / (2 * math.pi), lw=0.8, color="C2")
+    ax.set_ylabel("spin (Hz)")
+    ax = fig.add_subplot(grid[3, 1:], sharex=ax)
+    omega = traj["omega_rad_s"].to_numpy()
+    ratio = np.divide(traj["psi_dot_rad_s"].to_numpy(), omega, out=np.full(len(omega), np.nan), where=omega > 0)
+    window = max(1, len(ratio) // 200)  # a moving mean: psi' swings within one orbit of an impacting case
+    smooth = np.convolve(np.nan_to_num(ratio), np.ones(window) / window, mode="same")
+    ax.plot(t, smooth, lw=0.8, color="C4")
+    ax.axhline(0, color="0.5", lw=0.5)
+    ax.set_ylabel("psi'/Omega")
+    ax.set_xlabel("t (s)")
+    full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win)
+    fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
+                 f"{row.get('contact_regime')}, status {row.get('status')})")
+    return fig
