@@ -64,6 +64,111 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def _parse_assignments(items) -> dict:
+    """``["mu=0.2", "drive=motor"]`` -> {"mu": 0.2, "drive": "motor"}."""
+    given = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"parameters are given as name=value, got {item!r}")
+        try:
+            given[key] = float(value)
+        except ValueError:
+            given[key] = value
+    return given
+
+
+def _metric_table(row: dict) -> str:
+    from .metrics.classify import DERIVED
+    from .metrics.online import METRICS
+
+    units = {name: unit for name, unit, _ in (*METRICS, *DERIVED)}
+    lines = []
+    for key, value in row.items():
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        lines.append(f"  {key:<22} {text:>14}  {units.get(key, '')}")
+    return "\n".join(lines)
+
+
+def cmd_run(args) -> int:
+    import hashlib
+    from pathlib import Path
+
+    from .api import simulate
+    from .integrator.settings import SETTING_NAMES
+
+    try:
+        given = _parse_assignments(args.params)
+        thresholds = None
+        label = None
+        if args.case_id:
+            from .figures import case_from_sweep
+
+            params, settings = case_from_sweep(args.sweep, args.case_id)
+            label = settings.pop("_case_id")
+            thresholds = settings.pop("_classify") or None
+            given = {**params, **settings, **given}
+        kwargs = dict(given)
+        record = None
+        if args.plot:
+            record = args.record_dt
+        result = simulate(record=record, thresholds=thresholds, **kwargs)
+    except (ValueError, KeyError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    row, traj = result if record else (result, None)
+    title = f"case {label}" if label else "case " + " ".join(args.params) if args.params else "default case"
+    print(title)
+    print(_metric_table(row))
+    if traj is not None:
+        from .cases import resolve_params, resolve_settings
+        from .figures import write_case_figure
+
+        params = resolve_params({k: v for k, v in kwargs.items() if k not in SETTING_NAMES})
+        settings = resolve_settings({k: v for k, v in kwargs.items() if k in SETTING_NAMES})
+        name = label or hashlib.sha256(repr(sorted(kwargs.items())).encode()).hexdigest()[:12]
+        path = Path(args.out) / f"case_{name}"
+        figure_row = {**row, "window_start_fraction": settings["window_start_fraction"]}
+        written = write_case_figure(figure_row, traj, params["gap_m"], path, svg=args.svg)
+        print("figure: " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from pathlib import Path
+
+    import pandas as pd
+
+    from . import figures, plots
+
+    sweep = Path(args.sweep)
+    if not sweep.is_dir():
+        print(f"error: no sweep results at {sweep} (run `python -m engine sweep ...` first)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not args.x:
+        written = figures.standard_figures(sweep, svg=args.svg)
+    else:
+        df = pd.read_parquet(sweep)
+        if args.grid:
+            df = df[df["grid"] == args.grid]
+        for column in (args.x, args.y, args.facet, args.metric):
+            if column and column not in df.columns:
+                print(f"error: no column {column!r} in {sweep}", file=sys.stderr)
+                return EXIT_BAD_INPUT
+        kind = {"metric": args.metric} if args.metric else {}
+        draw = plots.metric_map if args.metric else plots.regime_map
+        try:
+            fig = plots.faceted(draw, df, args.x, args.y, args.facet, **kind) if args.facet else draw(df, args.x, args.y, **kind)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        name = "_".join(filter(None, ["map", args.grid, args.metric or "regimes", args.x, args.y, args.facet]))
+        written = figures._save(fig, sweep / "_figures" / name, args.svg)
+    for path in written:
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m engine", description="Regime maps of a rubbing overhung rotor.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -79,6 +184,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("run", help="simulate one case and print its metrics (and plot it)",
+                       description="Simulate one case. Parameters and run settings are name=value pairs "
+                                   "(mu=0.2 gap_mm=0.9 speed_hz=2.29 drive=motor t_end_s=5); anything not "
+                                   "given takes the paper's value. --case-id reruns one case of a sweep.")
+    p.add_argument("params", nargs="*", metavar="name=value")
+    p.add_argument("--case-id", help="rerun this case (an id or a prefix of >= 6 characters) of --sweep")
+    p.add_argument("--sweep", default=None, help="sweep folder holding --case-id (e.g. results/friction)")
+    p.add_argument("--plot", action="store_true", help="write the orbit, time series and full spectrum figure")
+    p.add_argument("--record-dt", type=float, default=2.5e-4, help="sampling interval of the plotted trajectory (s)")
+    p.add_argument("--out", default="results/cases", help="folder for the figure (default results/cases)")
+    p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("plot", help="draw a sweep's maps",
+                       description="Without --x/--y: the standard set (regime and metric maps of every grid, "
+                                   "run-up curves) in <sweep>/_figures/. With them: one map.")
+    p.add_argument("sweep", help="sweep folder, e.g. results/friction")
+    p.add_argument("--x", help="column across (e.g. mu)")
+    p.add_argument("--y", help="column up (e.g. speed_hz)")
+    p.add_argument("--facet", help="one panel per value of this column (e.g. gap_m)")
+    p.add_argument("--metric", help="colour by this metric column instead of the regime")
+    p.add_argument("--grid", help="only this sub-grid")
+    p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.set_defaults(func=cmd_plot)
     return parser
 
 

@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only: no display is needed or assumed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Circle, Patch  # noqa: E402
 
@@ -164,7 +165,7 @@ def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None):
     if peaks is not None:
         ax.plot(peaks["peak_speed_hz"] / omega_c_hz, peaks["peak_amp_m"] * 1e3, "ko", ms=4, label="first-passage peak")
     ax.axvline(1.0, color="0.3", ls="--", lw=0.8)
-    ax.text(1.02, 0.97, r"$\omega_c$", transform=ax.get_xaxis_transform(), va="top")
+    ax.text(1.02, 0.02, r"$\omega_c$", transform=ax.get_xaxis_transform(), va="bottom")
     ax.set_xlabel(f"spin speed / omega_c (omega_c = {omega_c_hz:.2f} Hz)")
     ax.set_ylabel("R (mm)")
     ax.legend(fontsize=8)
@@ -200,8 +201,9 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
     freq = np.fft.fftshift(np.fft.fftfreq(len(z), dt))
     ax.plot(freq, spec * 1e3, lw=0.7)
     ax.axvline(0, color="0.5", lw=0.5)
-    if max_hz:
-        ax.set_xlim(-max_hz, max_hz)
+    if max_hz is None:  # zoom on the content: twice the strongest line, at least 5 Hz
+        max_hz = min(float(freq.max()), max(5.0, 2.0 * abs(float(freq[np.argmax(spec)]))))
+    ax.set_xlim(-max_hz, max_hz)
     ax.set_xlabel("frequency (Hz): < 0 backward, > 0 forward")
     ax.set_ylabel("|X + iY| (mm)")
     return fig
@@ -236,8 +238,9 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     ax = fig.add_subplot(grid[3, 1:], sharex=ax)
     omega = traj["omega_rad_s"].to_numpy()
     ratio = np.divide(traj["psi_dot_rad_s"].to_numpy(), omega, out=np.full(len(omega), np.nan), where=omega > 0)
-    window = max(1, len(ratio) // 200)  # a moving mean: psi' swings within one orbit of an impacting case
-    smooth = np.convolve(np.nan_to_num(ratio), np.ones(window) / window, mode="same")
+    # A centred moving mean over 1/200 of the run: psi' swings within one orbit of an impacting case.
+    window = max(1, len(ratio) // 200)
+    smooth = pd.Series(ratio).rolling(window, center=True, min_periods=1).mean()
     ax.plot(t, smooth, lw=0.8, color="C4")
     ax.axhline(0, color="0.5", lw=0.5)
     ax.set_ylabel("psi'/Omega")

@@ -168,7 +168,11 @@ def load_config(path: str | Path) -> SweepConfig:
         If there is no such file.
     """
     path = Path(path)
-    text = path.read_text()
+    return parse_config(path.read_text(), path)
+
+
+def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
+    """Validate a config given as text; ``path`` names it in error messages."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -1,0 +1,140 @@
+"""The standard figure set of a sweep, and the single-case figure: the edge between the
+Parquet maps, the simulator and ``engine.plots``.
+
+``engine.plots`` draws; this module decides what to draw, runs the few simulations a figure
+needs (the run-up curves), and writes the files.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from . import plots
+from .api import simulate
+from .io.config import parse_config
+from .io.parquet import read_manifest
+
+METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n")
+
+
+def _save(fig, path: Path, svg: bool) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    written = [path.with_suffix(".png")]
+    fig.savefig(written[0], dpi=130)
+    if svg:
+        written.append(path.with_suffix(".svg"))
+        fig.savefig(written[-1])
+    plt.close(fig)
+    return written
+
+
+def _map_axes(grid_df: pd.DataFrame, drive: str) -> tuple[str, str, str | None]:
+    """(x, y, facet) for a grid: mu across, speed or torque up, faceted by the gap when it varies."""
+    varying = [c for c in ("mu", "speed_hz", "torque_scale", "gap_m") if grid_df[c].nunique() > 1]
+    y = "torque_scale" if drive == "motor" else "speed_hz"
+    x = "mu"
+    if x not in varying or y not in varying:
+        pair = [c for c in varying if c != "gap_m"] + (["gap_m"] if "gap_m" in varying else [])
+        if len(pair) < 2:
+            return "", "", None
+        x, y = pair[0], pair[1]
+    facet = "gap_m" if "gap_m" in varying and "gap_m" not in (x, y) else None
+    return x, y, facet
+
+
+def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None) -> list[Path]:
+    """Regime and metric maps of every grid, and run-up curves, under ``<sweep>/_figures/``."""
+    sweep_dir = Path(sweep_dir)
+    df = pd.read_parquet(sweep_dir)
+    out = sweep_dir / "_figures"
+    written: list[Path] = []
+    for grid_name, grid_df in df.groupby("grid", observed=True):
+        drive = str(grid_df["drive"].iloc[0])
+        x, y, facet = _map_axes(grid_df, drive)
+        if not x:
+            continue
+        others = [c for c in ("mu", "speed_hz", "torque_scale", "gap_m") if c not in (x, y, facet)]
+        for c in others:  # any further axis: keep its first value, and say so in the title
+            if grid_df[c].nunique() > 1:
+                grid_df = grid_df[grid_df[c] == grid_df[c].min()]
+        if facet:
+            fig = plots.faceted(plots.regime_map, grid_df, x, y, facet)
+        else:
+            fig = plots.regime_map(grid_df, x, y)
+        fig.suptitle(f"{sweep_dir.name}: {grid_name} ({drive}) regimes")
+        written += _save(fig, out / f"{grid_name}_regimes", svg)
+        for metric in METRICS_TO_MAP:
+            if facet:
+                fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric)
+            else:
+                fig = plots.metric_map(grid_df, x, y, metric)
+            fig.suptitle(f"{sweep_dir.name}: {grid_name} ({drive}) {metric}")
+            written += _save(fig, out / f"{grid_name}_{metric}", svg)
+    runups = df[df["drive"] == "motor"]
+    if len(runups):
+        scales = sorted(runups["torque_scale"].unique())
+        fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring")
+        written += _save(fig, out / "runup_curves", svg)
+    return written
+
+
+def runup_curves_data(scales, record_dt: float = 2e-3, **params) -> tuple[pd.DataFrame, pd.DataFrame, float]:
+    """Run-ups without the ring at each torque scale: (curves, peaks, omega_c_hz)."""
+    curves, peaks = [], []
+    omega_c = None
+    for scale in scales:
+        t_end = 6.0 if scale >= 0.5 else 20.0 if scale >= 0.05 else 60.0
+        row, traj = simulate(drive="motor", ring=0, torque_scale=scale, t_end_s=t_end, record=record_dt, **params)
+        omega_c = row["omega_c_hz"]
+        curves.append(pd.DataFrame({"torque_scale": scale, "speed_hz": traj["omega_rad_s"] / (2 * 3.141592653589793),
+                                    "r_m": traj["r_m"]}))
+        peaks.append({"torque_scale": scale, "peak_speed_hz": row["peak_speed_hz"], "peak_amp_m": row["peak_amp_m"],
+                      "peak_speed_ratio": row["peak_speed_ratio"]})
+    return pd.concat(curves, ignore_index=True), pd.DataFrame(peaks), omega_c
+
+
+def runup_figure(scales, title: str = "", **params):
+    curves, peaks, omega_c = runup_curves_data(scales, **params)
+    fig = plots.runup_curves(curves, omega_c, peaks=peaks)
+    fig.axes[0].set_xlim(0, max(6.0, 1.3 * peaks["peak_speed_ratio"].max()))
+    if title:
+        fig.axes[0].set_title(title, fontsize=10)
+    return fig
+
+
+def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
+    """(parameters, settings) of one case of a sweep, to run it again in detail.
+
+    Raises
+    ------
+    KeyError
+        If no case has that id (a prefix of at least 6 characters is enough).
+    """
+    import pyarrow.dataset as ds
+
+    from .integrator.settings import SETTING_NAMES
+    from .model.params import NAMES
+
+    if len(case_id) < 6:
+        raise KeyError(f"give at least 6 characters of the case id, got {case_id!r}")
+    dataset = ds.dataset(str(sweep_dir), format="parquet")
+    table = dataset.to_table(columns=["_case_id", "grid", *NAMES])
+    frame = table.to_pandas()
+    hits = frame[frame["_case_id"].str.startswith(case_id)]
+    if len(hits) != 1:
+        raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")
+    row = hits.iloc[0]
+    params = {name: (str(row[name]) if name in ("drive", "contact_model") else float(row[name])) for name in NAMES}
+    manifest = read_manifest(Path(sweep_dir))
+    config = parse_config(manifest["config_text"], manifest.get("config_path", "<manifest>"))
+    grid = next(g for g in config.grids if g.name == str(row["grid"]))
+    settings = {k: grid.solver[k] for k in SETTING_NAMES}
+    return params, {**settings, "_case_id": row["_case_id"], "_classify": config.classify}
+
+
+def write_case_figure(row: dict, traj: pd.DataFrame, gap_m: float, path: Path, svg: bool = False) -> list[Path]:
+    fig = plots.case_figure(traj, row, gap_m)
+    return _save(fig, path, svg)
