@@ -209,10 +209,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", help="only this sub-grid")
     p.add_argument("--svg", action="store_true", help="also write SVG")
     p.set_defaults(func=cmd_plot)
+
+    sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
+                   add_help=False)
     return parser
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "paper":  # its own options; see engine/paper.py
+        from .paper import main as paper_main
+
+        return paper_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     return args.func(args)

@@ -243,8 +243,8 @@ def _perf_counter() -> float:
 def derived_channels(rec_y, p, out):
     """Per-sample channels of a recorded trajectory, from the same kernels as the run.
 
-    ``out`` has shape (n, 6): R (m), psi' (rad/s), F_n (N), v_s (m/s), drive torque (N m)
-    and penetration (m).
+    ``out`` has shape (n, 7): R (m), psi' (rad/s), F_n (N), v_s (m/s), drive torque (N m),
+    penetration (m) and the power friction takes out of the rotor (W; < 0 puts energy in).
     """
     for k in range(rec_y.shape[0]):
         y = rec_y[k]
@@ -258,6 +258,7 @@ def derived_channels(rec_y, p, out):
         out[k, 3] = v_s
         out[k, 4] = drive_torque_from_contact(y, p, q_theta, q_phi)
         out[k, 5] = pen
+        out[k, 6] = power
 
 
-DERIVED_CHANNELS = ("r_m", "psi_dot_rad_s", "fn_n", "v_slip_m_s", "torque_nm", "pen_m")
+DERIVED_CHANNELS = ("r_m", "psi_dot_rad_s", "fn_n", "v_slip_m_s", "torque_nm", "pen_m", "friction_power_w")

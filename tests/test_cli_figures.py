@@ -1,0 +1,72 @@
+"""The run and plot commands, and the plot functions, on real output."""
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from engine import plots
+from engine.io.config import load_config
+from engine.sweep.run import run_sweep
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke") / "smoke"
+    run_sweep(load_config("sweeps/smoke.toml"), out=out, workers=2, progress=False)
+    return out
+
+
+def test_plot_command_writes_the_standard_set(smoke):
+    proc = subprocess.run([sys.executable, "-m", "engine", "plot", str(smoke)], capture_output=True, text=True, check=True)
+    written = proc.stdout.split()
+    assert any(p.endswith("constant_speed_regimes.png") for p in written)
+    assert any(p.endswith("runup_curves.png") for p in written)
+    assert all((smoke / "_figures").joinpath(p.split("/")[-1]).stat().st_size > 5000 for p in written)
+    assert len(pd.read_parquet(smoke)) == 12  # figures do not break reading the map back
+
+
+def test_plot_command_one_map_and_bad_column(smoke):
+    ok = subprocess.run([sys.executable, "-m", "engine", "plot", str(smoke), "--grid", "constant_speed", "--x", "mu",
+                         "--y", "speed_hz", "--facet", "gap_m", "--metric", "whirl_ratio", "--svg"],
+                        capture_output=True, text=True, check=True)
+    assert ok.stdout.strip().endswith(".svg")
+    bad = subprocess.run([sys.executable, "-m", "engine", "plot", str(smoke), "--x", "mu", "--y", "nonesuch"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "nonesuch" in bad.stderr
+
+
+def test_regime_map_shows_failed_cases_and_refuses_ambiguous_maps():
+    df = pd.DataFrame({"mu": [0.0, 0.1, 0.0, 0.1], "speed_hz": [1.0, 1.0, 2.0, 2.0],
+                       "regime": ["no_contact", "diverged", "impacting", "backward_rolling"]})
+    fig = plots.regime_map(df, "mu", "speed_hz")
+    ax = fig.axes[0]
+    assert len(ax.collections) == 2  # the mesh, and the crosses on the diverged case
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["no contact", "impacting", "backward rolling",
+                                                                    "diverged"]
+    with pytest.raises(ValueError, match="several cases"):
+        plots.regime_map(pd.concat([df, df]), "mu", "speed_hz")
+
+
+def test_run_command_prints_metrics_and_plots(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "engine", "run", "mu=0.3", "t_end_s=3", "--plot", "--out", str(tmp_path)],
+                          capture_output=True, text=True, check=True)
+    assert "regime" in proc.stdout and "whirl_ratio" in proc.stdout
+    assert list(tmp_path.glob("case_*.png"))
+
+
+def test_run_command_reruns_a_sweep_case(smoke):
+    df = pd.read_parquet(smoke)
+    row = df.iloc[5]
+    proc = subprocess.run([sys.executable, "-m", "engine", "run", "--case-id", row["_case_id"][:8], "--sweep", str(smoke)],
+                          capture_output=True, text=True, check=True)
+    assert row["_case_id"] in proc.stdout
+    regime_line = next(line for line in proc.stdout.splitlines() if line.strip().startswith("regime "))
+    assert regime_line.split()[1] == row["regime"]
+    amp_line = next(line for line in proc.stdout.splitlines() if line.strip().startswith("amp_max_m "))
+    assert float(amp_line.split()[1]) == pytest.approx(row["amp_max_m"], rel=1e-5)
+
+
+def test_run_command_rejects_bad_parameters():
+    proc = subprocess.run([sys.executable, "-m", "engine", "run", "gap_mm=-1"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "gap_mm" in proc.stderr and "-1" in proc.stderr
