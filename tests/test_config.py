@@ -3,6 +3,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 from engine.io.config import ConfigError, load_config, resolve_config_path
@@ -132,3 +133,48 @@ def test_shipped_configs_are_valid():
     names = {g.name for g in load_config("sweeps/friction.toml").grids}
     assert names == {g.name for g in load_config("sweeps/smoke.toml").grids} == {"constant_speed", "runup"}
     assert smoke.n_cases < 50
+
+
+INITIAL = GOOD.replace('[[grid]]\nname = "cs"', '''[initial.rolling_back]
+radius_mm = 1.7
+rolling = true
+[initial.forward]
+radius_mm = 0.95
+whirl_ratio = 1.0
+[[grid]]
+name = "cs"''', 1).replace("gap_mm = [0.9, 2.0]", 'gap_mm = [0.9, 2.0]\ninitial = ["rest", "rolling_back", "forward"]', 1)
+
+
+def test_initial_states_are_an_axis(tmp_path):
+    import math
+
+    config = load_config(write(tmp_path, INITIAL))
+    cases = expand(config)
+    assert cases.n_cases == 3 * 2 * 3 * 2 + 2
+    x0 = cases.P[:, NAMES.index("x0_m")]
+    vy0 = cases.P[:, NAMES.index("vy0_m_s")]
+    speed = cases.P[:, NAMES.index("speed_hz")]
+    # rest, rolling backward at 1.7 mm (psi' = -R_d Omega / R), forward synchronous at 0.95 mm
+    assert set(np.round(x0[:12] * 1e3, 6)) == {0.0, 1.7, 0.95}
+    rolling = np.isclose(x0, 1.7e-3)
+    np.testing.assert_allclose(vy0[rolling], -0.05 * 2 * math.pi * speed[rolling])
+    forward = np.isclose(x0, 0.95e-3)
+    np.testing.assert_allclose(vy0[forward], 0.95e-3 * 2 * math.pi * speed[forward])
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ("rolling = true", "rolling = true\nwhirl_ratio = 1.0", ["initial.rolling_back", "exactly one"]),
+        ("radius_mm = 1.7", "radius_mm = -1.7", ["initial.rolling_back.radius_mm", "-0.0017"]),
+        ("radius_mm = 1.7", "radius = 1.7", ["initial.rolling_back.radius", "unknown key"]),
+        ('initial = ["rest", "rolling_back", "forward"]', 'initial = ["rest", "sideways"]', ["grid[0].axes.initial", "sideways"]),
+        ("[initial.forward]", "[initial.rest]", ["initial.rest", "built in"]),
+    ],
+)
+def test_bad_initial_states(tmp_path, old, new, words):
+    assert old in INITIAL
+    with pytest.raises(ConfigError) as info:
+        load_config(write(tmp_path, INITIAL.replace(old, new, 1)))
+    for word in words:
+        assert word in str(info.value), str(info.value)

@@ -181,3 +181,32 @@ def test_the_pandas_example_runs_on_the_smoke_map(tmp_path):
     assert "regime counts per mu" in proc.stdout
     assert "smallest mu with backward whirl" in proc.stdout
     assert "share of cases in contact" in proc.stdout
+
+
+MULTISTABLE = """
+name = "multistable"
+block_size = 4
+[solver]
+t_end_s = 4.0
+[initial.rolling_back]
+radius_mm = 1.7
+rolling = true
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.02, 0.3]
+speed_hz = [2.29]
+initial = ["rest", "rolling_back"]
+"""
+
+
+def test_the_initial_state_decides_the_whirl_where_the_rotor_is_multistable(tmp_path):
+    config = config_file(tmp_path, MULTISTABLE, "multistable.toml")
+    run_sweep(config, out=tmp_path / "m", workers=2, progress=False)
+    df = pd.read_parquet(tmp_path / "m").set_index(["mu", "initial"])
+    # Low friction: from rest the disk bounces forward; started rolling backward it keeps rolling.
+    assert df.loc[(0.02, "rest"), "whirl_direction"] == "forward"
+    assert df.loc[(0.02, "rolling_back"), "regime"] == "backward_rolling"
+    # High friction: backward rolling either way.
+    assert df.loc[(0.3, "rest"), "regime"] == df.loc[(0.3, "rolling_back"), "regime"] == "backward_rolling"

@@ -45,7 +45,11 @@ from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS
 from ..model.params import DRIVES, ENUMS, NAMES
 
-TOP_KEYS = {"name", "description", "block_size", "output", "fixed", "solver", "classify", "grid"}
+TOP_KEYS = {"name", "description", "block_size", "output", "fixed", "solver", "classify", "grid", "initial",
+            "boundary", "hysteresis"}
+INITIAL_KEYS = {"radius_mm", "radius_m", "angle_deg", "whirl_ratio", "whirl_hz", "rolling"}
+INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s")
+REST = "rest"
 GRID_KEYS = {"name", "drive", "fixed", "solver", "axes"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
 
@@ -66,6 +70,33 @@ class Axis:
     key: str  # as written, e.g. "gap_mm"
     field: str  # the parameter, e.g. "gap_m"
     values: tuple  # as written (user units, or enum names)
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """A named start: the disk centre at ``radius_m`` (angle ``angle_deg``), whirling at
+    ``whirl_ratio`` x the spin speed, or at ``whirl_hz``, or rolling (psi' = -R_d Omega / R)."""
+
+    name: str
+    radius_m: float = 0.0
+    angle_deg: float = 0.0
+    whirl_ratio: float | None = None
+    whirl_hz: float | None = None
+    rolling: bool = False
+
+    def params(self, speed_hz: float, r_d_m: float) -> dict:
+        """x0_m, y0_m, vx0_m_s, vy0_m_s for a case spinning at ``speed_hz``."""
+        omega = 2.0 * math.pi * speed_hz
+        if self.rolling:
+            psi_dot = -r_d_m * omega / self.radius_m
+        elif self.whirl_hz is not None:
+            psi_dot = 2.0 * math.pi * self.whirl_hz
+        else:
+            psi_dot = (self.whirl_ratio or 0.0) * omega
+        a = math.radians(self.angle_deg)
+        r = self.radius_m
+        v = psi_dot * r
+        return {"x0_m": r * math.cos(a), "y0_m": r * math.sin(a), "vx0_m_s": -v * math.sin(a), "vy0_m_s": v * math.cos(a)}
 
 
 @dataclass(frozen=True)
@@ -92,6 +123,9 @@ class SweepConfig:
     classify: dict
     grids: tuple[Grid, ...]
     fingerprint: str = field(default="")
+    initial: dict = field(default_factory=dict)  # name -> InitialState
+    boundary: dict | None = None
+    hysteresis: dict | None = None
 
     @property
     def n_cases(self) -> int:
@@ -208,6 +242,34 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             _fail(path, f"classify.{key}", f"must be a finite number, got {value!r}")
 
+    initial = {REST: InitialState(REST)}
+    initial_raw = raw.get("initial", {})
+    _check_keys(path, "initial", initial_raw, set(initial_raw))
+    for iname, spec in initial_raw.items():
+        where = f"initial.{iname}"
+        if iname == REST:
+            _fail(path, where, "'rest' is built in (the paper's start) and cannot be redefined")
+        _check_keys(path, where, spec, INITIAL_KEYS)
+        numbers = {}
+        for key, value in spec.items():
+            if key == "rolling":
+                if not isinstance(value, bool):
+                    _fail(path, f"{where}.rolling", f"must be true or false, got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                _fail(path, f"{where}.{key}", f"must be a finite number, got {value!r}")
+            numbers[key] = float(value)
+        if ("radius_mm" in numbers) == ("radius_m" in numbers):
+            _fail(path, where, "give the start radius once, as radius_mm or radius_m")
+        radius = numbers.get("radius_m", numbers.get("radius_mm", 0.0) * 1e-3)
+        if radius <= 0:
+            _fail(path, f"{where}.radius_mm" if "radius_mm" in numbers else f"{where}.radius_m", f"must be > 0, got {radius!r}")
+        speeds = [k for k in ("whirl_ratio", "whirl_hz") if k in numbers] + (["rolling"] if spec.get("rolling") else [])
+        if len(speeds) != 1:
+            _fail(path, where, f"give exactly one of whirl_ratio, whirl_hz or rolling = true, got {speeds or 'none'}")
+        initial[iname] = InitialState(iname, radius, numbers.get("angle_deg", 0.0), numbers.get("whirl_ratio"),
+                                      numbers.get("whirl_hz"), bool(spec.get("rolling", False)))
+
     grids_raw = raw.get("grid")
     if not isinstance(grids_raw, list) or not grids_raw:
         _fail(path, "grid", "at least one [[grid]] table is needed")
@@ -247,6 +309,16 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
         fixed_fields = {canonical_name(k)[0]: k for k in merged_fixed}
         for key, spec in axes_raw.items():
             akey = f"{where}.axes.{key}"
+            if key == "initial":
+                if not isinstance(spec, list) or not spec or any(v not in initial for v in spec) or len(set(spec)) != len(spec):
+                    _fail(path, akey, f"must be a list of distinct initial-state names from {sorted(initial)}, got {spec!r}")
+                clash = [k for k in merged_fixed if canonical_name(k)[0] in INITIAL_FIELDS]
+                if clash:
+                    _fail(path, akey, f"sets the initial state, which {clash[0]!r} in fixed also sets")
+                if drive == "motor" and any(initial[v].whirl_ratio is not None or initial[v].rolling for v in spec if v != REST):
+                    _fail(path, akey, "a run-up starts at zero spin, so its initial whirl must be given as whirl_hz")
+                axes.append(Axis(key=key, field=key, values=tuple(spec)))
+                continue
             try:
                 fname, _ = canonical_name(key)
             except ValueError as exc:
@@ -273,7 +345,8 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     fingerprint = hashlib.sha256(canonical.encode()).hexdigest()[:16]
     return SweepConfig(
         path=str(path), text=text, name=name, description=description, block_size=block_size,
-        output=output, classify=dict(classify), grids=tuple(grids), fingerprint=fingerprint,
+        output=output, classify=dict(classify), grids=tuple(grids), fingerprint=fingerprint, initial=initial,
+        boundary=raw.get("boundary"), hysteresis=raw.get("hysteresis"),
     )
 
 

@@ -51,7 +51,8 @@ def _categorical(values, categories) -> pa.DictionaryArray:
     return pa.DictionaryArray.from_arrays(indices, pa.array(list(categories), type=pa.string()))
 
 
-def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata) -> pa.Table:
+def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata,
+                initial=None, initial_names=("rest",)) -> pa.Table:
     """One block's rows as an Arrow table with the dataset's schema.
 
     Parameters
@@ -70,12 +71,17 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         Classification thresholds.
     metadata : dict
         Key-value metadata for the part (JSON-encoded under ``rubmap``).
+    initial : sequence of str, optional
+        The initial-state name of each row (default: all ``rest``).
+    initial_names : sequence of str
+        Every initial-state name of the sweep, the categories of the ``initial`` column.
     """
     n = len(case_ids)
     cols: dict[str, pa.Array] = {
         "_case_id": pa.array(list(case_ids), type=pa.string()),
         "_block": pa.array(np.full(n, block, dtype=np.int32)),
         "grid": _categorical([grid_name] * n, grid_names),
+        "initial": _categorical(list(initial) if initial is not None else ["rest"] * n, initial_names),
     }
     for j, name in enumerate(NAMES):
         if name in _ENUM_COLUMNS:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..cases import param_vector, resolve_params, settings_vector
-from ..io.config import ConfigError, SweepConfig
+from ..io.config import REST, ConfigError, SweepConfig
 
 
 @dataclass(frozen=True)
@@ -63,14 +63,30 @@ class Plan:
         self.n_cases = start
 
     def grid_case(self, gi: int, row: int) -> dict:
-        """Parameters (user keys) of row ``row`` of grid ``gi``; the last axis varies fastest."""
+        """Parameters (user keys) of row ``row`` of grid ``gi``; the last axis varies fastest.
+
+        An ``initial`` axis value stays in the dict as the state's name; ``resolve_case``
+        turns it into the initial position and velocity.
+        """
         grid = self.config.grids[gi]
         shape = [len(a.values) for a in grid.axes]
         index = np.unravel_index(row, shape)
         return {**grid.fixed, "drive": grid.drive, **{a.key: a.values[i] for a, i in zip(grid.axes, index)}}
 
-    def block_cases(self, block: Block) -> tuple[np.ndarray, list[str]]:
-        """The parameter rows ``(n, N_PARAMS)`` and the case ids of one block.
+    def resolve_case(self, given: dict) -> tuple[np.ndarray, str]:
+        """Parameter vector and initial-state name of one case dict from ``grid_case``."""
+        given = dict(given)
+        name = given.pop("initial", REST)
+        params = resolve_params(given)
+        if name != REST:
+            start = self.config.initial[name].params(params["speed_hz"] if params["drive"] == 1.0 else 0.0,
+                                                     params["R_d_m"])
+            params = resolve_params({**given, **start})
+        return param_vector(params), name
+
+    def block_cases(self, block: Block, with_initial: bool = False):
+        """The parameter rows ``(n, N_PARAMS)`` and the case ids of one block (and, with
+        ``with_initial``, the initial-state name of each row).
 
         Raises
         ------
@@ -79,16 +95,19 @@ class Plan:
         """
         grid = self.config.grids[block.grid]
         s = self.settings[block.grid]
-        rows = []
+        rows, names = [], []
         for row in range(block.offset, block.offset + block.n_cases):
             given = self.grid_case(block.grid, row)
             try:
-                rows.append(param_vector(resolve_params(given)))
+                p, name = self.resolve_case(given)
             except ValueError as exc:
                 axes = {a.key: given[a.key] for a in grid.axes}
                 raise ConfigError(f"{self.config.path}: grid[{block.grid}] ({grid.name}) case {axes}: {exc}") from None
+            rows.append(p)
+            names.append(name)
         P = np.array(rows)
-        return P, [case_id(p, s) for p in P]
+        ids = [case_id(p, s) for p in P]
+        return (P, ids, names) if with_initial else (P, ids)
 
     def digests(self) -> list[str]:
         """Every block's digest, checking every case on the way (no case is kept)."""

@@ -85,7 +85,7 @@ def compute_block(config: SweepConfig, block, out_dir):
     alone, and a case that still raises becomes a row with status ``failed``.
     """
     plan = Plan(config)
-    P, case_ids = plan.block_cases(block)
+    P, case_ids, initial = plan.block_cases(block, with_initial=True)
     s = plan.settings[block.grid]
     grid_names = [g.name for g in config.grids]
     grid_name = grid_names[block.grid]
@@ -112,7 +112,8 @@ def compute_block(config: SweepConfig, block, out_dir):
     metadata = {"fingerprint": fingerprint, "block": block.index, "digest": digest, "engine_version": __version__,
                 "grid": grid_name, "n_cases": n, "status_counts": status_counts,
                 "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata)
+    table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
+                        initial=initial, initial_names=list(config.initial))
     write_atomic(table, Path(out_dir) / part_name(block.index))
     return {"block": block.index, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum()),
             "status_counts": status_counts}
