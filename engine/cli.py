@@ -169,6 +169,60 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_boundary(args) -> int:
+    from pathlib import Path
+
+    import pandas as pd
+
+    from . import figures, plots
+    from .io.config import ConfigError, load_config, resolve_config_path
+    from .sweep.boundary import BoundarySearch
+    from .sweep.run import SweepConflict
+
+    try:
+        config = load_config(resolve_config_path(args.config))
+        search = BoundarySearch(config, out=args.out, workers=args.workers, scheduler=args.scheduler,
+                                force=args.force, progress=not args.quiet)
+    except (ConfigError, FileNotFoundError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    spec = search.spec
+    print(f"boundary {config.name!r}: {search.n_outer} outer points, {spec.key} in [{spec.start:g}, {spec.stop:g}], "
+          f"coarse {spec.coarse}, tolerance {spec.tolerance:g}, predicate {spec.predicate!r} -> {search.out}",
+          file=sys.stderr)
+    try:
+        crossings, info = search.run()
+    except (SweepConflict, ConfigError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the cases computed so far are kept in {search.out}; rerun to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    with pd.option_context("display.width", 160, "display.max_rows", 200):
+        print(crossings.drop(columns=["axis", "predicate"]).to_string(index=False))
+    print(f"{len(crossings)} crossings from {info['cases']} cases ({info['computed']} computed now) in "
+          f"{info['wall_s']:.1f} s; a grid as fine as the tolerance would take {info['dense_equivalent']} cases "
+          f"({info['dense_equivalent'] / max(1, info['cases']):.1f}x more)")
+    axes = [a.key for a in search.grid.axes]
+    if len(crossings):
+        x = next((a for a in axes if a.startswith("speed")), axes[0])
+        by = next((a for a in axes if a != x), None)
+        fig = plots.boundary_curves(crossings, x, by)
+        written = figures._save(fig, Path(search.out) / "_figures" / "boundary", args.svg)
+        if args.over:
+            sweep_df = pd.read_parquet(args.over)
+            sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
+            y_col = "speed_hz" if x.startswith("speed") else x
+            facet_col = None
+            if by:
+                facet_col, _ = __import__("engine.cases", fromlist=["canonical_name"]).canonical_name(by)
+            fig = plots.boundary_over_map(sweep_df, crossings, spec.field, y_col, facet_col, facet_key=by)
+            written += figures._save(fig, Path(search.out) / "_figures" / "boundary_over_map", args.svg)
+        for path in written:
+            print(f"figure: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m engine", description="Regime maps of a rubbing overhung rotor.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -209,6 +263,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", help="only this sub-grid")
     p.add_argument("--svg", action="store_true", help="also write SVG")
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("boundary", help="find regime boundaries adaptively (coarse scan + bisection)",
+                       description="Search the [boundary] axis of a config for where the predicate changes, at "
+                                   "every point of its grid's axes. Resumable like a sweep.")
+    p.add_argument("config", help="TOML file with a [boundary] table; a bare name is looked up in sweeps/")
+    p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
+    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
+    p.add_argument("--over", metavar="SWEEP", help="also draw the boundary over this sweep's regime maps")
+    p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_boundary)
 
     sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
                    add_help=False)

@@ -249,3 +249,53 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
                  f"{row.get('contact_regime')}, status {row.get('status')})")
     return fig
+
+
+def boundary_curves(crossings, x: str, by: str | None = None, ax=None, axis_label: str | None = None):
+    """Boundary estimates (with their brackets as error bars) against an outer axis, one line per ``by``.
+
+    Parameters
+    ----------
+    crossings : DataFrame
+        A boundary search's ``crossings.parquet``: columns ``x``, ``by``, ``estimate``,
+        ``lower``, ``upper``, ``crossing``.
+    """
+    fig, ax = _new_axes(ax)
+    groups = crossings.groupby(by) if by else [(None, crossings)]
+    for value, group in groups:
+        for k, one in group.groupby("crossing"):
+            one = one.sort_values(x)
+            name = f"{label(by)} = {value:g}" if by else "boundary"
+            ax.errorbar(one[x], one["estimate"], yerr=[one["estimate"] - one["lower"], one["upper"] - one["estimate"]],
+                        marker="o", ms=3, lw=1, capsize=2, label=name if k == 0 else None)
+    values = np.sort(crossings[x].unique())
+    if len(values) > 1 and values[0] > 0 and values[-1] / values[0] > 5:
+        ax.set_xscale("log")
+    ax.set_xlabel(label(x))
+    ax.set_ylabel(axis_label or f"{crossings['axis'].iloc[0]} at the crossing")
+    ax.legend(fontsize=8)
+    return fig
+
+
+def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, facet_key: str | None = None):
+    """Regime maps of a sweep (``x`` across, ``y`` up, one panel per ``facet``) with the boundary drawn on.
+
+    ``crossings`` give the boundary along ``x`` (their ``estimate``) at each ``y``; ``facet_key`` is
+    the crossings' column holding the facet value in the units the sweep uses (e.g. ``gap_mm``
+    against a sweep's ``gap_m``: the values are matched after converting mm to m).
+    """
+    if facet is None:
+        fig = regime_map(sweep_df, x, y)
+        panels = [(fig.axes[0], crossings)]
+    else:
+        fig = faceted(regime_map, sweep_df, x, y, facet)
+        values = np.sort(sweep_df[facet].unique())
+        key = facet_key or facet
+        scale = 1e-3 if key.endswith("_mm") and facet.endswith("_m") else 1.0
+        panels = [(ax, crossings[np.isclose(crossings[key] * scale, v)]) for ax, v in zip(fig.axes, values)]
+    for ax, part in panels:
+        for _, one in part.groupby("crossing"):
+            one = one.sort_values(y)
+            ax.plot(one["estimate"], one[y], "w-", lw=2.2)
+            ax.plot(one["estimate"], one[y], "k.-", lw=1, ms=4)
+    return fig

@@ -1,0 +1,133 @@
+"""Boundary search: bisection on synthetic predicates, config checks, resume, and the physics."""
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from engine.io.config import ConfigError, load_config
+from engine.sweep import boundary as B
+
+
+def synthetic(crossings_by_outer):
+    """A predicate that is 'a' below the first crossing, 'b' between, 'a' above the second..."""
+
+    def value(outer, x):
+        return "ab"[int(np.searchsorted(crossings_by_outer[outer], x)) % 2]
+
+    def evaluate(points):
+        return [value(o, x) for o, x in points]
+
+    return evaluate
+
+
+def test_bisection_finds_single_and_double_crossings_to_the_tolerance():
+    truth = {0: [0.1234], 1: [0.05, 0.31], 2: []}
+    xs = np.linspace(0.0, 0.4, 9)
+    brackets, counts = B.search(3, xs, 1e-3, synthetic(truth))
+    found = {o: [(b.lo, b.hi) for b in brackets if b.outer == o] for o in truth}
+    for o, xs_true in truth.items():
+        assert len(found[o]) == len(xs_true)
+        for (lo, hi), x in zip(found[o], xs_true):
+            assert lo <= x <= hi and hi - lo <= 1e-3
+    # 9 coarse points, then ceil(log2(0.05 / 1e-3)) = 6 halvings per crossing.
+    assert counts == [9 + 6, 9 + 12, 9]
+
+
+def test_a_third_value_inside_a_bracket_splits_it():
+    def evaluate(points):
+        return ["a" if x < 0.2 else "b" if x < 0.2125 else "c" for _, x in points]
+
+    brackets, _ = B.search(1, [0.0, 0.4], 1e-3, evaluate)
+    assert [(b.p_lo, b.p_hi) for b in brackets] == [("a", "b"), ("b", "c")]
+    assert abs(brackets[0].hi - 0.2) <= 1e-3 and abs(brackets[1].hi - 0.2125) <= 1e-3
+
+
+CONFIG = """
+name = "bnd"
+[solver]
+t_end_s = 4.0
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+speed_hz = [2.29, 4.0]
+[boundary]
+axis = "mu"
+start = 0.0
+stop = 0.3
+coarse = 4
+tolerance = 0.02
+predicate = "backward"
+"""
+
+
+def write(tmp_path, text, name="bnd.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return load_config(path)
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ('axis = "mu"', 'axis = "speed_hz"', ["boundary.axis", "also a grid axis"]),
+        ('axis = "mu"', 'axis = "mew"', ["boundary.axis", "mew"]),
+        ("tolerance = 0.02", "tolerance = 0.5", ["boundary.tolerance", "0.5"]),
+        ("coarse = 4", "coarse = 1", ["boundary.coarse", "1"]),
+        ('predicate = "backward"', 'predicate = "sideways"', ["boundary.predicate", "sideways"]),
+        ("stop = 0.3", "stop = -0.3", ["boundary", "stop"]),
+        ("start = 0.0", "start = -0.2", ["boundary", "mu", "-0.2"]),
+        ("coarse = 4", "coarse = 4\nstep = 2", ["boundary.step", "unknown key"]),
+    ],
+)
+def test_bad_boundary_tables(tmp_path, old, new, words):
+    config = write(tmp_path, CONFIG.replace(old, new, 1))
+    with pytest.raises(ConfigError) as info:
+        B.boundary_spec(config)
+    for word in words:
+        assert word in str(info.value), str(info.value)
+
+
+def test_boundary_search_resumes_and_keeps_every_case(tmp_path, monkeypatch):
+    config = write(tmp_path, CONFIG)
+    out = tmp_path / "out"
+    reference, info = B.BoundarySearch(config, out=tmp_path / "ref", workers=2, progress=False).run()
+    assert len(reference) >= 1 and set(reference["below"]) | set(reference["above"]) >= {"backward"}
+
+    # Interrupt a second search after its second round, as a kill would.
+    search = B.BoundarySearch(config, out=out, workers=2, progress=False)
+    original = search._run
+    calls = []
+
+    def dying(P):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(len(P))
+        return original(P)
+
+    monkeypatch.setattr(search, "_run", dying)
+    with pytest.raises(KeyboardInterrupt):
+        search.run()
+    assert len(list((out / B.CASES_DIR).glob("part-*.parquet"))) == 2
+    resumed, info2 = B.BoundarySearch(config, out=out, workers=2, progress=False).run()
+    pd.testing.assert_frame_equal(resumed, reference)
+    assert info2["computed"] == info["computed"] - sum(calls)  # nothing done twice
+    cases = pd.read_parquet(out / B.CASES_DIR)
+    assert len(cases) == info["computed"] and cases["_case_id"].is_unique
+    assert len(pd.read_parquet(out)) == len(reference)  # reading the folder gives the crossings
+
+
+def test_boundary_agrees_with_a_dense_grid_within_its_spacing(tmp_path):
+    """The search's crossing lies where a dense scan of the same axis sees the change."""
+    from engine import simulate
+
+    config = write(tmp_path, CONFIG.replace("speed_hz = [2.29, 4.0]", "speed_hz = [2.29]"))
+    crossings, info = B.BoundarySearch(config, out=tmp_path / "b", workers=2, progress=False).run()
+    dense_mu = np.arange(0.0, 0.3001, 0.02)
+    backward = [simulate(mu=m, speed_hz=2.29, t_end_s=4.0)["whirl_direction"] == "backward" for m in dense_mu]
+    changes = [0.5 * (dense_mu[i] + dense_mu[i + 1]) for i in range(len(dense_mu) - 1) if backward[i] != backward[i + 1]]
+    assert len(crossings) == len(changes) >= 1
+    for est, dense in zip(sorted(crossings["estimate"]), changes):
+        assert abs(est - dense) <= 0.02  # one dense spacing
+    assert info["cases"] < len(dense_mu)
