@@ -208,11 +208,10 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     bench_core()
     if not args.no_sweep:
-        try:
-            from .sweep.bench import bench_sweep
-        except ImportError:
-            return
+        from .sweep.bench import bench_boundary, bench_sweep
+
         bench_sweep()
+        bench_boundary()
 
 
 if __name__ == "__main__":

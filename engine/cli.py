@@ -175,6 +175,7 @@ def cmd_boundary(args) -> int:
     import pandas as pd
 
     from . import figures, plots
+    from .cases import canonical_name
     from .io.config import ConfigError, load_config, resolve_config_path
     from .sweep.boundary import BoundarySearch
     from .sweep.run import SweepConflict
@@ -213,13 +214,38 @@ def cmd_boundary(args) -> int:
             sweep_df = pd.read_parquet(args.over)
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
             y_col = "speed_hz" if x.startswith("speed") else x
-            facet_col = None
-            if by:
-                facet_col, _ = __import__("engine.cases", fromlist=["canonical_name"]).canonical_name(by)
+            facet_col = canonical_name(by)[0] if by else None
             fig = plots.boundary_over_map(sweep_df, crossings, spec.field, y_col, facet_col, facet_key=by)
             written += figures._save(fig, Path(search.out) / "_figures" / "boundary_over_map", args.svg)
         for path in written:
             print(f"figure: {path}")
+    return 0
+
+
+def cmd_hysteresis(args) -> int:
+    import pandas as pd
+
+    from .io.config import ConfigError, load_config, resolve_config_path
+    from .sweep.hysteresis import run_hysteresis
+    from .sweep.run import SweepConflict
+
+    try:
+        config = load_config(resolve_config_path(args.config))
+        out, differ = run_hysteresis(config, out=args.out, workers=args.workers, force=args.force,
+                                     progress=not args.quiet)
+    except (ConfigError, FileNotFoundError, SweepConflict) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("\ninterrupted: finished chains are kept; rerun to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if len(differ):
+        print(f"the up and down branches differ at {len(differ)} points:")
+        with pd.option_context("display.width", 160, "display.max_rows", 500):
+            print(differ.to_string(index=False))
+    else:
+        print("the up and down branches agree everywhere")
+    print(f"-> {out}")
     return 0
 
 
@@ -276,6 +302,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--svg", action="store_true", help="also write SVG")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_boundary)
+
+    p = sub.add_parser("hysteresis", help="step the speed up then down, carrying each end state on",
+                       description="For every point of the grid's axes, run the [hysteresis] speed_hz steps up and "
+                                   "then down, each case starting where the previous one ended; report where the "
+                                   "branches differ.")
+    p.add_argument("config", help="TOML file with a [hysteresis] table; a bare name is looked up in sweeps/")
+    p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
+    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_hysteresis)
 
     sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
                    add_help=False)

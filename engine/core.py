@@ -39,6 +39,9 @@ from .model.params import (
     P_M_E,
     P_RING,
     P_SPEED_HZ,
+    P_PHI0_RAD,
+    P_PHIDOT0_RAD_S,
+    P_THETA0_RAD,
     P_VX0_M_S,
     P_VY0_M_S,
     P_X0_M,
@@ -54,15 +57,19 @@ initial_step = _rotor.initial_step
 
 @jit
 def initial_state(p, y):
-    """The state at t = 0: the given disk offset and velocity, at rest otherwise.
+    """The state at t = 0 from the initial-state parameters (all zero: the paper's rest).
 
-    In ``constant_speed`` mode theta' starts (and stays) at 2 pi speed_hz.
+    In ``constant_speed`` mode theta' starts (and stays) at 2 pi speed_hz; a run-up starts
+    with the motor at rest.
     """
     y[:] = 0.0
     y[0] = p[P_X0_M]
     y[1] = p[P_Y0_M]
+    y[2] = p[P_THETA0_RAD]
+    y[3] = p[P_PHI0_RAD]
     y[4] = p[P_VX0_M_S]
     y[5] = p[P_VY0_M_S]
+    y[7] = p[P_PHIDOT0_RAD_S]
     if p[P_DRIVE] == DRIVE_CONSTANT_SPEED:
         y[6] = 2.0 * math.pi * p[P_SPEED_HZ]
 

@@ -48,7 +48,7 @@ from ..model.params import DRIVES, ENUMS, NAMES
 TOP_KEYS = {"name", "description", "block_size", "output", "fixed", "solver", "classify", "grid", "initial",
             "boundary", "hysteresis"}
 INITIAL_KEYS = {"radius_mm", "radius_m", "angle_deg", "whirl_ratio", "whirl_hz", "rolling"}
-INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s")
+INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s", "theta0_rad", "phi0_rad", "phidot0_rad_s")
 REST = "rest"
 GRID_KEYS = {"name", "drive", "fixed", "solver", "axes"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}

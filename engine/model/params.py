@@ -53,6 +53,9 @@ FIELDS: tuple[Field, ...] = (
     Field("y0_m", 0.0, "m", "initial disk-centre y"),
     Field("vx0_m_s", 0.0, "m/s", "initial disk-centre x velocity"),
     Field("vy0_m_s", 0.0, "m/s", "initial disk-centre y velocity"),
+    Field("theta0_rad", 0.0, "rad", "initial motor angle (the unbalance's phase)"),
+    Field("phi0_rad", 0.0, "rad", "initial shaft torsion"),
+    Field("phidot0_rad_s", 0.0, "rad/s", "initial torsion rate"),
 )
 
 NAMES: tuple[str, ...] = tuple(f.name for f in FIELDS)

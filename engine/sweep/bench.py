@@ -65,5 +65,81 @@ def bench_sweep() -> None:
                   f"{r['n'] / r['wall_s']:.0f} cases/s")
 
 
+BOUNDARY = """
+name = "bench_boundary"
+[solver]
+t_end_s = 4.0
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+gap_mm = [0.9]
+speed_hz = [2.0, 3.0, 5.0, 8.0]
+[boundary]
+axis = "mu"
+start = 0.0
+stop = 0.4
+coarse = 5
+tolerance = 0.005
+predicate = "backward"
+"""
+
+DENSE = """
+name = "bench_dense"
+block_size = 16
+[solver]
+t_end_s = 4.0
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+gap_mm = [0.9]
+speed_hz = [2.0, 3.0, 5.0, 8.0]
+mu = { start = 0.0, stop = 0.4, num = 81 }
+"""
+
+
+def bench_boundary() -> None:
+    """The boundary search against the dense grid (spacing = its tolerance) it should reproduce."""
+    import time
+
+    import numpy as np
+    import pandas as pd
+
+    from ..io.config import load_config
+    from .boundary import BoundarySearch
+    from .run import run_sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "b.toml").write_text(textwrap.dedent(BOUNDARY))
+        (tmp / "d.toml").write_text(textwrap.dedent(DENSE))
+        t0 = time.perf_counter()
+        crossings, info = BoundarySearch(load_config(tmp / "b.toml"), out=tmp / "b", workers=2, progress=False).run()
+        t_boundary = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        dense = run_sweep(load_config(tmp / "d.toml"), out=tmp / "d", workers=2, progress=False)
+        t_dense = time.perf_counter() - t0
+        df = pd.read_parquet(tmp / "d")
+        worst, missing, extra = 0.0, 0, 0
+        for speed, one in df.sort_values("mu").groupby("speed_hz"):
+            back = (one["whirl_direction"] == "backward").to_numpy()
+            mu = one["mu"].to_numpy()
+            dense_x = [0.5 * (mu[i] + mu[i + 1]) for i in range(len(mu) - 1) if back[i] != back[i + 1]]
+            found = sorted(crossings.loc[np.isclose(crossings["speed_hz"], speed), "estimate"])
+            for x in found:
+                nearest = min((abs(x - d) for d in dense_x), default=np.inf)
+                worst = max(worst, nearest)
+            missing += max(0, len(dense_x) - len(found))
+            extra += max(0, len(found) - len(dense_x))
+        print(f"boundary search vs dense grid (gap 0.9 mm, 4 speeds, mu 0-0.4 at 0.005): "
+              f"{info['cases']} cases in {t_boundary:.1f} s against {dense.n_cases} in {t_dense:.1f} s "
+              f"({dense.n_cases / info['cases']:.1f}x fewer cases, {t_dense / t_boundary:.1f}x less time); "
+              f"{len(crossings)} crossings found, largest distance to a dense-grid crossing {worst:.4f}; "
+              f"dense-grid crossings without a match: {missing} (the search brackets only the changes "
+              f"its coarse scan sees), extra crossings: {extra}")
+
+
 if __name__ == "__main__":
     bench_sweep()
+    bench_boundary()

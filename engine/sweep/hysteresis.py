@@ -1,0 +1,171 @@
+"""Hysteresis in speed: step the spin speed up and then down, carrying each end state on.
+
+A slow run-up (or run-down) does not start every speed from rest: it arrives in whatever
+state the previous speed left it.  For every point of the grid's axes (a *chain*, say one
+(mu, gap)), this runs the ``[hysteresis] speed_hz`` steps upwards and then the same steps
+downwards, each case starting from the previous case's end state (position, velocity,
+torsion and the unbalance phase), and keeps both branches.  Where the branches settle in
+different regimes at the same speed, the rotor is multistable there.
+
+Chains are independent and run in parallel (one dask task each); each writes one Parquet
+part (the sweep schema plus ``branch`` and ``step``), so an interrupted run resumes chain
+by chain.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from ..core import run_case
+from ..integrator.settings import SETTING_NAMES
+from ..integrator.status import OK
+from ..io.config import ConfigError, SweepConfig
+from ..io.parquet import (
+    MANIFEST,
+    METADATA_KEY,
+    block_table,
+    new_manifest,
+    part_metadata,
+    read_manifest,
+    write_atomic,
+    write_json_atomic,
+)
+from ..metrics.online import N_METRICS
+from ..model.params import N_STATE, NAMES
+from .grid import Plan, case_id
+from .progress import Progress
+from .run import SweepConflict, default_workers, output_dir, warm_up
+
+CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
+_STATE_INDEX = (0, 1, 2, 3, 4, 5, 7)  # the state components the CARRIED parameters start
+
+
+def hysteresis_speeds(config: SweepConfig) -> np.ndarray:
+    """The validated upward speed steps of ``[hysteresis] speed_hz``."""
+    from ..io.config import _axis_values
+
+    raw = config.hysteresis
+    path = config.path
+    if not isinstance(raw, dict) or set(raw) != {"speed_hz"}:
+        raise ConfigError(f"{path}: hysteresis: needs exactly one key, speed_hz (a list or a range), got {raw!r}")
+    if len(config.grids) != 1 or config.grids[0].drive != "constant_speed":
+        raise ConfigError(f"{path}: grid: a hysteresis run takes exactly one constant_speed [[grid]]")
+    grid = config.grids[0]
+    if any(a.field == "speed_hz" for a in grid.axes) or "speed_hz" in grid.fixed:
+        raise ConfigError(f"{path}: grid: speed_hz is the hysteresis axis; remove it from the grid")
+    speeds = np.array(sorted(_axis_values(path, "hysteresis.speed_hz", raw["speed_hz"])), dtype=float)
+    if len(speeds) < 2 or speeds[0] <= 0:
+        raise ConfigError(f"{path}: hysteresis.speed_hz: needs at least two speeds > 0, got {list(speeds)!r}")
+    return speeds
+
+
+def run_chain(config: SweepConfig, chain: int, speeds, out_dir: str) -> dict:
+    """One chain, up then down, each case starting from the previous one's end state; writes its part."""
+    plan = Plan(config)
+    s = plan.settings[0]
+    t_end = float(s[SETTING_NAMES.index("t_end_s")])
+    base = plan.grid_case(0, chain)
+    steps = [("up", float(v)) for v in speeds] + [("down", float(v)) for v in speeds[::-1]]
+    rows, ids, branch, step, initial, statuses, runtimes, outs = [], [], [], [], [], [], [], []
+    carried = None
+    rec_t = np.zeros(2)
+    rec_y = np.zeros((2, N_STATE))
+    for k, (direction, speed) in enumerate(steps):
+        given = {**base, "speed_hz": speed}
+        if carried is not None:
+            given.pop("initial", None)
+            given.update(carried)
+        p, name = plan.resolve_case(given)
+        out = np.zeros(N_METRICS)
+        t0 = time.perf_counter()
+        status, n_rec = run_case(p, s, out, t_end, rec_t, rec_y)  # samples t = 0 and t = t_end
+        runtimes.append(time.perf_counter() - t0)
+        rows.append(p)
+        ids.append(case_id(p, s))
+        branch.append(direction)
+        step.append(k)
+        initial.append(name if carried is None else "carried")
+        statuses.append(status)
+        outs.append(out)
+        if status != OK or n_rec < 2:
+            carried = None  # a failed step cannot hand on a state: the next starts as the chain did
+            continue
+        end = rec_y[1]
+        carried = {name: float(end[i]) for name, i in zip(CARRIED, _STATE_INDEX)}
+        carried["theta0_rad"] = math.fmod(carried["theta0_rad"], 2.0 * math.pi)  # the phase is what matters
+    P, OUT = np.array(rows), np.array(outs)
+    status_arr = np.array(statuses, dtype=np.int64)
+    meta = {"fingerprint": config.fingerprint, "block": chain, "kind": "hysteresis-chain", "n_cases": len(steps)}
+    table = block_table(P, OUT, status_arr, np.array(runtimes), ids, chain, config.grids[0].name,
+                        [config.grids[0].name], config.classify, meta, initial=initial,
+                        initial_names=[*config.initial, "carried"])
+    table = table.append_column("branch", pa.array(branch).dictionary_encode())
+    table = table.append_column("step", pa.array(step, type=pa.int32()))
+    table = table.replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
+    write_atomic(table, Path(out_dir) / f"part-{chain:05d}.parquet")
+    return {"chain": chain, "n": len(steps), "failed": int(np.count_nonzero(status_arr))}
+
+
+def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, progress=True, stream=None):
+    """Run (or resume) every chain; return the folder and the differences between the branches."""
+    import dask
+    from dask.callbacks import Callback
+
+    speeds = hysteresis_speeds(config)
+    grid = config.grids[0]
+    out_dir = output_dir(config, out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    manifest = read_manifest(out_dir)
+    if manifest is not None and manifest.get("fingerprint") != config.fingerprint and not force:
+        raise SweepConflict(f"{out_dir} holds results of a different run; rerun with --force or another --out.")
+    if force:
+        for path in out_dir.glob("part-*.parquet"):
+            path.unlink()
+        manifest = None
+    if manifest is None:
+        manifest = new_manifest(config, grid.n_cases * 2 * len(speeds), grid.n_cases)
+        manifest["kind"] = "hysteresis"
+        write_json_atomic(manifest, out_dir / MANIFEST)
+    done = set()
+    for path in out_dir.glob("part-*.parquet"):
+        meta = part_metadata(path)
+        if meta and meta.get("fingerprint") == config.fingerprint and meta.get("_num_rows") == 2 * len(speeds):
+            done.add(meta["block"])
+        else:
+            path.unlink()
+    pending = [c for c in range(grid.n_cases) if c not in done]
+    bar = Progress(grid.n_cases * 2 * len(speeds), already=len(done) * 2 * len(speeds),
+                   stream=stream or sys.stderr, enabled=progress)
+
+    class _Report(Callback):
+        def _posttask(self, key, result, dsk, state, worker_id):
+            if isinstance(result, dict) and "chain" in result:
+                bar.update(result["n"], result["failed"])
+
+    warm_up()
+    cfg = dask.delayed(config, traverse=False)
+    tasks = [dask.delayed(run_chain, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), str(out_dir))
+             for c in pending]
+    with _Report():
+        dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
+    bar.close()
+    return out_dir, branch_differences(out_dir, [a.key for a in grid.axes])
+
+
+def branch_differences(out_dir, axes) -> "pandas.DataFrame":
+    """Speeds where the up and the down branch of a chain end in different regimes."""
+    import pandas as pd
+
+    df = pd.read_parquet(out_dir)
+    keys = [k for k in NAMES if k not in ("speed_hz", *CARRIED) and df[k].nunique() > 1]
+    up = df[df["branch"] == "up"].set_index([*keys, "speed_hz"])
+    down = df[df["branch"] == "down"].set_index([*keys, "speed_hz"])
+    both = up[["regime", "whirl_ratio"]].add_suffix("_up").join(down[["regime", "whirl_ratio"]].add_suffix("_down"))
+    differ = both[both["regime_up"].astype(str) != both["regime_down"].astype(str)]
+    return differ.reset_index()
