@@ -249,6 +249,17 @@ def cmd_hysteresis(args) -> int:
     return 0
 
 
+def _add_job_options(p, what: str, scheduler: bool = True) -> None:
+    """The options shared by the commands that run many cases: sweep, boundary, hysteresis."""
+    p.add_argument("config", help=f"TOML file{what}; a bare name is looked up in sweeps/")
+    p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
+    if scheduler:
+        p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
+    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m engine", description="Regime maps of a rubbing overhung rotor.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -256,13 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run a sweep config into a Parquet map",
                        description="Run a TOML sweep config into results/<name>/ (Parquet parts + manifest). "
                                    "An interrupted sweep resumes where it stopped when rerun.")
-    p.add_argument("config", help="TOML file; a bare name is looked up in sweeps/")
-    p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
-    p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
+    _add_job_options(p, "")
     p.add_argument("--dry-run", action="store_true", help="print the case count, a runtime estimate and the output path")
-    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("run", help="simulate one case and print its metrics (and plot it)",
@@ -293,25 +299,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("boundary", help="find regime boundaries adaptively (coarse scan + bisection)",
                        description="Search the [boundary] axis of a config for where the predicate changes, at "
                                    "every point of its grid's axes. Resumable like a sweep.")
-    p.add_argument("config", help="TOML file with a [boundary] table; a bare name is looked up in sweeps/")
-    p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
-    p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
-    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
+    _add_job_options(p, " with a [boundary] table")
     p.add_argument("--over", metavar="SWEEP", help="also draw the boundary over this sweep's regime maps")
     p.add_argument("--svg", action="store_true", help="also write SVG")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_boundary)
 
     p = sub.add_parser("hysteresis", help="step the speed up then down, carrying each end state on",
                        description="For every point of the grid's axes, run the [hysteresis] speed_hz steps up and "
                                    "then down, each case starting where the previous one ended; report where the "
                                    "branches differ.")
-    p.add_argument("config", help="TOML file with a [hysteresis] table; a bare name is looked up in sweeps/")
-    p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
-    p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
-    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
+    _add_job_options(p, " with a [hysteresis] table", scheduler=False)
     p.set_defaults(func=cmd_hysteresis)
 
     sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from ._jit import jit
-from .integrator.rkf45 import MIN_FACTOR, bind_rhs, error_norm, min_step, step_factor
+from .integrator.rkf45 import MIN_FACTOR, bind_rhs, error_norm, min_step, stage_arrays, step_factor
 from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
 from .integrator.settings import (
     S_ATOL_POS,
@@ -118,12 +118,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     y_stage = np.empty(n)
     y_err = np.empty(n)
     f_new = np.empty(n)
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
+    k1, k2, k3, k4, k5, k6 = stage_arrays(n)
     acc = np.empty(N_ACC)
     # theta grows without bound and is held through theta' and phi instead (see rkf45).
     atol = np.empty(n)

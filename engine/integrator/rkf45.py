@@ -115,6 +115,12 @@ def rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_
 
 
 @jit
+def stage_arrays(n):
+    """Six stage-derivative arrays of length n (separate arrays; see ``rkf45_step``)."""
+    return np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+
+
+@jit
 def error_norm(y, y_new, y_err, rtol, atol):
     """RMS of ``y_err / (atol + rtol max(|y|, |y_new|))`` over the components with finite atol."""
     total = 0.0
@@ -195,16 +201,9 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, fifth_order):
         The state at ``t_end``.
     """
     n = y0.shape[0]
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
+    k1, k2, k3, k4, k5, k6 = stage_arrays(n)
     y = y0.copy()
-    y_stage = np.empty(n)
-    y_new = np.empty(n)
-    y_err = np.empty(n)
+    y_stage, y_new, y_err = np.empty(n), np.empty(n), np.empty(n)
     h = (t_end - t0) / n_steps
     t = t0
     for _ in range(n_steps):
@@ -225,16 +224,9 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
         The rotor's own loop, with its metrics and status codes, is ``engine.core.run_case``.
     """
     n = y0.shape[0]
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    k5 = np.empty(n)
-    k6 = np.empty(n)
+    k1, k2, k3, k4, k5, k6 = stage_arrays(n)
     y = y0.copy()
-    y_stage = np.empty(n)
-    y_new = np.empty(n)
-    y_err = np.empty(n)
+    y_stage, y_new, y_err = np.empty(n), np.empty(n), np.empty(n)
     rhs(t0, y, p, k1)
     h = initial_step(t0, y, k1, p, rtol, atol, h_max, t_end - t0, y_stage, y_err)
     n_fev = 2
