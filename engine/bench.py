@@ -146,7 +146,7 @@ def bench_core() -> None:
               f"{'RK45 jit s':>11}{'ratio':>6}{'steps':>7}{'err eng m':>10}{'err RK45':>10}")
     print(f"solve_ivp(RK45) against the engine, rtol {RTOL}, atol {ATOL}, t_end {T_END} s.  'py': the RHS as Python")
     print("source (a user's own solve_ivp model); 'jit': the engine's compiled RHS called from Python for each")
-    print(f"evaluation.  Errors: largest |x|, |y| error against DOP853 at rtol 1e-12 at t_end (no contact) or")
+    print("evaluation.  Errors: largest |x|, |y| error against DOP853 at rtol 1e-12 at t_end (no contact) or")
     print(f"at {CONTACT_ERROR_HORIZON_S} s (contact: past the first impacts chaos, not accuracy, rules the error).")
     print(header)
     for name, given in BENCH_CASES.items():

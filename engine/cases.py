@@ -13,8 +13,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .integrator.settings import N_SETTINGS, SETTING_DEFAULTS, SETTING_NAMES
-from .model.params import DEFAULTS, ENUMS, N_PARAMS, NAMES, P_DRIVE, DRIVE_CONSTANT_SPEED
+from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
+from .model.params import DEFAULTS, DRIVE_CONSTANT_SPEED, ENUMS, NAMES
 
 DAMPING_RATIOS = ("zeta_b", "zeta_t")
 
@@ -114,10 +114,6 @@ def param_vector(params: Mapping[str, float]) -> np.ndarray:
     return np.array([params[name] for name in NAMES], dtype=np.float64)
 
 
-def params_from_vector(p: np.ndarray) -> dict[str, float]:
-    return {name: float(p[i]) for i, name in enumerate(NAMES)}
-
-
 def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
     """Full settings dict from user names, validated."""
     settings = dict(SETTING_DEFAULTS)
@@ -153,6 +149,3 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
 def settings_vector(settings: Mapping[str, float]) -> np.ndarray:
     return np.array([settings[name] for name in SETTING_NAMES], dtype=np.float64)
 
-
-assert len(NAMES) == N_PARAMS and len(SETTING_NAMES) == N_SETTINGS
-assert P_DRIVE == NAMES.index("drive")

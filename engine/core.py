@@ -26,7 +26,7 @@ from .integrator.settings import (
     S_RTOL,
     S_T_END_S,
 )
-from .metrics.online import N_ACC, N_METRICS, metrics_finalize, metrics_init, metrics_update
+from .metrics.online import N_ACC, metrics_finalize, metrics_init, metrics_update
 from .model.contact import contact_forces
 from .model.params import (
     DRIVE_CONSTANT_SPEED,

@@ -6,7 +6,6 @@ and by window statistics after.  Free motion and sustained rolling contact are
 reproducible and are compared pointwise throughout.
 """
 import numpy as np
-import pytest
 from scipy.integrate import solve_ivp
 
 import engine

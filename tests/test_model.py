@@ -7,7 +7,7 @@ import pytest
 import engine
 from engine.model.contact import contact_forces
 from engine.model.motor import NO_LOAD_SPEED, motor_torque
-from engine.model.params import P_DRIVE, DRIVES
+
 from engine.model.rhs import drive_torque, rhs
 
 

@@ -43,7 +43,7 @@ import numpy as np
 from ..cases import canonical_name, resolve_params, resolve_settings
 from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS
-from ..model.params import DRIVES, ENUMS, NAMES
+from ..model.params import DRIVES, ENUMS
 
 TOP_KEYS = {"name", "description", "block_size", "output", "fixed", "solver", "classify", "grid", "initial",
             "boundary", "hysteresis"}

@@ -172,11 +172,3 @@ def new_manifest(config, n_cases: int, n_blocks: int) -> dict:
             "labels": [*LABELS, "pen_exceeded"],
         },
     }
-
-
-def read_dataset(out_dir):
-    """The whole map as a pandas DataFrame, sorted by block and case order."""
-    import pandas as pd
-
-    df = pd.read_parquet(out_dir)
-    return df.reset_index(drop=True)

@@ -11,7 +11,6 @@ for, so the memory a sweep needs does not grow with its number of cases.
 from __future__ import annotations
 
 import hashlib
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -140,7 +139,3 @@ def expand(config: SweepConfig) -> CaseSet:
         grid_of_case=np.concatenate([np.full(b.n_cases, b.grid) for b in plan.blocks]),
         settings=np.array(plan.settings), case_ids=np.array(ids), blocks=plan.blocks,
     )
-
-
-def total_cases(config: SweepConfig) -> int:
-    return sum(math.prod(len(a.values) for a in g.axes) for g in config.grids)

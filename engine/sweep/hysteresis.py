@@ -155,10 +155,10 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     with _Report():
         dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
     bar.close()
-    return out_dir, branch_differences(out_dir, [a.key for a in grid.axes])
+    return out_dir, branch_differences(out_dir)
 
 
-def branch_differences(out_dir, axes) -> "pandas.DataFrame":
+def branch_differences(out_dir):
     """Speeds where the up and the down branch of a chain end in different regimes."""
     import pandas as pd
 

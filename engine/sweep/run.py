@@ -8,7 +8,6 @@ package installed and the output folder on a file system they share with this pr
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 import time
 from collections import Counter
@@ -305,7 +304,3 @@ def estimate(config: SweepConfig, workers: int, samples: int = 12) -> tuple[floa
         run_case(p, s, out, 0.0, empty_t, empty_y)
     per_case = (time.perf_counter() - t0) / len(rows)
     return per_case * plan.n_cases / max(1, workers), len(rows)
-
-
-def remove_results(out_dir: Path) -> None:
-    shutil.rmtree(out_dir, ignore_errors=True)
