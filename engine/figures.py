@@ -50,6 +50,8 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
     sweep_dir = Path(sweep_dir)
     df = pd.read_parquet(sweep_dir)
     out = sweep_dir / "_figures"
+    if "branch" in df.columns:  # a hysteresis run: both branches side by side
+        return hysteresis_figures(df, out, sweep_dir.name, svg)
     written: list[Path] = []
     for grid_name, grid_df in df.groupby("grid", observed=True):
         drive = str(grid_df["drive"].iloc[0])
@@ -78,6 +80,28 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
         scales = sorted(runups["torque_scale"].unique())
         fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring")
         written += _save(fig, out / "runup_curves", svg)
+    return written
+
+
+def hysteresis_figures(df: pd.DataFrame, out: Path, name: str, svg: bool) -> list[Path]:
+    """Regime maps of the up and the down branch of a hysteresis run, speed across, one row per
+    other varying parameter value (for example mu), one figure per gap."""
+    import matplotlib.pyplot as plt
+
+    others = [c for c in ("mu", "gap_m", "torque_scale") if df[c].nunique() > 1]
+    y = others[0] if others else "mu"
+    written = []
+    groups = df.groupby("gap_m") if "gap_m" in others and y != "gap_m" else [(None, df)]
+    for gap, part in groups:
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), layout="constrained", sharey=True)
+        for ax, branch in zip(axes, ("up", "down")):
+            one = part[part["branch"] == branch]
+            plots.regime_map(one, "speed_hz", y, ax=ax, legend=False,
+                             title=f"{branch}: speed stepped {'up' if branch == 'up' else 'down'}")
+        plots.regime_legend(axes[-1], part["regime"])
+        suffix = f"_gap{gap * 1e3:g}mm" if gap is not None else ""
+        fig.suptitle(f"{name}: hysteresis" + (f", gap {gap * 1e3:g} mm" if gap is not None else ""))
+        written += _save(fig, out / f"hysteresis_regimes{suffix}", svg)
     return written
 
 

@@ -111,10 +111,16 @@ def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | No
     if title:
         ax.set_title(title, fontsize=10)
     if legend:
-        present = [n for n in names if n in set(df["regime"].astype(str))]
-        handles = [Patch(facecolor=REGIME_COLOURS[n], edgecolor="0.4", label=n.replace("_", " ")) for n in present]
-        ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        regime_legend(ax, df["regime"])
     return fig
+
+
+def regime_legend(ax, regimes) -> None:
+    """A legend of the regimes that occur in ``regimes``, in the fixed order, right of ``ax``."""
+    present = set(map(str, regimes))
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=n.replace("_", " "))
+               for n, c in REGIME_COLOURS.items() if n in present]
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str = "viridis"):

@@ -68,3 +68,11 @@ def test_bad_hysteresis_tables(tmp_path):
         run_hysteresis(write(tmp_path, CONFIG.replace("mu = [0.02]", "mu = [0.02]\nspeed_hz = [1.0]")), out=tmp_path / "o")
     with pytest.raises(ConfigError, match="hysteresis.speed_hz"):
         run_hysteresis(write(tmp_path, CONFIG.replace("speed_hz = [2.29, 3.0, 4.5]", "speed_hz = []")), out=tmp_path / "o")
+
+
+def test_plot_shows_both_branches(chain, tmp_path):
+    from engine.figures import hysteresis_figures
+
+    df, _ = chain
+    written = hysteresis_figures(df, tmp_path, "hyst", svg=False)
+    assert len(written) == 1 and written[0].stat().st_size > 10_000

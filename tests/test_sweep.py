@@ -64,19 +64,22 @@ def test_smoke_sweep_output(tmp_path):
     manifest = read_manifest(tmp_path / "smoke")
     assert manifest["n_cases"] == config.n_cases and manifest["fingerprint"] == config.fingerprint
     assert "mu" in manifest["config_text"] and manifest["status_counts"] == {"ok": config.n_cases}
-    meta = pq.read_metadata(next((tmp_path / "smoke").glob("part-*.parquet"))).metadata
-    assert b"rubmap" in meta
+    import json
+
+    meta = json.loads(pq.read_metadata(next((tmp_path / "smoke").glob("part-*.parquet"))).metadata[b"rubmap"])
+    assert meta["fingerprint"] == config.fingerprint and meta["config_text"] == config.text
+    assert meta["engine_version"] and meta["written_utc"] and meta["sweep_cases"] == config.n_cases
 
 
 def test_results_do_not_depend_on_the_worker_count_or_scheduler(tmp_path):
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     config = config_file(tmp_path)
     one = run_sweep(config, out=tmp_path / "w1", workers=1, progress=False)
     two = run_sweep(config, out=tmp_path / "w2", workers=2, progress=False)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        with Client(cluster) as client:
-            dist = run_sweep(config, out=tmp_path / "dist", scheduler=client, progress=False)
+        # The address string, as --scheduler tcp://host:port passes it.
+        dist = run_sweep(config, out=tmp_path / "dist", scheduler=cluster.scheduler_address, progress=False)
     assert one.n_computed == two.n_computed == dist.n_computed == config.n_cases
     a, b, c = (comparable(pd.read_parquet(tmp_path / d)) for d in ("w1", "w2", "dist"))
     pd.testing.assert_frame_equal(a, b)

@@ -108,8 +108,11 @@ def compute_block(config: SweepConfig, block, out_dir):
             runtime[i] = time.perf_counter() - t0
     counts = np.bincount(status, minlength=len(STATUS_NAMES))
     status_counts = {STATUS_NAMES[i]: int(c) for i, c in enumerate(counts) if c}
+    # Each part describes itself as the manifest does the dataset, so a part copied out alone
+    # still says which sweep, config and engine it came from.
     metadata = {"fingerprint": fingerprint, "block": block.index, "digest": digest, "engine_version": __version__,
-                "grid": grid_name, "n_cases": n, "status_counts": status_counts,
+                "sweep": config.name, "grid": grid_name, "n_cases": n, "sweep_cases": plan.n_cases,
+                "status_counts": status_counts, "config_text": config.text,
                 "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
                         initial=initial, initial_names=list(config.initial))
