@@ -163,7 +163,7 @@ def cmd_plot(args) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_BAD_INPUT
         name = "_".join(filter(None, ["map", args.grid, args.metric or "regimes", args.x, args.y, args.facet]))
-        written = figures._save(fig, sweep / "_figures" / name, args.svg)
+        written = figures.save_figure(fig, sweep / "_figures" / name, args.svg)
     for path in written:
         print(path)
     return 0
@@ -209,14 +209,14 @@ def cmd_boundary(args) -> int:
         x = next((a for a in axes if a.startswith("speed")), axes[0])
         by = next((a for a in axes if a != x), None)
         fig = plots.boundary_curves(crossings, x, by)
-        written = figures._save(fig, Path(search.out) / "_figures" / "boundary", args.svg)
+        written = figures.save_figure(fig, Path(search.out) / "_figures" / "boundary", args.svg)
         if args.over:
             sweep_df = pd.read_parquet(args.over)
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
             y_col = "speed_hz" if x.startswith("speed") else x
             facet_col = canonical_name(by)[0] if by else None
             fig = plots.boundary_over_map(sweep_df, crossings, spec.field, y_col, facet_col, facet_key=by)
-            written += figures._save(fig, Path(search.out) / "_figures" / "boundary_over_map", args.svg)
+            written += figures.save_figure(fig, Path(search.out) / "_figures" / "boundary_over_map", args.svg)
         for path in written:
             print(f"figure: {path}")
     return 0

@@ -18,7 +18,8 @@ from .io.parquet import read_manifest
 METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n")
 
 
-def _save(fig, path: Path, svg: bool) -> list[Path]:
+def save_figure(fig, path: Path, svg: bool) -> list[Path]:
+    """Write ``fig`` as ``path``.png (and .svg), close it, and return the files written."""
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -67,19 +68,19 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
         else:
             fig = plots.regime_map(grid_df, x, y)
         fig.suptitle(f"{sweep_dir.name}: {grid_name} ({drive}) regimes")
-        written += _save(fig, out / f"{grid_name}_regimes", svg)
+        written += save_figure(fig, out / f"{grid_name}_regimes", svg)
         for metric in METRICS_TO_MAP:
             if facet:
                 fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric)
             else:
                 fig = plots.metric_map(grid_df, x, y, metric)
             fig.suptitle(f"{sweep_dir.name}: {grid_name} ({drive}) {metric}")
-            written += _save(fig, out / f"{grid_name}_{metric}", svg)
+            written += save_figure(fig, out / f"{grid_name}_{metric}", svg)
     runups = df[df["drive"] == "motor"]
     if len(runups):
         scales = sorted(runups["torque_scale"].unique())
         fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring")
-        written += _save(fig, out / "runup_curves", svg)
+        written += save_figure(fig, out / "runup_curves", svg)
     return written
 
 
@@ -101,7 +102,7 @@ def hysteresis_figures(df: pd.DataFrame, out: Path, name: str, svg: bool) -> lis
         plots.regime_legend(axes[-1], part["regime"])
         suffix = f"_gap{gap * 1e3:g}mm" if gap is not None else ""
         fig.suptitle(f"{name}: hysteresis" + (f", gap {gap * 1e3:g} mm" if gap is not None else ""))
-        written += _save(fig, out / f"hysteresis_regimes{suffix}", svg)
+        written += save_figure(fig, out / f"hysteresis_regimes{suffix}", svg)
     return written
 
 
@@ -161,4 +162,4 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
 
 def write_case_figure(row: dict, traj: pd.DataFrame, gap_m: float, path: Path, svg: bool = False) -> list[Path]:
     fig = plots.case_figure(traj, row, gap_m)
-    return _save(fig, path, svg)
+    return save_figure(fig, path, svg)

@@ -145,7 +145,7 @@ def _figure_spectra(cases: list[Case], path: Path) -> None:
 
 def write_report(out: Path, reduced: bool = False) -> Path:
     """Run everything and write ``report.md`` and its figures into ``out``."""
-    from .figures import _save, runup_figure, runup_curves_data
+    from .figures import runup_curves_data, runup_figure, save_figure
 
     out.mkdir(parents=True, exist_ok=True)
     lines = ["# The paper, reproduced", "",
@@ -157,7 +157,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     scales = (0.01, 0.1, 1.0)
     _, peaks, omega_c = runup_curves_data(scales)
     fig = runup_figure(scales, title="Fig. 5: run-up without the ring")
-    _save(fig, out / "fig5_runup", svg=False)
+    save_figure(fig, out / "fig5_runup", svg=False)
     paper_peaks = {0.01: 1.16, 0.1: 1.53, 1.0: 3.10}
     rows = []
     for _, p in peaks.iterrows():
