@@ -24,3 +24,28 @@ def test_readme_documents_every_metric_column(name):
 
 def test_readme_shows_the_two_commands():
     assert "make sweep CONFIG=friction.toml" in README and "make test" in README
+
+
+def _blocks(language):
+    import re
+
+    return re.findall(r"```" + language + r"\n(.*?)```", README, flags=re.S)
+
+
+def test_the_readme_config_example_is_valid(tmp_path):
+    from engine.io.config import load_config
+    from engine.sweep.grid import Plan
+
+    sweep = next(b for b in _blocks("toml") if "[[grid]]" in b and "name =" in b)
+    path = tmp_path / "readme.toml"
+    path.write_text(sweep.replace('description = "..."', 'description = "from the README"'))
+    plan = Plan(load_config(path))
+    assert plan.n_cases == 17 * 3 * 16
+    plan.digests()  # every case checks out
+
+
+def test_the_readme_python_example_runs():
+    code = next(b for b in _blocks("python") if "engine.simulate" in b)
+    namespace = {}
+    exec(code, namespace)
+    assert namespace["row"]["regime"] == "impacting"  # the second call's case: mu 0.01 at 2.29 Hz
