@@ -207,15 +207,17 @@ def cmd_boundary(args) -> int:
     axes = [a.key for a in search.grid.axes]
     if len(crossings):
         x = next((a for a in axes if a.startswith("speed")), axes[0])
-        by = next((a for a in axes if a != x), None)
-        fig = plots.boundary_curves(crossings, x, by)
+        others = [a for a in axes if a != x]
+        by = next((a for a in others if a != "initial"), None)
+        fig = plots.boundary_curves(crossings, x, others)
         written = figures.save_figure(fig, Path(search.out) / "_figures" / "boundary", args.svg)
         if args.over:
             sweep_df = pd.read_parquet(args.over)
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
             y_col = "speed_hz" if x.startswith("speed") else x
             facet_col = canonical_name(by)[0] if by else None
-            fig = plots.boundary_over_map(sweep_df, crossings, spec.field, y_col, facet_col, facet_key=by)
+            shown = crossings[crossings["initial"] == "rest"] if "initial" in crossings else crossings
+            fig = plots.boundary_over_map(sweep_df, shown, spec.field, y_col, facet_col, facet_key=by)
             written += figures.save_figure(fig, Path(search.out) / "_figures" / "boundary_over_map", args.svg)
         for path in written:
             print(f"figure: {path}")

@@ -257,21 +257,26 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     return fig
 
 
-def boundary_curves(crossings, x: str, by: str | None = None, ax=None, axis_label: str | None = None):
-    """Boundary estimates (with their brackets as error bars) against an outer axis, one line per ``by``.
+def boundary_curves(crossings, x: str, by=None, ax=None, axis_label: str | None = None):
+    """Boundary estimates (with their brackets as error bars) against an outer axis, one line per
+    value of ``by`` (a column or a list of columns, e.g. ``["gap_mm", "initial"]``, so that the
+    boundaries from different starts, or branches, are drawn side by side).
 
     Parameters
     ----------
     crossings : DataFrame
-        A boundary search's ``crossings.parquet``: columns ``x``, ``by``, ``estimate``,
-        ``lower``, ``upper``, ``crossing``.
+        A boundary search's ``crossings.parquet``: columns ``x``, the ``by`` columns,
+        ``estimate``, ``lower``, ``upper``, ``crossing``.
     """
     fig, ax = _new_axes(ax)
-    groups = crossings.groupby(by) if by else [(None, crossings)]
+    by = [by] if isinstance(by, str) else list(by or [])
+    groups = crossings.groupby(by) if by else [((), crossings)]
     for value, group in groups:
+        value = value if isinstance(value, tuple) else (value,)
+        name = ", ".join(f"{label(b)} = {v:g}" if isinstance(v, (int, float)) else f"{b} = {v}"
+                         for b, v in zip(by, value)) or "boundary"
         for k, one in group.groupby("crossing"):
             one = one.sort_values(x)
-            name = f"{label(by)} = {value:g}" if by else "boundary"
             ax.errorbar(one[x], one["estimate"], yerr=[one["estimate"] - one["lower"], one["upper"] - one["estimate"]],
                         marker="o", ms=3, lw=1, capsize=2, label=name if k == 0 else None)
     values = np.sort(crossings[x].unique())

@@ -131,3 +131,15 @@ def test_boundary_agrees_with_a_dense_grid_within_its_spacing(tmp_path):
     for est, dense in zip(sorted(crossings["estimate"]), changes):
         assert abs(est - dense) <= 0.02  # one dense spacing
     assert info["cases"] < len(dense_mu)
+
+
+def test_boundaries_from_two_starts_are_drawn_side_by_side(tmp_path):
+    from engine import plots
+
+    crossings = pd.DataFrame({
+        "gap_mm": [0.9] * 4, "speed_hz": [2.0, 4.0, 2.0, 4.0], "initial": ["rest", "rest", "rolling", "rolling"],
+        "crossing": [0] * 4, "axis": ["mu"] * 4, "lower": [0.1, 0.05, 0.01, 0.01], "upper": [0.11, 0.06, 0.02, 0.02],
+        "estimate": [0.105, 0.055, 0.015, 0.015]})
+    fig = plots.boundary_curves(crossings, "speed_hz", ["gap_mm", "initial"])
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["gap (mm) = 0.9, initial = rest", "gap (mm) = 0.9, initial = rolling"]
