@@ -12,7 +12,7 @@ import warnings
 import numba
 import numpy as np
 
-from ._jit import jit
+from ._jit import hot, jit
 from .integrator.rkf45 import MIN_FACTOR, bind_rhs, error_norm, min_step, stage_arrays, step_factor
 from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
 from .integrator.settings import (
@@ -74,7 +74,7 @@ def initial_state(p, y):
         y[6] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 
-@jit
+@hot
 def _hermite(t0, y0, f0, t1, y1, f1, t, out):
     """Cubic Hermite interpolation on [t0, t1] from end values and derivatives."""
     h = t1 - t0

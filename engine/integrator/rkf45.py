@@ -30,7 +30,7 @@ import numpy as np
 
 from types import SimpleNamespace
 
-from .._jit import jit, specialise
+from .._jit import hot, jit, specialise
 
 C = np.array([0.0, 1.0 / 4.0, 3.0 / 8.0, 12.0 / 13.0, 1.0, 1.0 / 2.0])
 A = np.array(
@@ -120,7 +120,7 @@ def stage_arrays(n):
     return np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
 
 
-@jit
+@hot
 def error_norm(y, y_new, y_err, rtol, atol):
     """RMS of ``y_err / (atol + rtol max(|y|, |y_new|))`` over the components with finite atol."""
     total = 0.0
@@ -135,7 +135,7 @@ def error_norm(y, y_new, y_err, rtol, atol):
     return math.sqrt(total / max(count, 1))
 
 
-@jit
+@hot
 def step_factor(norm, rejected_before):
     """Factor for the next step after an error norm ``norm`` (< 1 means accepted)."""
     if norm < 1.0:
@@ -149,13 +149,13 @@ def step_factor(norm, rejected_before):
     return max(MIN_FACTOR, SAFETY * norm**_ERROR_EXPONENT)
 
 
-@jit
+@hot
 def min_step(t):
     """The smallest step allowed at time t: 10 ulp, as scipy does."""
     return 10.0 * abs(np.nextafter(t, np.inf) - t)
 
 
-@jit
+@hot
 def _scaled_rms(v, y, rtol, atol):
     total = 0.0
     count = 0
@@ -278,6 +278,8 @@ def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
     """
     bound = {"rhs": rhs, "N_STATE": int(n_state)}
     for template in _TEMPLATES:
-        bound[template.__name__] = specialise(template, tag, bound)
+        # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
+        options = {"_nrt": False} if template is rkf45_step else {}
+        bound[template.__name__] = specialise(template, tag, bound, **options)
     del bound["rhs"], bound["N_STATE"]
     return SimpleNamespace(**bound)

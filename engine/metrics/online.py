@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
+from .._jit import hot, jit
 from ..integrator.settings import (
     S_PEAK_DROP_FRACTION,
     S_T_END_S,
@@ -103,7 +103,7 @@ def metrics_init(acc, out, y, p, s):
         acc[A_THETA_WIN] = y[2]
 
 
-@jit
+@hot
 def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics."""
     dt = t1 - t0

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
+from .._jit import hot
 from .params import (
     CONTACT_PAPER,
     P_C_C,
@@ -32,7 +32,7 @@ from .params import (
 )
 
 
-@jit
+@hot
 def contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p):
     """Contact loads on the disk for the state given.
 

@@ -1,7 +1,7 @@
 """The motor's torque-speed curve (paper, section 2.2)."""
 from __future__ import annotations
 
-from .._jit import jit
+from .._jit import hot, jit
 
 # T_m(w) = C [a3 (w/C)^3 + a2 (w/C)^2 + a1 (w/C) + a0] in N mm, C = 150/66.
 _C = 150.0 / 66.0
@@ -9,7 +9,7 @@ _A3, _A2, _A1, _A0 = -0.002441, 0.177, -5.608, 290.65
 _NMM_TO_NM = 1.0e-3
 
 
-@jit
+@hot
 def _polynomial_nm(w):
     u = w / _C
     return _C * (((_A3 * u + _A2) * u + _A1) * u + _A0) * _NMM_TO_NM
@@ -39,7 +39,7 @@ _NO_LOAD_SLOPE = _polynomial_slope.py_func(NO_LOAD_SPEED)
 _STALL_TORQUE = _polynomial_nm.py_func(0.0)
 
 
-@jit
+@hot
 def motor_torque(w, scale):
     """Motor torque (N m) at shaft speed ``w`` (rad/s), scaled by ``scale``.
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from .._jit import jit
+from .._jit import hot
 from .contact import contact_forces
 from .motor import motor_torque
 from .params import (
@@ -34,7 +34,7 @@ from .params import (
 )
 
 
-@jit
+@hot
 def rhs(t, s, p, dsdt):
     """Write ds/dt for state ``s`` = [x, y, theta, phi, x', y', theta', phi'] into ``dsdt``.
 
@@ -92,7 +92,7 @@ def rhs(t, s, p, dsdt):
     dsdt[7] = alpha_dd - theta_dd
 
 
-@jit
+@hot
 def drive_torque_from_contact(s, p, q_theta, q_phi):
     """Torque (N m) the drive puts into the motor shaft, given the contact torques at ``s``.
 
@@ -105,7 +105,7 @@ def drive_torque_from_contact(s, p, q_theta, q_phi):
     return q_phi - p[P_C_T] * s[7] - p[P_K_T] * s[3] - q_theta
 
 
-@jit
+@hot
 def drive_torque(s, p):
     """Torque (N m) the drive puts into the motor shaft at state ``s``."""
     phi_dot = s[7]
