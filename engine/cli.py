@@ -60,7 +60,8 @@ def cmd_sweep(args) -> int:
               f"rerun the same command to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(result.summary(config.name))
-    print(f"(kernels compiled or loaded in {result.load_s:.1f} s before the clock started)", file=sys.stderr)
+    print(f"(start-up, not in the wall time: kernels compiled or loaded and libraries started in "
+          f"{result.load_s:.1f} s)", file=sys.stderr)
     return 0
 
 

@@ -50,7 +50,7 @@ class SweepResult:
     status_counts: dict = field(default_factory=dict)
     wall_s: float = 0.0
     kernel_s: float = 0.0
-    load_s: float = 0.0  # compiling or loading the kernels, before the clock starts
+    load_s: float = 0.0  # start-up (kernels compiled or loaded, libraries started), before the clock
 
     @property
     def rate(self) -> float:
@@ -235,7 +235,7 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
     already = sum(b.n_cases for b in plan.blocks if b.index in done)
     bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
     args_list = [(config, b, str(out_dir)) for b in pending]
-    load_s = warm_up()
+    load_s = warm_up(workers or default_workers())
     results: list[dict] = []
     start = time.perf_counter()
     try:
@@ -264,25 +264,29 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
                        sum(r["kernel_s"] for r in results), load_s)
 
 
-def warm_up() -> float:
+def warm_up(workers: int = 1) -> float:
     """Start-up work done once per process; return the seconds it took.
 
-    Compiles (or loads from the cache) the block kernel, and builds and writes one empty
-    part in memory, which imports and initialises pyarrow's writer.  The sweep's clock
-    starts after this, so its wall time is the sweep's own.
+    Compiles (or loads from the cache) the block kernel, builds and writes one empty part in
+    memory (which imports and initialises pyarrow's writer), and runs one empty dask compute
+    on ``workers`` threads (dask's first compute imports its scheduler and starts the pool:
+    0.2-0.4 s).  The sweep's clock starts after this, so its wall time is the sweep's own.
     """
+    t0 = time.perf_counter()
+    import dask
     import pyarrow as pa
     import pyarrow.parquet as pq
+    from dask.callbacks import Callback  # noqa: F401  (imported for its start-up cost)
 
     from ..integrator.settings import N_SETTINGS
     from ..model.params import N_PARAMS
 
-    t0 = time.perf_counter()
     P, OUT = np.zeros((0, N_PARAMS)), np.zeros((0, N_METRICS))
     status, runtime = np.zeros(0, dtype=np.int64), np.zeros(0)
     run_block(P, np.zeros(N_SETTINGS), OUT, status, runtime)
     table = block_table(P, OUT, status, runtime, [], 0, "warm-up", ["warm-up"], {}, {})
     pq.write_table(table, pa.BufferOutputStream())
+    dask.compute(dask.delayed(abs)(-1), scheduler="threads", num_workers=workers)
     return time.perf_counter() - t0
 
 
