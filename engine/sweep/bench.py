@@ -48,11 +48,11 @@ def bench_sweep() -> None:
     print("== sweep engine ==")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        mix = MIX.format(block_size=16, t_end=2.0, n_mu=5, n_gap=4, n_speed=16)  # 320 cases, 20 blocks
+        mix = MIX.format(block_size=8, t_end=2.0, n_mu=5, n_gap=4, n_speed=16)  # 320 cases, 40 blocks
         _run(mix, 1, tmp)  # warm the compiled-code cache for the children below
         one = _run(mix, 1, tmp)
         two = _run(mix, 2, tmp)
-        print(f"320-case mix (t_end 2 s, 20 blocks): 1 worker {one['wall_s']:.2f} s, 2 workers {two['wall_s']:.2f} s: "
+        print(f"320-case mix (t_end 2 s, 40 blocks): 1 worker {one['wall_s']:.2f} s, 2 workers {two['wall_s']:.2f} s: "
               f"speed-up {one['wall_s'] / two['wall_s']:.2f}x")
         for label, r, w in (("1 worker", one, 1), ("2 workers", two, 2)):
             print(f"  {label}: wall / (summed in-kernel time / workers) = {r['wall_s'] * w / r['kernel_s']:.3f}"
