@@ -143,3 +143,17 @@ def test_boundaries_from_two_starts_are_drawn_side_by_side(tmp_path):
     fig = plots.boundary_curves(crossings, "speed_hz", ["gap_mm", "initial"])
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert labels == ["gap (mm) = 0.9, initial = rest", "gap (mm) = 0.9, initial = rolling"]
+
+
+def test_a_changed_boundary_config_refuses_to_mix_results(tmp_path):
+    from engine.sweep.run import SweepConflict
+
+    out = tmp_path / "out"
+    config = write(tmp_path, CONFIG.replace("speed_hz = [2.29, 4.0]", "speed_hz = [4.0]"))
+    B.BoundarySearch(config, out=out, workers=2, progress=False).run()
+    changed = write(tmp_path, CONFIG.replace("speed_hz = [2.29, 4.0]", "speed_hz = [4.0]").replace(
+        "tolerance = 0.02", "tolerance = 0.01"), "changed.toml")
+    with pytest.raises(SweepConflict, match="--force"):
+        B.BoundarySearch(changed, out=out, workers=2, progress=False).run()
+    crossings, info = B.BoundarySearch(changed, out=out, workers=2, progress=False, force=True).run()
+    assert info["computed"] == info["cases"]  # started over

@@ -28,7 +28,7 @@ from ..io.parquet import METADATA_KEY, block_table, read_manifest, write_atomic,
 from ..metrics.classify import classify
 from ..metrics.online import N_METRICS
 from .grid import Plan, case_id
-from .run import SweepConflict, default_workers, output_dir, warm_up
+from .run import claim_output, default_workers, output_dir, warm_up
 
 PREDICATES = ("backward", "contact", "regime")
 BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate"}
@@ -210,25 +210,9 @@ class BoundarySearch:
 
     # -- output folder, manifest and cache
     def prepare(self) -> None:
-        from ..io.parquet import new_manifest
-
+        claim_output(self.out, self.config, self.force, [f"{CASES_DIR}/part-*.parquet", CROSSINGS], 0, 0, "boundary")
         cases_dir = self.out / CASES_DIR
-        manifest = read_manifest(self.out)
-        if manifest is not None and manifest.get("fingerprint") != self.config.fingerprint and not self.force:
-            raise SweepConflict(f"{self.out} holds results of a different search (fingerprint "
-                                f"{manifest.get('fingerprint')} from {manifest.get('config_path')}). Refusing to mix "
-                                f"them: rerun with --force to start over there, or give another --out.")
-        if self.force and self.out.exists():
-            for path in [*cases_dir.glob("part-*.parquet"), self.out / CROSSINGS]:
-                path.unlink(missing_ok=True)
-            manifest = None
-        cases_dir.mkdir(parents=True, exist_ok=True)
-        for tmp in [*cases_dir.glob(".*.tmp"), *self.out.glob(".*.tmp")]:
-            tmp.unlink()
-        if manifest is None:
-            manifest = new_manifest(self.config, 0, 0)
-            manifest["kind"] = "boundary"
-            write_json_atomic(manifest, self.out / "_manifest.json")
+        cases_dir.mkdir(exist_ok=True)
         self._load_cache(cases_dir)
 
     def _load_cache(self, cases_dir: Path) -> None:

@@ -26,21 +26,12 @@ from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
 from ..integrator.status import OK
 from ..io.config import ConfigError, SweepConfig
-from ..io.parquet import (
-    MANIFEST,
-    METADATA_KEY,
-    block_table,
-    new_manifest,
-    part_metadata,
-    read_manifest,
-    write_atomic,
-    write_json_atomic,
-)
+from ..io.parquet import METADATA_KEY, block_table, part_metadata, write_atomic
 from ..metrics.online import N_METRICS
 from ..model.params import N_STATE, NAMES
 from .grid import Plan, case_id
 from .progress import Progress
-from .run import SweepConflict, default_workers, output_dir, warm_up
+from .run import claim_output, default_workers, output_dir, warm_up
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
 _STATE_INDEX = (0, 1, 2, 3, 4, 5, 7)  # the state components the CARRIED parameters start
@@ -120,18 +111,8 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     speeds = hysteresis_speeds(config)
     grid = config.grids[0]
     out_dir = output_dir(config, out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    manifest = read_manifest(out_dir)
-    if manifest is not None and manifest.get("fingerprint") != config.fingerprint and not force:
-        raise SweepConflict(f"{out_dir} holds results of a different run; rerun with --force or another --out.")
-    if force:
-        for path in out_dir.glob("part-*.parquet"):
-            path.unlink()
-        manifest = None
-    if manifest is None:
-        manifest = new_manifest(config, grid.n_cases * 2 * len(speeds), grid.n_cases)
-        manifest["kind"] = "hysteresis"
-        write_json_atomic(manifest, out_dir / MANIFEST)
+    claim_output(out_dir, config, force, ["part-*.parquet"], grid.n_cases * 2 * len(speeds), grid.n_cases,
+                 "hysteresis")
     done = set()
     for path in out_dir.glob("part-*.parquet"):
         meta = part_metadata(path)

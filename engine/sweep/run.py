@@ -121,6 +121,43 @@ def compute_block(config: SweepConfig, block, out_dir):
             "status_counts": status_counts}
 
 
+def claim_output(out_dir: Path, config: SweepConfig, force: bool, results: list[str], n_cases: int,
+                 n_blocks: int, kind: str = "sweep") -> None:
+    """Make ``out_dir`` the home of this config's results, the same way for every command.
+
+    A folder whose manifest names another config fingerprint or engine version is refused
+    (``SweepConflict``) unless ``force``, which deletes the files matching ``results`` (globs
+    under ``out_dir``) and the manifest.  Temporary files of killed writes are removed, and a
+    manifest is written where there is none.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    manifest = read_manifest(out_dir)
+    if manifest is not None and not force:
+        clash = []
+        if manifest.get("fingerprint") != config.fingerprint:
+            clash.append(f"config fingerprint {manifest.get('fingerprint')} (from {manifest.get('config_path')})"
+                         f" != {config.fingerprint}")
+        if manifest.get("engine_version") != __version__:
+            clash.append(f"engine version {manifest.get('engine_version')} != {__version__}")
+        if clash:
+            raise SweepConflict(
+                f"{out_dir} holds results of a different {kind} ({'; '.join(clash)}). Refusing to mix them: "
+                f"rerun with --force to start over there, or give another --out."
+            )
+    if force:
+        for pattern in results:
+            for path in out_dir.glob(pattern):
+                path.unlink()
+        (out_dir / MANIFEST).unlink(missing_ok=True)
+        manifest = None
+    for tmp in out_dir.rglob(".*.tmp"):  # a write that was killed before its rename
+        tmp.unlink()
+    if manifest is None:
+        manifest = new_manifest(config, n_cases, n_blocks)
+        manifest["kind"] = kind
+        write_json_atomic(manifest, out_dir / MANIFEST)
+
+
 def prepare_output(config: SweepConfig, plan: Plan, out_dir: Path, force: bool) -> dict[int, dict]:
     """Check every case, make the output folder ready, and return the blocks already done.
 
@@ -135,27 +172,7 @@ def prepare_output(config: SweepConfig, plan: Plan, out_dir: Path, force: bool) 
         If the folder holds another config's (or engine version's) results and not ``force``.
     """
     digests = plan.digests()  # raises ConfigError before anything is written
-    out_dir.mkdir(parents=True, exist_ok=True)
-    manifest = read_manifest(out_dir)
-    if manifest is not None and not force:
-        clash = []
-        if manifest.get("fingerprint") != config.fingerprint:
-            clash.append(f"config fingerprint {manifest.get('fingerprint')} (from {manifest.get('config_path')})"
-                         f" != {config.fingerprint}")
-        if manifest.get("engine_version") != __version__:
-            clash.append(f"engine version {manifest.get('engine_version')} != {__version__}")
-        if clash:
-            raise SweepConflict(
-                f"{out_dir} holds results of a different sweep ({'; '.join(clash)}). Refusing to mix them: "
-                f"rerun with --force to start over there, or give another --out."
-            )
-    if force:
-        for path in out_dir.glob(PART_GLOB):
-            path.unlink()
-        (out_dir / MANIFEST).unlink(missing_ok=True)
-        manifest = None
-    for tmp in out_dir.glob(".*.tmp"):  # a write that was killed before its rename
-        tmp.unlink()
+    claim_output(out_dir, config, force, [PART_GLOB], plan.n_cases, len(plan.blocks))
     done = {}
     by_index = {b.index: b for b in plan.blocks}
     for path in out_dir.glob(PART_GLOB):
@@ -172,8 +189,6 @@ def prepare_output(config: SweepConfig, plan: Plan, out_dir: Path, force: bool) 
             done[block.index] = meta.get("status_counts", {})
         else:
             path.unlink()  # torn, foreign or stale: recomputed below
-    if manifest is None:
-        write_json_atomic(new_manifest(config, plan.n_cases, len(plan.blocks)), out_dir / MANIFEST)
     return done
 
 
