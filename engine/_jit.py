@@ -15,21 +15,26 @@ import functools
 import hashlib
 import os
 import types
+import warnings
 from pathlib import Path
 
-_KERNEL_DIRS = ("model", "integrator", "metrics")
+#: The kernels' sources, relative to ``engine/``: they key the compiled-code cache.
+KERNEL_SOURCES = ("_jit.py", "core.py", "model/*.py", "integrator/*.py", "metrics/*.py")
+
+
+def source_fingerprint(patterns, root=None) -> str:
+    """A hash of the files ``patterns`` (globs relative to ``root``, default ``engine/``) name."""
+    root = Path(root) if root is not None else Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for pattern in patterns:
+        for path in sorted(root.glob(pattern)):
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _kernel_fingerprint() -> str:
-    root = Path(__file__).resolve().parent
-    digest = hashlib.sha256()
-    files = [root / "_jit.py", root / "core.py"]
-    for sub in _KERNEL_DIRS:
-        files.extend(sorted((root / sub).glob("*.py")))
-    for path in files:
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+    return source_fingerprint(KERNEL_SOURCES)
 
 
 def _cache_dir() -> str:
@@ -48,12 +53,35 @@ numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
+
+
+def nrt_option_available() -> bool:
+    """Whether this Numba still takes the private ``_nrt`` option that ``hot`` relies on."""
+    try:
+        from numba.core.options import DefaultOptions
+    except ImportError:
+        return False
+    return hasattr(DefaultOptions, "_nrt")
+
+
+def hot_decorator(nrt_available: bool):
+    """``jit`` without the NRT where Numba allows it; plain ``jit``, with a warning, where not."""
+    if nrt_available:
+        return functools.partial(jit, _nrt=False)
+    warnings.warn(f"numba {numba.__version__} no longer takes the private _nrt option: the hot kernels are "
+                  f"compiled with reference counting, correct but about 1.4x slower per step", RuntimeWarning,
+                  stacklevel=2)
+    return jit
+
+
 #: ``jit`` for the hot kernels that allocate nothing (the RHS, the RKF45 step, the contact, the
 #: metrics update): without the NRT, Numba emits no reference counting for their array arguments.
 #: Each array passed on to another kernel otherwise costs an atomic increment and decrement, and
 #: ``perf`` showed those two instructions taking 40 % of a run (per step: 0.42 -> 0.35 us).
-#: Such a kernel cannot create arrays; Numba refuses to compile one that tries.
-hot = functools.partial(jit, _nrt=False)
+#: Such a kernel cannot create arrays; Numba refuses to compile one that tries.  ``_nrt`` is a
+#: private Numba option, so its presence is checked here rather than assumed.
+HOT_OPTIONS = {"_nrt": False} if nrt_option_available() else {}
+hot = hot_decorator(bool(HOT_OPTIONS))
 """``numba.njit(cache=True, nogil=True, error_model="numpy")``: the decorator for every kernel.
 
 ``error_model="numpy"``: a division by zero gives inf or nan, which the integrator turns into

@@ -10,9 +10,12 @@ from .cases import param_vector, resolve_params, resolve_settings, settings_vect
 from .core import DERIVED_CHANNELS, derived_channels, run_case
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
-from .metrics.classify import classify, derived_columns
+from .metrics.classify import check_thresholds, classify, derived_columns
 from .metrics.online import METRIC_NAMES, N_METRICS
 from .model.params import N_STATE
+
+#: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.7 GiB).
+MAX_RECORD_SAMPLES = 10_000_000
 
 STATE_NAMES = ("x_m", "y_m", "theta_rad", "phi_rad", "vx_m_s", "vy_m_s", "omega_rad_s", "phi_dot_rad_s")
 
@@ -64,14 +67,22 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     Raises
     ------
     ValueError
-        On an unknown name or an impossible value; the message names both.
+        On an unknown name, an impossible value, a bad threshold or a trajectory of more
+        than ``MAX_RECORD_SAMPLES`` samples; the message names the name and the value.
     """
     params, settings = split_settings(kwargs)
+    if thresholds is not None:
+        check_thresholds(thresholds)
     p = param_vector(resolve_params(params))
     s = settings_vector(resolve_settings(settings))
-    if record is not None and not (isinstance(record, (int, float)) and math.isfinite(record) and record > 0):
+    if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
+                               or not math.isfinite(record) or not record > 0):
         raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")
     n_rec = int(math.floor(s[SETTING_NAMES.index("t_end_s")] / record)) + 1 if record else 0
+    if n_rec > MAX_RECORD_SAMPLES:
+        raise ValueError(f"record={record!r} s over t_end_s = {s[SETTING_NAMES.index('t_end_s')]!r} s is {n_rec:,} "
+                         f"samples ({n_rec * (N_STATE + 1) * 8 / 2**30:.1f} GiB), more than {MAX_RECORD_SAMPLES:,}: "
+                         f"sample less often or simulate less time")
     rec_t = np.zeros(n_rec)
     rec_y = np.zeros((n_rec, N_STATE))
     out = np.zeros(N_METRICS)

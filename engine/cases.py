@@ -43,7 +43,10 @@ def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
 def _number(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"parameter {name!r} must be a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int too large for a float
+        value = math.inf
     if not math.isfinite(value):
         raise ValueError(f"parameter {name!r} must be finite, got {value!r}")
     return value
@@ -98,6 +101,10 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         raise ValueError(
             f"parameter 'diverge_radius_m' ({params['diverge_radius_m']!r}) must exceed the gap ({params['gap_m']!r})"
         )
+    start_radius = math.hypot(params["x0_m"], params["y0_m"])
+    if not start_radius < params["diverge_radius_m"]:
+        raise ValueError(f"the initial position (x0_m, y0_m) lies {start_radius!r} m from the centre, not inside "
+                         f"diverge_radius_m ({params['diverge_radius_m']!r}): the case would end before it starts")
     # Damping ratios: c_b = 2 zeta_b sqrt(k_b m1) for the bending mode, c_t = 2 zeta_t
     # sqrt(k_t J_disk) for torsion of the disk (inertia J + m_e e^2) against the shaft.
     m1 = params["m_d"] + params["m_e"]

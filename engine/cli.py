@@ -19,21 +19,35 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def cmd_sweep(args) -> int:
-    from .io.config import ConfigError, load_config, resolve_config_path
-    from .sweep.run import SweepConflict, default_workers, estimate, output_dir, run_sweep
+def _refused(exc) -> int:
+    """A bad config, folder or scheduler: one line, exit 2, nothing written."""
+    print(f"error: {exc}", file=sys.stderr)
+    return EXIT_BAD_INPUT
 
+
+def _refusals():
+    """The errors that mean 'bad input' for the commands that run many cases."""
+    from .io.config import ConfigError
+    from .io.folder import FolderError
+    from .sweep.run import SchedulerError
+
+    return ConfigError, FolderError, SchedulerError, FileNotFoundError
+
+
+def cmd_sweep(args) -> int:
+    from .io.config import load_config, resolve_config_path
     from .sweep.grid import Plan
+    from .sweep.run import default_workers, estimate, output_dir, refuse_other_tables, run_sweep
 
     try:
         config = load_config(resolve_config_path(args.config))
+        refuse_other_tables(config, "sweep")
         plan = Plan(config)
+        out = output_dir(config, args.out)
         if args.dry_run:
             plan.digests()  # every case is checked, as a real run does before it writes anything
-    except (ConfigError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    out = output_dir(config, args.out)
+    except _refusals() as exc:
+        return _refused(exc)
     workers = args.workers or default_workers()
     where = f"scheduler {args.scheduler}" if args.scheduler else f"{workers} local worker thread(s)"
     if args.dry_run:
@@ -50,11 +64,10 @@ def cmd_sweep(args) -> int:
           file=sys.stderr)
     t0 = time.perf_counter()
     try:
-        result = run_sweep(config, out=args.out, workers=workers, scheduler=args.scheduler, force=args.force,
+        result = run_sweep(config, out=out, workers=workers, scheduler=args.scheduler, force=args.force,
                            progress=not args.quiet)
-    except (SweepConflict, ConfigError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except _refusals() as exc:
+        return _refused(exc)
     except KeyboardInterrupt:
         print(f"\ninterrupted after {time.perf_counter() - t0:.0f} s: the parts written to {out} are whole; "
               f"rerun the same command to resume", file=sys.stderr)
@@ -63,6 +76,19 @@ def cmd_sweep(args) -> int:
     print(f"(start-up, not in the wall time: kernels compiled or loaded and libraries started in "
           f"{result.load_s:.1f} s)", file=sys.stderr)
     return 0
+
+
+def cmd_status(args) -> int:
+    """``status`` / ``verify``: what a results folder holds; exit 0 complete, 1 partial or damaged."""
+    from .io.folder import FolderError, inspect_folder
+
+    try:
+        report = inspect_folder(args.folder, verify=args.command == "verify")
+    except FolderError as exc:
+        return _refused(exc)
+    print("\n".join(report.lines()))
+    finished = report.complete or (report.n_expected is None and "finished_utc" in report.manifest)
+    return 0 if finished and not report.problems else 1
 
 
 def _parse_assignments(items) -> dict:
@@ -177,26 +203,24 @@ def cmd_boundary(args) -> int:
 
     from . import figures, plots
     from .cases import canonical_name
-    from .io.config import ConfigError, load_config, resolve_config_path
+    from .io.config import load_config, resolve_config_path
     from .sweep.boundary import BoundarySearch
-    from .sweep.run import SweepConflict
 
     try:
         config = load_config(resolve_config_path(args.config))
         search = BoundarySearch(config, out=args.out, workers=args.workers, scheduler=args.scheduler,
                                 force=args.force, progress=not args.quiet)
-    except (ConfigError, FileNotFoundError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        over = _check_over(args.over)
+    except _refusals() as exc:
+        return _refused(exc)
     spec = search.spec
     print(f"boundary {config.name!r}: {search.n_outer} outer points, {spec.key} in [{spec.start:g}, {spec.stop:g}], "
           f"coarse {spec.coarse}, tolerance {spec.tolerance:g}, predicate {spec.predicate!r} -> {search.out}",
           file=sys.stderr)
     try:
         crossings, info = search.run()
-    except (SweepConflict, ConfigError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except _refusals() as exc:
+        return _refused(exc)
     except KeyboardInterrupt:
         print(f"\ninterrupted: the cases computed so far are kept in {search.out}; rerun to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -212,8 +236,8 @@ def cmd_boundary(args) -> int:
         by = next((a for a in others if a != "initial"), None)
         fig = plots.boundary_curves(crossings, x, others)
         written = figures.save_figure(fig, Path(search.out) / "_figures" / "boundary", args.svg)
-        if args.over:
-            sweep_df = pd.read_parquet(args.over)
+        if over is not None:
+            sweep_df = pd.read_parquet(over)
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
             y_col = "speed_hz" if x.startswith("speed") else x
             facet_col = canonical_name(by)[0] if by else None
@@ -225,20 +249,30 @@ def cmd_boundary(args) -> int:
     return 0
 
 
+def _check_over(over):
+    """``--over``: a finished sweep folder, checked before the search runs."""
+    if over is None:
+        return None
+    from .io.folder import FolderError, inspect_folder
+
+    report = inspect_folder(over, verify=False)
+    if report.manifest.get("kind") != "sweep":
+        raise FolderError(f"--over {over}: holds a {report.manifest.get('kind')} run, not a sweep")
+    return report.path
+
+
 def cmd_hysteresis(args) -> int:
     import pandas as pd
 
-    from .io.config import ConfigError, load_config, resolve_config_path
+    from .io.config import load_config, resolve_config_path
     from .sweep.hysteresis import run_hysteresis
-    from .sweep.run import SweepConflict
 
     try:
         config = load_config(resolve_config_path(args.config))
         out, differ = run_hysteresis(config, out=args.out, workers=args.workers, force=args.force,
                                      progress=not args.quiet)
-    except (ConfigError, FileNotFoundError, SweepConflict) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except _refusals() as exc:
+        return _refused(exc)
     except KeyboardInterrupt:
         print("\ninterrupted: finished chains are kept; rerun to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -259,7 +293,9 @@ def _add_job_options(p, what: str, scheduler: bool = True) -> None:
     if scheduler:
         p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
-    p.add_argument("--force", action="store_true", help="start over in an output folder that holds other results")
+    p.add_argument("--force", action="store_true",
+                   help="start over in an output folder that holds another config's, command's or engine's results "
+                        "(only the files its manifest lists are removed)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -313,6 +349,13 @@ def build_parser() -> argparse.ArgumentParser:
                                    "branches differ.")
     _add_job_options(p, " with a [hysteresis] table", scheduler=False)
     p.set_defaults(func=cmd_hysteresis)
+
+    for name, text in (("status", "say whether a results folder is complete or partial (N of M cases), and who holds it"),
+                       ("verify", "as status, and check every part against the SHA-256 in its manifest")):
+        p = sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ". Exit 0: complete and "
+                           "intact; 1: partial, running or damaged; 2: not a folder this engine wrote.")
+        p.add_argument("folder", help="a results folder, e.g. results/friction")
+        p.set_defaults(func=cmd_status)
 
     sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
                    add_help=False)

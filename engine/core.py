@@ -169,6 +169,9 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
                 pen_rate = (y[0] * y[4] + y[1] * y[5]) / r
                 if r < gap and pen_rate > 0.0:
                     h = min(h, (gap - r) / pen_rate + overshoot)
+        if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
+            status = NONFINITE
+            break
         # 10 ulp of t is below 3e-15 |t|: only a step under 1e-12 |t| needs the exact floor.
         if h < 1e-12 * abs(t) + 1e-300 and h < min_step(t):
             status = NONFINITE if last_nonfinite else STEP_TOO_SMALL

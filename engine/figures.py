@@ -13,7 +13,7 @@ import pandas as pd
 from . import plots
 from .api import simulate
 from .io.config import parse_config
-from .io.parquet import read_manifest
+from .io.folder import read_manifest
 
 METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n")
 

@@ -82,9 +82,8 @@ def write(tmp_path, text, name="bnd.toml"):
     ],
 )
 def test_bad_boundary_tables(tmp_path, old, new, words):
-    config = write(tmp_path, CONFIG.replace(old, new, 1))
     with pytest.raises(ConfigError) as info:
-        B.boundary_spec(config)
+        write(tmp_path, CONFIG.replace(old, new, 1))
     for word in words:
         assert word in str(info.value), str(info.value)
 
@@ -146,14 +145,14 @@ def test_boundaries_from_two_starts_are_drawn_side_by_side(tmp_path):
 
 
 def test_a_changed_boundary_config_refuses_to_mix_results(tmp_path):
-    from engine.sweep.run import SweepConflict
+    from engine.io.folder import FolderError
 
     out = tmp_path / "out"
     config = write(tmp_path, CONFIG.replace("speed_hz = [2.29, 4.0]", "speed_hz = [4.0]"))
     B.BoundarySearch(config, out=out, workers=2, progress=False).run()
     changed = write(tmp_path, CONFIG.replace("speed_hz = [2.29, 4.0]", "speed_hz = [4.0]").replace(
         "tolerance = 0.02", "tolerance = 0.01"), "changed.toml")
-    with pytest.raises(SweepConflict, match="--force"):
+    with pytest.raises(FolderError, match="--force"):
         B.BoundarySearch(changed, out=out, workers=2, progress=False).run()
     crossings, info = B.BoundarySearch(changed, out=out, workers=2, progress=False, force=True).run()
     assert info["computed"] == info["cases"]  # started over

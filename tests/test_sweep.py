@@ -11,8 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from engine.io.config import load_config
-from engine.io.parquet import MANIFEST, read_manifest
-from engine.sweep.run import SweepConflict, run_sweep
+from engine.io.folder import MANIFEST, FolderError, engine_identity, read_manifest
+from engine.sweep.run import run_sweep
 
 SMALL = """
 name = "small"
@@ -68,7 +68,8 @@ def test_smoke_sweep_output(tmp_path):
 
     meta = json.loads(pq.read_metadata(next((tmp_path / "smoke").glob("part-*.parquet"))).metadata[b"rubmap"])
     assert meta["fingerprint"] == config.fingerprint and meta["config_text"] == config.text
-    assert meta["engine_version"] and meta["written_utc"] and meta["sweep_cases"] == config.n_cases
+    assert meta["engine"] == engine_identity() == manifest["engine"]
+    assert meta["written_utc"] and meta["sweep_cases"] == config.n_cases
 
 
 def test_results_do_not_depend_on_the_worker_count_or_scheduler(tmp_path):
@@ -94,7 +95,7 @@ def test_resume_recomputes_only_missing_or_torn_parts(tmp_path):
     parts = sorted(out.glob("part-*.parquet"))
     parts[0].unlink()  # missing
     parts[1].write_bytes(parts[1].read_bytes()[:200])  # torn
-    (out / ".part-00002.parquet.x.tmp").write_bytes(b"half")  # a killed write
+    (out / ".part-00002.parquet.0123456789abcdef.tmp").write_bytes(b"half")  # a killed write
     again = run_sweep(config, out=out, workers=2, progress=False)
     assert again.n_computed == 6  # two blocks of 3
     assert again.n_blocks_resumed == len(parts) - 2
@@ -109,7 +110,7 @@ def test_a_changed_config_refuses_to_mix_results(tmp_path):
     out = tmp_path / "out"
     run_sweep(config, out=out, workers=2, progress=False)
     changed = config_file(tmp_path, SMALL.replace("mu = [0.0, 0.3]", "mu = [0.0, 0.2]"), "changed.toml")
-    with pytest.raises(SweepConflict, match="--force"):
+    with pytest.raises(FolderError, match="--force"):
         run_sweep(changed, out=out, workers=2, progress=False)
     assert read_manifest(out)["fingerprint"] == config.fingerprint  # nothing touched
     forced = run_sweep(changed, out=out, workers=2, progress=False, force=True)

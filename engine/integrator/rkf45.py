@@ -30,7 +30,7 @@ import numpy as np
 
 from types import SimpleNamespace
 
-from .._jit import hot, jit, specialise
+from .._jit import HOT_OPTIONS, hot, jit, specialise
 
 C = np.array([0.0, 1.0 / 4.0, 3.0 / 8.0, 12.0 / 13.0, 1.0, 1.0 / 2.0])
 A = np.array(
@@ -279,7 +279,7 @@ def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
     bound = {"rhs": rhs, "N_STATE": int(n_state)}
     for template in _TEMPLATES:
         # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-        options = {"_nrt": False} if template is rkf45_step else {}
+        options = HOT_OPTIONS if template is rkf45_step else {}
         bound[template.__name__] = specialise(template, tag, bound, **options)
     del bound["rhs"], bound["N_STATE"]
     return SimpleNamespace(**bound)

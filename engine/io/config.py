@@ -35,23 +35,26 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+import unicodedata
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..cases import canonical_name, resolve_params, resolve_settings
 from ..integrator.settings import SETTING_NAMES
-from ..metrics.classify import THRESHOLDS
+from ..metrics.classify import THRESHOLDS, check_thresholds
 from ..model.params import DRIVES, ENUMS
 
-TOP_KEYS = {"name", "description", "block_size", "output", "fixed", "solver", "classify", "grid", "initial",
-            "boundary", "hysteresis"}
+TOP_KEYS = {"name", "description", "block_size", "output", "max_cases", "fixed", "solver", "classify", "grid",
+            "initial", "boundary", "hysteresis"}
 INITIAL_KEYS = {"radius_mm", "radius_m", "angle_deg", "whirl_ratio", "whirl_hz", "rolling"}
 INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s", "theta0_rad", "phi0_rad", "phidot0_rad_s")
 REST = "rest"
 GRID_KEYS = {"name", "drive", "fixed", "solver", "axes"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
+BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate"}
+PREDICATES = ("backward", "contact", "regime")
 
 #: Parameters that a drive mode never reads: an axis over one of them is a mistake.
 IGNORED_BY_DRIVE = {
@@ -59,6 +62,14 @@ IGNORED_BY_DRIVE = {
     "constant_speed": {"torque_scale", "J_m"},
 }
 DEFAULT_BLOCK_SIZE = 128
+#: More cases than this need ``max_cases`` raised in the config: a typo like num = 1000000
+#: would otherwise start a run of weeks (or hang expanding it).
+DEFAULT_MAX_CASES = 10_000_000
+#: A name becomes a folder (``results/<name>``) or part of a file name (grids, initial states).
+NAME_MAX = 100
+#: A boundary bracket narrower than this share of the search range, or of the values' own
+#: size, is below what halving in float64 can resolve in a sane number of rounds.
+BOUNDARY_TOLERANCE_FLOOR = 1e-9
 
 
 class ConfigError(ValueError):
@@ -113,6 +124,28 @@ class Grid:
 
 
 @dataclass(frozen=True)
+class BoundarySpec:
+    """The ``[boundary]`` table: search ``key`` over [start, stop] by a coarse scan and bisection."""
+
+    key: str  # as written, e.g. "mu" or "gap_mm"
+    field: str
+    start: float
+    stop: float
+    coarse: int
+    tolerance: float
+    predicate: str
+
+    @property
+    def scan(self) -> np.ndarray:
+        return np.linspace(self.start, self.stop, self.coarse)
+
+    @property
+    def dense_equivalent(self) -> int:
+        """Points of an evenly spaced grid as fine as the tolerance."""
+        return int(math.floor((self.stop - self.start) / self.tolerance + 1e-9)) + 1
+
+
+@dataclass(frozen=True)
 class SweepConfig:
     path: str
     text: str
@@ -124,8 +157,9 @@ class SweepConfig:
     grids: tuple[Grid, ...]
     fingerprint: str = field(default="")
     initial: dict = field(default_factory=dict)  # name -> InitialState
-    boundary: dict | None = None
-    hysteresis: dict | None = None
+    boundary: BoundarySpec | None = None
+    hysteresis: tuple[float, ...] | None = None  # the upward speed steps, Hz
+    max_cases: int = DEFAULT_MAX_CASES
 
     @property
     def n_cases(self) -> int:
@@ -136,9 +170,21 @@ def _fail(path, key, message):
     raise ConfigError(f"{path}: {key}: {message}")
 
 
+def _table(path, where, value) -> dict:
+    """``value`` if it is a TOML table, else a ConfigError naming ``where``."""
+    if not isinstance(value, dict):
+        _fail(path, where, f"must be a table, got {_show(value)}")
+    return value
+
+
+def _show(value) -> str:
+    """A value for an error message, cut short so a hostile one cannot flood the terminal."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _check_keys(path, where, table, allowed):
-    if not isinstance(table, dict):
-        _fail(path, where, f"must be a table, got {table!r}")
+    _table(path, where, table)
     for key in table:
         if key not in allowed:
             close = [k for k in allowed if k.split("_")[0] == key.split("_")[0]]
@@ -146,32 +192,70 @@ def _check_keys(path, where, table, allowed):
             _fail(path, f"{where}.{key}" if where else key, f"unknown key{hint}" + (f"; did you mean {close[0]!r}?" if close else ""))
 
 
-def _axis_values(path, key, spec) -> tuple:
+def _is_number(value) -> bool:
+    """A finite int or float (not a bool); an int too large for a float is not finite."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def _whole(path, key, value, least: int, most: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < least or (most is not None and value > most):
+        bound = f">= {least}" + (f" and <= {most:g}" if most is not None else "")
+        _fail(path, key, f"must be a whole number {bound}, got {_show(value)}")
+    return value
+
+
+def check_name(path, key, value) -> str:
+    """A name that becomes a folder or a file name: plain, printable, not hidden, not too long."""
+    if not isinstance(value, str) or not value:
+        _fail(path, key, f"must be a non-empty string, got {_show(value)}")
+    bad = [c for c in value if c in "/\\" or unicodedata.category(c)[0] in "CZ" and c != " "]
+    if bad:
+        _fail(path, key, f"must be a plain folder name: no separators, control characters or line breaks, "
+                         f"got {_show(value)}")
+    if value.startswith(".") or value != value.strip():
+        _fail(path, key, f"must not start with '.' or with or end in a space, got {_show(value)}")
+    if len(value) > NAME_MAX:
+        _fail(path, key, f"must be at most {NAME_MAX} characters, got {len(value)}")
+    return value
+
+
+def _axis_values(path, key, spec, limit: int, field_name: str = "") -> tuple:
+    """The values of an axis (a list or a range table), checked: numbers (or enum names),
+    finite, distinct (enum names and their codes count as one), at most ``limit``."""
     if isinstance(spec, list):
         if not spec:
             _fail(path, key, "an axis needs at least one value, got []")
+        if len(spec) > limit:
+            _fail(path, key, f"{len(spec)} values, more than max_cases = {limit}")
         for v in spec:
-            if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-                _fail(path, key, f"axis values must be numbers (or names), got {v!r}")
-            if isinstance(v, float) and not math.isfinite(v):
-                _fail(path, key, f"axis values must be finite, got {v!r}")
-        if len(set(spec)) != len(spec):
-            _fail(path, key, f"axis values must be distinct, got {spec!r}")
+            if isinstance(v, str) and field_name in ENUMS:
+                continue
+            if not _is_number(v):
+                _fail(path, key, f"axis values must be finite numbers{' (or names)' if field_name in ENUMS else ''}, "
+                                 f"got {_show(v)}")
+        same = [float(ENUMS[field_name].get(v, -1)) if isinstance(v, str) else float(v) for v in spec] \
+            if field_name in ENUMS else [float(v) for v in spec]
+        if len(set(same)) != len(spec):
+            _fail(path, key, f"axis values must be distinct, got {_show(spec)}")
         return tuple(spec)
     if isinstance(spec, dict):
         _check_keys(path, key, spec, RANGE_KEYS)
         for k in ("start", "stop", "num"):
             if k not in spec:
                 _fail(path, f"{key}.{k}", "missing (a range needs start, stop and num)")
-        start, stop, num = spec["start"], spec["stop"], spec["num"]
+        start, stop = spec["start"], spec["stop"]
         scale = spec.get("scale", "linear")
         for k, v in (("start", start), ("stop", stop)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                _fail(path, f"{key}.{k}", f"must be a finite number, got {v!r}")
-        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-            _fail(path, f"{key}.num", f"must be a whole number >= 1, got {num!r}")
+            if not _is_number(v):
+                _fail(path, f"{key}.{k}", f"must be a finite number, got {_show(v)}")
+        num = _whole(path, f"{key}.num", spec["num"], 1, limit)
         if scale not in ("linear", "log"):
-            _fail(path, f"{key}.scale", f"must be 'linear' or 'log', got {scale!r}")
+            _fail(path, f"{key}.scale", f"must be 'linear' or 'log', got {_show(scale)}")
         if num > 1 and start == stop:
             _fail(path, key, f"an empty range: start = stop = {start!r} with num = {num}")
         if scale == "log":
@@ -180,8 +264,10 @@ def _axis_values(path, key, spec) -> tuple:
             values = np.geomspace(start, stop, num)
         else:
             values = np.linspace(start, stop, num)
+        if len(set(values.tolist())) != num:
+            _fail(path, key, f"{num} values between {start!r} and {stop!r} are not distinct in float64")
         return tuple(float(v) for v in values)
-    _fail(path, key, f"an axis is a list of values or a range table {{start, stop, num}}, got {spec!r}")
+    _fail(path, key, f"an axis is a list of values or a range table {{start, stop, num}}, got {_show(spec)}")
 
 
 def _check_params(path, where, params: dict, drive: str):
@@ -191,62 +277,38 @@ def _check_params(path, where, params: dict, drive: str):
         _fail(path, where, str(exc))
 
 
-def load_config(path: str | Path) -> SweepConfig:
-    """Read and validate a sweep config.
+def _check_fixed(path, drive, layers):
+    """Check the fixed parameters of a grid, naming the key at fault (``fixed.k_b`` or
+    ``grid[1].fixed.k_b``): keys are added one by one, and the first that makes the set
+    invalid is the one named."""
+    given = {}
+    for where, table in layers:
+        for key, value in table.items():
+            try:
+                canonical_name(key)
+            except ValueError as exc:
+                _fail(path, f"{where}.{key}", str(exc))
+            if canonical_name(key)[0] == "drive":
+                _fail(path, f"{where}.drive", "the drive is set per grid: grid.drive")
+            given[key] = value
+            _check_params(path, f"{where}.{key}", given, drive)
+    return given
 
-    Raises
-    ------
-    ConfigError
-        On any problem, with the file, the key and the value in the message.
-    FileNotFoundError
-        If there is no such file.
-    """
-    path = Path(path)
-    return parse_config(path.read_text(), path)
 
-
-def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
-    """Validate a config given as text; ``path`` names it in error messages."""
+def _check_classify(path, raw) -> dict:
+    _check_keys(path, "classify", raw, set(THRESHOLDS))
     try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    _check_keys(path, "", raw, TOP_KEYS)
-    name = raw.get("name")
-    if not isinstance(name, str) or not name.strip() or "/" in name:
-        _fail(path, "name", f"must be a non-empty string without '/', got {name!r}")
-    description = raw.get("description", "")
-    if not isinstance(description, str):
-        _fail(path, "description", f"must be a string, got {description!r}")
-    block_size = raw.get("block_size", DEFAULT_BLOCK_SIZE)
-    if isinstance(block_size, bool) or not isinstance(block_size, int) or block_size < 1:
-        _fail(path, "block_size", f"must be a whole number >= 1, got {block_size!r}")
-    output = raw.get("output")
-    if output is not None and not isinstance(output, str):
-        _fail(path, "output", f"must be a path string, got {output!r}")
+        return check_thresholds(raw)
+    except ValueError as exc:
+        key = next((k for k in raw if f"{k!r}" in str(exc)), "")
+        _fail(path, f"classify.{key}" if key else "classify", str(exc))
 
-    fixed = raw.get("fixed", {})
-    _check_keys(path, "fixed", fixed, set(fixed))  # is a table
-    for key in fixed:
-        try:
-            canonical_name(key)
-        except ValueError as exc:
-            _fail(path, f"fixed.{key}", str(exc))
-        if key == "drive":
-            _fail(path, "fixed.drive", "the drive is set per grid: grid.drive")
-    solver = raw.get("solver", {})
-    _check_keys(path, "solver", solver, set(SETTING_NAMES))
-    classify = raw.get("classify", {})
-    _check_keys(path, "classify", classify, set(THRESHOLDS))
-    for key, value in classify.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            _fail(path, f"classify.{key}", f"must be a finite number, got {value!r}")
 
+def _initial_states(path, raw) -> dict:
     initial = {REST: InitialState(REST)}
-    initial_raw = raw.get("initial", {})
-    _check_keys(path, "initial", initial_raw, set(initial_raw))
-    for iname, spec in initial_raw.items():
+    for iname, spec in _table(path, "initial", raw).items():
         where = f"initial.{iname}"
+        check_name(path, where, iname)
         if iname == REST:
             _fail(path, where, "'rest' is built in (the paper's start) and cannot be redefined")
         _check_keys(path, where, spec, INITIAL_KEYS)
@@ -254,10 +316,10 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
         for key, value in spec.items():
             if key == "rolling":
                 if not isinstance(value, bool):
-                    _fail(path, f"{where}.rolling", f"must be true or false, got {value!r}")
+                    _fail(path, f"{where}.rolling", f"must be true or false, got {_show(value)}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                _fail(path, f"{where}.{key}", f"must be a finite number, got {value!r}")
+            if not _is_number(value):
+                _fail(path, f"{where}.{key}", f"must be a finite number, got {_show(value)}")
             numbers[key] = float(value)
         if ("radius_mm" in numbers) == ("radius_m" in numbers):
             _fail(path, where, "give the start radius once, as radius_mm or radius_m")
@@ -267,86 +329,217 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
         speeds = [k for k in ("whirl_ratio", "whirl_hz") if k in numbers] + (["rolling"] if spec.get("rolling") else [])
         if len(speeds) != 1:
             _fail(path, where, f"give exactly one of whirl_ratio, whirl_hz or rolling = true, got {speeds or 'none'}")
-        initial[iname] = InitialState(iname, radius, numbers.get("angle_deg", 0.0), numbers.get("whirl_ratio"),
-                                      numbers.get("whirl_hz"), bool(spec.get("rolling", False)))
+        state = InitialState(iname, radius, numbers.get("angle_deg", 0.0), numbers.get("whirl_ratio"),
+                             numbers.get("whirl_hz"), bool(spec.get("rolling", False)))
+        twin = next((s.name for s in initial.values() if replace(s, name=iname) == state), None)
+        if twin is not None:
+            _fail(path, where, f"the same start as {twin!r}: every case would be there twice")
+        initial[iname] = state
+    return initial
+
+
+def _grid(path, i, g, fixed, solver, initial, limit) -> Grid:
+    where = f"grid[{i}]"
+    _check_keys(path, where, g, GRID_KEYS)
+    gname = check_name(path, f"{where}.name", g.get("name", f"grid{i}"))
+    drive = g.get("drive", "constant_speed")
+    if not isinstance(drive, str) or drive not in DRIVES:
+        _fail(path, f"{where}.drive", f"must be one of {sorted(DRIVES)}, got {_show(drive)}")
+    gfixed = _table(path, f"{where}.fixed", g.get("fixed", {}))
+    merged_fixed = _check_fixed(path, drive, [("fixed", fixed), (f"{where}.fixed", gfixed)])
+    gsolver = g.get("solver", {})
+    _check_keys(path, f"{where}.solver", gsolver, set(SETTING_NAMES))
+    try:
+        resolved_solver = resolve_settings({**solver, **gsolver})
+    except ValueError as exc:
+        name = next((k for k in SETTING_NAMES if f"{k!r}" in str(exc)), "")
+        layer = f"{where}.solver" if name in gsolver or (not name and gsolver) else "solver"
+        _fail(path, f"{layer}.{name}" if name else layer, str(exc))
+    axes_raw = g.get("axes")
+    if not isinstance(axes_raw, dict) or not axes_raw:
+        _fail(path, f"{where}.axes", f"a grid needs at least one axis (a table of them), got {_show(axes_raw)}")
+    axes = []
+    fields_seen = {}
+    fixed_fields = {canonical_name(k)[0]: k for k in merged_fixed}
+    for key, spec in axes_raw.items():
+        akey = f"{where}.axes.{key}"
+        if key == "initial":
+            if (not isinstance(spec, list) or not spec or any(not isinstance(v, str) or v not in initial for v in spec)
+                    or len(set(spec)) != len(spec)):
+                _fail(path, akey, f"must be a list of distinct initial-state names from {sorted(initial)}, got {_show(spec)}")
+            clash = [k for k in merged_fixed if canonical_name(k)[0] in INITIAL_FIELDS]
+            if clash:
+                _fail(path, akey, f"sets the initial state, which {clash[0]!r} in fixed also sets")
+            if drive == "motor" and any(initial[v].whirl_ratio is not None or initial[v].rolling for v in spec if v != REST):
+                _fail(path, akey, "a run-up starts at zero spin, so its initial whirl must be given as whirl_hz")
+            for v in spec:
+                if v != REST:
+                    start = initial[v].params(0.0 if drive == "motor" else 1.0, 0.05)
+                    _check_params(path, f"initial.{v}", {**merged_fixed, "x0_m": start["x0_m"], "y0_m": start["y0_m"]},
+                                  drive)
+            axes.append(Axis(key=key, field=key, values=tuple(spec)))
+            continue
+        try:
+            fname, _ = canonical_name(key)
+        except ValueError as exc:
+            _fail(path, akey, str(exc))
+        if fname == "drive":
+            _fail(path, akey, "the drive is not an axis: use one [[grid]] per drive")
+        if fname in fields_seen:
+            _fail(path, akey, f"the same parameter as axis {fields_seen[fname]!r}")
+        if fname in fixed_fields:
+            _fail(path, akey, f"also given as fixed parameter {fixed_fields[fname]!r}; give it once")
+        if fname in IGNORED_BY_DRIVE[drive]:
+            _fail(path, akey, f"the {drive!r} drive ignores {key!r}, so this axis would repeat the same case; "
+                  f"got {_show(spec)}")
+        fields_seen[fname] = key
+        axes.append(Axis(key=key, field=fname, values=_axis_values(path, akey, spec, limit, fname)))
+    n_cases = math.prod(len(a.values) for a in axes)
+    if n_cases > limit:
+        _fail(path, where, f"{' x '.join(str(len(a.values)) for a in axes)} = {n_cases:,} cases, more than "
+                           f"max_cases = {limit:,}; raise max_cases in the config if you mean it")
+    for axis in axes:  # each value against the fixed parameters, once the count is known to be sane
+        if axis.field != "initial":
+            for v in axis.values:
+                _check_params(path, f"{where}.axes.{axis.key}", {**merged_fixed, axis.key: v}, drive)
+    return Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
+
+
+def _boundary(path, raw, grids) -> BoundarySpec:
+    _check_keys(path, "boundary", raw, BOUNDARY_KEYS)
+    if len(grids) != 1:
+        _fail(path, "grid", "a boundary search takes exactly one [[grid]] (its axes are the outer axes)")
+    grid = grids[0]
+    key = raw.get("axis", "mu")
+    if not isinstance(key, str):
+        _fail(path, "boundary.axis", f"must be a parameter name, got {_show(key)}")
+    try:
+        fname, _ = canonical_name(key)
+    except ValueError as exc:
+        _fail(path, "boundary.axis", str(exc))
+    if fname in ENUMS or fname == "ring":
+        _fail(path, "boundary.axis", f"{key!r} takes a few set values, not a range to bisect")
+    if fname in IGNORED_BY_DRIVE[grid.drive]:
+        _fail(path, "boundary.axis", f"the grid's {grid.drive!r} drive ignores {key!r}: the predicate could not change")
+    taken = {a.field for a in grid.axes} | {canonical_name(k)[0] for k in grid.fixed}
+    if fname in taken:
+        _fail(path, "boundary.axis", f"{key!r} is also a grid axis or fixed parameter; give it once")
+    values = {}
+    for name in ("start", "stop", "tolerance"):
+        v = raw.get(name)
+        if not _is_number(v):
+            _fail(path, f"boundary.{name}", f"must be a finite number, got {_show(v)}")
+        values[name] = float(v)
+    coarse = _whole(path, "boundary.coarse", raw.get("coarse", 9), 2, 10_000)
+    start, stop, tolerance = values["start"], values["stop"], values["tolerance"]
+    if not stop > start:
+        _fail(path, "boundary", f"stop must exceed start, got {start!r} and {stop!r}")
+    step = (stop - start) / (coarse - 1)
+    floor = BOUNDARY_TOLERANCE_FLOOR * max(stop - start, abs(start), abs(stop))
+    if not floor <= tolerance < step:
+        _fail(path, "boundary.tolerance", f"must be at least {floor:g} (float64 halving) and below the coarse step "
+                                          f"{step:g}, got {tolerance!r}")
+    predicate = raw.get("predicate", "backward")
+    if predicate not in PREDICATES:
+        _fail(path, "boundary.predicate", f"must be one of {list(PREDICATES)}, got {_show(predicate)}")
+    for v in (start, stop):
+        _check_params(path, "boundary", {**grid.fixed, key: v}, grid.drive)
+    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate)
+
+
+def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:
+    _check_keys(path, "hysteresis", raw, {"speed_hz"})
+    if "speed_hz" not in raw:
+        _fail(path, "hysteresis.speed_hz", "missing: the speed steps (a list or a range)")
+    if len(grids) != 1 or grids[0].drive != "constant_speed":
+        _fail(path, "grid", "a hysteresis run takes exactly one constant_speed [[grid]]")
+    grid = grids[0]
+    if any(a.field == "speed_hz" for a in grid.axes) or "speed_hz" in grid.fixed:
+        _fail(path, "grid", "speed_hz is the hysteresis axis; remove it from the grid")
+    speeds = sorted(float(v) for v in _axis_values(path, "hysteresis.speed_hz", raw["speed_hz"], limit, "speed_hz"))
+    if len(speeds) < 2 or speeds[0] <= 0:
+        _fail(path, "hysteresis.speed_hz", f"needs at least two speeds > 0, got {speeds!r}")
+    if grid.n_cases * 2 * len(speeds) > limit:
+        _fail(path, "hysteresis.speed_hz", f"{grid.n_cases * 2 * len(speeds):,} cases, more than max_cases = {limit:,}")
+    return tuple(speeds)
+
+
+def load_config(path: str | Path) -> SweepConfig:
+    """Read and validate a sweep config.
+
+    Raises
+    ------
+    ConfigError
+        On any problem, with the file, the key and the value in the message; also for a
+        file that is a folder, unreadable or not UTF-8 text.
+    FileNotFoundError
+        If there is no such file.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: a folder, not a config file") from None
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}): a config is a TOML text file") from None
+    return parse_config(text, path)
+
+
+def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
+    """Validate a config given as text; ``path`` names it in error messages."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: not valid TOML: nested too deeply") from None
+    _check_keys(path, "", raw, TOP_KEYS)
+    name = check_name(path, "name", raw.get("name"))
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        _fail(path, "description", f"must be a string, got {_show(description)}")
+    block_size = _whole(path, "block_size", raw.get("block_size", DEFAULT_BLOCK_SIZE), 1)
+    limit = _whole(path, "max_cases", raw.get("max_cases", DEFAULT_MAX_CASES), 1)
+    output = raw.get("output")
+    if output is not None and (not isinstance(output, str) or not output or "\0" in output):
+        _fail(path, "output", f"must be a folder path, got {_show(output)}")
+
+    fixed = _table(path, "fixed", raw.get("fixed", {}))
+    solver = raw.get("solver", {})
+    _check_keys(path, "solver", solver, set(SETTING_NAMES))
+    classify = _check_classify(path, raw.get("classify", {}))
+    initial = _initial_states(path, raw.get("initial", {}))
 
     grids_raw = raw.get("grid")
     if not isinstance(grids_raw, list) or not grids_raw:
-        _fail(path, "grid", "at least one [[grid]] table is needed")
-    grids = []
-    seen = set()
+        _fail(path, "grid", f"at least one [[grid]] table is needed, got {_show(grids_raw)}")
+    grids, seen, total = [], set(), 0
     for i, g in enumerate(grids_raw):
-        where = f"grid[{i}]"
-        _check_keys(path, where, g, GRID_KEYS)
-        gname = g.get("name", f"grid{i}")
-        if not isinstance(gname, str) or not gname or gname in seen:
-            _fail(path, f"{where}.name", f"must be a unique non-empty string, got {gname!r}")
-        seen.add(gname)
-        drive = g.get("drive", "constant_speed")
-        if drive not in DRIVES:
-            _fail(path, f"{where}.drive", f"must be one of {sorted(DRIVES)}, got {drive!r}")
-        gfixed = g.get("fixed", {})
-        _check_keys(path, f"{where}.fixed", gfixed, set(gfixed))
-        merged_fixed = dict(fixed)
-        for key, value in gfixed.items():
-            try:
-                canonical_name(key)
-            except ValueError as exc:
-                _fail(path, f"{where}.fixed.{key}", str(exc))
-            merged_fixed[key] = value
-        gsolver = g.get("solver", {})
-        _check_keys(path, f"{where}.solver", gsolver, set(SETTING_NAMES))
-        merged_solver = {**solver, **gsolver}
-        try:
-            resolved_solver = resolve_settings(merged_solver)
-        except ValueError as exc:
-            _fail(path, f"{where}.solver" if gsolver else "solver", str(exc))
-        axes_raw = g.get("axes")
-        if not isinstance(axes_raw, dict) or not axes_raw:
-            _fail(path, f"{where}.axes", "a grid needs at least one axis")
-        axes = []
-        fields_seen = {}
-        fixed_fields = {canonical_name(k)[0]: k for k in merged_fixed}
-        for key, spec in axes_raw.items():
-            akey = f"{where}.axes.{key}"
-            if key == "initial":
-                if not isinstance(spec, list) or not spec or any(v not in initial for v in spec) or len(set(spec)) != len(spec):
-                    _fail(path, akey, f"must be a list of distinct initial-state names from {sorted(initial)}, got {spec!r}")
-                clash = [k for k in merged_fixed if canonical_name(k)[0] in INITIAL_FIELDS]
-                if clash:
-                    _fail(path, akey, f"sets the initial state, which {clash[0]!r} in fixed also sets")
-                if drive == "motor" and any(initial[v].whirl_ratio is not None or initial[v].rolling for v in spec if v != REST):
-                    _fail(path, akey, "a run-up starts at zero spin, so its initial whirl must be given as whirl_hz")
-                axes.append(Axis(key=key, field=key, values=tuple(spec)))
-                continue
-            try:
-                fname, _ = canonical_name(key)
-            except ValueError as exc:
-                _fail(path, akey, str(exc))
-            if fname == "drive":
-                _fail(path, akey, "the drive is not an axis: use one [[grid]] per drive")
-            if fname in fields_seen:
-                _fail(path, akey, f"the same parameter as axis {fields_seen[fname]!r}")
-            if fname in fixed_fields:
-                _fail(path, akey, f"also given as fixed parameter {fixed_fields[fname]!r}; give it once")
-            if fname in IGNORED_BY_DRIVE[drive]:
-                _fail(path, akey, f"the {drive!r} drive ignores {key!r}, so this axis would repeat the same case; "
-                      f"got {spec!r}")
-            fields_seen[fname] = key
-            values = _axis_values(path, akey, spec)
-            if fname not in ENUMS and any(isinstance(v, str) for v in values):
-                _fail(path, akey, f"axis values must be numbers, got {list(values)!r}")
-            for v in values:
-                _check_params(path, akey, {**merged_fixed, key: v}, drive)
-            axes.append(Axis(key=key, field=fname, values=values))
-        _check_params(path, f"{where}.fixed", merged_fixed, drive)
-        grids.append(Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes)))
+        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit)
+        if grid.name in seen:
+            _fail(path, f"grid[{i}].name", f"must be unique, got {grid.name!r} twice")
+        seen.add(grid.name)
+        total += grid.n_cases
+        if total > limit:
+            _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
+                                f"config if you mean it")
+        grids.append(grid)
+    boundary = _boundary(path, raw["boundary"], grids) if "boundary" in raw else None
+    hysteresis = _hysteresis(path, raw["hysteresis"], grids, limit) if "hysteresis" in raw else None
+    if boundary is not None and hysteresis is not None:
+        _fail(path, "hysteresis", "a config has a [boundary] or a [hysteresis] table, not both")
     canonical = json.dumps(raw, sort_keys=True, default=str)
     fingerprint = hashlib.sha256(canonical.encode()).hexdigest()[:16]
     return SweepConfig(
         path=str(path), text=text, name=name, description=description, block_size=block_size,
-        output=output, classify=dict(classify), grids=tuple(grids), fingerprint=fingerprint, initial=initial,
-        boundary=raw.get("boundary"), hysteresis=raw.get("hysteresis"),
+        output=output, classify=classify, grids=tuple(grids), fingerprint=fingerprint, initial=initial,
+        boundary=boundary, hysteresis=hysteresis, max_cases=limit,
     )
 
 

@@ -1,38 +1,30 @@
-"""The Parquet dataset of a sweep: one part per block, written atomically, and a manifest.
-
-Layout of ``results/<sweep>/``::
-
-    _manifest.json        config text, fingerprint, engine version, start time, case count
-    part-00000.parquet    one block of cases; key-value metadata says which block it holds
-    part-00001.parquet
-    ...
+"""The rows of a results dataset: one Arrow table per block, with the dataset's schema.
 
 ``pandas.read_parquet("results/<sweep>")`` reads every part: pyarrow skips names that
-start with ``_`` or ``.``, which is why the manifest, temporary files and ``_figures/``
-are named so.  A part is first written under a temporary name and then renamed, so a
-killed sweep leaves whole parts or none.
+start with ``_`` or ``.``, which is why the manifest, its part list, the lock, temporary
+files and ``_figures/`` are named so.  How the parts are written, listed and checked is
+``engine.io.folder``'s job.
 """
 from __future__ import annotations
 
+import hashlib
 import json
-import os
-import tempfile
-import time
-from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .. import __version__
 from ..integrator.status import STATUS_NAMES
 from ..metrics.classify import CONTACT_REGIMES, DERIVED, REGIMES, WHIRL_DIRECTIONS, classify, derived_columns
 from ..metrics.online import METRIC_NAMES
 from ..model.params import CONTACT_MODELS, DRIVES, NAMES
 
-MANIFEST = "_manifest.json"
 METADATA_KEY = b"rubmap"
-PART_GLOB = "part-*.parquet"
+
+#: The engine sources that decide a row (values, labels, ids, schema), relative to ``engine/``;
+#: ``engine.io.folder.engine_identity`` hashes them, so editing any makes results another engine's.
+RESULT_SOURCES = ("_jit.py", "core.py", "cases.py", "model/*.py", "integrator/*.py", "metrics/*.py", "io/*.py",
+                  "sweep/grid.py", "sweep/run.py", "sweep/boundary.py", "sweep/hysteresis.py")
 
 # Kernel counters that become bookkeeping columns rather than metrics.
 _BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n_rhs": "_n_rhs"}
@@ -108,61 +100,28 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     return table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata).encode()})
 
 
-def write_atomic(table: pa.Table, path: Path) -> None:
-    """Write a Parquet file under a temporary name in the same folder, then rename it."""
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def empty_table() -> pa.Table:
+    """A table of no rows with the dataset's columns and types."""
+    P, OUT = np.zeros((0, len(NAMES))), np.zeros((0, len(METRIC_NAMES)))
+    status, runtime = np.zeros(0, dtype=np.int64), np.zeros(0)
+    return block_table(P, OUT, status, runtime, [], 0, "grid", ["grid"], {}, {})
 
 
-def part_metadata(path: Path) -> dict | None:
-    """The rubmap metadata of a whole, readable part; None for a torn or foreign file."""
-    try:
-        meta = pq.read_metadata(path)
-        raw = (meta.metadata or {}).get(METADATA_KEY)
-        if raw is None:
-            return None
-        info = json.loads(raw)
-        info["_num_rows"] = meta.num_rows
-        return info
-    except Exception:  # a torn or foreign file is simply not a valid part
-        return None
+def schema_fingerprint() -> str:
+    """A hash of the dataset's column names and types: a part of another schema is another engine's."""
+    schema = empty_table().schema.remove_metadata()
+    return hashlib.sha256(str(schema).encode()).hexdigest()[:16]
 
 
-def write_json_atomic(data: dict, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def read_manifest(out_dir: Path) -> dict | None:
-    path = Path(out_dir) / MANIFEST
-    if not path.exists():
-        return None
-    return json.loads(path.read_text())
-
-
-def new_manifest(config, n_cases: int, n_blocks: int) -> dict:
+def header(config, n_cases: int, n_units: int) -> dict:
+    """What a manifest says of the run: the config, and how many cases and units it has."""
     return {
         "name": config.name,
         "config_path": config.path,
         "config_text": config.text,
         "fingerprint": config.fingerprint,
-        "engine_version": __version__,
-        "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "n_cases": n_cases,
-        "n_blocks": n_blocks,
+        "n_units": n_units,
         "block_size": config.block_size,
         "grids": [g.name for g in config.grids],
         "columns": {

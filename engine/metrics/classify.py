@@ -4,10 +4,12 @@ Vectorised over a block: every function takes arrays with one entry per case.
 
 whirl_direction
     ``forward`` if whirl_ratio > +whirl_ratio_min, ``backward`` if < -whirl_ratio_min,
-    ``none`` otherwise (or when there is no window).
+    ``none`` otherwise (or when there is no window); ``diverged`` or ``failed`` for a case
+    that did not end ok.
 contact_regime
     ``no_contact`` if the window has no contact at all, ``full_rub`` if the disk is in
-    contact at least ``full_rub_fraction`` of the window, ``impacting`` in between.
+    contact at least ``full_rub_fraction`` of the window, ``impacting`` in between;
+    ``diverged`` or ``failed`` for a case that did not end ok.
 regime
     ``diverged`` (status diverged), ``failed`` (any other non-ok status), ``no_contact``,
     ``impacting``, ``forward_rub`` (full rub, forward or no net whirl), and, for a full rub
@@ -40,9 +42,21 @@ THRESHOLDS = {
     "pen_flag_fraction": (0.5, "penetration / gap above which the contact model is flagged"),
 }
 DEFAULT_THRESHOLDS = {k: v[0] for k, v in THRESHOLDS.items()}
+#: The values each threshold may take: a whirl ratio of 1 is synchronous whirl, a share or
+#: a slip ratio beyond 1 could never be reached (or always would be), and a negative one
+#: turns the label inside out.
+THRESHOLD_RULES = {
+    "whirl_ratio_min": (lambda v: 0.0 <= v < 1.0, "in [0, 1)"),
+    "full_rub_fraction": (lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
+    "rolling_slip_max": (lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
+    "pen_flag_fraction": (lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
+}
 
-WHIRL_DIRECTIONS = ("forward", "backward", "none")
-CONTACT_REGIMES = ("no_contact", "impacting", "full_rub")
+#: A case that did not end ``ok`` has no whirl or contact label of its own: all three labels
+#: then say ``diverged`` (it broke loose) or ``failed`` (the solver gave up).
+UNFINISHED = ("diverged", "failed")
+WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
+CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 REGIMES = (
     "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
     "diverged", "failed",
@@ -75,6 +89,34 @@ def derived_columns(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+def check_thresholds(given) -> dict:
+    """Validated threshold overrides (float values).
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, a value that is not a finite number, or one out of its range;
+        the message names the threshold and the value.
+    """
+    if not isinstance(given, dict):
+        raise ValueError(f"thresholds must be a dict of {sorted(THRESHOLDS)}, got {given!r}")
+    checked = {}
+    for key, value in given.items():
+        if key not in THRESHOLDS:
+            raise ValueError(f"unknown classification threshold {key!r} (known: {', '.join(sorted(THRESHOLDS))})")
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"threshold {key!r} must be a number, got {value!r}")
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        ok, rule = THRESHOLD_RULES[key]
+        if not math.isfinite(number) or not ok(number):
+            raise ValueError(f"threshold {key!r} must be {rule}, got {value!r}")
+        checked[key] = number
+    return checked
+
+
 def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> dict[str, np.ndarray]:
     """Label every case of a block.
 
@@ -84,7 +126,7 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     OUT : ndarray, shape (n, N_METRICS)
     status : ndarray, shape (n,), int
     thresholds : dict, optional
-        Overrides of ``DEFAULT_THRESHOLDS``.
+        Overrides of ``DEFAULT_THRESHOLDS`` (``ValueError`` for a bad one, see ``check_thresholds``).
 
     Returns
     -------
@@ -92,12 +134,7 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
         ``whirl_direction``, ``contact_regime``, ``regime`` (object arrays of labels) and
         ``pen_exceeded`` (bool).
     """
-    th = dict(DEFAULT_THRESHOLDS)
-    if thresholds:
-        unknown = set(thresholds) - set(th)
-        if unknown:
-            raise ValueError(f"unknown classification threshold(s): {sorted(unknown)}")
-        th.update(thresholds)
+    th = {**DEFAULT_THRESHOLDS, **check_thresholds(thresholds or {})}
     P = np.atleast_2d(P)
     OUT = np.atleast_2d(OUT)
     status = np.atleast_1d(status)
@@ -118,8 +155,9 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     regime[full] = "forward_rub"
     regime[backward & rolling] = "backward_rolling"
     regime[backward & ~rolling] = "backward_slipping"
-    regime[status != OK] = "failed"
-    regime[status == DIVERGED] = "diverged"
+    for label in (direction, contact, regime):
+        label[status != OK] = "failed"
+        label[status == DIVERGED] = "diverged"
 
     pen_exceeded = OUT[:, M_PEN_MAX_M] > th["pen_flag_fraction"] * P[:, P_GAP_M]
     return {

@@ -13,25 +13,22 @@ and ends with the same crossings.  ``<out>/crossings.parquet`` has one row per c
 """
 from __future__ import annotations
 
-import math
+import json
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..core import run_block
 from ..integrator.status import STATUS_NAMES
-from ..io.config import ConfigError, SweepConfig, canonical_name
-from ..io.parquet import METADATA_KEY, block_table, read_manifest, write_atomic, write_json_atomic
+from ..io.config import BoundarySpec, ConfigError, SweepConfig
+from ..io.folder import FolderError, OutputFolder, engine_identity, io_message
+from ..io.parquet import METADATA_KEY, block_table, header, part_name
 from ..metrics.classify import classify
 from ..metrics.online import N_METRICS
 from .grid import Plan, case_id
-from .run import claim_output, default_workers, output_dir, warm_up
-
-PREDICATES = ("backward", "contact", "regime")
-BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate"}
+from .run import connect, default_workers, output_dir, refuse_other_tables, warm_up
 CASES_DIR = "_cases"
 CROSSINGS = "crossings.parquet"
 
@@ -108,73 +105,11 @@ def search(n_outer: int, xs, tolerance: float, evaluate) -> tuple[list[Bracket],
 # --------------------------------------------------------------------------- the physics around it
 
 
-@dataclass(frozen=True)
-class BoundarySpec:
-    key: str  # as written, e.g. "mu" or "gap_mm"
-    field: str
-    start: float
-    stop: float
-    coarse: int
-    tolerance: float
-    predicate: str
-
-    @property
-    def scan(self) -> np.ndarray:
-        return np.linspace(self.start, self.stop, self.coarse)
-
-    @property
-    def dense_equivalent(self) -> int:
-        """Points of an evenly spaced grid as fine as the tolerance."""
-        return int(math.floor((self.stop - self.start) / self.tolerance + 1e-9)) + 1
-
-
 def boundary_spec(config: SweepConfig) -> BoundarySpec:
-    """The validated ``[boundary]`` table of a config."""
-    path = config.path
-    raw = config.boundary
-    if raw is None:
-        raise ConfigError(f"{path}: boundary: a boundary search needs a [boundary] table")
-    if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: boundary: must be a table, got {raw!r}")
-    for key in raw:
-        if key not in BOUNDARY_KEYS:
-            raise ConfigError(f"{path}: boundary.{key}: unknown key (known: {', '.join(sorted(BOUNDARY_KEYS))})")
-    if len(config.grids) != 1:
-        raise ConfigError(f"{path}: grid: a boundary search takes exactly one [[grid]] (its axes are the outer axes)")
-    grid = config.grids[0]
-    key = raw.get("axis", "mu")
-    try:
-        field, _ = canonical_name(key)
-    except ValueError as exc:
-        raise ConfigError(f"{path}: boundary.axis: {exc}") from None
-    taken = {a.field for a in grid.axes} | {canonical_name(k)[0] for k in grid.fixed}
-    if field in taken:
-        raise ConfigError(f"{path}: boundary.axis: {key!r} is also a grid axis or fixed parameter; give it once")
-    values = {}
-    for name, default in (("start", None), ("stop", None), ("tolerance", None)):
-        v = raw.get(name, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f"{path}: boundary.{name}: must be a finite number, got {v!r}")
-        values[name] = float(v)
-    coarse = raw.get("coarse", 9)
-    if isinstance(coarse, bool) or not isinstance(coarse, int) or coarse < 2:
-        raise ConfigError(f"{path}: boundary.coarse: must be a whole number >= 2, got {coarse!r}")
-    if not values["stop"] > values["start"]:
-        raise ConfigError(f"{path}: boundary: stop must exceed start, got {values['start']!r} and {values['stop']!r}")
-    step = (values["stop"] - values["start"]) / (coarse - 1)
-    if not 0 < values["tolerance"] < step:
-        raise ConfigError(f"{path}: boundary.tolerance: must be > 0 and below the coarse step {step:g}, "
-                          f"got {values['tolerance']!r}")
-    predicate = raw.get("predicate", "backward")
-    if predicate not in PREDICATES:
-        raise ConfigError(f"{path}: boundary.predicate: must be one of {list(PREDICATES)}, got {predicate!r}")
-    plan = Plan(config)
-    for v in (values["start"], values["stop"]):
-        try:
-            plan.resolve_case({**plan.grid_case(0, 0), key: v})
-        except ValueError as exc:
-            raise ConfigError(f"{path}: boundary: {exc}") from None
-    return BoundarySpec(key, field, values["start"], values["stop"], coarse, values["tolerance"], predicate)
+    """The config's (validated) ``[boundary]`` table."""
+    if config.boundary is None:
+        raise ConfigError(f"{config.path}: boundary: a boundary search needs a [boundary] table")
+    return config.boundary
 
 
 def predicate_value(predicate: str, labels: dict, status: int, i: int) -> str:
@@ -194,6 +129,7 @@ class BoundarySearch:
                  progress=True, stream=None):
         self.config = config
         self.spec = boundary_spec(config)
+        refuse_other_tables(config, "boundary")
         self.plan = Plan(config)
         self.grid = config.grids[0]
         self.n_outer = self.grid.n_cases
@@ -201,39 +137,28 @@ class BoundarySearch:
         self.out = output_dir(config, out)
         self.workers = workers or default_workers()
         self.scheduler = scheduler
+        self.client = None
         self.force = force
         self.progress = progress
         self.stream = stream or sys.stderr
+        self.folder: OutputFolder | None = None
         self.known: dict[str, tuple[str, str]] = {}  # case id -> (predicate value, regime)
         self.n_computed = 0
         self.round = 0
 
-    # -- output folder, manifest and cache
-    def prepare(self) -> None:
-        claim_output(self.out, self.config, self.force, [f"{CASES_DIR}/part-*.parquet", CROSSINGS], 0, 0, "boundary")
-        cases_dir = self.out / CASES_DIR
-        cases_dir.mkdir(exist_ok=True)
-        self._load_cache(cases_dir)
-
-    def _load_cache(self, cases_dir: Path) -> None:
-        import json
-
+    # -- the output folder and the cache of cases computed before
+    def _load_cache(self) -> None:
         import pyarrow.parquet as pq
 
-        for path in sorted(cases_dir.glob("part-*.parquet")):
-            try:
-                meta = json.loads(pq.read_metadata(path).metadata[METADATA_KEY])
-                if meta.get("fingerprint") != self.config.fingerprint:
-                    path.unlink()
-                    continue
-                table = pq.read_table(path, columns=["_case_id", "regime", "whirl_direction", "contact_regime",
-                                                     "_status"]).to_pydict()
-            except Exception:  # a torn part is recomputed
-                path.unlink()
+        rounds = self.folder.committed(lambda e: e["file"] == CROSSINGS or e["file"] == _round_name(e["unit"]))
+        for name, entry in sorted(rounds.items()):
+            if name == CROSSINGS:
                 continue
-            self.round = max(self.round, int(meta["block"]) + 1)
+            table = pq.read_table(self.out / name, columns=["_case_id", "regime", "whirl_direction", "contact_regime",
+                                                            "_status"]).to_pydict()
+            self.round = max(self.round, int(entry["unit"]) + 1)
+            labels = {k: table[k] for k in ("regime", "whirl_direction", "contact_regime")}
             for i, cid in enumerate(table["_case_id"]):
-                labels = {k: table[k] for k in ("regime", "whirl_direction", "contact_regime")}
                 status = STATUS_NAMES.index(table["_status"][i])
                 self.known[cid] = (predicate_value(self.spec.predicate, labels, status, i), table["regime"][i])
 
@@ -250,11 +175,11 @@ class BoundarySearch:
             OUT, status, runtime = self._run(P)
             labels = classify(P, OUT, status, self.config.classify)
             metadata = {"fingerprint": self.config.fingerprint, "block": self.round, "kind": "boundary-round",
-                        "n_cases": len(todo)}
+                        "n_cases": len(todo), "engine": engine_identity()}
             table = block_table(P, OUT, status, runtime, [ids[k] for k in todo], self.round, self.grid.name,
                                 [self.grid.name], self.config.classify, metadata,
                                 initial=[rows[k][1] for k in todo], initial_names=list(self.config.initial))
-            write_atomic(table, self.out / CASES_DIR / f"part-{self.round:05d}.parquet")
+            self.folder.commit(table, _round_name(self.round), self.round)
             for j, k in enumerate(todo):
                 self.known[ids[k]] = (predicate_value(self.spec.predicate, labels, int(status[j]), j), labels["regime"][j])
             self.n_computed += len(todo)
@@ -264,17 +189,9 @@ class BoundarySearch:
     def _run(self, P):
         n = len(P)
         chunks = np.array_split(np.arange(n), min(n, 4 * self.workers))
-        results = []
-        if self.scheduler is not None:
-            from distributed import Client
-
-            client = self.scheduler if isinstance(self.scheduler, Client) else Client(self.scheduler)
-            try:
-                futures = [client.submit(_run_chunk, P[c], self.settings, pure=False) for c in chunks]
-                results = client.gather(futures)
-            finally:
-                if not isinstance(self.scheduler, Client):
-                    client.close()
+        if self.client is not None:
+            futures = [self.client.submit(_run_chunk, P[c], self.settings, pure=False) for c in chunks]
+            results = self.client.gather(futures)
         else:
             import dask
 
@@ -289,9 +206,35 @@ class BoundarySearch:
 
     # -- the whole search
     def run(self):
-        import pandas as pd
+        """Search (or resume); return the crossings and a summary.
 
-        self.prepare()
+        Raises
+        ------
+        ConfigError, FolderError, SchedulerError
+            As ``run_sweep`` does, before anything is written.
+        """
+        self.plan.digests()  # every outer point checked before anything is written
+        own_client = False
+        if self.scheduler is not None:
+            self.client, own_client = connect(self.scheduler)
+        self.folder = OutputFolder(self.out, "boundary", header(self.config, 0, 0), self.force,
+                                   command=f"boundary {self.config.path}",
+                                   log=lambda line: print(line, file=self.stream))
+        try:
+            with self.folder:
+                self._load_cache()
+                return self._search()
+        except OSError as exc:
+            raise FolderError(f"writing {self.out}: {io_message(exc)}") from None
+        finally:
+            if own_client:
+                self.client.close()
+            self.client = None
+
+    def _search(self):
+        import pandas as pd
+        import pyarrow as pa
+
         warm_up()
         t0 = time.perf_counter()
         brackets, counts = search(self.n_outer, list(self.spec.scan), self.spec.tolerance, self.evaluate)
@@ -312,19 +255,18 @@ class BoundarySearch:
         columns = [a.key for a in self.grid.axes] + ["crossing", "axis", "lower", "upper", "estimate", "predicate",
                                                      "below", "above", "regime_below", "regime_above", "n_cases"]
         frame = pd.DataFrame(rows, columns=columns)
-        import pyarrow as pa
-
         table = pa.Table.from_pandas(frame, preserve_index=False)
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: (
-            '{"fingerprint": "%s", "kind": "crossings"}' % self.config.fingerprint).encode()})
-        write_atomic(table, self.out / CROSSINGS)
-        manifest = read_manifest(self.out)
-        manifest.update({"finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                         "n_cases": sum(counts), "n_crossings": len(rows),
-                         "dense_equivalent_cases": self.n_outer * self.spec.dense_equivalent})
-        write_json_atomic(manifest, self.out / "_manifest.json")
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: json.dumps(
+            {"fingerprint": self.config.fingerprint, "kind": "crossings", "engine": engine_identity()}).encode()})
+        self.folder.commit(table, CROSSINGS, 0)
+        self.folder.finish(n_cases=sum(counts), n_crossings=len(rows),
+                           dense_equivalent_cases=self.n_outer * self.spec.dense_equivalent)
         return frame, {"cases": sum(counts), "computed": self.n_computed, "wall_s": wall,
                        "dense_equivalent": self.n_outer * self.spec.dense_equivalent}
+
+
+def _round_name(round_index: int) -> str:
+    return f"{CASES_DIR}/{part_name(round_index)}"
 
 
 def _run_chunk(P, s):

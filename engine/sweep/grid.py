@@ -109,8 +109,37 @@ class Plan:
         return (P, ids, names) if with_initial else (P, ids)
 
     def digests(self) -> list[str]:
-        """Every block's digest, checking every case on the way (no case is kept)."""
-        return [block_digest(self.block_cases(b)[1]) for b in self.blocks]
+        """Every block's digest, checking every case on the way.
+
+        Raises
+        ------
+        ConfigError
+            For an impossible case, or for two cases that are the same (same parameters
+            and settings, hence the same id: from two grids, or two initial states that
+            start alike), naming both.  The ids are kept as 8-byte integers only, so the
+            check costs 8 bytes a case.
+        """
+        digests, ids = [], []
+        for b in self.blocks:
+            block_ids = self.block_cases(b)[1]
+            digests.append(block_digest(block_ids))
+            ids.append(np.array([int(i, 16) for i in block_ids], dtype=np.uint64))
+        every = np.concatenate(ids) if ids else np.zeros(0, dtype=np.uint64)
+        ordered = np.sort(every)
+        twins = ordered[1:][ordered[1:] == ordered[:-1]]
+        if len(twins):
+            rows = np.flatnonzero(every == twins[0])[:2]
+            where = [self.describe(int(r)) for r in rows]
+            raise ConfigError(f"{self.config.path}: grid: two cases are the same ({where[0]} and {where[1]}): "
+                              f"each would be computed and stored twice")
+        return digests
+
+    def describe(self, row: int) -> str:
+        """Row ``row`` of the whole sweep as 'grid[i] (name) {axis: value, ...}'."""
+        block = next(b for b in self.blocks if b.start <= row < b.stop)
+        grid = self.config.grids[block.grid]
+        given = self.grid_case(block.grid, block.offset + row - block.start)
+        return f"grid[{block.grid}] ({grid.name}) {({a.key: given[a.key] for a in grid.axes})}"
 
 
 @dataclass(frozen=True)
@@ -130,10 +159,9 @@ class CaseSet:
 
 def expand(config: SweepConfig) -> CaseSet:
     plan = Plan(config)
+    plan.digests()  # refuses duplicate cases
     parts = [plan.block_cases(b) for b in plan.blocks]
     ids = [i for _, block_ids in parts for i in block_ids]
-    if len(set(ids)) != len(ids):
-        raise ConfigError(f"{config.path}: two cases are identical (same parameters and settings)")
     return CaseSet(
         P=np.concatenate([P for P, _ in parts]),
         grid_of_case=np.concatenate([np.full(b.n_cases, b.grid) for b in plan.blocks]),

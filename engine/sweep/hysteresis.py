@@ -17,47 +17,37 @@ import json
 import math
 import sys
 import time
-from pathlib import Path
+from collections import Counter
 
 import numpy as np
 import pyarrow as pa
 
 from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
-from ..integrator.status import OK
+from ..integrator.status import OK, STATUS_NAMES
 from ..io.config import ConfigError, SweepConfig
-from ..io.parquet import METADATA_KEY, block_table, part_metadata, write_atomic
+from ..io.folder import FolderError, OutputFolder, engine_identity, io_message
+from ..io.parquet import METADATA_KEY, block_table, header, part_name
 from ..metrics.online import N_METRICS
 from ..model.params import N_STATE, NAMES
 from .grid import Plan, case_id
 from .progress import Progress
-from .run import claim_output, default_workers, output_dir, warm_up
+from .run import default_workers, output_dir, refuse_other_tables, warm_up
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
 _STATE_INDEX = (0, 1, 2, 3, 4, 5, 7)  # the state components the CARRIED parameters start
 
 
 def hysteresis_speeds(config: SweepConfig) -> np.ndarray:
-    """The validated upward speed steps of ``[hysteresis] speed_hz``."""
-    from ..io.config import _axis_values
-
-    raw = config.hysteresis
-    path = config.path
-    if not isinstance(raw, dict) or set(raw) != {"speed_hz"}:
-        raise ConfigError(f"{path}: hysteresis: needs exactly one key, speed_hz (a list or a range), got {raw!r}")
-    if len(config.grids) != 1 or config.grids[0].drive != "constant_speed":
-        raise ConfigError(f"{path}: grid: a hysteresis run takes exactly one constant_speed [[grid]]")
-    grid = config.grids[0]
-    if any(a.field == "speed_hz" for a in grid.axes) or "speed_hz" in grid.fixed:
-        raise ConfigError(f"{path}: grid: speed_hz is the hysteresis axis; remove it from the grid")
-    speeds = np.array(sorted(_axis_values(path, "hysteresis.speed_hz", raw["speed_hz"])), dtype=float)
-    if len(speeds) < 2 or speeds[0] <= 0:
-        raise ConfigError(f"{path}: hysteresis.speed_hz: needs at least two speeds > 0, got {list(speeds)!r}")
-    return speeds
+    """The upward speed steps of the config's (validated) ``[hysteresis]`` table."""
+    if config.hysteresis is None:
+        raise ConfigError(f"{config.path}: hysteresis: a hysteresis run needs a [hysteresis] table (speed_hz)")
+    return np.array(config.hysteresis)
 
 
-def run_chain(config: SweepConfig, chain: int, speeds, out_dir: str) -> dict:
-    """One chain, up then down, each case starting from the previous one's end state; writes its part."""
+def run_chain(config: SweepConfig, chain: int, speeds):
+    """One chain, up then down, each case starting from the previous one's end state: its rows
+    as an Arrow table (the sweep schema plus ``branch`` and ``step``) and a summary."""
     plan = Plan(config)
     s = plan.settings[0]
     t_end = float(s[SETTING_NAMES.index("t_end_s")])
@@ -92,50 +82,74 @@ def run_chain(config: SweepConfig, chain: int, speeds, out_dir: str) -> dict:
         carried["theta0_rad"] = math.fmod(carried["theta0_rad"], 2.0 * math.pi)  # the phase is what matters
     P, OUT = np.array(rows), np.array(outs)
     status_arr = np.array(statuses, dtype=np.int64)
-    meta = {"fingerprint": config.fingerprint, "block": chain, "kind": "hysteresis-chain", "n_cases": len(steps)}
+    counts = np.bincount(status_arr, minlength=len(STATUS_NAMES))
+    status_counts = {STATUS_NAMES[i]: int(c) for i, c in enumerate(counts) if c}
+    meta = {"fingerprint": config.fingerprint, "block": chain, "kind": "hysteresis-chain", "n_cases": len(steps),
+            "engine": engine_identity(), "status_counts": status_counts}
     table = block_table(P, OUT, status_arr, np.array(runtimes), ids, chain, config.grids[0].name,
                         [config.grids[0].name], config.classify, meta, initial=initial,
                         initial_names=[*config.initial, "carried"])
     table = table.append_column("branch", pa.array(branch).dictionary_encode())
     table = table.append_column("step", pa.array(step, type=pa.int32()))
     table = table.replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
-    write_atomic(table, Path(out_dir) / f"part-{chain:05d}.parquet")
-    return {"chain": chain, "n": len(steps), "failed": int(np.count_nonzero(status_arr))}
+    return table, {"chain": chain, "n": len(steps), "failed": int(len(steps) - counts[0]),
+                   "status_counts": status_counts}
+
+
+def _run_and_commit(config, chain, speeds, folder):
+    table, summary = run_chain(config, chain, speeds)
+    folder.commit(table, part_name(chain), chain, status_counts=summary["status_counts"])
+    return summary
 
 
 def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, progress=True, stream=None):
-    """Run (or resume) every chain; return the folder and the differences between the branches."""
+    """Run (or resume) every chain; return the folder and the differences between the branches.
+
+    Raises
+    ------
+    ConfigError, FolderError
+        As ``run_sweep`` does, before anything is written.
+    """
     import dask
     from dask.callbacks import Callback
 
+    stream = stream or sys.stderr
     speeds = hysteresis_speeds(config)
+    refuse_other_tables(config, "hysteresis")
     grid = config.grids[0]
+    n_steps = 2 * len(speeds)
+    Plan(config).digests()  # every case of the first step checked before anything is written
     out_dir = output_dir(config, out)
-    claim_output(out_dir, config, force, ["part-*.parquet"], grid.n_cases * 2 * len(speeds), grid.n_cases,
-                 "hysteresis")
-    done = set()
-    for path in out_dir.glob("part-*.parquet"):
-        meta = part_metadata(path)
-        if meta and meta.get("fingerprint") == config.fingerprint and meta.get("_num_rows") == 2 * len(speeds):
-            done.add(meta["block"])
-        else:
-            path.unlink()
-    pending = [c for c in range(grid.n_cases) if c not in done]
-    bar = Progress(grid.n_cases * 2 * len(speeds), already=len(done) * 2 * len(speeds),
-                   stream=stream or sys.stderr, enabled=progress)
+    folder = OutputFolder(out_dir, "hysteresis", header(config, grid.n_cases * n_steps, grid.n_cases), force,
+                          command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream))
+    try:
+        with folder:
+            done = {e["unit"] for e in folder.committed(
+                lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
+            ).values()}
+            pending = [c for c in range(grid.n_cases) if c not in done]
+            bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
 
-    class _Report(Callback):
-        def _posttask(self, key, result, dsk, state, worker_id):
-            if isinstance(result, dict) and "chain" in result:
-                bar.update(result["n"], result["failed"])
+            class _Report(Callback):
+                def _posttask(self, key, result, dsk, state, worker_id):
+                    if isinstance(result, dict) and "chain" in result:
+                        bar.update(result["n"], result["failed"])
 
-    warm_up()
-    cfg = dask.delayed(config, traverse=False)
-    tasks = [dask.delayed(run_chain, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), str(out_dir))
-             for c in pending]
-    with _Report():
-        dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
-    bar.close()
+            warm_up()
+            cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
+            tasks = [dask.delayed(_run_and_commit, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), fld)
+                     for c in pending]
+            try:
+                with _Report():
+                    dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
+            finally:
+                bar.close()
+            counts = Counter()
+            for entry in folder.entries.values():
+                counts.update(entry.get("status_counts", {}))
+            folder.finish(status_counts=dict(counts))
+    except OSError as exc:
+        raise FolderError(f"writing {out_dir}: {io_message(exc)}") from None
     return out_dir, branch_differences(out_dir)
 
 

@@ -1,13 +1,17 @@
-"""Run a sweep: pending blocks as dask tasks, each writing one Parquet part, resumable.
+"""Run a sweep: pending blocks as dask tasks, each becoming one Parquet part, resumable.
 
 The default scheduler is dask's local threads, one worker per core: the kernels release
-the GIL, so threads run cases side by side.  ``scheduler`` may instead be the address of a
-dask.distributed scheduler (or a ``distributed.Client``); the workers then need this
-package installed and the output folder on a file system they share with this process.
+the GIL, so threads run cases side by side, and each thread commits its own part into the
+folder this process holds.  ``scheduler`` may instead be the address of a dask.distributed
+scheduler (or a ``distributed.Client``).  Its workers then only compute: each returns its
+block as an Arrow table, and this process (the client) checks it (engine, block digest) and
+writes it.  So a cluster needs no file system shared with the client, a relative output
+path means the client's folder, and no block counts as done before its part is on disk.
 """
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import time
 from collections import Counter
@@ -16,29 +20,31 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
 from ..core import run_block, run_case
 from ..integrator.status import FAILED, STATUS_NAMES
-from ..io.config import SweepConfig
-from ..io.parquet import (
-    MANIFEST,
-    PART_GLOB,
-    block_table,
-    new_manifest,
-    part_metadata,
-    part_name,
-    read_manifest,
-    write_atomic,
-    write_json_atomic,
+from ..io.config import ConfigError, SweepConfig
+from ..io.folder import (
+    FolderError,
+    OutputFolder,
+    check_entry,
+    check_output_path,
+    engine_identity,
+    io_message,
+    utc_now,
 )
+from ..io.parquet import block_table, empty_table, header, part_name
 from ..metrics.online import N_METRICS
 from ..model.params import N_STATE
 from .grid import Plan, block_digest
 from .progress import Progress
 
+#: Seconds to wait for a dask scheduler to answer before giving up on it.
+CONNECT_TIMEOUT_S = 10.0
 
-class SweepConflict(RuntimeError):
-    """The output folder holds results of another config or engine version."""
+
+class SchedulerError(RuntimeError):
+    """The dask scheduler given cannot be used: malformed, unreachable, or its workers run
+    another engine."""
 
 
 @dataclass
@@ -72,16 +78,59 @@ def default_workers() -> int:
 
 
 def output_dir(config: SweepConfig, out: str | Path | None) -> Path:
-    return Path(out or config.output or Path("results") / config.name)
+    """The absolute output folder: ``out``, else the config's ``output``, else ``results/<name>``.
+
+    Raises
+    ------
+    FolderError
+        If no results can live there (a file, under a file, in /proc ...), naming where the
+        path came from.
+    """
+    if out is not None:
+        return check_output_path(out, "--out")
+    if config.output is not None:
+        return check_output_path(config.output, f"{config.path}: output")
+    return check_output_path(Path("results") / config.name, f"{config.path}: name")
 
 
-def compute_block(config: SweepConfig, block, out_dir):
-    """Run one block in the jitted loop and write its part; return a small summary.
+def connect(scheduler):
+    """A ``distributed.Client`` for ``scheduler`` (an address or a client) and whether we own it.
+
+    Raises
+    ------
+    SchedulerError
+        For a malformed address or a scheduler that does not answer, before anything is written.
+    """
+    from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    if isinstance(scheduler, Client):
+        return scheduler, False
+    where = f"--scheduler {scheduler!r}"
+    try:
+        scheme, location = parse_address(str(scheduler))
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise SchedulerError(f"{where}: not a scheduler address like tcp://127.0.0.1:8786 ({exc})") from None
+    if scheme == "tcp":  # answer fast, and without a half-made Client to tear down
+        try:
+            socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+        except OSError as exc:
+            raise SchedulerError(f"{where}: no scheduler answers there ({exc.strerror or exc})") from None
+    try:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S), True
+    except (OSError, ValueError, TimeoutError) as exc:
+        raise SchedulerError(f"{where}: cannot connect ({exc})") from None
+
+
+def compute_block(config: SweepConfig, block):
+    """Run one block in the jitted loop; return its rows as an Arrow table and a summary.
 
     The block's cases are made here, from the config, so a task carries only the config
     and the block.  A case the kernel cannot finish comes back with its status code.
     Should the block loop itself fail (it is not expected to), every case is retried
-    alone, and a case that still raises becomes a row with status ``failed``.
+    alone, and a case that still raises becomes a row with status ``failed``.  Nothing is
+    written here: the process that holds the output folder commits the table.
     """
     plan = Plan(config)
     P, case_ids, initial = plan.block_cases(block, with_initial=True)
@@ -89,7 +138,6 @@ def compute_block(config: SweepConfig, block, out_dir):
     grid_names = [g.name for g in config.grids]
     grid_name = grid_names[block.grid]
     digest = block_digest(case_ids)
-    fingerprint = config.fingerprint
     n = len(case_ids)
     OUT = np.zeros((n, N_METRICS))
     status = np.zeros(n, dtype=np.int64)
@@ -108,91 +156,36 @@ def compute_block(config: SweepConfig, block, out_dir):
             runtime[i] = time.perf_counter() - t0
     counts = np.bincount(status, minlength=len(STATUS_NAMES))
     status_counts = {STATUS_NAMES[i]: int(c) for i, c in enumerate(counts) if c}
+    engine = engine_identity()
     # Each part describes itself as the manifest does the dataset, so a part copied out alone
     # still says which sweep, config and engine it came from.
-    metadata = {"fingerprint": fingerprint, "block": block.index, "digest": digest, "engine_version": __version__,
+    metadata = {"fingerprint": config.fingerprint, "block": block.index, "digest": digest, "engine": engine,
                 "sweep": config.name, "grid": grid_name, "n_cases": n, "sweep_cases": plan.n_cases,
-                "status_counts": status_counts, "config_text": config.text,
-                "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+                "status_counts": status_counts, "config_text": config.text, "written_utc": utc_now()}
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
                         initial=initial, initial_names=list(config.initial))
-    write_atomic(table, Path(out_dir) / part_name(block.index))
-    return {"block": block.index, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum()),
-            "status_counts": status_counts}
+    summary = {"block": block.index, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum()),
+               "status_counts": status_counts, "digest": digest, "engine": engine}
+    return table, summary
 
 
-def claim_output(out_dir: Path, config: SweepConfig, force: bool, results: list[str], n_cases: int,
-                 n_blocks: int, kind: str = "sweep") -> None:
-    """Make ``out_dir`` the home of this config's results, the same way for every command.
-
-    A folder whose manifest names another config fingerprint or engine version is refused
-    (``SweepConflict``) unless ``force``, which deletes the files matching ``results`` (globs
-    under ``out_dir``) and the manifest.  Temporary files of killed writes are removed, and a
-    manifest is written where there is none.
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    manifest = read_manifest(out_dir)
-    if manifest is not None and not force:
-        clash = []
-        if manifest.get("fingerprint") != config.fingerprint:
-            clash.append(f"config fingerprint {manifest.get('fingerprint')} (from {manifest.get('config_path')})"
-                         f" != {config.fingerprint}")
-        if manifest.get("engine_version") != __version__:
-            clash.append(f"engine version {manifest.get('engine_version')} != {__version__}")
-        if clash:
-            raise SweepConflict(
-                f"{out_dir} holds results of a different {kind} ({'; '.join(clash)}). Refusing to mix them: "
-                f"rerun with --force to start over there, or give another --out."
-            )
-    if force:
-        for pattern in results:
-            for path in out_dir.glob(pattern):
-                path.unlink()
-        (out_dir / MANIFEST).unlink(missing_ok=True)
-        manifest = None
-    for tmp in out_dir.rglob(".*.tmp"):  # a write that was killed before its rename
-        tmp.unlink()
-    if manifest is None:
-        manifest = new_manifest(config, n_cases, n_blocks)
-        manifest["kind"] = kind
-        write_json_atomic(manifest, out_dir / MANIFEST)
+def commit_block(folder: OutputFolder, table, summary: dict, digest: str) -> dict:
+    """Check a computed block against the plan and this engine, then write its part."""
+    if summary["engine"] != engine_identity():
+        raise SchedulerError(f"a worker runs another engine ({summary['engine']}, this client "
+                             f"{engine_identity()}): install the same rubmap on every worker")
+    if summary["digest"] != digest or table.num_rows != summary["n"]:
+        raise RuntimeError(f"block {summary['block']} came back with other cases than planned")
+    folder.commit(table, part_name(summary["block"]), summary["block"], digest=digest,
+                  status_counts=summary["status_counts"])
+    return summary
 
 
-def prepare_output(config: SweepConfig, plan: Plan, out_dir: Path, force: bool) -> dict[int, dict]:
-    """Check every case, make the output folder ready, and return the blocks already done.
-
-    Returns
-    -------
-    dict
-        Block index -> status counts of its valid part.
-
-    Raises
-    ------
-    SweepConflict
-        If the folder holds another config's (or engine version's) results and not ``force``.
-    """
-    digests = plan.digests()  # raises ConfigError before anything is written
-    claim_output(out_dir, config, force, [PART_GLOB], plan.n_cases, len(plan.blocks))
-    done = {}
-    by_index = {b.index: b for b in plan.blocks}
-    for path in out_dir.glob(PART_GLOB):
-        meta = part_metadata(path)
-        block = by_index.get(meta.get("block")) if meta else None
-        valid = (
-            block is not None
-            and meta.get("fingerprint") == config.fingerprint
-            and meta.get("digest") == digests[block.index]
-            and meta.get("_num_rows") == block.n_cases
-            and path.name == part_name(block.index)
-        )
-        if valid:
-            done[block.index] = meta.get("status_counts", {})
-        else:
-            path.unlink()  # torn, foreign or stale: recomputed below
-    return done
+def _compute_and_commit(config, block, folder, digest):
+    return commit_block(folder, *compute_block(config, block), digest)
 
 
-def _run_threads(args_list, workers, progress, results):
+def _run_threads(config, pending, digests, folder, workers, progress, results):
     import dask
     from dask.callbacks import Callback
 
@@ -203,27 +196,31 @@ def _run_threads(args_list, workers, progress, results):
                 progress.update(result["n"], result["failed"])
 
     # traverse=False: dask would otherwise unpack the dataclasses field by field.
-    tasks = [
-        dask.delayed(compute_block, pure=False)(*(dask.delayed(a, traverse=False) for a in args))
-        for args in args_list
-    ]
+    cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
+    tasks = [dask.delayed(_compute_and_commit, pure=False)(cfg, dask.delayed(b, traverse=False), fld,
+                                                            digests[b.index])
+             for b in pending]
     with _Report():
         dask.compute(*tasks, scheduler="threads", num_workers=workers)
 
 
-def _run_distributed(args_list, scheduler, progress, results):
-    from distributed import Client, as_completed
+def _run_distributed(config, pending, digests, folder, client, progress, results):
+    from distributed import as_completed
 
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
-    try:
-        futures = [client.submit(compute_block, *args, pure=False) for args in args_list]
-        for future in as_completed(futures):
-            result = future.result()
-            results.append(result)
-            progress.update(result["n"], result["failed"])
-    finally:
-        if not isinstance(scheduler, Client):
-            client.close()
+    futures = [client.submit(compute_block, config, b, pure=False) for b in pending]
+    for future in as_completed(futures):
+        table, summary = future.result()
+        future.release()
+        results.append(commit_block(folder, table, summary, digests[summary["block"]]))
+        progress.update(summary["n"], summary["failed"])
+
+
+def refuse_other_tables(config: SweepConfig, command: str) -> None:
+    """A config with a table meant for another command is not silently run as this one."""
+    for table, owner in (("boundary", "boundary"), ("hysteresis", "hysteresis")):
+        if getattr(config, table) is not None and owner != command:
+            raise ConfigError(f"{config.path}: {table}: this config is for `python -m engine {owner}`, "
+                              f"not `{command}` (a [{table}] table is there)")
 
 
 def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force=False,
@@ -234,48 +231,82 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
     ----------
     config : SweepConfig
     out : path, optional
-        Output folder; default ``config.output`` or ``results/<name>``.
+        Output folder; default ``config.output`` or ``results/<name>``, relative to this
+        process's working folder.
     workers : int, optional
         Local worker threads; default one per core.  Ignored with ``scheduler``.
     scheduler : str or distributed.Client, optional
         A dask.distributed scheduler address (``tcp://host:port``) or client.
     force : bool
-        Start over in a folder that holds other results.
+        Start over in a folder that holds another config's, command's or engine's results.
+
+    Raises
+    ------
+    ConfigError, FolderError, SchedulerError
+        Before anything is written: a bad config, an unusable or busy folder, an unusable
+        scheduler.  ``FolderError`` also for a write that fails (a full disk); the parts
+        written before it stay valid and a rerun resumes.
     """
     stream = stream or sys.stderr
+    refuse_other_tables(config, "sweep")
     plan = Plan(config)
     out_dir = output_dir(config, out)
-    done = prepare_output(config, plan, out_dir, force)
+    digests = plan.digests()  # raises ConfigError before anything is written
+    client, own_client = connect(scheduler) if scheduler is not None else (None, False)
+    try:
+        folder = OutputFolder(out_dir, "sweep", header(config, plan.n_cases, len(plan.blocks)), force,
+                              command=f"sweep {config.path}", log=lambda line: print(line, file=stream))
+        with folder:
+            by_index = {b.index: b for b in plan.blocks}
+
+            def valid(entry):
+                block = by_index.get(entry.get("unit"))
+                return (block is not None and entry["file"] == part_name(block.index)
+                        and entry.get("digest") == digests[block.index] and entry["rows"] == block.n_cases)
+
+            done = {e["unit"]: e for e in folder.committed(valid).values()}
+            return _run(config, plan, digests, folder, done, workers, client, progress, stream)
+    except OSError as exc:
+        raise FolderError(f"writing {out_dir}: {io_message(exc)}") from None
+    finally:
+        if own_client:
+            client.close()
+
+
+def _run(config, plan, digests, folder, done, workers, client, progress, stream) -> SweepResult:
     pending = [b for b in plan.blocks if b.index not in done]
     already = sum(b.n_cases for b in plan.blocks if b.index in done)
     bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
-    args_list = [(config, b, str(out_dir)) for b in pending]
     load_s = warm_up(workers or default_workers())
     results: list[dict] = []
     start = time.perf_counter()
     try:
         if not pending:
             pass
-        elif scheduler is not None:
-            _run_distributed(args_list, scheduler, bar, results)
+        elif client is not None:
+            _run_distributed(config, pending, digests, folder, client, bar, results)
         else:
-            _run_threads(args_list, workers or default_workers(), bar, results)
+            _run_threads(config, pending, digests, folder, workers or default_workers(), bar, results)
     finally:
         bar.close()
     wall = time.perf_counter() - start
-    # Counted from the parts' own summaries, not by reading the dataset back: that would
-    # make the memory a sweep needs grow with its size.
+    # Counted from the parts' own entries, not by reading the dataset back: that would make
+    # the memory a sweep needs grow with its size.  A block counts only once its part is
+    # listed and on disk at its listed size.
+    entries = {e["unit"]: e for e in folder.entries.values()}
+    missing = [b.index for b in plan.blocks
+               if b.index not in entries or check_entry(folder.path, entries[b.index], verify=False)]
+    if missing:
+        raise RuntimeError(f"{folder.path}: {len(missing)} of {len(plan.blocks)} blocks have no part on disk "
+                           f"(first: block {missing[0]}); rerun to compute them")
     counts = Counter()
-    for part_counts in [*done.values(), *(r["status_counts"] for r in results)]:
-        counts.update(part_counts)
-    if len(done) + len(results) != len(plan.blocks) or sum(counts.values()) != plan.n_cases:
-        raise RuntimeError(f"{out_dir}: {len(done) + len(results)} of {len(plan.blocks)} blocks written")
+    for entry in entries.values():
+        counts.update(entry.get("status_counts", {}))
+    if sum(counts.values()) != plan.n_cases:
+        raise RuntimeError(f"{folder.path}: the parts hold {sum(counts.values())} cases, not {plan.n_cases}")
     counts = dict(counts)
-    manifest = read_manifest(out_dir)
-    manifest["finished_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    manifest["status_counts"] = counts
-    write_json_atomic(manifest, out_dir / MANIFEST)
-    return SweepResult(out_dir, plan.n_cases, sum(r["n"] for r in results), len(done), counts, wall,
+    folder.finish(status_counts=counts)
+    return SweepResult(folder.path, plan.n_cases, sum(r["n"] for r in results), len(done), counts, wall,
                        sum(r["kernel_s"] for r in results), load_s)
 
 
@@ -297,10 +328,9 @@ def warm_up(workers: int = 1) -> float:
     from ..model.params import N_PARAMS
 
     P, OUT = np.zeros((0, N_PARAMS)), np.zeros((0, N_METRICS))
-    status, runtime = np.zeros(0, dtype=np.int64), np.zeros(0)
-    run_block(P, np.zeros(N_SETTINGS), OUT, status, runtime)
-    table = block_table(P, OUT, status, runtime, [], 0, "warm-up", ["warm-up"], {}, {})
-    pq.write_table(table, pa.BufferOutputStream())
+    run_block(P, np.zeros(N_SETTINGS), OUT, np.zeros(0, dtype=np.int64), np.zeros(0))
+    pq.write_table(empty_table(), pa.BufferOutputStream())
+    engine_identity()
     dask.compute(dask.delayed(abs)(-1), scheduler="threads", num_workers=workers)
     return time.perf_counter() - t0
 
