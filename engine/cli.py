@@ -168,10 +168,20 @@ def cmd_plot(args) -> int:
 
     from . import figures, plots
 
+    from .io.folder import FolderError, inspect_folder
+
     sweep = Path(args.sweep)
-    if not sweep.is_dir():
-        print(f"error: no sweep results at {sweep} (run `python -m engine sweep ...` first)", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    try:
+        report = inspect_folder(sweep, verify=False)
+    except FolderError as exc:
+        return _refused(f"{exc} (run `python -m engine sweep CONFIG` first)")
+    kind = report.manifest.get("kind")
+    if kind not in ("sweep", "hysteresis"):
+        return _refused(f"{sweep} holds a {kind} run: its figures are drawn by `python -m engine {kind}`")
+    if report.n_rows == 0:
+        return _refused(f"{sweep} holds no cases yet (rerun its `python -m engine {kind}` command)")
+    if report.problems or not report.complete:
+        print("note: " + "; ".join(report.lines()[1:]), file=sys.stderr)
     if not args.x:
         written = figures.standard_figures(sweep, svg=args.svg)
     else:

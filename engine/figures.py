@@ -46,6 +46,17 @@ def _map_axes(grid_df: pd.DataFrame, drive: str) -> tuple[str, str, str | None]:
     return x, y, facet
 
 
+def _map_groups(df: pd.DataFrame):
+    """((grid, initial state or ""), rows) for every map to draw: one per grid, and one per
+    initial state where a grid starts from several (a map has one case per point)."""
+    for grid_name, grid_df in df.groupby("grid", observed=True):
+        if grid_df["initial"].nunique() > 1:
+            for start, part in grid_df.groupby("initial", observed=True):
+                yield (str(grid_name), str(start)), part
+        else:
+            yield (str(grid_name), ""), grid_df
+
+
 def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None) -> list[Path]:
     """Regime and metric maps of every grid, and run-up curves, under ``<sweep>/_figures/``."""
     sweep_dir = Path(sweep_dir)
@@ -54,7 +65,7 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
     if "branch" in df.columns:  # a hysteresis run: both branches side by side
         return hysteresis_figures(df, out, sweep_dir.name, svg)
     written: list[Path] = []
-    for grid_name, grid_df in df.groupby("grid", observed=True):
+    for (grid_name, start), grid_df in _map_groups(df):
         drive = str(grid_df["drive"].iloc[0])
         x, y, facet = _map_axes(grid_df, drive)
         if not x:
@@ -63,19 +74,21 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
         for c in others:  # any further axis: keep its first value, and say so in the title
             if grid_df[c].nunique() > 1:
                 grid_df = grid_df[grid_df[c] == grid_df[c].min()]
+        stem = f"{grid_name}_{start}" if start else grid_name
+        label = f"{grid_name} ({drive}{', from ' + start if start else ''})"
         if facet:
             fig = plots.faceted(plots.regime_map, grid_df, x, y, facet)
         else:
             fig = plots.regime_map(grid_df, x, y)
-        fig.suptitle(f"{sweep_dir.name}: {grid_name} ({drive}) regimes")
-        written += save_figure(fig, out / f"{grid_name}_regimes", svg)
+        fig.suptitle(f"{sweep_dir.name}: {label} regimes")
+        written += save_figure(fig, out / f"{stem}_regimes", svg)
         for metric in METRICS_TO_MAP:
             if facet:
                 fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric)
             else:
                 fig = plots.metric_map(grid_df, x, y, metric)
-            fig.suptitle(f"{sweep_dir.name}: {grid_name} ({drive}) {metric}")
-            written += save_figure(fig, out / f"{grid_name}_{metric}", svg)
+            fig.suptitle(f"{sweep_dir.name}: {label} {metric}")
+            written += save_figure(fig, out / f"{stem}_{metric}", svg)
     runups = df[df["drive"] == "motor"]
     if len(runups):
         scales = sorted(runups["torque_scale"].unique())

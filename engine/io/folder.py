@@ -411,9 +411,12 @@ class OutputFolder:
         problem = None
         try:
             manifest = read_manifest(self.path)
-            entries, whole = read_ledger(self.path)
         except FolderError as exc:
-            manifest, entries, whole, problem = None, {}, 0, str(exc)
+            manifest, problem = None, str(exc)
+        try:
+            entries, whole = read_ledger(self.path)
+        except FolderError as exc:  # then every data file looks foreign, and is refused below
+            entries, whole, problem = {}, 0, problem or str(exc)
         foreign = self._foreign(entries)
         if foreign:
             raise FolderError(

@@ -103,6 +103,7 @@ def connect(scheduler):
     """
     from distributed import Client
     from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import backends
 
     if isinstance(scheduler, Client):
         return scheduler, False
@@ -110,6 +111,8 @@ def connect(scheduler):
     try:
         scheme, location = parse_address(str(scheduler))
         host, port = parse_host_port(location)
+        if scheme not in backends:
+            raise ValueError(f"unknown scheme {scheme!r}, known: {', '.join(sorted(backends))}")
     except (ValueError, TypeError) as exc:
         raise SchedulerError(f"{where}: not a scheduler address like tcp://127.0.0.1:8786 ({exc})") from None
     if scheme == "tcp":  # answer fast, and without a half-made Client to tear down

@@ -1,0 +1,481 @@
+"""Output folders: where parts land, what may be deleted, who may write, and when results are stale.
+
+Every test here drives the real commands (``engine.cli.main`` in process, or ``python -m engine``
+as a subprocess where a second process or a kill is the point) and checks the folder afterwards.
+"""
+import errno
+import json
+import os
+import random
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import engine
+from engine import cli
+from engine._jit import source_fingerprint
+from engine.io import folder as F
+from engine.io.config import load_config
+from engine.io.parquet import RESULT_SOURCES
+from engine.sweep.run import run_sweep
+
+ENGINE = Path(engine.__file__).parent
+
+SMALL = """
+name = "small"
+block_size = 2
+[solver]
+t_end_s = 0.3
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.0, 0.3]
+speed_hz = [2.29, 5.0]
+"""
+
+HYST = """
+name = "small"
+[solver]
+t_end_s = 0.3
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.02]
+[hysteresis]
+speed_hz = [2.29, 3.0]
+"""
+
+BOUNDARY = """
+name = "small"
+[solver]
+t_end_s = 0.3
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+speed_hz = [2.29]
+[boundary]
+axis = "mu"
+start = 0.0
+stop = 0.3
+coarse = 3
+tolerance = 0.1
+"""
+
+
+def write(tmp_path, text=SMALL, name="small.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def run_cli(*argv):
+    return cli.main([str(a) for a in argv])
+
+
+def listing(folder: Path) -> dict:
+    """Every file below ``folder`` with its bytes: a snapshot to compare."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def error_line(err: str) -> str:
+    """The one error line a refused command prints (after its announcement line, if any)."""
+    assert "Traceback" not in err, err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and err.rstrip().endswith(errors[0]), err
+    return errors[0]
+
+
+def frame(folder) -> pd.DataFrame:
+    return pd.read_parquet(folder).drop(columns=["_runtime_s"]).sort_values("_case_id").reset_index(drop=True)
+
+
+# --------------------------------------------------------------------------- on a cluster
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A real ``dask scheduler`` and two ``dask worker`` processes, started in a folder of their
+    own and bound to 127.0.0.1, with no dashboards."""
+    home = tmp_path / "cluster_home"
+    home.mkdir()
+    dask = Path(sys.executable).parent / "dask"
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              cwd=home, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.2)
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [str(dask), "worker", address, "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                cwd=home, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, home
+    finally:
+        for proc in reversed(procs):
+            proc.send_signal(signal.SIGTERM)
+        for proc in procs:
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def test_cluster_parts_land_in_the_clients_folder(tmp_path, cluster):
+    address, home = cluster
+    user = tmp_path / "user"
+    user.mkdir()
+    config = write(user)
+    before = set(os.listdir(home))
+    proc = subprocess.run([sys.executable, "-m", "engine", "sweep", config.name, "--scheduler", address, "--quiet"],
+                          cwd=user, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = user / "results" / "small"  # the default, relative to the client's folder
+    assert str(out) in proc.stdout and "4 computed" in proc.stdout
+    assert set(os.listdir(home)) == before  # nothing landed where the workers run
+    report = F.inspect_folder(out)
+    assert report.complete and not report.problems, report.lines()
+    local = tmp_path / "local"
+    run_sweep(load_config(config), out=local, workers=2, progress=False)
+    pd.testing.assert_frame_equal(frame(out), frame(local))
+
+
+def test_a_block_from_another_engine_is_refused(tmp_path):
+    from engine.sweep.grid import Plan
+    from engine.sweep.run import SchedulerError, commit_block, compute_block
+
+    config = load_config(write(tmp_path))
+    plan = Plan(config)
+    digests = plan.digests()
+    table, summary = compute_block(config, plan.blocks[0])
+    with F.OutputFolder(tmp_path / "out", "sweep", {"fingerprint": config.fingerprint}) as out:
+        with pytest.raises(SchedulerError, match="another engine"):
+            commit_block(out, table, {**summary, "engine": {**summary["engine"], "fingerprint": "0" * 16}}, digests[0])
+        with pytest.raises(RuntimeError, match="other cases"):
+            commit_block(out, table, summary, digests[1])
+        assert not list(out.path.glob("part-*"))  # neither was written
+        commit_block(out, table, summary, digests[0])
+        assert [e["file"] for e in out.entries.values()] == ["part-00000.parquet"]
+
+
+@pytest.mark.parametrize("address, words", [
+    ("tcp://127.0.0.1:{port}", ["no scheduler answers"]),
+    ("nonsense", ["not a scheduler address"]),
+    ("bogus://x:1", ["not a scheduler address", "bogus"]),
+])
+def test_an_unusable_scheduler_is_one_line_and_writes_nothing(tmp_path, capsys, address, words):
+    config = write(tmp_path)
+    t0 = time.time()
+    code = run_cli("sweep", config, "--out", tmp_path / "out", "--scheduler", address.format(port=_free_port()))
+    err = error_line(capsys.readouterr().err)
+    assert code == 2 and err.startswith("error: --scheduler")
+    assert all(w in err for w in words), err
+    assert not (tmp_path / "out").exists()
+    assert time.time() - t0 < 20  # refused, not left to time out for minutes
+
+
+# --------------------------------------------------------------------------- files it does not own
+
+
+@pytest.mark.parametrize("intruder", ["part-00007.parquet", "part-00000.parquet", "notes.txt", ".hidden.tmp",
+                                      "_SUCCESS", "sub/part-0.parquet"])
+def test_a_folder_with_foreign_files_is_refused_and_left_alone(tmp_path, capsys, intruder):
+    config = write(tmp_path)
+    out = tmp_path / "out"
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0
+    (out / intruder).parent.mkdir(exist_ok=True)
+    (out / intruder).write_bytes(b"someone else's")
+    if intruder == "part-00000.parquet":  # ours replaced by another tool's file of the same name
+        (out / F.LEDGER).write_text("")
+    before = listing(out)
+    for extra in ([], ["--force"]):
+        capsys.readouterr()
+        assert run_cli("sweep", config, "--out", out, "--quiet", *extra) == 2
+        err = capsys.readouterr().err
+        assert "not this engine's output" in err and intruder.split("/")[0] in err and "Traceback" not in err
+        assert listing(out) == before  # nothing deleted, nothing written
+
+
+def test_only_the_engines_own_temp_files_are_cleaned_and_only_in_its_folder(tmp_path):
+    config = load_config(write(tmp_path))
+    out = tmp_path / "out"
+    run_sweep(config, out=out, workers=1, progress=False)
+    ours = out / ".part-00001.parquet.0123456789abcdef.tmp"
+    ours.write_bytes(b"a killed write")
+    figures = out / "_figures"
+    figures.mkdir()
+    (figures / ".draft.tmp").write_bytes(b"a user's")
+    (figures / ".part-00001.parquet.0123456789abcdef.tmp").write_bytes(b"not in a data folder")
+    run_sweep(config, out=out, workers=1, progress=False)
+    assert not ours.exists()
+    assert sorted(p.name for p in figures.iterdir()) == [".draft.tmp", ".part-00001.parquet.0123456789abcdef.tmp"]
+
+
+def test_force_removes_only_what_the_manifest_lists(tmp_path):
+    out = tmp_path / "out"
+    run_sweep(load_config(write(tmp_path)), out=out, workers=1, progress=False)
+    figure = out / "_figures" / "map.png"
+    figure.parent.mkdir()
+    figure.write_bytes(b"png")
+    changed = load_config(write(tmp_path, SMALL.replace("mu = [0.0, 0.3]", "mu = [0.1]"), "changed.toml"))
+    with pytest.raises(F.FolderError, match="another config"):
+        run_sweep(changed, out=out, workers=1, progress=False)
+    run_sweep(changed, out=out, workers=1, progress=False, force=True)
+    assert sorted(pd.read_parquet(out)["mu"].unique()) == [0.1]
+    assert figure.read_bytes() == b"png"  # figures are not listed results: left alone
+    assert sorted(p.name for p in out.glob("part-*")) == ["part-00000.parquet"]
+
+
+# --------------------------------------------------------------------------- one folder, one kind of run
+
+
+def test_each_command_refuses_another_commands_folder(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert run_cli("hysteresis", write(tmp_path, HYST, "h.toml"), "--out", out, "--quiet") == 0
+    before = listing(out)
+    assert run_cli("sweep", write(tmp_path), "--out", out, "--quiet") == 2
+    assert "`hysteresis` run" in capsys.readouterr().err
+    assert run_cli("boundary", write(tmp_path, BOUNDARY, "b.toml"), "--out", out, "--quiet") == 2
+    assert listing(out) == before  # the hysteresis results are intact
+
+    swept = tmp_path / "swept"
+    assert run_cli("sweep", write(tmp_path), "--out", swept, "--quiet") == 0
+    before = listing(swept)
+    assert run_cli("boundary", write(tmp_path, BOUNDARY, "b.toml"), "--out", swept, "--quiet") == 2
+    assert "`sweep` run" in capsys.readouterr().err
+    assert listing(swept) == before
+    assert len(pd.read_parquet(swept).columns) == len(pd.read_parquet(tmp_path / "out").columns) - 2  # no mix
+
+
+def test_a_config_for_another_command_is_refused(tmp_path, capsys):
+    for text, other in ((HYST, "hysteresis"), (BOUNDARY, "boundary")):
+        assert run_cli("sweep", write(tmp_path, text, "x.toml"), "--out", tmp_path / "out") == 2
+        assert f"python -m engine {other}" in capsys.readouterr().err
+    assert run_cli("boundary", write(tmp_path, HYST, "x.toml"), "--out", tmp_path / "out") == 2
+    assert "boundary: a boundary search needs a [boundary] table" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- two runs at once
+
+SLOW = """
+name = "slow"
+block_size = 1
+[solver]
+t_end_s = 20.0
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.2, 0.22, 0.24, 0.26, 0.28, 0.3]
+speed_hz = [2.29, 2.5, 3.0, 3.5, 4.0]
+"""  # about 8 s on one worker: long enough for two more processes to start and be refused
+
+
+def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path):
+    config = write(tmp_path, SLOW, "slow.toml")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "engine", "sweep", str(config), "--out", str(out), "--workers", "1", "--quiet"]
+    first = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not list(out.glob("part-*.parquet")):
+            time.sleep(0.05)
+        assert F.lock_holder(out)["pid"] == first.pid
+        for extra in ([], ["--force"]):
+            second = subprocess.run(cmd + extra, capture_output=True, text=True, timeout=120)
+            assert second.returncode == 2, second.stderr
+            assert f"pid {first.pid} on {socket.gethostname()}" in second.stderr and "in use" in second.stderr
+            assert "Traceback" not in second.stderr
+        report = F.inspect_folder(out, verify=False)
+        assert report.holder["pid"] == first.pid and "running: held by" in "\n".join(report.lines())
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    # The killed run's lock file is left behind, but no process holds it: taken over, and said so.
+    assert json.loads((out / F.LOCK).read_text())["pid"] == first.pid
+    resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"took over the lock left in {out} by pid {first.pid}" in resumed.stderr
+    assert not (out / F.LOCK).exists() and F.inspect_folder(out).complete
+
+
+def test_the_lock_is_exclusive_within_one_process_too(tmp_path):
+    header = {"fingerprint": "x"}
+    with F.OutputFolder(tmp_path / "out", "sweep", header):
+        with pytest.raises(F.FolderError, match=f"pid {os.getpid()}"):
+            F.OutputFolder(tmp_path / "out", "sweep", header).open()
+    with F.OutputFolder(tmp_path / "out", "sweep", header):  # released on exit
+        pass
+
+
+# --------------------------------------------------------------------------- stale or corrupt results
+
+
+def test_results_of_another_engine_are_refused_until_forced(tmp_path, monkeypatch):
+    config = load_config(write(tmp_path))
+    out = tmp_path / "out"
+    run_sweep(config, out=out, workers=1, progress=False)
+    before = listing(out)
+    other = {**F.engine_identity(), "fingerprint": "feedfacefeedface"}
+    monkeypatch.setattr(F, "engine_identity", lambda: other)
+    with pytest.raises(F.FolderError, match="another engine .source fingerprint"):
+        run_sweep(config, out=out, workers=1, progress=False)
+    assert listing(out) == before
+    forced = run_sweep(config, out=out, workers=1, progress=False, force=True)
+    assert forced.n_computed == config.n_cases and F.read_manifest(out)["engine"] == other
+
+
+def test_the_engine_fingerprint_follows_the_physics_sources_only(tmp_path):
+    copy = tmp_path / "engine"
+    shutil.copytree(ENGINE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    base = source_fingerprint(RESULT_SOURCES, copy)
+    assert base == source_fingerprint(RESULT_SOURCES)
+    contact = copy / "model" / "contact.py"
+    text = contact.read_text()
+    assert "f_n = " in text
+    contact.write_text(text.replace("f_n = ", "f_n = 2.0 * ", 1))  # the issue's doubled normal force
+    assert source_fingerprint(RESULT_SOURCES, copy) != base
+    contact.write_text(text)
+    (copy / "plots.py").write_text("# a figure change does not change a result\n")
+    assert source_fingerprint(RESULT_SOURCES, copy) == base
+
+
+def test_every_bit_flip_inside_a_part_is_caught_and_recomputed(tmp_path, capsys):
+    config = load_config(write(tmp_path))
+    out = tmp_path / "out"
+    run_sweep(config, out=out, workers=1, progress=False)
+    reference = frame(out)
+    part = out / "part-00001.parquet"
+    pristine = part.read_bytes()
+    rng = random.Random(7)
+    for _ in range(40):  # anywhere in the data pages, the footer left intact
+        data = bytearray(pristine)
+        bit = rng.randrange(8 * 4, 8 * (len(data) - 2000))
+        data[bit // 8] ^= 1 << (bit % 8)
+        part.write_bytes(bytes(data))
+        report = F.inspect_folder(out)
+        assert not report.complete and any("SHA-256" in p for p in report.problems), report.lines()
+    assert run_cli("verify", out) == 1
+    assert "part-00001.parquet: its SHA-256 differs" in capsys.readouterr().out
+    again = run_sweep(config, out=out, workers=1, progress=False, stream=sys.stdout)
+    assert again.n_computed == 2 and "part-00001.parquet: its SHA-256 differs" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(frame(out), reference)
+    assert run_cli("verify", out) == 0
+
+
+def test_a_truncated_manifest_is_named_and_force_starts_over(tmp_path, capsys):
+    config = write(tmp_path)
+    out = tmp_path / "out"
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0
+    manifest = out / F.MANIFEST
+    manifest.write_text(manifest.read_text()[:100])
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 2
+    err = capsys.readouterr().err
+    assert "_manifest.json: truncated or not JSON" in err and "--force" in err and "Traceback" not in err
+    assert run_cli("status", out) == 2
+    assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
+    assert F.inspect_folder(out).complete
+
+
+def test_status_says_partial_until_the_sweep_is_whole(tmp_path, capsys):
+    config = write(tmp_path)
+    out = tmp_path / "out"
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0
+    assert run_cli("status", out) == 0
+    assert "complete: 4 of 4 cases in 2 files" in capsys.readouterr().out
+    (out / "part-00000.parquet").unlink()  # as a sweep still running, or killed, leaves it
+    assert len(pd.read_parquet(out)) == 2  # pandas reads what is there ...
+    assert run_cli("status", out) == 1
+    text = capsys.readouterr().out
+    assert "partial: 2 of 4 cases in 1 files" in text and "part-00000.parquet: missing" in text
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0  # ... and a rerun completes it
+    assert run_cli("status", out) == 0
+
+
+def test_a_line_cut_short_in_the_part_list_is_dropped(tmp_path):
+    config = load_config(write(tmp_path))
+    out = tmp_path / "out"
+    run_sweep(config, out=out, workers=1, progress=False)
+    ledger = out / F.LEDGER
+    lines = ledger.read_bytes().splitlines(keepends=True)
+    ledger.write_bytes(b"".join(lines[:-1]) + lines[-1][:30])  # killed while appending the last entry
+    (out / "part-00001.parquet").unlink()  # so its rename never happened
+    again = run_sweep(config, out=out, workers=1, progress=False)
+    assert again.n_computed == 2 and F.inspect_folder(out).complete
+    assert all(json.loads(line) for line in ledger.read_text().splitlines())
+
+
+# --------------------------------------------------------------------------- I/O failures and modes
+
+
+def test_a_full_disk_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
+    config = write(tmp_path, SMALL.replace("block_size = 2", "block_size = 1"))
+    out = tmp_path / "out"
+    real = F._write_new
+    writes = []
+
+    def filling(path, data):
+        if path.name.startswith(".part-"):
+            if len(writes) == 2:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            writes.append(path)
+        real(path, data)
+
+    monkeypatch.setattr(F, "_write_new", filling)
+    assert run_cli("sweep", config, "--out", out, "--quiet", "--workers", "1") == 2
+    err = error_line(capsys.readouterr().err)
+    assert "the disk is full" in err
+    assert not list(out.glob(".*.tmp")) and not (out / F.LOCK).exists()
+    assert F.inspect_folder(out).n_rows == 2  # the parts written stay valid
+    monkeypatch.setattr(F, "_write_new", real)
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0
+    assert F.inspect_folder(out).complete
+
+
+def test_a_folder_that_cannot_be_created_is_one_line(tmp_path, capsys, monkeypatch):
+    def refuse(self, *args, **kwargs):
+        raise PermissionError(errno.EACCES, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "mkdir", refuse)  # as root, chmod cannot make a folder read-only
+    assert run_cli("sweep", write(tmp_path), "--out", tmp_path / "ro" / "out", "--quiet") == 2
+    err = error_line(capsys.readouterr().err)
+    assert "Permission denied" in err and "no permission" in err
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_files_follow_the_umask(tmp_path, umask, mode):
+    old = os.umask(umask)
+    try:
+        run_sweep(load_config(write(tmp_path)), out=tmp_path / "out", workers=1, progress=False)
+    finally:
+        os.umask(old)
+    files = [p for p in (tmp_path / "out").iterdir() if p.is_file()]
+    assert {p.name for p in files} == {F.MANIFEST, F.LEDGER, "part-00000.parquet", "part-00001.parquet"}
+    assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(mode)}
