@@ -166,7 +166,7 @@ def test_initial_states_are_an_axis(tmp_path):
     "old, new, words",
     [
         ("rolling = true", "rolling = true\nwhirl_ratio = 1.0", ["initial.rolling_back", "exactly one"]),
-        ("radius_mm = 1.7", "radius_mm = -1.7", ["initial.rolling_back.radius_mm", "-0.0017"]),
+        ("radius_mm = 1.7", "radius_mm = -1.7", ["initial.rolling_back.radius_mm", "-1.7"]),
         ("radius_mm = 1.7", "radius = 1.7", ["initial.rolling_back.radius", "unknown key"]),
         ('initial = ["rest", "rolling_back", "forward"]', 'initial = ["rest", "sideways"]', ["grid[0].axes.initial", "sideways"]),
         ("[initial.forward]", "[initial.rest]", ["initial.rest", "built in"]),

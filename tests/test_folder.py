@@ -130,7 +130,7 @@ def cluster(tmp_path):
                 time.sleep(0.2)
         for _ in range(2):
             procs.append(subprocess.Popen(
-                [str(dask), "worker", address, "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                [str(dask), "worker", address, "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard", "--no-nanny"],
                 cwd=home, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
@@ -278,7 +278,7 @@ def test_a_config_for_another_command_is_refused(tmp_path, capsys):
         assert run_cli("sweep", write(tmp_path, text, "x.toml"), "--out", tmp_path / "out") == 2
         assert f"python -m engine {other}" in capsys.readouterr().err
     assert run_cli("boundary", write(tmp_path, HYST, "x.toml"), "--out", tmp_path / "out") == 2
-    assert "boundary: a boundary search needs a [boundary] table" in capsys.readouterr().err
+    assert "this config is for `python -m engine hysteresis`, not `boundary`" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 
@@ -426,7 +426,7 @@ def test_a_line_cut_short_in_the_part_list_is_dropped(tmp_path):
     ledger = out / F.LEDGER
     lines = ledger.read_bytes().splitlines(keepends=True)
     ledger.write_bytes(b"".join(lines[:-1]) + lines[-1][:30])  # killed while appending the last entry
-    (out / "part-00001.parquet").unlink()  # so its rename never happened
+    (out / json.loads(lines[-1])["file"]).unlink()  # so its rename never happened
     again = run_sweep(config, out=out, workers=1, progress=False)
     assert again.n_computed == 2 and F.inspect_folder(out).complete
     assert all(json.loads(line) for line in ledger.read_text().splitlines())

@@ -211,6 +211,8 @@ def _whole(path, key, value, least: int, most: int | None = None) -> int:
 
 def check_name(path, key, value) -> str:
     """A name that becomes a folder or a file name: plain, printable, not hidden, not too long."""
+    if value is None:
+        _fail(path, key, "missing: every config needs a name (its results go to results/<name>)")
     if not isinstance(value, str) or not value:
         _fail(path, key, f"must be a non-empty string, got {_show(value)}")
     bad = [c for c in value if c in "/\\" or unicodedata.category(c)[0] in "CZ" and c != " "]
@@ -325,7 +327,8 @@ def _initial_states(path, raw) -> dict:
             _fail(path, where, "give the start radius once, as radius_mm or radius_m")
         radius = numbers.get("radius_m", numbers.get("radius_mm", 0.0) * 1e-3)
         if radius <= 0:
-            _fail(path, f"{where}.radius_mm" if "radius_mm" in numbers else f"{where}.radius_m", f"must be > 0, got {radius!r}")
+            key = "radius_mm" if "radius_mm" in numbers else "radius_m"
+            _fail(path, f"{where}.{key}", f"must be > 0, got {spec[key]!r}")
         speeds = [k for k in ("whirl_ratio", "whirl_hz") if k in numbers] + (["rolling"] if spec.get("rolling") else [])
         if len(speeds) != 1:
             _fail(path, where, f"give exactly one of whirl_ratio, whirl_hz or rolling = true, got {speeds or 'none'}")

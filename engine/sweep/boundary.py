@@ -128,8 +128,8 @@ class BoundarySearch:
     def __init__(self, config: SweepConfig, out=None, workers=None, scheduler=None, force=False,
                  progress=True, stream=None):
         self.config = config
-        self.spec = boundary_spec(config)
         refuse_other_tables(config, "boundary")
+        self.spec = boundary_spec(config)
         self.plan = Plan(config)
         self.grid = config.grids[0]
         self.n_outer = self.grid.n_cases

@@ -114,8 +114,8 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     from dask.callbacks import Callback
 
     stream = stream or sys.stderr
-    speeds = hysteresis_speeds(config)
     refuse_other_tables(config, "hysteresis")
+    speeds = hysteresis_speeds(config)
     grid = config.grids[0]
     n_steps = 2 * len(speeds)
     Plan(config).digests()  # every case of the first step checked before anything is written
