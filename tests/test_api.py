@@ -64,8 +64,55 @@ def test_units_in_names_are_converted():
 def test_failing_cases_end_with_their_status(kwargs, status):
     row = engine.simulate(t_end_s=3.0, **kwargs)
     assert row["status"] == status
-    assert row["regime"] == ("diverged" if status == "diverged" else "failed")
+    label = "diverged" if status == "diverged" else "failed"
+    # Every label says so, whatever the metrics of the part that ran would suggest.
+    assert row["regime"] == row["whirl_direction"] == row["contact_regime"] == label
     assert row["n_accepted"] + row["n_rejected"] <= 5e6
+
+
+def test_a_nan_step_ends_nonfinite_at_once():
+    """A NaN in the state (here the start, past the validation a sweep block would do) makes
+    the step size NaN; the loop must stop there, not burn its whole max_steps budget."""
+    from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
+    from engine.core import run_case
+    from engine.integrator.status import NONFINITE
+    from engine.metrics.online import METRIC_NAMES, N_METRICS
+    from engine.model.params import N_STATE, P_X0_M
+
+    p = param_vector(resolve_params({}))
+    p[P_X0_M] = float("nan")
+    out = np.zeros(N_METRICS)
+    status, _ = run_case(p, settings_vector(resolve_settings({"t_end_s": 1.0})), out, 0.0, np.zeros(0),
+                         np.zeros((0, N_STATE)))
+    assert status == NONFINITE
+    assert out[METRIC_NAMES.index("n_accepted")] + out[METRIC_NAMES.index("n_rejected")] <= 1
+
+
+def test_a_start_outside_the_divergence_radius_is_refused():
+    with pytest.raises(ValueError, match="diverge_radius_m"):
+        engine.simulate(x0_m=0.06)
+
+
+@pytest.mark.parametrize("thresholds, words", [
+    ({"whirl_ratio_min": -0.1}, ["whirl_ratio_min", "-0.1"]),
+    ({"full_rub_fraction": 1.5}, ["full_rub_fraction", "1.5"]),
+    ({"rolling_slip_max": "low"}, ["rolling_slip_max", "low"]),
+    ({"pen_flag_fraction": float("nan")}, ["pen_flag_fraction", "nan"]),
+    ({"frobnicate": 0.1}, ["frobnicate", "known"]),
+    ("loose", ["thresholds", "loose"]),
+])
+def test_bad_thresholds_name_the_key(thresholds, words):
+    with pytest.raises(ValueError) as info:
+        engine.simulate(t_end_s=0.1, thresholds=thresholds)
+    for word in words:
+        assert word in str(info.value), str(info.value)
+
+
+def test_a_huge_trajectory_is_refused_before_it_is_allocated():
+    with pytest.raises(ValueError, match=r"record=1e-09 .* samples"):
+        engine.simulate(record=1e-9)
+    with pytest.raises(ValueError, match="record"):
+        engine.simulate(record=True)
 
 
 def test_record_samples_the_trajectory_at_the_interval():
@@ -105,6 +152,23 @@ def test_kernels_are_pure(package):
                 names = [node.module]
             for name in names:
                 assert name.split(".")[0] not in FORBIDDEN, f"{path.name} imports {name}"
+
+
+def test_hot_kernels_fall_back_to_plain_jit_with_a_warning_without_the_nrt_option():
+    from engine import _jit
+
+    assert _jit.nrt_option_available()  # this Numba has it: the fast path is the one tested
+    assert _jit.HOT_OPTIONS == {"_nrt": False}
+    with pytest.warns(RuntimeWarning, match="_nrt"):
+        fallback = _jit.hot_decorator(False)
+    assert fallback is _jit.jit
+
+
+def test_the_version_is_one_number(tmp_path):
+    import tomllib
+
+    project = tomllib.loads((ENGINE.parent / "pyproject.toml").read_text())["project"]
+    assert project["version"] == engine.__version__
 
 
 def test_a_second_process_compiles_nothing(tmp_path):

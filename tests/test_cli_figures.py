@@ -70,3 +70,40 @@ def test_run_command_reruns_a_sweep_case(smoke):
 def test_run_command_rejects_bad_parameters():
     proc = subprocess.run([sys.executable, "-m", "engine", "run", "gap_mm=-1"], capture_output=True, text=True)
     assert proc.returncode == 2 and "gap_mm" in proc.stderr and "-1" in proc.stderr
+
+
+def test_plot_draws_one_map_per_initial_state(tmp_path):
+    from engine import cli
+
+    path = tmp_path / "m.toml"
+    path.write_text("""
+name = "m"
+[solver]
+t_end_s = 0.3
+[initial.pushed]
+radius_mm = 0.5
+whirl_hz = 2.0
+[[grid]]
+name = "cs"
+[grid.axes]
+mu = [0.02, 0.3]
+speed_hz = [2.29, 3.0]
+initial = ["rest", "pushed"]
+""")
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    assert cli.main(["plot", str(tmp_path / "out")]) == 0
+    names = sorted(p.name for p in (tmp_path / "out" / "_figures").glob("*_regimes.png"))
+    assert names == ["cs_pushed_regimes.png", "cs_rest_regimes.png"]
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda d: d.mkdir(), ["no _manifest.json", "not a folder this engine wrote"]),
+    (lambda d: None, ["no such folder"]),
+])
+def test_plot_refuses_a_folder_without_results(tmp_path, capsys, make, words):
+    from engine import cli
+
+    make(tmp_path / "empty")
+    assert cli.main(["plot", str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and all(w in err for w in words), err
