@@ -27,6 +27,8 @@ from engine.io.config import load_config
 from engine.io.parquet import RESULT_SOURCES
 from engine.sweep.run import run_sweep
 
+from bad_configs import BOUNDARY, HYSTERESIS as HYST  # valid configs for the other two commands
+
 ENGINE = Path(engine.__file__).parent
 
 SMALL = """
@@ -41,37 +43,6 @@ drive = "constant_speed"
 mu = [0.0, 0.3]
 speed_hz = [2.29, 5.0]
 """
-
-HYST = """
-name = "small"
-[solver]
-t_end_s = 0.3
-[[grid]]
-name = "cs"
-drive = "constant_speed"
-[grid.axes]
-mu = [0.02]
-[hysteresis]
-speed_hz = [2.29, 3.0]
-"""
-
-BOUNDARY = """
-name = "small"
-[solver]
-t_end_s = 0.3
-[[grid]]
-name = "cs"
-drive = "constant_speed"
-[grid.axes]
-speed_hz = [2.29]
-[boundary]
-axis = "mu"
-start = 0.0
-stop = 0.3
-coarse = 3
-tolerance = 0.1
-"""
-
 
 def write(tmp_path, text=SMALL, name="small.toml"):
     path = tmp_path / name
