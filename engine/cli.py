@@ -123,6 +123,7 @@ def cmd_run(args) -> int:
 
     from .api import simulate
     from .integrator.settings import SETTING_NAMES
+    from .io.folder import FolderError
 
     try:
         given = _parse_assignments(args.params)
@@ -140,7 +141,7 @@ def cmd_run(args) -> int:
         if args.plot:
             record = args.record_dt
         result = simulate(record=record, thresholds=thresholds, **kwargs)
-    except (ValueError, KeyError, FileNotFoundError) as exc:
+    except (ValueError, KeyError, FileNotFoundError, FolderError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     row, traj = result if record else (result, None)

@@ -450,3 +450,22 @@ def test_files_follow_the_umask(tmp_path, umask, mode):
     files = [p for p in (tmp_path / "out").iterdir() if p.is_file()]
     assert {p.name for p in files} == {F.MANIFEST, F.LEDGER, "part-00000.parquet", "part-00001.parquet"}
     assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(mode)}
+
+
+def test_a_folder_of_the_engine_before_part_lists_is_left_alone(tmp_path, capsys):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / F.MANIFEST).write_text(json.dumps({"name": "small", "engine_version": "0.1.0", "fingerprint": "x"}))
+    (out / "part-00000.parquet").write_bytes(b"old results")
+    before = listing(out)
+    for extra in ([], ["--force"]):
+        assert run_cli("sweep", write(tmp_path), "--out", out, "--quiet", *extra) == 2
+        assert "rubmap 0.1.0, written before output folders listed their parts" in error_line(capsys.readouterr().err)
+    assert listing(out) == before
+
+
+def test_output_paths_in_kernel_file_systems_are_refused_but_a_ram_disk_is_not():
+    for path in ("/proc/self/x", "/sys/rubmap", "/dev/rubmap"):
+        with pytest.raises(F.FolderError, match="kernel file system"):
+            F.check_output_path(path, "--out")
+    assert F.check_output_path("/dev/shm/rubmap-results", "--out") == Path("/dev/shm/rubmap-results")

@@ -51,8 +51,9 @@ FIGURES = "_figures"
 DATA_DIRS = ("_cases",)
 _OWN_NAME = r"(?:part-\d{5,}\.parquet|crossings\.parquet|_manifest\.json)"
 TEMP_PATTERN = re.compile(rf"\.{_OWN_NAME}\.[0-9a-f]{{16}}\.tmp")
-#: Kernel file systems: nothing of ours belongs there.
+#: Kernel file systems: nothing of ours belongs there (but /dev/shm is a RAM disk for anyone).
 FORBIDDEN_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
+ALLOWED_ROOTS = (Path("/dev/shm"),)
 MANIFEST_FORMAT = 2
 
 
@@ -180,8 +181,9 @@ def check_output_path(path, label: str) -> Path:
         resolved = Path(text).expanduser().resolve()
     except (OSError, RuntimeError) as exc:  # a symlink loop
         raise FolderError(f"{label}: cannot resolve {text!r}: {exc}") from None
+    allowed = any(resolved == root or root in resolved.parents for root in ALLOWED_ROOTS)
     for root in FORBIDDEN_ROOTS:
-        if resolved == root or root in resolved.parents:
+        if not allowed and (resolved == root or root in resolved.parents):
             raise FolderError(f"{label}: {text!r} lies in {root}, a kernel file system, not a place for results")
     for component in resolved.parts:
         if len(os.fsencode(component)) > 255:
@@ -332,6 +334,27 @@ def _is_data_name(name: str) -> bool:
     return len(parts) <= 2 and re.fullmatch(_OWN_NAME, parts[-1]) is not None and parts[-1] != MANIFEST
 
 
+def foreign_files(folder: Path, entries: dict) -> list[str]:
+    """Every file in ``folder`` that is neither the engine's bookkeeping, a listed data file,
+    an engine temporary file nor inside ``_figures/``."""
+    listed = set(entries)
+    foreign = []
+    for item in sorted(folder.iterdir()):
+        name = item.name
+        if name in (MANIFEST, LEDGER, LOCK) or TEMP_PATTERN.fullmatch(name):
+            continue
+        if name == FIGURES and item.is_dir():
+            continue
+        if name in DATA_DIRS and item.is_dir() and not item.is_symlink():
+            for sub in sorted(item.iterdir()):
+                if f"{name}/{sub.name}" not in listed and not TEMP_PATTERN.fullmatch(sub.name):
+                    foreign.append(f"{name}/{sub.name}")
+            continue
+        if name not in listed or not item.is_file() or item.is_symlink():
+            foreign.append(name)
+    return foreign
+
+
 def check_entry(folder: Path, entry: dict, verify: bool = True) -> str | None:
     """What is wrong with a listed file (missing, other size, other checksum), or None."""
     path = folder / entry["file"]
@@ -417,7 +440,12 @@ class OutputFolder:
             entries, whole = read_ledger(self.path)
         except FolderError as exc:  # then every data file looks foreign, and is refused below
             entries, whole, problem = {}, 0, problem or str(exc)
-        foreign = self._foreign(entries)
+        if manifest is not None and manifest.get("format") != MANIFEST_FORMAT:
+            raise FolderError(
+                f"{self.path} holds results of rubmap {manifest.get('engine_version', '< 0.2')}, written before "
+                f"output folders listed their parts, so this engine cannot tell its files from others' and "
+                f"will not delete them: move the folder away, or give another --out")
+        foreign = foreign_files(self.path, entries)
         if foreign:
             raise FolderError(
                 f"{self.path} holds {foreign[0]!r}, which is not this engine's output ({len(foreign)} such file(s)). "
@@ -454,26 +482,6 @@ class OutputFolder:
                     f"{manifest.get('config_path')}, this one {fingerprint})")
         reason = identity_mismatch(manifest.get("engine"))
         return f"results of {reason}" if reason else None
-
-    def _foreign(self, entries: dict) -> list[str]:
-        """Every file in the folder that is neither the engine's bookkeeping, a listed data
-        file, an engine temporary file nor inside ``_figures/``."""
-        listed = set(entries)
-        foreign = []
-        for item in sorted(self.path.iterdir()):
-            name = item.name
-            if name in (MANIFEST, LEDGER, LOCK) or TEMP_PATTERN.fullmatch(name):
-                continue
-            if name == FIGURES and item.is_dir():
-                continue
-            if name in DATA_DIRS and item.is_dir() and not item.is_symlink():
-                for sub in sorted(item.iterdir()):
-                    if f"{name}/{sub.name}" not in listed and not TEMP_PATTERN.fullmatch(sub.name):
-                        foreign.append(f"{name}/{sub.name}")
-                continue
-            if name not in listed or not item.is_file() or item.is_symlink():
-                foreign.append(name)
-        return foreign
 
     def _clear(self, entries: dict) -> None:
         """``--force``: remove what the list names, the list and the manifest; nothing else."""
@@ -633,8 +641,7 @@ def inspect_folder(folder, verify: bool = True) -> FolderReport:
             problems.append(f"{name}: {problem}")
         else:
             whole[name] = entry
-    probe = OutputFolder(folder, manifest.get("kind", "?"), {}, log=lambda line: None)
-    problems += [f"{name}: not this engine's output" for name in probe._foreign(entries)]
+    problems += [f"{name}: not this engine's output" for name in foreign_files(folder, entries)]
     reason = identity_mismatch(manifest.get("engine"))
     if reason:
         problems.append(f"written by {reason}: a rerun here refuses to resume")
