@@ -12,7 +12,6 @@ import json
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ..integrator.status import STATUS_NAMES
 from ..metrics.classify import CONTACT_REGIMES, DERIVED, REGIMES, WHIRL_DIRECTIONS, classify, derived_columns
