@@ -184,7 +184,7 @@ def cmd_plot(args) -> int:
     if report.problems or not report.complete:
         print("note: " + "; ".join(report.lines()[1:]), file=sys.stderr)
     if not args.x:
-        written = figures.standard_figures(sweep, svg=args.svg)
+        written = figures.standard_figures(sweep, svg=args.svg, valid_only=args.valid_only)
     else:
         df = pd.read_parquet(sweep)
         if args.grid:
@@ -193,7 +193,7 @@ def cmd_plot(args) -> int:
             if column and column not in df.columns:
                 print(f"error: no column {column!r} in {sweep}", file=sys.stderr)
                 return EXIT_BAD_INPUT
-        kind = {"metric": args.metric} if args.metric else {}
+        kind = {"metric": args.metric, "valid_only": args.valid_only} if args.metric else {}
         draw = plots.metric_map if args.metric else plots.regime_map
         try:
             fig = plots.faceted(draw, df, args.x, args.y, args.facet, **kind) if args.facet else draw(df, args.x, args.y, **kind)
@@ -343,6 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--facet", help="one panel per value of this column (e.g. gap_m)")
     p.add_argument("--metric", help="colour by this metric column instead of the regime")
     p.add_argument("--grid", help="only this sub-grid")
+    p.add_argument("--valid-only", action="store_true",
+                   help="leave invalid cells (see the valid and invalid_reason columns) blank on metric maps")
     p.add_argument("--svg", action="store_true", help="also write SVG")
     p.set_defaults(func=cmd_plot)
 

@@ -57,8 +57,12 @@ def _map_groups(df: pd.DataFrame):
             yield (str(grid_name), ""), grid_df
 
 
-def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None) -> list[Path]:
-    """Regime and metric maps of every grid, and run-up curves, under ``<sweep>/_figures/``."""
+def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None,
+                     valid_only: bool = False) -> list[Path]:
+    """Regime and metric maps of every grid, and run-up curves, under ``<sweep>/_figures/``.
+
+    Regime maps hatch the cells that are not ``valid``; with ``valid_only`` the metric maps
+    leave them blank."""
     sweep_dir = Path(sweep_dir)
     df = pd.read_parquet(sweep_dir)
     out = sweep_dir / "_figures"
@@ -84,9 +88,9 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
         written += save_figure(fig, out / f"{stem}_regimes", svg)
         for metric in METRICS_TO_MAP:
             if facet:
-                fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric)
+                fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric, valid_only=valid_only)
             else:
-                fig = plots.metric_map(grid_df, x, y, metric)
+                fig = plots.metric_map(grid_df, x, y, metric, valid_only=valid_only)
             fig.suptitle(f"{sweep_dir.name}: {label} {metric}")
             written += save_figure(fig, out / f"{stem}_{metric}", svg)
     runups = df[df["drive"] == "motor"]

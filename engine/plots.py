@@ -2,7 +2,8 @@
 draws one panel) and returns the Figure; none computes physics.
 
 Colours: one fixed colour per regime, so every map reads the same; failed and diverged
-cases are drawn in black and dark red with a cross, never hidden.
+cases are drawn in black and dark red with a cross, never hidden; cells that are not
+``valid`` are hatched.
 """
 from __future__ import annotations
 
@@ -15,7 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.patches import Circle, Patch  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
 REGIME_COLOURS = {
     "no_contact": "#d9d9d9",
@@ -27,6 +29,15 @@ REGIME_COLOURS = {
     "failed": "#000000",
 }
 FAILED_REGIMES = ("diverged", "failed")
+WHIRL_COLOURS = {"forward": "#1b9e77", "backward": "#2166ac", "none": "#d9d9d9",
+                 "diverged": REGIME_COLOURS["diverged"], "failed": REGIME_COLOURS["failed"]}
+CONTACT_COLOURS = {"no_contact": "#d9d9d9", "impacting": "#fdb863", "full_rub": "#b35806",
+                   "diverged": REGIME_COLOURS["diverged"], "failed": REGIME_COLOURS["failed"]}
+#: The label column, and its colours, that shows each boundary predicate's own quantity.
+PREDICATE_MAPS = {"backward": ("whirl_direction", WHIRL_COLOURS), "contact": ("contact_regime", CONTACT_COLOURS),
+                  "regime": ("regime", REGIME_COLOURS)}
+DIRECTION_MARKERS = {"forward": "^", "backward": "v"}
+INVALID_HATCH = "////"
 
 # Units from the column-name suffixes, for axis labels and colour bars.
 _SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_hz", "Hz"), ("_mm", "mm"), ("_m", "m"), ("_n", "N"), ("_nm", "N m"),
@@ -86,8 +97,13 @@ def _check_single_valued(df, x, y):
         )
 
 
-def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | None = None):
-    """Regimes over two axes, one colour each; failed and diverged cases are crossed.
+def category_map(df, x: str, y: str, column: str, colours: dict, ax=None, legend: bool = True,
+                 title: str | None = None, extra_handles=()):
+    """One colour per value of a label column over two axes.
+
+    Failed and diverged cases are crossed, and cells whose ``valid`` is false (outside the
+    contact model's validity, or failed: see ``invalid_reason``) are hatched, with a legend
+    entry, so no cell that cannot be trusted looks like one that can.
 
     Parameters
     ----------
@@ -95,41 +111,100 @@ def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | No
         One case per (x, y) point: filter or facet the other axes first.
     x, y : str
         Columns for the two axes (``"mu"``, ``"speed_hz"``, ``"gap_m"`` ...).
+    column : str
+        The label column (``"regime"``, ``"whirl_direction"``, ``"contact_regime"``).
+    colours : dict
+        Label -> colour, in legend order.
     """
     _check_single_valued(df, x, y)
     fig, ax = _new_axes(ax)
-    names = list(REGIME_COLOURS)
-    codes = df["regime"].astype(str).map({n: i for i, n in enumerate(names)}).to_numpy(dtype=float)
+    names = list(colours)
+    codes = df[column].astype(str).map({n: i for i, n in enumerate(names)}).to_numpy(dtype=float)
     xs, ys, image = _grid_image(df, x, y, codes)
-    cmap = ListedColormap(list(REGIME_COLOURS.values()))
+    cmap = ListedColormap(list(colours.values()))
     ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, vmin=-0.5,
                   vmax=len(names) - 0.5, shading="flat")
-    bad = df[df["regime"].astype(str).isin(FAILED_REGIMES)]
+    bad = df[df[column].astype(str).isin(FAILED_REGIMES)]
     if len(bad):
         ax.scatter(bad[x], bad[y], marker="x", color="white", s=25, linewidths=1.2, zorder=3)
+    n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
     _set_scale(ax, x, y, xs, ys)
     if title:
         ax.set_title(title, fontsize=10)
     if legend:
-        regime_legend(ax, df["regime"])
+        handles = list(extra_handles) + ([invalid_handle()] if n_invalid else [])
+        category_legend(ax, df[column], colours, handles)
     return fig
 
 
-def regime_legend(ax, regimes) -> None:
-    """A legend of the regimes that occur in ``regimes``, in the fixed order, right of ``ax``."""
-    present = set(map(str, regimes))
+def _hatch_invalid(ax, df, x, y, xs, ys) -> int:
+    """Hatch every cell whose ``valid`` is false; return how many."""
+    if "valid" not in df.columns:
+        return 0
+    invalid = df[~df["valid"].astype(bool)]
+    ex, ey = _edges(xs), _edges(ys)
+    for xv, yv in zip(invalid[x], invalid[y]):
+        i, j = np.searchsorted(xs, xv), np.searchsorted(ys, yv)
+        ax.add_patch(Rectangle((ex[i], ey[j]), ex[i + 1] - ex[i], ey[j + 1] - ey[j], fill=False, hatch=INVALID_HATCH,
+                               edgecolor="0.15", linewidth=0, zorder=2))
+    return len(invalid)
+
+
+def invalid_handle():
+    """The legend entry of hatched cells (a new artist for each legend)."""
+    return Patch(facecolor="white", edgecolor="0.15", hatch=INVALID_HATCH, label="invalid (see invalid_reason)")
+
+
+def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | None = None):
+    """Regimes over two axes, one colour each (``category_map``); an impacting cell also
+    shows its whirl direction, a triangle up (forward) or down (backward)."""
+    fig = category_map(df, x, y, "regime", REGIME_COLOURS, ax, legend=False, title=title)
+    ax = ax or fig.axes[0]
+    handles = []
+    if "whirl_direction" in df.columns:
+        impacting = df[df["regime"].astype(str) == "impacting"]
+        for direction, marker in DIRECTION_MARKERS.items():
+            part = impacting[impacting["whirl_direction"].astype(str) == direction]
+            if len(part):
+                ax.scatter(part[x], part[y], marker=marker, s=16, color="0.15", linewidths=0, zorder=3)
+                handles.append(Line2D([], [], marker=marker, ls="", color="0.15", label=f"impacting, {direction} whirl"))
+    if legend:
+        if "valid" in df.columns and not df["valid"].astype(bool).all():
+            handles.append(invalid_handle())
+        category_legend(ax, df["regime"], REGIME_COLOURS, handles)
+    return fig
+
+
+def category_legend(ax, values, colours: dict, extra_handles=()) -> None:
+    """A legend of the labels that occur in ``values``, in the fixed order, right of ``ax``."""
+    present = set(map(str, values))
     handles = [Patch(facecolor=c, edgecolor="0.4", label=n.replace("_", " "))
-               for n, c in REGIME_COLOURS.items() if n in present]
-    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+               for n, c in colours.items() if n in present]
+    ax.legend(handles=handles + list(extra_handles), fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              frameon=False)
 
 
-def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str = "viridis"):
-    """A metric column as continuous colour over two axes, with a colour bar in its unit."""
+def regime_legend(ax, regimes) -> None:
+    """The regime legend (for panels drawn with ``legend=False``)."""
+    category_legend(ax, regimes, REGIME_COLOURS)
+
+
+def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str = "viridis",
+               valid_only: bool = False):
+    """A metric column as continuous colour over two axes, with a colour bar in its unit.
+
+    ``valid_only`` leaves the cells whose ``valid`` is false blank (and says so in the colour
+    bar's label), so that a colour scale is not set by values the contact model cannot vouch for.
+    """
     _check_single_valued(df, x, y)
     fig, ax = _new_axes(ax)
-    xs, ys, image = _grid_image(df, x, y, df[metric].to_numpy(dtype=float))
+    values = df[metric].to_numpy(dtype=float)
+    hidden = valid_only and "valid" in df.columns
+    if hidden:
+        values = np.where(df["valid"].astype(bool).to_numpy(), values, np.nan)
+    xs, ys, image = _grid_image(df, x, y, values)
     mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, shading="flat")
-    fig.colorbar(mesh, ax=ax, label=label(metric))
+    fig.colorbar(mesh, ax=ax, label=label(metric) + (" (valid cells only)" if hidden else ""))
     _set_scale(ax, x, y, xs, ys)
     if title:
         ax.set_title(title, fontsize=10)
@@ -147,7 +222,7 @@ def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
         scale = 1e3 if facet.endswith("_m") else 1.0
         name = facet[:-2] + " (mm)" if facet.endswith("_m") else label(facet)
         last = k == len(values) - 1
-        extra = {"legend": last} if plot is regime_map else {}
+        extra = {"legend": last} if plot is not metric_map else {}
         plot(df[df[facet] == value], x, y, ax=ax, title=f"{name} = {value * scale:g}", **extra, **kwargs)
     for ax in list(axes.flat)[len(values):]:
         ax.set_visible(False)
@@ -289,21 +364,30 @@ def boundary_curves(crossings, x: str, by=None, ax=None, axis_label: str | None 
 
 
 def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, facet_key: str | None = None):
-    """Regime maps of a sweep (``x`` across, ``y`` up, one panel per ``facet``) with the boundary drawn on.
+    """A sweep's map of the boundary's own quantity (``x`` across, ``y`` up, one panel per
+    ``facet``) with the boundary drawn on.
 
-    ``crossings`` give the boundary along ``x`` (their ``estimate``) at each ``y``; ``facet_key`` is
-    the crossings' column holding the facet value in the units the sweep uses (e.g. ``gap_mm``
-    against a sweep's ``gap_m``: the values are matched after converting mm to m).
+    The colours beneath show what the boundary's predicate tests (``PREDICATE_MAPS``: whirl
+    direction under a ``backward`` boundary, contact under ``contact``, regimes under
+    ``regime``), and the line's legend entry names the predicate, so the reader never
+    compares a line with colours of another quantity.  ``crossings`` give the boundary along
+    ``x`` (their ``estimate``) at each ``y``; ``facet_key`` is the crossings' column holding the
+    facet value in the units the sweep uses (e.g. ``gap_mm`` against a sweep's ``gap_m``: the
+    values are matched after converting mm to m).
     """
+    predicate = str(crossings["predicate"].iloc[0]) if len(crossings) else "regime"
+    column, colours = PREDICATE_MAPS[predicate]
+    line = Line2D([], [], color="k", marker=".", lw=1, label=f"boundary of predicate '{predicate}'")
     if facet is None:
-        fig = regime_map(sweep_df, x, y)
+        fig = category_map(sweep_df, x, y, column, colours, extra_handles=[line])
         panels = [(fig.axes[0], crossings)]
     else:
-        fig = faceted(regime_map, sweep_df, x, y, facet)
+        fig = faceted(category_map, sweep_df, x, y, facet, column=column, colours=colours, extra_handles=[line])
         values = np.sort(sweep_df[facet].unique())
         key = facet_key or facet
         scale = 1e-3 if key.endswith("_mm") and facet.endswith("_m") else 1.0
         panels = [(ax, crossings[np.isclose(crossings[key] * scale, v)]) for ax, v in zip(fig.axes, values)]
+    fig.suptitle(f"{label(column)} beneath, boundary of predicate '{predicate}' on top", fontsize=10)
     for ax, part in panels:
         for _, one in part.groupby("crossing"):
             one = one.sort_values(y)

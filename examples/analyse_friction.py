@@ -33,3 +33,5 @@ print(table.to_string(na_rep=""))
 in_contact = (df["contact_regime"] != "no_contact").mean()
 print(f"\nshare of cases in contact in the analysis window: {in_contact:.1%}")
 print(f"share whose penetration exceeded the penalty model's validity (pen_exceeded): {df['pen_exceeded'].mean():.1%}")
+print(f"share of valid cells (the labels can be trusted): {df['valid'].mean():.1%}; "
+      f"why not: {df.loc[~df['valid'], 'invalid_reason'].astype(str).value_counts().to_dict()}")

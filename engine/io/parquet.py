@@ -14,7 +14,15 @@ import numpy as np
 import pyarrow as pa
 
 from ..integrator.status import STATUS_NAMES
-from ..metrics.classify import CONTACT_REGIMES, DERIVED, REGIMES, WHIRL_DIRECTIONS, classify, derived_columns
+from ..metrics.classify import (
+    CONTACT_REGIMES,
+    DERIVED,
+    INVALID_REASONS,
+    REGIMES,
+    WHIRL_DIRECTIONS,
+    classify,
+    derived_columns,
+)
 from ..metrics.online import METRIC_NAMES
 from ..model.params import CONTACT_MODELS, DRIVES, NAMES
 
@@ -29,7 +37,8 @@ RESULT_SOURCES = ("_jit.py", "core.py", "cases.py", "model/*.py", "integrator/*.
 _BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n_rhs": "_n_rhs"}
 _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
 _ENUM_COLUMNS = {"drive": DRIVES, "contact_model": CONTACT_MODELS}
-LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES}
+LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES,
+          "invalid_reason": INVALID_REASONS}
 
 
 def part_name(index: int) -> str:
@@ -91,6 +100,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     for name, categories in LABELS.items():
         cols[name] = _categorical(labels[name], categories)
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
+    cols["valid"] = pa.array(labels["valid"])
     cols["_status"] = _categorical([STATUS_NAMES[int(s)] for s in status], STATUS_NAMES)
     for name, column in _BOOKKEEPING_METRICS.items():
         cols[column] = pa.array(OUT[:, METRIC_NAMES.index(name)].astype(np.int64))
@@ -127,6 +137,6 @@ def header(config, n_cases: int, n_units: int) -> dict:
             "parameters": list(NAMES),
             "metrics": [m for m in METRIC_NAMES if m not in _BOOKKEEPING_METRICS],
             "derived": [d[0] for d in DERIVED],
-            "labels": [*LABELS, "pen_exceeded"],
+            "labels": [*LABELS, "pen_exceeded", "valid"],
         },
     }

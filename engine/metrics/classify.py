@@ -16,7 +16,15 @@ regime
     whirling backward, ``backward_rolling`` when slip_ratio <= rolling_slip_max, else
     ``backward_slipping``.
 pen_exceeded
-    max penetration > pen_flag_fraction x gap: the penalty contact is outside its validity.
+    penetration > pen_flag_fraction x gap in the analysis window (the state the labels
+    describe; over the whole run for a case that did not end ok, which may have no window):
+    the penalty contact is outside its validity there.
+valid, invalid_reason
+    ``valid`` is false when a label cannot be trusted, and ``invalid_reason`` says why:
+    ``penetration`` (``pen_exceeded``: whirl speed, force and amplitude then follow the
+    contact stiffness) or ``failed`` (the solver gave up: no label at all).  Otherwise the
+    reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
+    its penetration exceeded the limit on the way.
 """
 from __future__ import annotations
 
@@ -33,6 +41,7 @@ from .online import (
     M_SLIP_RATIO,
     M_WHIRL_RATIO,
     M_WIN_CONTACT_FRACTION,
+    M_WIN_PEN_MAX_M,
 )
 
 THRESHOLDS = {
@@ -56,6 +65,7 @@ THRESHOLD_RULES = {
 #: then say ``diverged`` (it broke loose) or ``failed`` (the solver gave up).
 UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
+INVALID_REASONS = ("none", "penetration", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 REGIMES = (
     "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
@@ -131,8 +141,8 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     Returns
     -------
     dict
-        ``whirl_direction``, ``contact_regime``, ``regime`` (object arrays of labels) and
-        ``pen_exceeded`` (bool).
+        ``whirl_direction``, ``contact_regime``, ``regime``, ``invalid_reason`` (object arrays
+        of labels), ``pen_exceeded`` and ``valid`` (bool).
     """
     th = {**DEFAULT_THRESHOLDS, **check_thresholds(thresholds or {})}
     P = np.atleast_2d(P)
@@ -159,8 +169,14 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
         label[status != OK] = "failed"
         label[status == DIVERGED] = "diverged"
 
-    pen_exceeded = OUT[:, M_PEN_MAX_M] > th["pen_flag_fraction"] * P[:, P_GAP_M]
+    penetration = np.where(status == OK, OUT[:, M_WIN_PEN_MAX_M], OUT[:, M_PEN_MAX_M])
+    pen_exceeded = penetration > th["pen_flag_fraction"] * P[:, P_GAP_M]
+    reason = np.full(len(status), "none", dtype=object)
+    reason[pen_exceeded] = "penetration"
+    reason[(status != OK) & (status != DIVERGED)] = "failed"
     return {
+        "valid": reason == "none",
+        "invalid_reason": reason,
         "whirl_direction": direction,
         "contact_regime": contact,
         "regime": regime,

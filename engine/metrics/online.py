@@ -54,6 +54,7 @@ METRICS = (
     ("win_impact_rate_hz", "Hz", "contact onsets per second in the window"),
     ("win_fn_max_n", "N", "largest normal force in the window"),
     ("win_fn_mean_n", "N", "mean normal force while in contact in the window"),
+    ("win_pen_max_m", "m", "largest penetration R - gap in the window: the contact validity of the state the labels describe"),
     ("whirl_speed_rad_s", "rad/s", "mean whirl speed: unwrapped change of psi over the window / its length"),
     ("whirl_ratio", "-", "mean psi' / mean theta' over the window (+1 synchronous forward, < 0 backward)"),
     ("whirl_freq_hz", "Hz", "whirl_speed_rad_s / 2pi (negative: backward)"),
@@ -174,6 +175,8 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
             acc[A_WIN_FN_DT] += f_n * dt_win
             if f_n > out[M_WIN_FN_MAX_N]:
                 out[M_WIN_FN_MAX_N] = f_n
+            if pen > out[M_WIN_PEN_MAX_M]:
+                out[M_WIN_PEN_MAX_M] = pen
             surface_speed = p[P_R_D_M] * omega
             if surface_speed > 0.0:
                 acc[A_SLIP_DT] += abs(v_s) / surface_speed * dt_win

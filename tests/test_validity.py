@@ -1,0 +1,117 @@
+"""Validity on the data and on the figures: which cells can be trusted, judged on the analysis
+window, marked on every map, and overlays whose colours show the boundary's own quantity."""
+import numpy as np
+import pandas as pd
+import pytest
+
+import engine
+from engine import plots
+from engine.integrator.status import DIVERGED, MAX_STEPS, OK
+from engine.metrics.classify import classify
+from engine.metrics.online import METRIC_NAMES, N_METRICS
+from engine.model.params import N_PARAMS, P_GAP_M
+
+GAP = 1e-3
+
+
+def block(rows):
+    """A parameter and metric block from (status, pen_max_m, win_pen_max_m) rows."""
+    P = np.zeros((len(rows), N_PARAMS))
+    P[:, P_GAP_M] = GAP
+    OUT = np.zeros((len(rows), N_METRICS))
+    status = np.array([r[0] for r in rows])
+    OUT[:, METRIC_NAMES.index("pen_max_m")] = [r[1] for r in rows]
+    OUT[:, METRIC_NAMES.index("win_pen_max_m")] = [r[2] for r in rows]
+    return P, OUT, status
+
+
+def test_validity_is_judged_on_the_window_and_says_why():
+    P, OUT, status = block([
+        (OK, 0.1 * GAP, 0.1 * GAP),        # shallow throughout: valid
+        (OK, 3.0 * GAP, 0.1 * GAP),        # deep only in the start-up transient: the window is what the label describes
+        (OK, 3.0 * GAP, 0.8 * GAP),        # deep in the window: the labels follow the contact stiffness
+        (MAX_STEPS, 0.0, 0.0),             # the solver gave up: no label at all
+        (DIVERGED, 0.1 * GAP, 0.0),        # broke loose without sinking in: a result
+        (DIVERGED, 5.0 * GAP, 0.0),        # broke loose through the ring: judged over the run, as it has no window
+    ])
+    labels = classify(P, OUT, status)
+    assert list(labels["invalid_reason"]) == ["none", "none", "penetration", "failed", "none", "penetration"]
+    assert list(labels["valid"]) == [True, True, False, False, True, False]
+    assert list(labels["pen_exceeded"]) == [False, False, True, False, False, True]
+    # The threshold moves the verdict: with the limit at one gap, 0.8 gaps is trusted.
+    assert classify(P, OUT, status, {"pen_flag_fraction": 1.0})["valid"][2]
+
+
+def test_the_window_penetration_is_measured_in_the_window():
+    """A rolling case sinks deep at 12 Hz; a slow case that never touches the ring does not."""
+    deep = engine.simulate(mu=0.3, speed_hz=12.0, t_end_s=2.0)
+    assert deep["regime"] == "backward_rolling"
+    assert deep["win_pen_max_m"] > 0.5 * 0.9e-3 and not deep["valid"] and deep["invalid_reason"] == "penetration"
+    assert deep["win_pen_max_m"] <= deep["pen_max_m"]
+    free = engine.simulate(mu=0.3, speed_hz=1.0, t_end_s=2.0)
+    assert free["win_pen_max_m"] == 0.0 and free["valid"] and free["invalid_reason"] == "none"
+
+
+def _map_frame():
+    mu = [0.0, 0.1, 0.2, 0.3]
+    speed = [1.0, 2.0, 4.0]
+    rows = []
+    for j, s in enumerate(speed):
+        for i, m in enumerate(mu):
+            regime = ["no_contact", "impacting", "impacting", "backward_rolling"][i]
+            direction = {0: "none", 1: "forward", 2: "backward", 3: "backward"}[i]
+            valid = not (i == 3 and j == 2)  # one deep rolling cell
+            rows.append({"mu": m, "speed_hz": s, "regime": regime, "whirl_direction": direction,
+                         "contact_regime": "impacting" if regime == "impacting" else ("full_rub" if i == 3 else "no_contact"),
+                         "valid": valid, "win_amp_max_m": 1e-3 * (1 + i + j)})
+    return pd.DataFrame(rows)
+
+
+def _hatched(ax):
+    return [p for p in ax.patches if p.get_hatch()]
+
+
+def test_the_regime_map_hatches_invalid_cells_and_shows_impact_directions():
+    df = _map_frame()
+    fig = plots.regime_map(df, "mu", "speed_hz")
+    ax = fig.axes[0]
+    assert len(_hatched(ax)) == (~df["valid"]).sum() == 1
+    (cell,) = _hatched(ax)
+    x0, y0 = cell.get_xy()
+    assert x0 < 0.3 < x0 + cell.get_width() and y0 < 4.0 < y0 + cell.get_height()
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "invalid (see invalid_reason)" in legend
+    assert "impacting, forward whirl" in legend and "impacting, backward whirl" in legend
+    markers = {c.get_paths()[0].vertices.tobytes(): len(c.get_offsets()) for c in ax.collections[1:]}
+    assert sorted(markers.values()) == [3, 3]  # three impacting cells each way, one marker per cell
+    all_valid = plots.regime_map(df.assign(valid=True), "mu", "speed_hz").axes[0]
+    assert not _hatched(all_valid) and "invalid (see invalid_reason)" not in [
+        t.get_text() for t in all_valid.get_legend().get_texts()]
+
+
+def test_metric_maps_hide_invalid_cells_on_request():
+    df = _map_frame()
+    shown = plots.metric_map(df, "mu", "speed_hz", "win_amp_max_m").axes[0].collections[0].get_array()
+    hidden = plots.metric_map(df, "mu", "speed_hz", "win_amp_max_m", valid_only=True).axes[0].collections[0].get_array()
+    assert np.ma.count_masked(shown) == 0 and np.ma.count_masked(hidden) == 1
+    assert hidden.max() < shown.max()  # the deep cell had the largest amplitude
+
+
+@pytest.mark.parametrize("predicate, column", [("backward", "whirl_direction"), ("contact", "contact_regime"),
+                                               ("regime", "regime")])
+def test_a_boundary_overlay_colours_its_own_quantity_and_names_it(predicate, column):
+    df = _map_frame()
+    crossings = pd.DataFrame({"speed_hz": [1.0, 2.0, 4.0], "crossing": [0, 0, 0], "estimate": [0.15, 0.15, 0.15],
+                              "predicate": [predicate] * 3})
+    fig = plots.boundary_over_map(df, crossings, "mu", "speed_hz", None)
+    ax = fig.axes[0]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"boundary of predicate '{predicate}'" in legend
+    _, colours = plots.PREDICATE_MAPS[predicate]
+    expected = {n.replace("_", " ") for n in df[column].astype(str)}
+    assert expected <= set(legend) and len(set(colours)) >= len(expected)
+    # The cells beneath carry the codes of the predicate's column, not the regimes'.
+    codes = ax.collections[0].get_array().compressed()
+    names = list(colours)
+    drawn = {names[int(c)] for c in codes}
+    assert drawn == set(df[column].astype(str))
