@@ -12,6 +12,7 @@ from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
 from .metrics.online import METRIC_NAMES, N_METRICS
+from .metrics.predict import predicted_columns
 from .model.params import N_STATE
 
 #: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.7 GiB).
@@ -30,7 +31,7 @@ def split_settings(kwargs: dict) -> tuple[dict, dict]:
 def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> list[dict]:
     """Metrics, derived ratios and labels of a block, one dict per case."""
     labels = classify(P, OUT, status, thresholds)
-    derived = derived_columns(P, OUT)
+    derived = {**derived_columns(P, OUT), **predicted_columns(P, OUT, status, labels["regime"])}
     rows = []
     for i in range(OUT.shape[0]):
         row = {"status": STATUS_NAMES[int(status[i])]}

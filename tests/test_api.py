@@ -49,7 +49,9 @@ def test_speed_may_be_anything_in_motor_mode():
 def test_units_in_names_are_converted():
     a = engine.simulate(gap_mm=1.2, ex_mm=20.0, t_end_s=0.5)
     b = engine.simulate(gap_m=1.2e-3, ex_m=0.02, t_end_s=0.5)
-    assert a == {**b, "runtime_s": a["runtime_s"]}
+    assert a.keys() == b.keys()
+    same = {k: a[k] == b[k] or (isinstance(a[k], float) and np.isnan(a[k]) and np.isnan(b[k])) for k in a}
+    assert all(v for k, v in same.items() if k != "runtime_s"), same
 
 
 @pytest.mark.parametrize(

@@ -7,12 +7,14 @@ from engine.integrator.settings import SETTING_NAMES
 from engine.io.parquet import LABELS
 from engine.metrics.classify import DERIVED, THRESHOLDS
 from engine.metrics.online import METRIC_NAMES
+from engine.metrics.predict import PREDICTED_NAMES
 from engine.model.params import NAMES
 
 README = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
 
 
-@pytest.mark.parametrize("name", [*NAMES, *SETTING_NAMES, *THRESHOLDS, *(d[0] for d in DERIVED), *LABELS])
+@pytest.mark.parametrize("name", [*NAMES, *SETTING_NAMES, *THRESHOLDS, *(d[0] for d in DERIVED), *LABELS,
+                                  *PREDICTED_NAMES])
 def test_readme_documents(name):
     assert f"`{name}`" in README
 

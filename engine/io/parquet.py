@@ -24,6 +24,7 @@ from ..metrics.classify import (
     derived_columns,
 )
 from ..metrics.online import METRIC_NAMES
+from ..metrics.predict import PREDICTED_NAMES, predicted_columns
 from ..model.params import CONTACT_MODELS, DRIVES, NAMES
 
 METADATA_KEY = b"rubmap"
@@ -97,6 +98,8 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     for name, values in derived_columns(P, OUT).items():
         cols[name] = pa.array(values)
     labels = classify(P, OUT, status, thresholds)
+    for name, values in predicted_columns(P, OUT, status, labels["regime"]).items():
+        cols[name] = pa.array(values)
     for name, categories in LABELS.items():
         cols[name] = _categorical(labels[name], categories)
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
@@ -137,6 +140,7 @@ def header(config, n_cases: int, n_units: int) -> dict:
             "parameters": list(NAMES),
             "metrics": [m for m in METRIC_NAMES if m not in _BOOKKEEPING_METRICS],
             "derived": [d[0] for d in DERIVED],
+            "predicted": list(PREDICTED_NAMES),
             "labels": [*LABELS, "pen_exceeded", "valid"],
         },
     }

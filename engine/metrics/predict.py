@@ -1,0 +1,161 @@
+"""Closed-form predictions of the model's steady states, beside every case (``pred_*``).
+
+Derived in ``docs/closed_forms.md`` from the equations of motion.  Vectorised over a
+parameter block like ``classify``: each function takes arrays with one row per case.
+
+* The free unbalance orbit (no ring, linear): amplitude ``A(Omega) = m_e e Omega^2 /
+  |k_b - m1 Omega^2 + i c_b Omega|`` with ``m1 = m_d + m_e``, ``e = |(ex, ey)|``; the band of
+  spin speeds in which ``A >= gap`` (the orbit can reach the ring at all) is the pair of roots
+  of a quadratic in ``Omega^2``.
+* Steady backward rolling without slip against the compliant ring, at constant spin
+  ``Omega``: radius ``R`` from ``(K_c + k_b) R^2 - K_c gap R - m1 R_d^2 Omega^2 = 0``, whirl
+  speed ``psi' = -R_d Omega / R``, normal force ``F_n = K_c (R - gap)``; rolling needs a
+  friction coefficient of at least ``c_b R |psi'| / F_n`` to hold it against the shaft's
+  damping.
+
+``deviations`` compares a case's simulated window metrics with the prediction of its own
+regime (rolling cases with the rolling state, cases without contact with the free orbit):
+a mismatch is a bug in one of the two, or a label that does not describe a steady state.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..integrator.status import OK
+from ..model.params import (
+    DRIVE_CONSTANT_SPEED,
+    P_C_B,
+    P_DRIVE,
+    P_EX_M,
+    P_EY_M,
+    P_GAP_M,
+    P_K_B,
+    P_K_C,
+    P_M_D,
+    P_M_E,
+    P_R_D_M,
+    P_RING,
+    P_SPEED_HZ,
+)
+from .online import M_WHIRL_RATIO, M_WIN_AMP_MEAN_M, M_WIN_FN_MEAN_N
+
+PREDICTED = (
+    ("pred_reach_lo_hz", "Hz", "lowest spin speed at which the free unbalance orbit (linear, no ring) reaches the gap; "
+     "NaN if it never does"),
+    ("pred_reach_hi_hz", "Hz", "highest such speed (inf if the orbit's high-speed radius m_e e / m1 exceeds the gap)"),
+    ("pred_free_amp_m", "m", "radius of the free unbalance orbit at this speed (constant speed only)"),
+    ("pred_roll_radius_m", "m", "radius of steady backward rolling without slip on the compliant ring at this speed"),
+    ("pred_roll_whirl_ratio", "-", "its whirl ratio -R_d / R"),
+    ("pred_roll_fn_n", "N", "its normal force K_c (R - gap)"),
+    ("pred_roll_mu_min", "-", "the least friction coefficient that holds it against the shaft's damping, "
+     "c_b R |psi'| / F_n"),
+    ("dev_free_amp", "-", "win_amp_mean_m / pred_free_amp_m - 1 for a case ok without contact; NaN otherwise"),
+    ("dev_roll_radius", "-", "win_amp_mean_m / pred_roll_radius_m - 1 for a case rolling backward; NaN otherwise"),
+    ("dev_roll_whirl_ratio", "-", "whirl_ratio / pred_roll_whirl_ratio - 1 for a case rolling backward"),
+    ("dev_roll_fn", "-", "win_fn_mean_n / pred_roll_fn_n - 1 for a case rolling backward"),
+)
+PREDICTED_NAMES = tuple(p[0] for p in PREDICTED)
+
+
+def unbalance_moment(P: np.ndarray) -> np.ndarray:
+    """m_e e (kg m) of each row."""
+    return P[:, P_M_E] * np.hypot(P[:, P_EX_M], P[:, P_EY_M])
+
+
+def free_amplitude(P: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Radius (m) of the linear unbalance orbit without the ring at spin ``omega`` (rad/s)."""
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    return unbalance_moment(P) * omega**2 / np.hypot(P[:, P_K_B] - m1 * omega**2, P[:, P_C_B] * omega)
+
+
+def reach_band(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(lowest, highest) spin speed (Hz) at which the free orbit's radius reaches the gap.
+
+    ``A(Omega) = gap`` squared is ``a u^2 + b u + c = 0`` in ``u = Omega^2`` with
+    ``a = gap^2 m1^2 - (m_e e)^2``, ``b = gap^2 (c_b^2 - 2 k_b m1)``, ``c = gap^2 k_b^2 > 0``.
+    With ``a > 0`` the orbit reaches the gap between the two positive roots, or never; with
+    ``a <= 0`` it reaches it above the one positive root, for ever.
+    """
+    gap = P[:, P_GAP_M]
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    k, c_b = P[:, P_K_B], P[:, P_C_B]
+    a = gap**2 * m1**2 - unbalance_moment(P) ** 2
+    b = gap**2 * (c_b**2 - 2.0 * k * m1)
+    c = gap**2 * k**2
+    disc = b * b - 4.0 * a * c
+    reaches = (disc >= 0) & ((a <= 0) | (b < 0))  # a > 0 needs b < 0 for positive roots
+    root = np.sqrt(np.where(reaches, disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # The smaller root as 2c / (-b + sqrt(disc)): no cancellation when a is small, and
+        # for a <= 0 it is the one positive root.
+        lo = np.where(reaches, 2.0 * c / (-b + root), np.nan)
+        hi = np.where(reaches & (a > 0), (-b + root) / (2.0 * a), np.where(reaches, np.inf, np.nan))
+    to_hz = 1.0 / (2.0 * math.pi)
+    return np.sqrt(lo) * to_hz, np.sqrt(hi) * to_hz
+
+
+def rolling_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """Steady backward rolling without slip at spin ``omega`` (rad/s): radius, whirl ratio,
+    normal force and the least friction coefficient that holds it."""
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    k_c, k_b, gap, r_d = P[:, P_K_C], P[:, P_K_B], P[:, P_GAP_M], P[:, P_R_D_M]
+    inertia = m1 * r_d**2 * omega**2
+    # R = [K_c gap + sqrt((K_c gap)^2 + 4 (K_c + k_b) I)] / (2 (K_c + k_b)), scaled by K_c gap so
+    # that no term overflows for a stiff ring.
+    stiffer = (k_c + k_b) / k_c
+    radius = gap / (2.0 * stiffer) * (1.0 + np.sqrt(1.0 + 4.0 * stiffer * inertia / (k_c * gap**2)))
+    whirl = -r_d * omega / radius
+    f_n = k_c * (radius - gap)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mu_min = P[:, P_C_B] * radius * np.abs(whirl) / f_n
+    return {"radius": radius, "whirl_ratio": -r_d / radius, "fn": f_n, "mu_min": mu_min}
+
+
+def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
+    """The ``pred_*`` columns of a parameter block; NaN where a prediction does not apply
+    (a run-up has no one speed; without the ring there is no rolling)."""
+    P = np.atleast_2d(P)
+    constant = P[:, P_DRIVE] == DRIVE_CONSTANT_SPEED
+    omega = np.where(constant, 2.0 * math.pi * P[:, P_SPEED_HZ], np.nan)
+    lo, hi = reach_band(P)
+    roll = rolling_state(P, omega)
+    ring = P[:, P_RING] != 0.0
+    nan = np.nan
+    return {
+        "pred_reach_lo_hz": lo,
+        "pred_reach_hi_hz": hi,
+        "pred_free_amp_m": free_amplitude(P, omega),
+        "pred_roll_radius_m": np.where(ring, roll["radius"], nan),
+        "pred_roll_whirl_ratio": np.where(ring, roll["whirl_ratio"], nan),
+        "pred_roll_fn_n": np.where(ring, roll["fn"], nan),
+        "pred_roll_mu_min": np.where(ring, roll["mu_min"], nan),
+    }
+
+
+def deviations(pred: dict, OUT: np.ndarray, status: np.ndarray, regime) -> dict[str, np.ndarray]:
+    """The ``dev_*`` columns: simulated over predicted, minus 1, for the cases whose regime
+    the prediction describes; NaN for the others."""
+    OUT = np.atleast_2d(OUT)
+    regime = np.asarray(regime, dtype=object)
+    ok = np.atleast_1d(status) == OK
+    rolling = ok & (regime == "backward_rolling")
+    free = ok & (regime == "no_contact")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        def dev(simulated, predicted, where):
+            return np.where(where, simulated / predicted - 1.0, np.nan)
+
+        return {
+            "dev_free_amp": dev(OUT[:, M_WIN_AMP_MEAN_M], pred["pred_free_amp_m"], free),
+            "dev_roll_radius": dev(OUT[:, M_WIN_AMP_MEAN_M], pred["pred_roll_radius_m"], rolling),
+            "dev_roll_whirl_ratio": dev(OUT[:, M_WHIRL_RATIO], pred["pred_roll_whirl_ratio"], rolling),
+            "dev_roll_fn": dev(OUT[:, M_WIN_FN_MEAN_N], pred["pred_roll_fn_n"], rolling),
+        }
+
+
+def predicted_columns(P: np.ndarray, OUT: np.ndarray, status, regime) -> dict[str, np.ndarray]:
+    """Every ``pred_*`` and ``dev_*`` column of a block, in ``PREDICTED`` order."""
+    pred = predictions(P)
+    columns = {**pred, **deviations(pred, OUT, status, regime)}
+    return {name: columns[name] for name in PREDICTED_NAMES}

@@ -1,0 +1,100 @@
+"""The closed forms of docs/closed_forms.md against the integrator, over speed, contact stiffness
+and gap: a mismatch is a bug in one of the two."""
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import engine
+from engine.cases import param_vector, resolve_params
+from engine.metrics.predict import free_amplitude, predictions, reach_band
+from engine.model.params import P_GAP_M
+
+
+def predicted(**params):
+    return {k: float(v[0]) for k, v in predictions(param_vector(resolve_params(params))[None, :]).items()}
+
+
+@pytest.mark.parametrize("speed_hz, K_c, gap_mm", list(itertools.product([2.29, 4.0, 12.0], [1e6, 1e7], [0.5, 0.9, 2.0])))
+def test_steady_rolling_matches_its_closed_form(speed_hz, K_c, gap_mm):
+    params = dict(speed_hz=speed_hz, K_c=K_c, gap_mm=gap_mm)
+    pred = predicted(**params)
+    radius = pred["pred_roll_radius_m"]
+    whirl = -0.05 * 2 * math.pi * speed_hz / radius
+    assert radius > gap_mm * 1e-3  # the penetration is part of the solution
+    row = engine.simulate(mu=0.3, t_end_s=1.0, x0_m=radius, vy0_m_s=whirl * radius, **params)
+    assert row["regime"] == "backward_rolling"
+    # Started on the state; what is left is the unbalance's modulation and the regularised
+    # friction's residual slip (slip ratio <= 2e-4): measured deviations stay below 3e-4.
+    for column in ("dev_roll_radius", "dev_roll_whirl_ratio", "dev_roll_fn"):
+        assert abs(row[column]) < 1e-3, (column, row[column])
+    assert np.isnan(row["dev_free_amp"])
+
+
+def test_the_rolling_state_tends_to_the_rigid_ring():
+    soft, stiff = predicted(K_c=1e6), predicted(K_c=1e12)
+    assert soft["pred_roll_whirl_ratio"] > -30 and abs(stiff["pred_roll_whirl_ratio"] / (-0.05 / 0.9e-3) - 1) < 1e-3
+    assert 0 < soft["pred_roll_mu_min"] < 1e-4  # rolling, once started, holds down to tiny friction
+
+
+def test_the_reach_band_is_where_the_free_orbit_meets_the_gap():
+    P = np.array([param_vector(resolve_params(kw)) for kw in
+                  [{}, {"zeta_b": 0.05}, {"gap_mm": 2.0}, {"gap_mm": 0.3}, {"zeta_b": 0.05, "gap_mm": 6.0}]])
+    lo, hi = reach_band(P)
+    omega = 2 * math.pi * np.geomspace(0.2, 50.0, 200001)
+    for i in range(len(P)):
+        amp = free_amplitude(np.repeat(P[i:i + 1], len(omega), axis=0), omega)
+        inside = omega[amp >= P[i, P_GAP_M]] / (2 * math.pi)
+        if not len(inside):
+            assert np.isnan(lo[i]) and np.isnan(hi[i])
+            continue
+        assert abs(inside.min() / lo[i] - 1) < 1e-4  # the scan's resolution
+        if np.isinf(hi[i]):
+            assert inside.max() == omega[-1] / (2 * math.pi)
+        else:
+            assert abs(inside.max() / hi[i] - 1) < 1e-4
+    assert np.isnan(lo[4])  # damped, the resonance peak (about 4.7 mm) stays inside a 6 mm gap
+    assert np.isinf(hi[3])  # a 0.3 mm gap is inside the high-speed radius m_e e / m1 = 0.47 mm
+
+
+@pytest.mark.parametrize("damping", [{}, {"zeta_b": 0.05}])
+def test_the_free_orbit_stays_clear_just_outside_the_band_and_reaches_the_gap_at_its_ends(damping):
+    pred = predicted(**damping)
+    for speed in (pred["pred_reach_lo_hz"], pred["pred_reach_hi_hz"], 0.97 * pred["pred_reach_lo_hz"],
+                  1.03 * pred["pred_reach_hi_hz"]):
+        p = predicted(speed_hz=speed, **damping)
+        amp = p["pred_free_amp_m"]
+        om = 2 * math.pi * speed
+        # Start on the steady orbit (its phase from the same linear solution), so there is no transient.
+        m1, c_b = 2.53, resolve_params(damping)["c_b"]
+        z0 = 0.03 * om**2 * (0.0282 + 0.0282j) / (506.1 - m1 * om**2 + 1j * c_b * om)
+        assert abs(abs(z0) / amp - 1) < 1e-12
+        free = engine.simulate(ring=0, speed_hz=speed, x0_m=z0.real, y0_m=z0.imag, vx0_m_s=(1j * om * z0).real,
+                               vy0_m_s=(1j * om * z0).imag, t_end_s=4.0, rtol=1e-9, atol_pos=1e-12, atol_vel=1e-10,
+                               **damping)
+        # The torsion mode set off by phi(0) = 0 modulates R by well under 0.1 % (tests/test_model.py).
+        assert abs(free["dev_free_amp"]) < 1e-3
+        if speed in (pred["pred_reach_lo_hz"], pred["pred_reach_hi_hz"]):
+            assert abs(free["win_amp_mean_m"] / 0.9e-3 - 1) < 1e-3
+        else:
+            ringed = engine.simulate(speed_hz=speed, x0_m=z0.real, y0_m=z0.imag, vx0_m_s=(1j * om * z0).real,
+                                     vy0_m_s=(1j * om * z0).imag, t_end_s=4.0, **damping)
+            assert ringed["contact_fraction"] == 0.0 and ringed["regime"] == "no_contact"
+
+
+def test_a_sweep_carries_predictions_and_deviations_only_where_they_apply(tmp_path):
+    from engine.io.config import load_config
+    from engine.sweep.run import run_sweep
+
+    run_sweep(load_config("sweeps/smoke.toml"), out=tmp_path / "smoke", workers=2, progress=False)
+    df = pd.read_parquet(tmp_path / "smoke")
+    motor = df["drive"] == "motor"
+    assert df.loc[motor, "pred_roll_radius_m"].isna().all() and df.loc[~motor, "pred_roll_radius_m"].gt(0.0009).all()
+    assert df["pred_reach_lo_hz"].notna().all()
+    rolling = df["regime"] == "backward_rolling"
+    assert df.loc[~rolling, "dev_roll_radius"].isna().all()
+    assert df.loc[rolling, "dev_roll_radius"].notna().all()
+    free = (df["regime"] == "no_contact") & (df["_status"] == "ok")
+    assert df.loc[free & ~motor, "dev_free_amp"].notna().all() and df.loc[~free, "dev_free_amp"].isna().all()
