@@ -585,10 +585,15 @@ class FolderReport:
         return int(n) if n else None
 
     @property
-    def complete(self) -> bool:
+    def whole(self) -> bool:
+        """Every case is there, the run finished, and no run holds the folder."""
         n = self.n_expected
-        return (n is not None and self.n_rows == n and not self.problems
-                and "finished_utc" in self.manifest and self.holder is None)
+        return n is not None and self.n_rows == n and "finished_utc" in self.manifest and self.holder is None
+
+    @property
+    def complete(self) -> bool:
+        """Whole, and nothing wrong with any file."""
+        return self.whole and not self.problems
 
     def lines(self) -> list[str]:
         m = self.manifest
@@ -602,7 +607,7 @@ class FolderReport:
         if n is None:
             state = "finished" if "finished_utc" in m else "unfinished"
             out.append(f"{state}: {self.n_rows} cases in {files} files")
-        elif self.complete:
+        elif self.whole:
             out.append(f"complete: {self.n_rows} of {n} cases in {files} files, finished {m['finished_utc']}")
         else:
             out.append(f"partial: {self.n_rows} of {n} cases in {files} files; pandas reads only these. "
