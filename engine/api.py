@@ -36,7 +36,7 @@ def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=N
     for i in range(OUT.shape[0]):
         row = {"status": STATUS_NAMES[int(status[i])]}
         row.update({name: float(OUT[i, j]) for j, name in enumerate(METRIC_NAMES)})
-        row.update({name: float(v[i]) for name, v in derived.items()})
+        row.update({name: (bool(v[i]) if v.dtype == bool else float(v[i])) for name, v in derived.items()})
         row.update({name: (bool(v[i]) if v.dtype == bool else v[i]) for name, v in labels.items()})
         rows.append(row)
     return rows

@@ -139,13 +139,14 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "fifth_order": lambda v: v in (0.0, 1.0),
         "impact_step_fraction": lambda v: v > 0.0,
         "window_start_fraction": lambda v: 0.0 <= v < 1.0,
+        "onset_revolutions": lambda v: v > 0.0,
         "peak_drop_fraction": lambda v: 0.0 < v < 1.0,
     }
     rules = {
         "rtol": "in (0, 1)", "atol_pos": "> 0", "atol_vel": "> 0", "h_max_s": "> 0",
         "h0_s": ">= 0", "t_end_s": "> 0", "max_steps": "a whole number >= 1",
         "fifth_order": "0 or 1", "impact_step_fraction": "> 0",
-        "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)",
+        "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)", "onset_revolutions": "> 0",
     }
     for name, ok in checks.items():
         if not ok(settings[name]):

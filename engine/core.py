@@ -210,7 +210,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         if y[0] * y[0] + y[1] * y[1] > r_diverge * r_diverge:
             status = DIVERGED
             break
-    metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p)
+    metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
     return status, n_rec
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from . import plots
@@ -48,7 +49,9 @@ def _map_axes(grid_df: pd.DataFrame, drive: str) -> tuple[str, str, str | None]:
 
 def _map_groups(df: pd.DataFrame):
     """((grid, initial state or ""), rows) for every map to draw: one per grid, and one per
-    initial state where a grid starts from several (a map has one case per point)."""
+    initial state where a grid starts from several (a map has one case per point, so an
+    ensemble's maps show replica 0, the case as configured)."""
+    df = df[df["replica"] == 0]
     for grid_name, grid_df in df.groupby("grid", observed=True):
         if grid_df["initial"].nunique() > 1:
             for start, part in grid_df.groupby("initial", observed=True):
@@ -93,11 +96,58 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
                 fig = plots.metric_map(grid_df, x, y, metric, valid_only=valid_only)
             fig.suptitle(f"{sweep_dir.name}: {label} {metric}")
             written += save_figure(fig, out / f"{stem}_{metric}", svg)
+    if df["replica"].nunique() > 1:
+        written += ensemble_figures(df, out, sweep_dir.name, svg)
     runups = df[df["drive"] == "motor"]
     if len(runups):
         scales = sorted(runups["torque_scale"].unique())
         fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring")
         written += save_figure(fig, out / "runup_curves", svg)
+    return written
+
+
+def onset_probability(df: pd.DataFrame, by) -> pd.DataFrame:
+    """Per cell (the columns ``by``): ``p_backward``, the share of its replicas whose whirl had
+    turned backward to stay by the end of the run, and ``n_replicas``."""
+    ok = df[df["_status"] == "ok"]
+    cells = ok.groupby(list(by), observed=True).agg(p_backward=("backward_censored", lambda c: 1.0 - c.mean()),
+                                                    n_replicas=("replica", "size"))
+    return cells.reset_index()
+
+
+def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells: int = 4) -> list[Path]:
+    """For each grid of an ensemble: the map of the probability of backward whirl by t_end with
+    its 10/50/90 % contours, and survival curves of the ``n_cells`` cells nearest 50 %."""
+    written = []
+    for grid_name, grid_df in df.groupby("grid", observed=True):
+        one = grid_df[grid_df["replica"] == 0]
+        x, y, facet = _map_axes(one, str(one["drive"].iloc[0]))
+        if not x:
+            continue
+        by = [c for c in (x, y, facet) if c]
+        others = [c for c in ("mu", "speed_hz", "torque_scale", "gap_m") if c not in by and grid_df[c].nunique() > 1]
+        part = grid_df
+        for c in others:
+            part = part[part[c] == part[c].min()]
+        cells = onset_probability(part, by)
+        if facet:
+            fig = plots.faceted(plots.probability_map, cells, x, y, facet)
+        else:
+            fig = plots.probability_map(cells, x, y)
+        fig.suptitle(f"{name}: {grid_name}: probability of backward whirl by t_end "
+                     f"({int(cells['n_replicas'].max())} replicas a cell)")
+        written += save_figure(fig, out / f"{grid_name}_p_backward", svg)
+        uncertain = cells.iloc[(cells["p_backward"] - 0.5).abs().argsort()[:n_cells]]
+        keys = uncertain[by].to_dict("records")
+        rows = []
+        for key in keys:
+            mask = np.logical_and.reduce([part[c] == v for c, v in key.items()])
+            label = ", ".join(f"{plots.label(c)} = {v:g}" for c, v in key.items())
+            rows.append(part.loc[mask, ["backward_onset_s"]].assign(cell=label))
+        t_end = float(part["t_final_s"].max())
+        fig = plots.survival_curves(pd.concat(rows, ignore_index=True), t_end,
+                                    title=f"{name}: {grid_name}: the {len(keys)} cells nearest 50 %")
+        written += save_figure(fig, out / f"{grid_name}_survival", svg)
     return written
 
 

@@ -211,6 +211,56 @@ def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = Non
     return fig
 
 
+def probability_map(cells, x: str, y: str, column: str = "p_backward", ax=None, title: str | None = None,
+                    levels=(0.1, 0.5, 0.9)):
+    """A probability (0..1) over two axes, with iso-probability contours.
+
+    Parameters
+    ----------
+    cells : DataFrame
+        One row per (x, y) point with ``column``, for example the share of an ensemble's
+        replicas whose whirl had turned backward to stay by the end of the run.
+    """
+    _check_single_valued(cells, x, y)
+    fig, ax = _new_axes(ax)
+    xs, ys, image = _grid_image(cells, x, y, cells[column].to_numpy(dtype=float))
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap="RdBu_r", vmin=0.0, vmax=1.0,
+                         shading="flat")
+    fig.colorbar(mesh, ax=ax, label=label(column))
+    if len(xs) > 1 and len(ys) > 1 and np.isfinite(image).all():
+        lines = ax.contour(xs, ys, image, levels=list(levels), colors="k", linewidths=0.8)
+        ax.clabel(lines, fmt=lambda v: f"{v:.0%}", fontsize=7)
+    _set_scale(ax, x, y, xs, ys)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
+def survival_curves(onsets, t_end_s: float, ax=None, title: str | None = None):
+    """The share of an ensemble's replicas not yet whirling backward to stay, against time.
+
+    Parameters
+    ----------
+    onsets : DataFrame
+        Columns ``cell`` (a label), ``backward_onset_s`` (NaN: not by ``t_end_s``, censored there).
+    """
+    fig, ax = _new_axes(ax)
+    for cell, one in onsets.groupby("cell", sort=False):
+        times = np.sort(one["backward_onset_s"].dropna().to_numpy())
+        n = len(one)
+        steps_t = np.concatenate([[0.0], times, [t_end_s]])
+        steps_s = np.concatenate([[1.0], 1.0 - np.arange(1, len(times) + 1) / n, [1.0 - len(times) / n]])
+        ax.step(steps_t, steps_s, where="post", label=f"{cell} (n = {n})")
+    ax.set_xlim(0.0, t_end_s)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("share not yet whirling backward to stay")
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return fig
+
+
 def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
     """One panel of ``plot`` (``regime_map`` or ``metric_map``) per value of ``facet``."""
     values = np.sort(df[facet].unique())

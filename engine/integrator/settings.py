@@ -25,6 +25,13 @@ SETTINGS: tuple[Field, ...] = (
     ),
     Field("window_start_fraction", 0.5, "-", "the analysis window is [fraction * t_end, t_end]"),
     Field(
+        "onset_revolutions",
+        3.0,
+        "rev",
+        "backward whirl has set in once the disk centre has whirled this many revolutions backward "
+        "without turning forward by more than a quarter turn (backward_onset_s)",
+    ),
+    Field(
         "peak_drop_fraction",
         0.2,
         "-",

@@ -47,7 +47,11 @@ from ..metrics.classify import THRESHOLDS, check_thresholds
 from ..model.params import DRIVES, ENUMS
 
 TOP_KEYS = {"name", "description", "block_size", "output", "max_cases", "fixed", "solver", "classify", "grid",
-            "initial", "boundary", "hysteresis"}
+            "initial", "ensemble", "boundary", "hysteresis"}
+ENSEMBLE_KEYS = {"replicas", "perturb_mm", "perturb_m"}
+REPLICA = "replica"
+#: The most replicas a cell may have.
+MAX_REPLICAS = 10_000
 INITIAL_KEYS = {"radius_mm", "radius_m", "angle_deg", "whirl_ratio", "whirl_hz", "rolling"}
 INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s", "theta0_rad", "phi0_rad", "phidot0_rad_s")
 REST = "rest"
@@ -111,6 +115,17 @@ class InitialState:
 
 
 @dataclass(frozen=True)
+class Ensemble:
+    """``[ensemble]``: ``replicas`` starts per cell.  Replica 0 is the case as configured; replica
+    k >= 1 moves the initial disk-centre position by at most ``perturb_m``, in a direction and
+    by a distance drawn from a generator seeded by a hash of the case's parameters and k, so a
+    rerun makes the same starts."""
+
+    replicas: int
+    perturb_m: float
+
+
+@dataclass(frozen=True)
 class Grid:
     name: str
     drive: str
@@ -159,6 +174,7 @@ class SweepConfig:
     initial: dict = field(default_factory=dict)  # name -> InitialState
     boundary: BoundarySpec | None = None
     hysteresis: tuple[float, ...] | None = None  # the upward speed steps, Hz
+    ensemble: Ensemble | None = None
     max_cases: int = DEFAULT_MAX_CASES
 
     @property
@@ -341,7 +357,19 @@ def _initial_states(path, raw) -> dict:
     return initial
 
 
-def _grid(path, i, g, fixed, solver, initial, limit) -> Grid:
+def _ensemble(path, raw) -> Ensemble:
+    _check_keys(path, "ensemble", raw, ENSEMBLE_KEYS)
+    replicas = _whole(path, "ensemble.replicas", raw.get("replicas"), 1, MAX_REPLICAS)
+    given = [k for k in ("perturb_mm", "perturb_m") if k in raw]
+    if len(given) != 1:
+        _fail(path, "ensemble", f"give the perturbation once, as perturb_mm or perturb_m, got {given or 'none'}")
+    value = raw[given[0]]
+    if not _is_number(value) or not value > 0:
+        _fail(path, f"ensemble.{given[0]}", f"must be a finite number > 0, got {_show(value)}")
+    return Ensemble(replicas, float(value) * (1e-3 if given[0] == "perturb_mm" else 1.0))
+
+
+def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
     where = f"grid[{i}]"
     _check_keys(path, where, g, GRID_KEYS)
     gname = check_name(path, f"{where}.name", g.get("name", f"grid{i}"))
@@ -397,12 +425,14 @@ def _grid(path, i, g, fixed, solver, initial, limit) -> Grid:
                   f"got {_show(spec)}")
         fields_seen[fname] = key
         axes.append(Axis(key=key, field=fname, values=_axis_values(path, akey, spec, limit, fname)))
+    if ensemble is not None and ensemble.replicas > 1:  # last, so the replicas of a cell lie side by side
+        axes.append(Axis(key=REPLICA, field=REPLICA, values=tuple(range(ensemble.replicas))))
     n_cases = math.prod(len(a.values) for a in axes)
     if n_cases > limit:
         _fail(path, where, f"{' x '.join(str(len(a.values)) for a in axes)} = {n_cases:,} cases, more than "
                            f"max_cases = {limit:,}; raise max_cases in the config if you mean it")
     for axis in axes:  # each value against the fixed parameters, once the count is known to be sane
-        if axis.field != "initial":
+        if axis.field not in ("initial", REPLICA):
             for v in axis.values:
                 _check_params(path, f"{where}.axes.{axis.key}", {**merged_fixed, axis.key: v}, drive)
     return Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
@@ -518,13 +548,14 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     _check_keys(path, "solver", solver, set(SETTING_NAMES))
     classify = _check_classify(path, raw.get("classify", {}))
     initial = _initial_states(path, raw.get("initial", {}))
+    ensemble = _ensemble(path, raw["ensemble"]) if "ensemble" in raw else None
 
     grids_raw = raw.get("grid")
     if not isinstance(grids_raw, list) or not grids_raw:
         _fail(path, "grid", f"at least one [[grid]] table is needed, got {_show(grids_raw)}")
     grids, seen, total = [], set(), 0
     for i, g in enumerate(grids_raw):
-        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit)
+        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit, ensemble)
         if grid.name in seen:
             _fail(path, f"grid[{i}].name", f"must be unique, got {grid.name!r} twice")
         seen.add(grid.name)
@@ -537,12 +568,15 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     hysteresis = _hysteresis(path, raw["hysteresis"], grids, limit) if "hysteresis" in raw else None
     if boundary is not None and hysteresis is not None:
         _fail(path, "hysteresis", "a config has a [boundary] or a [hysteresis] table, not both")
+    if ensemble is not None and (boundary is not None or hysteresis is not None):
+        _fail(path, "ensemble", "replicas are for sweeps: a boundary search or a hysteresis run takes one start "
+                                "per point")
     canonical = json.dumps(raw, sort_keys=True, default=str)
     fingerprint = hashlib.sha256(canonical.encode()).hexdigest()[:16]
     return SweepConfig(
         path=str(path), text=text, name=name, description=description, block_size=block_size,
         output=output, classify=classify, grids=tuple(grids), fingerprint=fingerprint, initial=initial,
-        boundary=boundary, hysteresis=hysteresis, max_cases=limit,
+        boundary=boundary, hysteresis=hysteresis, ensemble=ensemble, max_cases=limit,
     )
 
 

@@ -53,7 +53,7 @@ def _categorical(values, categories) -> pa.DictionaryArray:
 
 
 def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata,
-                initial=None, initial_names=("rest",)) -> pa.Table:
+                initial=None, initial_names=("rest",), replica=None) -> pa.Table:
     """One block's rows as an Arrow table with the dataset's schema.
 
     Parameters
@@ -76,6 +76,8 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         The initial-state name of each row (default: all ``rest``).
     initial_names : sequence of str
         Every initial-state name of the sweep, the categories of the ``initial`` column.
+    replica : sequence of int, optional
+        The ``[ensemble]`` replica of each row (default: all 0, the case as configured).
     """
     n = len(case_ids)
     cols: dict[str, pa.Array] = {
@@ -83,6 +85,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         "_block": pa.array(np.full(n, block, dtype=np.int32)),
         "grid": _categorical([grid_name] * n, grid_names),
         "initial": _categorical(list(initial) if initial is not None else ["rest"] * n, initial_names),
+        "replica": pa.array(np.asarray(replica if replica is not None else np.zeros(n), dtype=np.int32)),
     }
     for j, name in enumerate(NAMES):
         if name in _ENUM_COLUMNS:

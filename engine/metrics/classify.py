@@ -35,6 +35,7 @@ import numpy as np
 from ..integrator.status import DIVERGED, OK
 from ..model.params import P_GAP_M, P_K_B, P_M_D, P_M_E
 from .online import (
+    M_BACKWARD_ONSET_S,
     M_PEAK_SPEED_HZ,
     M_AMP_MAX_SPEED_HZ,
     M_PEN_MAX_M,
@@ -77,6 +78,8 @@ DERIVED = (
     ("peak_speed_ratio", "-", "peak_speed_hz / omega_c_hz"),
     ("amp_max_speed_ratio", "-", "amp_max_speed_hz / omega_c_hz"),
     ("pen_ratio", "-", "pen_max_m / gap_m"),
+    ("backward_censored", "-", "true if backward whirl had not set in to stay by the end of the run "
+     "(backward_onset_s is NaN): the onset time is right-censored at t_final_s"),
 )
 
 
@@ -96,6 +99,7 @@ def derived_columns(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
         "peak_speed_ratio": OUT[:, M_PEAK_SPEED_HZ] / f_c,
         "amp_max_speed_ratio": OUT[:, M_AMP_MAX_SPEED_HZ] / f_c,
         "pen_ratio": OUT[:, M_PEN_MAX_M] / P[:, P_GAP_M],
+        "backward_censored": np.isnan(OUT[:, M_BACKWARD_ONSET_S]),
     }
 
 

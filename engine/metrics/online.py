@@ -17,6 +17,7 @@ import math
 
 from .._jit import hot, jit
 from ..integrator.settings import (
+    S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
     S_T_END_S,
     S_WINDOW_START_FRACTION,
@@ -26,6 +27,9 @@ from ..model.params import P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
 
 TWO_PI = 2.0 * math.pi
+#: A forward turn larger than this ends a stretch of backward whirl (a bounce can reverse
+#: the centre's direction briefly without the whirl turning forward).
+ONSET_FORWARD_TOLERANCE_RAD = 0.5 * math.pi
 
 METRICS = (
     ("t_final_s", "s", "time reached"),
@@ -64,6 +68,10 @@ METRICS = (
     ("speed_mean_hz", "Hz", "mean spin speed over the window"),
     ("torque_mean_nm", "N m", "mean drive torque over the window (motor curve, or torque to hold the speed)"),
     ("torque_max_nm", "N m", "largest drive torque over the window"),
+    ("backward_onset_s", "s", "time from which the whirl stays backward: the start of the last stretch in which the "
+     "disk centre never turned forward by more than a quarter turn, if it whirled onset_revolutions backward in it; "
+     "NaN if not (right-censored at t_final_s)"),
+    ("backward_revs", "rev", "backward revolutions whirled in that last stretch"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -74,7 +82,7 @@ _ACCUMULATORS = (
     "time", "win_time", "win_r_dt", "win_r2_dt", "contact_time", "win_contact_time",
     "fn_dt", "win_fn_dt", "psi_win", "backward_time", "slip_dt", "slip_time",
     "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
-    "win_started", "omega_c",
+    "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low",
 )
 N_ACC = len(_ACCUMULATORS)
 for _i, _a in enumerate(_ACCUMULATORS):
@@ -150,6 +158,19 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     if onset:
         out[M_N_IMPACTS] += 1.0
     acc[A_IN_CONTACT] = 1.0 if in_contact else 0.0
+
+    # Unwrapped whirl angle: the angle between successive positions, no atan2 branch cut.
+    cross = x0 * yy1 - yy0 * x1
+    dot = x0 * x1 + yy0 * yy1
+    d_psi = math.atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
+    psi = acc[A_PSI] + d_psi
+    acc[A_PSI] = psi
+    if psi > acc[A_PSI_LOW] + ONSET_FORWARD_TOLERANCE_RAD:  # turned forward: any backward stretch starts anew
+        acc[A_ONSET_T] = t1
+        acc[A_ONSET_PSI] = psi
+        acc[A_PSI_LOW] = psi
+    elif psi < acc[A_PSI_LOW]:
+        acc[A_PSI_LOW] = psi
     out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + power) * dt
     acc[A_FRICTION_POWER] = power
 
@@ -163,11 +184,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
         acc[A_WIN_R2_DT] += r * r * dt_win
         if r > out[M_WIN_AMP_MAX_M]:
             out[M_WIN_AMP_MAX_M] = r
-        # Unwrapped whirl angle: the angle between successive positions, no atan2 branch cut.
-        cross = x0 * yy1 - yy0 * x1
-        dot = x0 * x1 + yy0 * yy1
-        if cross != 0.0 or dot != 0.0:
-            acc[A_PSI_WIN] += share * math.atan2(cross, dot)
+        acc[A_PSI_WIN] += share * d_psi
         if x1 * vy - yy1 * vx < 0.0:
             acc[A_BACKWARD_TIME] += dt_win
         if in_contact:
@@ -190,7 +207,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
 
 
 @jit
-def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p):
+def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     """Turn the running sums into means and rates once the run has ended at (t, y)."""
     out[M_T_FINAL_S] = t
     out[M_N_ACCEPTED] = n_accepted
@@ -227,3 +244,6 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p):
     out[M_SLIP_RATIO] = acc[A_SLIP_DT] / acc[A_SLIP_TIME] if acc[A_SLIP_TIME] > 0.0 else nan
     if out[M_TORQUE_MAX_NM] == -math.inf:
         out[M_TORQUE_MAX_NM] = nan
+    revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
+    out[M_BACKWARD_REVS] = revs
+    out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..cases import param_vector, resolve_params, settings_vector
-from ..io.config import REST, ConfigError, SweepConfig
+from ..io.config import REPLICA, REST, ConfigError, SweepConfig
+from ..model.params import P_X0_M, P_Y0_M
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,16 @@ class Block:
     @property
     def n_cases(self) -> int:
         return self.stop - self.start
+
+
+def perturbation(p: np.ndarray, replica: int, size_m: float) -> np.ndarray:
+    """A start offset (dx, dy) in m, uniform over the disk of radius ``size_m``, the same for
+    the same parameters and replica in any run."""
+    seed = hashlib.sha256(np.ascontiguousarray(p, dtype="<f8").tobytes() + replica.to_bytes(4, "little")).digest()
+    rng = np.random.default_rng(int.from_bytes(seed[:8], "little"))
+    angle, share = rng.random(2)
+    radius = size_m * np.sqrt(share)
+    return radius * np.array([np.cos(2.0 * np.pi * angle), np.sin(2.0 * np.pi * angle)])
 
 
 def case_id(p: np.ndarray, s: np.ndarray) -> str:
@@ -73,19 +84,28 @@ class Plan:
         return {**grid.fixed, "drive": grid.drive, **{a.key: a.values[i] for a, i in zip(grid.axes, index)}}
 
     def resolve_case(self, given: dict) -> tuple[np.ndarray, str]:
-        """Parameter vector and initial-state name of one case dict from ``grid_case``."""
+        """Parameter vector and initial-state name of one case dict from ``grid_case``.
+
+        A ``replica`` k >= 1 (``[ensemble]``) moves the initial position by a perturbation
+        drawn from a generator seeded by the unperturbed parameters and k.
+        """
         given = dict(given)
         name = given.pop("initial", REST)
+        replica = int(given.pop(REPLICA, 0))
         params = resolve_params(given)
         if name != REST:
             start = self.config.initial[name].params(params["speed_hz"] if params["drive"] == 1.0 else 0.0,
                                                      params["R_d_m"])
             params = resolve_params({**given, **start})
-        return param_vector(params), name
+        p = param_vector(params)
+        if replica:
+            p[P_X0_M], p[P_Y0_M] = np.array([p[P_X0_M], p[P_Y0_M]]) + perturbation(
+                p, replica, self.config.ensemble.perturb_m)
+        return p, name
 
-    def block_cases(self, block: Block, with_initial: bool = False):
+    def block_cases(self, block: Block, with_labels: bool = False):
         """The parameter rows ``(n, N_PARAMS)`` and the case ids of one block (and, with
-        ``with_initial``, the initial-state name of each row).
+        ``with_labels``, a dict of the initial-state name and the replica of each row).
 
         Raises
         ------
@@ -94,9 +114,10 @@ class Plan:
         """
         grid = self.config.grids[block.grid]
         s = self.settings[block.grid]
-        rows, names = [], []
+        rows, names, replicas = [], [], []
         for row in range(block.offset, block.offset + block.n_cases):
             given = self.grid_case(block.grid, row)
+            replicas.append(int(given.get(REPLICA, 0)))
             try:
                 p, name = self.resolve_case(given)
             except ValueError as exc:
@@ -106,7 +127,7 @@ class Plan:
             names.append(name)
         P = np.array(rows)
         ids = [case_id(p, s) for p in P]
-        return (P, ids, names) if with_initial else (P, ids)
+        return (P, ids, {"initial": names, REPLICA: replicas}) if with_labels else (P, ids)
 
     def digests(self) -> list[str]:
         """Every block's digest, checking every case on the way.

@@ -136,7 +136,7 @@ def compute_block(config: SweepConfig, block):
     written here: the process that holds the output folder commits the table.
     """
     plan = Plan(config)
-    P, case_ids, initial = plan.block_cases(block, with_initial=True)
+    P, case_ids, labels = plan.block_cases(block, with_labels=True)
     s = plan.settings[block.grid]
     grid_names = [g.name for g in config.grids]
     grid_name = grid_names[block.grid]
@@ -166,7 +166,7 @@ def compute_block(config: SweepConfig, block):
                 "sweep": config.name, "grid": grid_name, "n_cases": n, "sweep_cases": plan.n_cases,
                 "status_counts": status_counts, "config_text": config.text, "written_utc": utc_now()}
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
-                        initial=initial, initial_names=list(config.initial))
+                        initial=labels["initial"], initial_names=list(config.initial), replica=labels["replica"])
     summary = {"block": block.index, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum()),
                "status_counts": status_counts, "digest": digest, "engine": engine}
     return table, summary

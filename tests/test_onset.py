@@ -1,0 +1,149 @@
+"""Onset of backward whirl as survival data: the onset time and its censoring, replicas of a cell
+perturbed deterministically, and the probability and survival figures built from them."""
+import math
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import engine
+from engine import plots
+from engine.io.config import ConfigError, load_config
+from engine.metrics.online import ONSET_FORWARD_TOLERANCE_RAD
+from engine.sweep.run import run_sweep
+
+
+def offline_onset(traj, revolutions, tolerance=ONSET_FORWARD_TOLERANCE_RAD):
+    """The documented rule, applied to a recorded trajectory: the start of the last stretch in
+    which the whirl angle never rose more than ``tolerance`` above its lowest value, if the
+    whirl went back ``revolutions`` turns in it."""
+    psi = np.unwrap(np.arctan2(traj["y_m"], traj["x_m"]))
+    t = traj["t_s"].to_numpy()
+    anchor_t, anchor_psi, low = 0.0, psi[0], psi[0]
+    for ti, p in zip(t, psi):
+        if p > low + tolerance:
+            anchor_t, anchor_psi, low = ti, p, p
+        low = min(low, p)
+    revs = (anchor_psi - low) / (2 * math.pi)
+    return (anchor_t if revs >= revolutions else math.nan), revs
+
+
+@pytest.mark.parametrize("mu, speed_hz, backward", [(0.3, 2.29, True), (0.1, 4.0, True), (0.02, 2.29, False)])
+def test_the_onset_time_follows_its_rule_on_the_trajectory(mu, speed_hz, backward):
+    row, traj = engine.simulate(mu=mu, speed_hz=speed_hz, t_end_s=4.0, record=2e-4)
+    onset, revs = offline_onset(traj, 3.0)
+    assert row["backward_censored"] == (not backward) == math.isnan(row["backward_onset_s"])
+    if backward:
+        # The kernel applies the rule at its steps' end points, the reference at 0.2 ms samples.
+        # In the last bounces before rolling, many forward excursions come close to the quarter
+        # turn, so which one is the last to exceed it depends on the sampling: the onset is
+        # defined to within those bounces.  The kernel's value must lie among the reference's
+        # for thresholds 20 % either side (a few hundredths of a second apart), give or take one
+        # step: it sees a crossing at the end of the step it happens in (h_max_s = 10 ms).
+        near = [offline_onset(traj, 3.0, f * ONSET_FORWARD_TOLERANCE_RAD)[0] for f in (0.8, 0.9, 1.0, 1.1, 1.2)]
+        assert min(near) - 0.01 <= row["backward_onset_s"] <= max(near) + 0.01, (row["backward_onset_s"], near)
+        assert max(near) - min(near) < 0.05
+        assert abs(row["backward_revs"] - revs) < 0.02 * revs
+        assert row["whirl_direction"] == "backward" and 0.0 < row["backward_onset_s"] < 4.0
+    else:
+        assert math.isnan(onset) and row["backward_revs"] < 3.0
+
+
+def test_a_start_already_rolling_backward_has_onset_zero_and_more_turns_need_more_time():
+    r = engine.simulate(mu=0.3, t_end_s=1.0, x0_m=1.68e-3, vy0_m_s=-0.05 * 2 * math.pi * 2.29)
+    assert r["backward_onset_s"] == 0.0
+    strict = engine.simulate(mu=0.3, t_end_s=1.0, x0_m=1.68e-3, vy0_m_s=-0.05 * 2 * math.pi * 2.29,
+                             onset_revolutions=1e6)
+    assert strict["backward_censored"] and strict["backward_revs"] == r["backward_revs"]
+
+
+ENSEMBLE = """
+name = "ens"
+block_size = 6
+[solver]
+t_end_s = 2.0
+[ensemble]
+replicas = 6
+perturb_mm = 1e-3
+[[grid]]
+name = "cs"
+[grid.axes]
+mu = [0.02, 0.3]
+"""
+
+
+def write(tmp_path, text, name="ens.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return load_config(path)
+
+
+def test_replicas_are_perturbed_deterministically_and_replica_0_is_the_case_itself(tmp_path):
+    config = write(tmp_path, ENSEMBLE)
+    assert config.n_cases == 12
+    run_sweep(config, out=tmp_path / "a", workers=2, progress=False)
+    run_sweep(write(tmp_path, ENSEMBLE, "again.toml"), out=tmp_path / "b", workers=1, progress=False)
+    a, b = (pd.read_parquet(tmp_path / d).sort_values("_case_id").reset_index(drop=True) for d in "ab")
+    pd.testing.assert_frame_equal(a.drop(columns="_runtime_s"), b.drop(columns="_runtime_s"))
+    assert a["_case_id"].is_unique and sorted(a["replica"].unique()) == list(range(6))
+    offset = np.hypot(a["x0_m"], a["y0_m"])
+    assert (offset[a["replica"] == 0] == 0).all()
+    assert (offset[a["replica"] > 0] > 0).all() and (offset <= 1e-6).all()
+    single = write(tmp_path, ENSEMBLE.replace("replicas = 6", "replicas = 1"), "single.toml")
+    run_sweep(single, out=tmp_path / "one", workers=1, progress=False)
+    one = pd.read_parquet(tmp_path / "one")
+    assert set(one["_case_id"]) == set(a.loc[a["replica"] == 0, "_case_id"])  # the same cases, the same ids
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ("replicas = 6", "replicas = 0", "ensemble.replicas"),
+    ("replicas = 6", 'replicas = "six"', "ensemble.replicas"),
+    ("perturb_mm = 1e-3", "", "ensemble"),
+    ("perturb_mm = 1e-3", "perturb_mm = -1.0", "ensemble.perturb_mm"),
+    ("perturb_mm = 1e-3", "perturb_mm = 1e-3\nperturb_m = 1e-6", "ensemble"),
+    ("perturb_mm = 1e-3", "perturb_mm = 1e-3\nseed = 3", "ensemble.seed"),
+    ("mu = [0.02, 0.3]", "mu = [0.02, 0.3]\nreplica = [0, 1]", "grid[0].axes.replica"),
+])
+def test_bad_ensembles_are_refused(tmp_path, old, new, key):
+    with pytest.raises(ConfigError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        write(tmp_path, ENSEMBLE.replace(old, new))
+
+
+def test_an_ensemble_with_a_boundary_search_is_refused(tmp_path):
+    text = ENSEMBLE.replace("mu = [0.02, 0.3]", "speed_hz = [2.29]") + \
+        "[boundary]\naxis = \"mu\"\nstart = 0.0\nstop = 0.3\ntolerance = 0.02\n"
+    with pytest.raises(ConfigError, match="ensemble: replicas are for sweeps"):
+        write(tmp_path, text)
+
+
+def test_survival_curves_step_down_at_each_onset_and_end_at_the_censored_share():
+    onsets = pd.DataFrame({"cell": ["a"] * 4, "backward_onset_s": [1.0, 2.5, np.nan, np.nan]})
+    fig = plots.survival_curves(onsets, 5.0)
+    line = fig.axes[0].get_lines()[0]
+    t, s = line.get_xdata(), line.get_ydata()
+    assert list(t) == [0.0, 1.0, 2.5, 5.0] and list(s) == [1.0, 0.75, 0.5, 0.5]
+
+
+def test_the_probability_map_draws_its_contours():
+    cells = pd.DataFrame({"mu": np.repeat([0.0, 0.1, 0.2], 3), "speed_hz": np.tile([1.0, 2.0, 3.0], 3),
+                          "p_backward": [0.0, 0.0, 0.2, 0.0, 0.4, 0.8, 0.3, 1.0, 1.0]})
+    ax = plots.probability_map(cells, "mu", "speed_hz").axes[0]
+    assert len(ax.collections) >= 2  # the mesh and the contour set
+    assert {t.get_text() for t in ax.texts} >= {"50%"}
+
+
+def test_an_ensemble_sweep_gets_probability_and_survival_figures(tmp_path):
+    from engine import cli
+
+    config = write(tmp_path, ENSEMBLE.replace("mu = [0.02, 0.3]", "mu = [0.02, 0.3]\nspeed_hz = [2.29, 3.0]"))
+    run_sweep(config, out=tmp_path / "ens", workers=2, progress=False)
+    assert cli.main(["plot", str(tmp_path / "ens")]) == 0
+    names = {p.name for p in (tmp_path / "ens" / "_figures").iterdir()}
+    assert {"cs_p_backward.png", "cs_survival.png", "cs_regimes.png"} <= names
+    from engine.figures import onset_probability
+
+    cells = onset_probability(pd.read_parquet(tmp_path / "ens"), ["mu", "speed_hz"])
+    assert (cells["n_replicas"] == 6).all()
+    p = cells.set_index(["mu", "speed_hz"])["p_backward"]
+    assert p[(0.3, 3.0)] == 1.0 and p[(0.02, 3.0)] == 0.0  # rolls within 2 s from every start / bounces forward
