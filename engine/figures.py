@@ -134,8 +134,8 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells:
             fig = plots.faceted(plots.probability_map, cells, x, y, facet)
         else:
             fig = plots.probability_map(cells, x, y)
-        fig.suptitle(f"{name}: {grid_name}: probability of backward whirl by t_end "
-                     f"({int(cells['n_replicas'].max())} replicas a cell)")
+        fig.suptitle(f"{name}/{grid_name}: P(backward by t_end), {int(cells['n_replicas'].max())} replicas",
+                     fontsize=10)
         written += save_figure(fig, out / f"{grid_name}_p_backward", svg)
         uncertain = cells.iloc[(cells["p_backward"] - 0.5).abs().argsort()[:n_cells]]
         keys = uncertain[by].to_dict("records")
@@ -146,7 +146,7 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells:
             rows.append(part.loc[mask, ["backward_onset_s"]].assign(cell=label))
         t_end = float(part["t_final_s"].max())
         fig = plots.survival_curves(pd.concat(rows, ignore_index=True), t_end,
-                                    title=f"{name}: {grid_name}: the {len(keys)} cells nearest 50 %")
+                                    title=f"{name}/{grid_name}: the {len(keys)} cells nearest 50 %")
         written += save_figure(fig, out / f"{grid_name}_survival", svg)
     return written
 
