@@ -13,7 +13,7 @@ from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
 from .metrics.online import METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
-from .model.params import N_STATE
+from .model.params import DRIVE_CONSTANT_SPEED, N_STATE
 
 #: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.7 GiB).
 MAX_RECORD_SAMPLES = 10_000_000
@@ -74,8 +74,11 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     params, settings = split_settings(kwargs)
     if thresholds is not None:
         check_thresholds(thresholds)
-    p = param_vector(resolve_params(params))
+    resolved = resolve_params(params)
+    p = param_vector(resolved)
     s = settings_vector(resolve_settings(settings))
+    if resolved["drive"] == DRIVE_CONSTANT_SPEED and s[SETTING_NAMES.index("stop_speed_ratio")] > 0:
+        raise ValueError("setting 'stop_speed_ratio' is for motor run-ups; the constant_speed drive holds its speed")
     if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
                                or not math.isfinite(record) or not record > 0):
         raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")

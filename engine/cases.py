@@ -140,6 +140,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "impact_step_fraction": lambda v: v > 0.0,
         "window_start_fraction": lambda v: 0.0 <= v < 1.0,
         "onset_revolutions": lambda v: v > 0.0,
+        "stop_speed_ratio": lambda v: v >= 0.0,
         "peak_drop_fraction": lambda v: 0.0 < v < 1.0,
     }
     rules = {
@@ -147,6 +148,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "h0_s": ">= 0", "t_end_s": "> 0", "max_steps": "a whole number >= 1",
         "fifth_order": "0 or 1", "impact_step_fraction": "> 0",
         "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)", "onset_revolutions": "> 0",
+        "stop_speed_ratio": ">= 0",
     }
     for name, ok in checks.items():
         if not ok(settings[name]):

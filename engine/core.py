@@ -26,7 +26,7 @@ from .integrator.settings import (
     S_RTOL,
     S_T_END_S,
 )
-from .metrics.online import N_ACC, metrics_finalize, metrics_init, metrics_update
+from .metrics.online import N_ACC, metrics_finalize, metrics_init, metrics_update, stop_speed
 from .model.contact import contact_forces
 from .model.params import (
     DRIVE_CONSTANT_SPEED,
@@ -137,6 +137,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     r_diverge = p[P_DIVERGE_RADIUS_M]
     contact_time = math.pi * math.sqrt((p[P_M_D] + p[P_M_E]) / p[P_K_C])
     overshoot = s[S_IMPACT_STEP_FRACTION] * contact_time
+    omega_stop = stop_speed(p, s)
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
@@ -209,6 +210,8 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         last_nonfinite = False
         if y[0] * y[0] + y[1] * y[1] > r_diverge * r_diverge:
             status = DIVERGED
+            break
+        if omega_stop > 0.0 and y[6] >= omega_stop:  # a run-up that has reached its speed target
             break
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
     return status, n_rec

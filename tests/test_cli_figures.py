@@ -23,7 +23,7 @@ def test_plot_command_writes_the_standard_set(smoke):
     assert any(p.endswith("constant_speed_regimes.png") for p in written)
     assert any(p.endswith("runup_curves.png") for p in written)
     assert all((smoke / "_figures").joinpath(p.split("/")[-1]).stat().st_size > 5000 for p in written)
-    assert len(pd.read_parquet(smoke)) == 12  # figures do not break reading the map back
+    assert len(pd.read_parquet(smoke)) == 13  # figures do not break reading the map back
 
 
 def test_plot_command_one_map_and_bad_column(smoke):

@@ -131,7 +131,7 @@ def test_shipped_configs_are_valid():
     smoke = expand(load_config("sweeps/smoke.toml"))
     assert friction.n_cases >= 2000
     names = {g.name for g in load_config("sweeps/friction.toml").grids}
-    assert names == {g.name for g in load_config("sweeps/smoke.toml").grids} == {"constant_speed", "runup"}
+    assert names == {g.name for g in load_config("sweeps/smoke.toml").grids} == {"constant_speed", "runup_slow", "runup"}
     assert smoke.n_cases < 50
 
 

@@ -60,7 +60,7 @@ def test_smoke_sweep_output(tmp_path):
         assert df[col].dtype == "float64", col
     for col in ("n_impacts", "_n_steps", "_n_rhs"):
         assert df[col].dtype == "int64", col
-    assert set(df["grid"]) == {"constant_speed", "runup"}
+    assert set(df["grid"]) == {"constant_speed", "runup_slow", "runup"}
     manifest = read_manifest(tmp_path / "smoke")
     assert manifest["n_cases"] == config.n_cases and manifest["fingerprint"] == config.fingerprint
     assert "mu" in manifest["config_text"] and manifest["status_counts"] == {"ok": config.n_cases}

@@ -22,6 +22,7 @@ def block(rows):
     status = np.array([r[0] for r in rows])
     OUT[:, METRIC_NAMES.index("pen_max_m")] = [r[1] for r in rows]
     OUT[:, METRIC_NAMES.index("win_pen_max_m")] = [r[2] for r in rows]
+    OUT[:, METRIC_NAMES.index("target_reached")] = np.nan  # no run-up speed target
     return P, OUT, status
 
 
@@ -115,3 +116,37 @@ def test_a_boundary_overlay_colours_its_own_quantity_and_names_it(predicate, col
     names = list(colours)
     drawn = {names[int(c)] for c in codes}
     assert drawn == set(df[column].astype(str))
+
+
+def test_a_run_up_ends_on_its_speed_target_and_its_window_opens_at_a_speed():
+    row, traj = engine.simulate(drive="motor", ring=0, torque_scale=1.0, t_end_s=8.0, stop_speed_ratio=4.0,
+                                window_start_fraction=0.5, record=1e-3)
+    target = 4.0 * row["omega_c_hz"]
+    assert row["target_reached"] == 1.0 and row["t_final_s"] < 1.0  # not the 8 s cap
+    assert target <= row["speed_final_hz"] < 1.01 * target
+    # The window is the part of the run above half the target speed.
+    spin = traj["omega_rad_s"] / (2 * np.pi)
+    opens = traj["t_s"][spin >= 0.5 * target].iloc[0]
+    inside = spin[traj["t_s"] >= opens]
+    assert 0.5 * target <= row["speed_mean_hz"] <= target
+    assert abs(row["speed_mean_hz"] - inside.mean()) < 0.02 * row["speed_mean_hz"]
+    assert row["valid"] and row["invalid_reason"] == "none"
+
+
+def test_a_run_up_that_runs_out_of_time_before_its_target_is_short():
+    row = engine.simulate(drive="motor", ring=0, torque_scale=0.01, t_end_s=5.0, stop_speed_ratio=2.0)
+    assert row["target_reached"] == 0.0 and row["t_final_s"] == 5.0
+    assert not row["valid"] and row["invalid_reason"] == "short"
+    plain = engine.simulate(drive="motor", ring=0, torque_scale=0.01, t_end_s=5.0)
+    assert np.isnan(plain["target_reached"]) and plain["invalid_reason"] == "none"
+
+
+def test_a_speed_target_is_refused_at_constant_speed(tmp_path):
+    from engine.io.config import ConfigError, load_config
+
+    with pytest.raises(ValueError, match="stop_speed_ratio"):
+        engine.simulate(stop_speed_ratio=2.0)
+    path = tmp_path / "c.toml"
+    path.write_text('name = "c"\n[solver]\nstop_speed_ratio = 2.0\n[[grid]]\nname = "cs"\n[grid.axes]\nmu = [0.1]\n')
+    with pytest.raises(ConfigError, match=r"solver\.stop_speed_ratio: the constant_speed drive holds its speed"):
+        load_config(path)

@@ -23,7 +23,15 @@ SETTINGS: tuple[Field, ...] = (
         "while the disk approaches the ring, a step may end at most this fraction of the "
         "contact time pi sqrt(m1/K_c) past the predicted touch-down, so no impact is stepped over",
     ),
-    Field("window_start_fraction", 0.5, "-", "the analysis window is [fraction * t_end, t_end]"),
+    Field("window_start_fraction", 0.5, "-", "the analysis window is [fraction * t_end, t_end]; with a "
+          "stop_speed_ratio, it starts once the spin speed reaches this fraction of the target"),
+    Field(
+        "stop_speed_ratio",
+        0.0,
+        "-",
+        "a motor run-up ends once the spin speed reaches this multiple of the model's critical speed "
+        "(0: it runs to t_end_s, which is otherwise the most time it may take)",
+    ),
     Field(
         "onset_revolutions",
         3.0,

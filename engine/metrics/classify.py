@@ -22,7 +22,9 @@ pen_exceeded
 valid, invalid_reason
     ``valid`` is false when a label cannot be trusted, and ``invalid_reason`` says why:
     ``penetration`` (``pen_exceeded``: whirl speed, force and amplitude then follow the
-    contact stiffness) or ``failed`` (the solver gave up: no label at all).  Otherwise the
+    contact stiffness), ``short`` (a run-up that ran out of ``t_end_s`` before its
+    ``stop_speed_ratio``: it may not have passed its resonance) or ``failed`` (the solver
+    gave up: no label at all).  Otherwise the
     reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
     its penetration exceeded the limit on the way.
 """
@@ -40,6 +42,7 @@ from .online import (
     M_AMP_MAX_SPEED_HZ,
     M_PEN_MAX_M,
     M_SLIP_RATIO,
+    M_TARGET_REACHED,
     M_WHIRL_RATIO,
     M_WIN_CONTACT_FRACTION,
     M_WIN_PEN_MAX_M,
@@ -66,7 +69,7 @@ THRESHOLD_RULES = {
 #: then say ``diverged`` (it broke loose) or ``failed`` (the solver gave up).
 UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
-INVALID_REASONS = ("none", "penetration", "failed")
+INVALID_REASONS = ("none", "penetration", "short", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 REGIMES = (
     "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
@@ -177,6 +180,7 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     pen_exceeded = penetration > th["pen_flag_fraction"] * P[:, P_GAP_M]
     reason = np.full(len(status), "none", dtype=object)
     reason[pen_exceeded] = "penetration"
+    reason[(status == OK) & (OUT[:, M_TARGET_REACHED] == 0.0)] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
     return {
         "valid": reason == "none",

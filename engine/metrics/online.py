@@ -19,11 +19,12 @@ from .._jit import hot, jit
 from ..integrator.settings import (
     S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
+    S_STOP_SPEED_RATIO,
     S_T_END_S,
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact import contact_forces
-from ..model.params import P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
 
 TWO_PI = 2.0 * math.pi
@@ -72,6 +73,8 @@ METRICS = (
      "disk centre never turned forward by more than a quarter turn, if it whirled onset_revolutions backward in it; "
      "NaN if not (right-censored at t_final_s)"),
     ("backward_revs", "rev", "backward revolutions whirled in that last stretch"),
+    ("target_reached", "-", "1 if a run-up with a stop_speed_ratio ended on it, 0 if it ran out of t_end_s first; "
+     "NaN without a target"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -82,12 +85,20 @@ _ACCUMULATORS = (
     "time", "win_time", "win_r_dt", "win_r2_dt", "contact_time", "win_contact_time",
     "fn_dt", "win_fn_dt", "psi_win", "backward_time", "slip_dt", "slip_time",
     "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
-    "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low",
+    "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low", "t_win", "win_speed", "stop_speed",
 )
 N_ACC = len(_ACCUMULATORS)
 for _i, _a in enumerate(_ACCUMULATORS):
     globals()["A_" + _a.upper()] = _i
 del _i, _m, _a
+
+
+@jit
+def stop_speed(p, s):
+    """The spin speed (rad/s) at which a run-up ends (``stop_speed_ratio`` x omega_c); 0 for none."""
+    if p[P_DRIVE] != DRIVE_MOTOR or s[S_STOP_SPEED_RATIO] <= 0.0:
+        return 0.0
+    return s[S_STOP_SPEED_RATIO] * math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
 
 
 @jit
@@ -107,17 +118,25 @@ def metrics_init(acc, out, y, p, s):
     out[M_AMP_MAX_SPEED_HZ] = y[6] / TWO_PI
     out[M_PEAK_AMP_M] = r
     out[M_PEAK_SPEED_HZ] = y[6] / TWO_PI
-    if s[S_WINDOW_START_FRACTION] <= 0.0:
-        acc[A_WIN_STARTED] = 1.0
-        acc[A_THETA_WIN] = y[2]
+    acc[A_STOP_SPEED] = stop_speed(p, s)
+    if acc[A_STOP_SPEED] > 0.0:  # the window opens at a speed, at a time not known in advance
+        acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED]
+        acc[A_T_WIN] = math.inf
+    else:
+        acc[A_WIN_SPEED] = -1.0
+        acc[A_T_WIN] = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
+        if s[S_WINDOW_START_FRACTION] <= 0.0:
+            acc[A_WIN_STARTED] = 1.0
+            acc[A_THETA_WIN] = y[2]
 
 
 @hot
 def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics."""
     dt = t1 - t0
-    t_win = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
-    dt_win = t1 - max(t0, t_win)
+    if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[6] >= acc[A_WIN_SPEED]:
+        acc[A_T_WIN] = t1  # a run-up's window opens at its speed
+    dt_win = t1 - max(t0, acc[A_T_WIN])
     if dt_win < 0.0:
         dt_win = 0.0
     x0 = y0[0]
@@ -244,6 +263,10 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     out[M_SLIP_RATIO] = acc[A_SLIP_DT] / acc[A_SLIP_TIME] if acc[A_SLIP_TIME] > 0.0 else nan
     if out[M_TORQUE_MAX_NM] == -math.inf:
         out[M_TORQUE_MAX_NM] = nan
+    if acc[A_STOP_SPEED] > 0.0:
+        out[M_TARGET_REACHED] = 1.0 if y[6] >= acc[A_STOP_SPEED] else 0.0
+    else:
+        out[M_TARGET_REACHED] = nan
     revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
     out[M_BACKWARD_REVS] = revs
     out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan
