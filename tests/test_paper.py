@@ -31,6 +31,36 @@ def test_report_is_written_with_every_case(tmp_path):
     assert "| case | paper says | consistent gives | paper-model gives | agrees? |" in text
     for key in ("Fig. 5, 1% torque", "Fig. 6", "Fig. 7", "12 Hz, dry"):
         assert key in text
-    assert "runs away" in text  # the printed friction law's divergence is explained
+    assert "the printed law ends `diverged`" in text and "give the same orbit (within 1 um) until" in text
+    assert "| torque | paper (Hz) | best J_m (kg m^2) |" in text and "coefficient (Hz) | ratio (Hz)" in text
+    for claim in ("No J_m brings", "higher still", "for any J_m"):
+        assert claim not in text  # claims the numbers contradicted
     for name in ("fig5_runup.png", "fig6_orbits.png", "fig7_orbits.png", "experiment_spectra.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_verdicts_say_reproduced_only_when_the_numbers_do():
+    from engine.paper import direction_verdict, number_verdict
+
+    assert number_verdict(2.66, 2.656) == "reproduced" and number_verdict(3.71, 3.50) == "not reproduced"
+    assert number_verdict(float("nan"), 1.0) == "not reproduced"
+    assert direction_verdict({"status": "ok", "whirl_direction": "backward"}, "backward") == "reproduced"
+    assert direction_verdict({"status": "ok", "whirl_direction": "forward"}, "backward") == "not reproduced"
+    assert direction_verdict({"status": "diverged", "whirl_direction": "diverged"}, "backward") == "not reproduced"
+
+
+def test_two_orbits_part_where_they_first_differ():
+    import numpy as np
+    import pandas as pd
+
+    from engine.paper import friction_work, parting
+
+    t = np.linspace(0.0, 2.0, 201)
+    a = pd.DataFrame({"t_s": t, "x_m": np.cos(t) * 1e-3, "y_m": np.sin(t) * 1e-3, "friction_power_w": np.ones_like(t)})
+    b = a.copy()
+    assert np.isnan(parting(a, b))
+    b.loc[b["t_s"] >= 1.5, "x_m"] += 2e-6
+    assert parting(a, b) == t[t >= 1.5][0]
+    b.loc[b["t_s"] >= 1.8, "x_m"] = np.nan  # a diverged run's tail counts as apart, not as equal
+    assert parting(a, b) == t[t >= 1.5][0]
+    assert abs(friction_work(a) - 2.0) < 1e-12 and abs(friction_work(a, 1.0) - 1.0) < 1e-12
