@@ -238,6 +238,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     lines += ["## Where the models and the paper differ, and why", ""]
     lines += _explain_runups(peaks, reduced)
     lines += _explain_paper_model(cases)
+    lines += _explain_forward_claims(by_key, reduced)
     lines += _explain_experiment(by_key)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
@@ -342,6 +343,38 @@ def _explain_paper_model(cases: list[Case]) -> list[str]:
         )
         out.append("")
     return out
+
+
+def onset_distribution(params: dict, replicas: int, t_end_s: float, perturb_m: float = 1e-9) -> np.ndarray:
+    """Backward-whirl onset times (s; NaN: not by ``t_end_s``) of ``replicas`` starts of one case,
+    replica 0 as given and the others moved by at most ``perturb_m`` (as ``[ensemble]`` does)."""
+    from .cases import param_vector, resolve_params
+    from .sweep.grid import perturbation
+
+    p = param_vector(resolve_params(params))
+    onsets = []
+    for k in range(replicas):
+        dx, dy = perturbation(p, k, perturb_m) if k else (0.0, 0.0)
+        onsets.append(simulate(t_end_s=t_end_s, x0_m=dx, y0_m=dy, **params)["backward_onset_s"])
+    return np.array(onsets)
+
+
+def _explain_forward_claims(by_key: dict, reduced: bool) -> list[str]:
+    """The paper's forward whirl at mu 0.01 (Fig. 7) against the onset of backward whirl over
+    perturbed starts and a longer run."""
+    case = by_key["fig7_mu0.01"]
+    replicas, long_s = (4, 8.0) if reduced else (16, 30.0)
+    onsets = onset_distribution(case.params, replicas, long_s)
+    by_paper = int(np.sum(onsets <= case.t_end_s))
+    by_long = int(np.sum(np.isfinite(onsets)))
+    times = ", ".join(f"{t:.1f}" for t in np.sort(onsets[np.isfinite(onsets)])) or "none"
+    verdict = "reproduced" if by_paper <= replicas // 2 else "not reproduced"
+    return [f"**{case.figure}, {case.title}: forward whirl over {replicas} starts.** Started {replicas} times, "
+            f"moved by at most 1 nm, the whirl had turned backward to stay by {case.t_end_s:g} s (the paper's run) "
+            f"in {by_paper} of {replicas} starts and by {long_s:g} s in {by_long} (onset times: {times} s). The "
+            f"paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome; over "
+            f"{long_s:g} s the forward state {'persists in most starts' if by_long <= replicas // 2 else 'does not last'}.",
+            ""]
 
 
 def _explain_experiment(by_key: dict) -> list[str]:
