@@ -26,7 +26,7 @@ from .integrator.settings import (
     S_RTOL,
     S_T_END_S,
 )
-from .metrics.online import N_ACC, metrics_finalize, metrics_init, metrics_update, stop_speed
+from .metrics.online import N_ACC, metrics_finalize, metrics_init, metrics_update
 from .model.contact import contact_forces
 from .model.params import (
     DRIVE_CONSTANT_SPEED,
@@ -137,7 +137,6 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     r_diverge = p[P_DIVERGE_RADIUS_M]
     contact_time = math.pi * math.sqrt((p[P_M_D] + p[P_M_E]) / p[P_K_C])
     overshoot = s[S_IMPACT_STEP_FRACTION] * contact_time
-    omega_stop = stop_speed(p, s)
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
@@ -195,7 +194,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
         rhs(t_new, y_new, p, f_new)
         n_rhs += 1
-        metrics_update(acc, out, t, y, t_new, y_new, p, s)
+        done = metrics_update(acc, out, t, y, t_new, y_new, p, s)
         while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
             rec_t[n_rec] = n_rec * rec_dt
             _hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
@@ -211,7 +210,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         if y[0] * y[0] + y[1] * y[1] > r_diverge * r_diverge:
             status = DIVERGED
             break
-        if omega_stop > 0.0 and y[6] >= omega_stop:  # a run-up that has reached its speed target
+        if done:  # a run-up at its speed target, or a settled case whose window is full
             break
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
     return status, n_rec

@@ -23,6 +23,7 @@ def block(rows):
     OUT[:, METRIC_NAMES.index("pen_max_m")] = [r[1] for r in rows]
     OUT[:, METRIC_NAMES.index("win_pen_max_m")] = [r[2] for r in rows]
     OUT[:, METRIC_NAMES.index("target_reached")] = np.nan  # no run-up speed target
+    OUT[:, METRIC_NAMES.index("settled")] = np.nan  # settling not judged
     return P, OUT, status
 
 
@@ -150,3 +151,36 @@ def test_a_speed_target_is_refused_at_constant_speed(tmp_path):
     path.write_text('name = "c"\n[solver]\nstop_speed_ratio = 2.0\n[[grid]]\nname = "cs"\n[grid.axes]\nmu = [0.1]\n')
     with pytest.raises(ConfigError, match=r"solver\.stop_speed_ratio: the constant_speed drive holds its speed"):
         load_config(path)
+
+
+@pytest.mark.parametrize("params, settles", [
+    ({"mu": 0.3}, True),                               # rolling settles within a second or two
+    ({"mu": 0.1, "speed_hz": 1.0, "zeta_b": 0.05}, True),  # a damped free orbit settles once the start-up decays
+    ({"mu": 0.1, "speed_hz": 1.0}, False),             # the paper's damping (zeta 2e-4): the start-up beats on
+    ({"mu": 0.01}, False),                             # chaotic impacting never repeats itself
+])
+def test_settling_is_judged_on_consecutive_windows_and_a_settled_case_may_stop_early(params, settles):
+    full = engine.simulate(t_end_s=20.0, settle_window_s=0.5, **params)
+    assert bool(full["settled"]) == settles and full["t_final_s"] == 20.0 and full["settle_saved_s"] == 0.0
+    early = engine.simulate(t_end_s=20.0, settle_window_s=0.5, settle_stop=1, **params)
+    if settles:
+        assert full["t_settled_s"] < 10.0 and full["invalid_reason"] != "not_settled"
+        # The early run is the same run up to where it stops: it settled at the same time, its window
+        # opened where that was seen and lasted two settle windows.
+        assert early["t_settled_s"] == full["t_settled_s"]
+        assert abs(early["t_final_s"] - (early["win_start_s"] + 1.0)) < 0.02
+        assert abs(early["settle_saved_s"] - (20.0 - early["t_final_s"])) < 1e-9 and early["settle_saved_s"] > 5.0
+        assert early["regime"] == full["regime"]
+        assert abs(early["win_amp_mean_m"] / full["win_amp_mean_m"] - 1) < 0.02  # the same settled state
+    else:
+        assert np.isnan(full["t_settled_s"]) and full["invalid_reason"] == "not_settled" and not full["valid"]
+        assert early["t_final_s"] == 20.0 and early["settle_saved_s"] == 0.0
+
+
+def test_settling_off_leaves_the_columns_neutral_and_bad_settings_are_refused():
+    row = engine.simulate(t_end_s=1.0)
+    assert np.isnan(row["settled"]) and np.isnan(row["t_settled_s"]) and row["settle_saved_s"] == 0.0
+    with pytest.raises(ValueError, match="settle_stop"):
+        engine.simulate(settle_stop=1)
+    with pytest.raises(ValueError, match="stop_speed_ratio"):
+        engine.simulate(drive="motor", settle_window_s=0.5, stop_speed_ratio=2.0)

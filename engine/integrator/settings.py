@@ -26,6 +26,22 @@ SETTINGS: tuple[Field, ...] = (
     Field("window_start_fraction", 0.5, "-", "the analysis window is [fraction * t_end, t_end]; with a "
           "stop_speed_ratio, it starts once the spin speed reaches this fraction of the target"),
     Field(
+        "settle_window_s",
+        0.0,
+        "s",
+        "judge whether the motion has settled on consecutive windows of this length (0: not judged); "
+        "settled once three in a row agree within settle_tolerance",
+    ),
+    Field("settle_tolerance", 0.02, "-", "relative agreement of consecutive windows' mean R and whirl ratio, "
+          "and absolute agreement of their contact shares, for the motion to count as settled"),
+    Field(
+        "settle_stop",
+        0.0,
+        "0/1",
+        "1: a case that settles before its analysis window stops early: the window then opens where it "
+        "settled and lasts two settle windows (t_end_s is the most time it may take)",
+    ),
+    Field(
         "stop_speed_ratio",
         0.0,
         "-",

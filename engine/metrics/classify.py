@@ -22,9 +22,11 @@ pen_exceeded
 valid, invalid_reason
     ``valid`` is false when a label cannot be trusted, and ``invalid_reason`` says why:
     ``penetration`` (``pen_exceeded``: whirl speed, force and amplitude then follow the
-    contact stiffness), ``short`` (a run-up that ran out of ``t_end_s`` before its
-    ``stop_speed_ratio``: it may not have passed its resonance) or ``failed`` (the solver
-    gave up: no label at all).  Otherwise the
+    contact stiffness), ``not_settled`` (``settle_window_s`` is set and the motion had not
+    settled by the time the analysis window opened: the labels describe a transient),
+    ``short`` (a run-up that ran out of ``t_end_s`` before its ``stop_speed_ratio``: it may
+    not have passed its resonance) or ``failed`` (the solver gave up: no label at all); a
+    later reason in that list overrides an earlier one.  Otherwise the
     reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
     its penetration exceeded the limit on the way.
 """
@@ -41,8 +43,11 @@ from .online import (
     M_PEAK_SPEED_HZ,
     M_AMP_MAX_SPEED_HZ,
     M_PEN_MAX_M,
+    M_SETTLED,
     M_SLIP_RATIO,
+    M_T_SETTLED_S,
     M_TARGET_REACHED,
+    M_WIN_START_S,
     M_WHIRL_RATIO,
     M_WIN_CONTACT_FRACTION,
     M_WIN_PEN_MAX_M,
@@ -69,7 +74,7 @@ THRESHOLD_RULES = {
 #: then say ``diverged`` (it broke loose) or ``failed`` (the solver gave up).
 UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
-INVALID_REASONS = ("none", "penetration", "short", "failed")
+INVALID_REASONS = ("none", "penetration", "not_settled", "short", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 REGIMES = (
     "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
@@ -180,6 +185,9 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     pen_exceeded = penetration > th["pen_flag_fraction"] * P[:, P_GAP_M]
     reason = np.full(len(status), "none", dtype=object)
     reason[pen_exceeded] = "penetration"
+    judged = ~np.isnan(OUT[:, M_SETTLED])
+    unsettled = judged & ((OUT[:, M_SETTLED] == 0.0) | ~(OUT[:, M_T_SETTLED_S] <= OUT[:, M_WIN_START_S]))
+    reason[(status == OK) & unsettled] = "not_settled"
     reason[(status == OK) & (OUT[:, M_TARGET_REACHED] == 0.0)] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
     return {

@@ -19,6 +19,9 @@ from .._jit import hot, jit
 from ..integrator.settings import (
     S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
+    S_SETTLE_STOP,
+    S_SETTLE_TOLERANCE,
+    S_SETTLE_WINDOW_S,
     S_STOP_SPEED_RATIO,
     S_T_END_S,
     S_WINDOW_START_FRACTION,
@@ -31,6 +34,8 @@ TWO_PI = 2.0 * math.pi
 #: A forward turn larger than this ends a stretch of backward whirl (a bounce can reverse
 #: the centre's direction briefly without the whirl turning forward).
 ONSET_FORWARD_TOLERANCE_RAD = 0.5 * math.pi
+#: Settled: this many consecutive pairs of settle windows agree (three windows in a row).
+SETTLE_PAIRS = 2
 
 METRICS = (
     ("t_final_s", "s", "time reached"),
@@ -75,6 +80,11 @@ METRICS = (
     ("backward_revs", "rev", "backward revolutions whirled in that last stretch"),
     ("target_reached", "-", "1 if a run-up with a stop_speed_ratio ended on it, 0 if it ran out of t_end_s first; "
      "NaN without a target"),
+    ("win_start_s", "s", "time at which the analysis window opened (NaN if it never did)"),
+    ("settled", "-", "1 if the last three settle windows agree (the motion has settled), 0 if not; NaN when "
+     "settle_window_s is 0"),
+    ("t_settled_s", "s", "start of the run of agreeing settle windows the case ended in (NaN if not settled)"),
+    ("settle_saved_s", "s", "simulated time a settled case saved by stopping early (settle_stop = 1)"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -86,6 +96,8 @@ _ACCUMULATORS = (
     "fn_dt", "win_fn_dt", "psi_win", "backward_time", "slip_dt", "slip_time",
     "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
     "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low", "t_win", "win_speed", "stop_speed",
+    "stop_t", "st_t0", "st_r_dt", "st_c_dt", "st_psi0", "st_theta0", "prev_r", "prev_c", "prev_w", "prev_t0",
+    "prev_ok", "agree_n", "agree_t", "settled_t",
 )
 N_ACC = len(_ACCUMULATORS)
 for _i, _a in enumerate(_ACCUMULATORS):
@@ -119,6 +131,9 @@ def metrics_init(acc, out, y, p, s):
     out[M_PEAK_AMP_M] = r
     out[M_PEAK_SPEED_HZ] = y[6] / TWO_PI
     acc[A_STOP_SPEED] = stop_speed(p, s)
+    acc[A_STOP_T] = math.inf
+    acc[A_SETTLED_T] = -1.0
+    acc[A_ST_THETA0] = y[2]
     if acc[A_STOP_SPEED] > 0.0:  # the window opens at a speed, at a time not known in advance
         acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED]
         acc[A_T_WIN] = math.inf
@@ -132,7 +147,8 @@ def metrics_init(acc, out, y, p, s):
 
 @hot
 def metrics_update(acc, out, t0, y0, t1, y1, p, s):
-    """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics."""
+    """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics; return True once the
+    run is done before ``t_end_s`` (a run-up at its speed target, or a settled case's window full)."""
     dt = t1 - t0
     if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[6] >= acc[A_WIN_SPEED]:
         acc[A_T_WIN] = t1  # a run-up's window opens at its speed
@@ -224,6 +240,56 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
         if torque > out[M_TORQUE_MAX_NM]:
             out[M_TORQUE_MAX_NM] = torque
 
+    if s[S_SETTLE_WINDOW_S] > 0.0:
+        _settle_update(acc, t1, y1, r, in_contact, dt, s)
+    if acc[A_STOP_SPEED] > 0.0 and y1[6] >= acc[A_STOP_SPEED]:
+        return True
+    return t1 >= acc[A_STOP_T]
+
+
+@hot
+def _settle_update(acc, t1, y1, r, in_contact, dt, s):
+    """Close a settle window when it is full, compare it with the one before, and track the run
+    of agreeing windows; with ``settle_stop``, open the analysis window where the motion settled."""
+    window = s[S_SETTLE_WINDOW_S]
+    acc[A_ST_R_DT] += r * dt
+    if in_contact:
+        acc[A_ST_C_DT] += dt
+    length = t1 - acc[A_ST_T0]
+    if length < window:
+        return
+    tol = s[S_SETTLE_TOLERANCE]
+    mean_r = acc[A_ST_R_DT] / length
+    share = acc[A_ST_C_DT] / length
+    spin = y1[2] - acc[A_ST_THETA0]
+    ratio = (acc[A_PSI] - acc[A_ST_PSI0]) / spin if spin != 0.0 else 0.0
+    if acc[A_PREV_OK] != 0.0:
+        agree = (abs(mean_r - acc[A_PREV_R]) <= tol * max(mean_r, acc[A_PREV_R])
+                 and abs(share - acc[A_PREV_C]) <= tol
+                 and abs(ratio - acc[A_PREV_W]) <= tol * max(abs(ratio), abs(acc[A_PREV_W]), 1.0))
+        if agree:
+            if acc[A_AGREE_N] == 0.0:
+                acc[A_AGREE_T] = acc[A_PREV_T0]
+            acc[A_AGREE_N] += 1.0
+            if acc[A_AGREE_N] >= SETTLE_PAIRS and acc[A_SETTLED_T] < 0.0:
+                acc[A_SETTLED_T] = acc[A_AGREE_T]
+                if s[S_SETTLE_STOP] != 0.0 and t1 < acc[A_T_WIN]:  # the window opens on the settled motion
+                    acc[A_T_WIN] = t1
+                    acc[A_STOP_T] = t1 + 2.0 * window
+        else:
+            acc[A_AGREE_N] = 0.0
+            acc[A_SETTLED_T] = -1.0  # settled only if it stays so
+    acc[A_PREV_R] = mean_r
+    acc[A_PREV_C] = share
+    acc[A_PREV_W] = ratio
+    acc[A_PREV_T0] = acc[A_ST_T0]
+    acc[A_PREV_OK] = 1.0
+    acc[A_ST_T0] = t1
+    acc[A_ST_R_DT] = 0.0
+    acc[A_ST_C_DT] = 0.0
+    acc[A_ST_PSI0] = acc[A_PSI]
+    acc[A_ST_THETA0] = y1[2]
+
 
 @jit
 def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
@@ -267,6 +333,15 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_TARGET_REACHED] = 1.0 if y[6] >= acc[A_STOP_SPEED] else 0.0
     else:
         out[M_TARGET_REACHED] = nan
+    out[M_WIN_START_S] = acc[A_T_WIN] if acc[A_WIN_STARTED] != 0.0 else nan
+    if s[S_SETTLE_WINDOW_S] > 0.0:
+        out[M_SETTLED] = 1.0 if acc[A_SETTLED_T] >= 0.0 else 0.0
+        out[M_T_SETTLED_S] = acc[A_SETTLED_T] if acc[A_SETTLED_T] >= 0.0 else nan
+        out[M_SETTLE_SAVED_S] = s[S_T_END_S] - t if acc[A_STOP_T] < math.inf and t < s[S_T_END_S] else 0.0
+    else:
+        out[M_SETTLED] = nan
+        out[M_T_SETTLED_S] = nan
+        out[M_SETTLE_SAVED_S] = 0.0
     revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
     out[M_BACKWARD_REVS] = revs
     out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan
