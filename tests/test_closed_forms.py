@@ -98,3 +98,22 @@ def test_a_sweep_carries_predictions_and_deviations_only_where_they_apply(tmp_pa
     assert df.loc[rolling, "dev_roll_radius"].notna().all()
     free = (df["regime"] == "no_contact") & (df["_status"] == "ok")
     assert df.loc[free & ~motor, "dev_free_amp"].notna().all() and df.loc[~free, "dev_free_amp"].isna().all()
+
+
+@pytest.mark.parametrize("speed_hz, mu, gap_mm", [(1.9, 0.0, 0.9), (1.9, 0.03, 0.9), (2.0, 0.01, 0.9), (2.1, 0.0, 1.2)])
+def test_forward_full_rub_matches_its_closed_form(speed_hz, mu, gap_mm):
+    params = dict(speed_hz=speed_hz, mu=mu, gap_mm=gap_mm, zeta_b=0.1, zeta_t=0.05)
+    pred = predicted(**params)
+    assert pred["pred_fwd_rub_radius_m"] > gap_mm * 1e-3
+    # The penetration is tens of nanometres here (F_n ~ 0.02-0.1 N), so the run needs position
+    # tolerances well below it; at the default atol_pos = 1e-9 m the force is off by tens of percent.
+    row = engine.simulate(t_end_s=20.0, rtol=1e-9, atol_pos=1e-13, atol_vel=1e-10, **params)
+    assert row["regime"] == "forward_rub"
+    assert abs(row["win_amp_mean_m"] / pred["pred_fwd_rub_radius_m"] - 1) < 1e-9
+    assert abs(row["dev_fwd_rub_fn"]) < 1e-4
+
+
+def test_the_forward_rub_fixed_point_exists_only_where_the_unbalance_can_press_the_disk_on():
+    inside, outside = predicted(speed_hz=2.25), predicted(speed_hz=1.0)
+    assert inside["pred_fwd_rub_radius_m"] > 0.9e-3 and inside["pred_fwd_rub_fn_n"] > 0
+    assert np.isnan(outside["pred_fwd_rub_radius_m"])  # below the reach band the orbit cannot reach the ring

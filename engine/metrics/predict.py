@@ -35,6 +35,7 @@ from ..model.params import (
     P_K_C,
     P_M_D,
     P_M_E,
+    P_MU,
     P_R_D_M,
     P_RING,
     P_SPEED_HZ,
@@ -51,10 +52,14 @@ PREDICTED = (
     ("pred_roll_fn_n", "N", "its normal force K_c (R - gap)"),
     ("pred_roll_mu_min", "-", "the least friction coefficient that holds it against the shaft's damping, "
      "c_b R |psi'| / F_n"),
+    ("pred_fwd_rub_radius_m", "m", "radius of synchronous forward full annular rub at this speed and friction "
+     "(NaN where that fixed point does not exist)"),
+    ("pred_fwd_rub_fn_n", "N", "its normal force K_c (R - gap)"),
     ("dev_free_amp", "-", "win_amp_mean_m / pred_free_amp_m - 1 for a case ok without contact; NaN otherwise"),
     ("dev_roll_radius", "-", "win_amp_mean_m / pred_roll_radius_m - 1 for a case rolling backward; NaN otherwise"),
     ("dev_roll_whirl_ratio", "-", "whirl_ratio / pred_roll_whirl_ratio - 1 for a case rolling backward"),
     ("dev_roll_fn", "-", "win_fn_mean_n / pred_roll_fn_n - 1 for a case rolling backward"),
+    ("dev_fwd_rub_fn", "-", "win_fn_mean_n / pred_fwd_rub_fn_n - 1 for a case in forward full rub; NaN otherwise"),
 )
 PREDICTED_NAMES = tuple(p[0] for p in PREDICTED)
 
@@ -113,6 +118,31 @@ def rolling_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
     return {"radius": radius, "whirl_ratio": -r_d / radius, "fn": f_n, "mu_min": mu_min}
 
 
+def forward_rub_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """Synchronous forward full annular rub at spin ``omega`` (rad/s): the disk centre whirls
+    forward with the unbalance at a radius R > gap, pressed on the ring, friction mu F_n against
+    the (forward) slip.  In the frame turning with the unbalance the balance is
+
+        [(k_b - m1 Omega^2) R + F_n]^2 + [c_b Omega R + mu F_n]^2 = (m_e e Omega^2)^2,   F_n = K_c (R - gap),
+
+    a quadratic in R; its larger root above the gap is the fixed point (NaN if none)."""
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    k_c, gap, mu = P[:, P_K_C], P[:, P_GAP_M], P[:, P_MU]
+    a1 = P[:, P_K_B] - m1 * omega**2 + k_c
+    c1 = P[:, P_C_B] * omega + mu * k_c
+    force = unbalance_moment(P) * omega**2
+    # (a1 R - k_c gap)^2 + (c1 R - mu k_c gap)^2 = force^2, scaled by k_c^2 so nothing overflows.
+    a1, c1, f = a1 / k_c, c1 / k_c, force / k_c
+    qa = a1**2 + c1**2
+    qb = -2.0 * gap * (a1 + c1 * mu)
+    qc = gap**2 * (1.0 + mu**2) - f**2
+    disc = qb**2 - 4.0 * qa * qc
+    with np.errstate(invalid="ignore"):
+        radius = (-qb + np.sqrt(disc)) / (2.0 * qa)
+    radius = np.where((disc >= 0) & (radius > gap), radius, np.nan)
+    return {"radius": radius, "fn": k_c * (radius - gap)}
+
+
 def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     """The ``pred_*`` columns of a parameter block; NaN where a prediction does not apply
     (a run-up has no one speed; without the ring there is no rolling)."""
@@ -121,6 +151,7 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     omega = np.where(constant, 2.0 * math.pi * P[:, P_SPEED_HZ], np.nan)
     lo, hi = reach_band(P)
     roll = rolling_state(P, omega)
+    rub = forward_rub_state(P, omega)
     ring = P[:, P_RING] != 0.0
     nan = np.nan
     return {
@@ -131,6 +162,8 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
         "pred_roll_whirl_ratio": np.where(ring, roll["whirl_ratio"], nan),
         "pred_roll_fn_n": np.where(ring, roll["fn"], nan),
         "pred_roll_mu_min": np.where(ring, roll["mu_min"], nan),
+        "pred_fwd_rub_radius_m": np.where(ring, rub["radius"], nan),
+        "pred_fwd_rub_fn_n": np.where(ring, rub["fn"], nan),
     }
 
 
@@ -142,6 +175,7 @@ def deviations(pred: dict, OUT: np.ndarray, status: np.ndarray, regime) -> dict[
     ok = np.atleast_1d(status) == OK
     rolling = ok & (regime == "backward_rolling")
     free = ok & (regime == "no_contact")
+    rubbing = ok & (regime == "forward_rub")
     with np.errstate(divide="ignore", invalid="ignore"):
         def dev(simulated, predicted, where):
             return np.where(where, simulated / predicted - 1.0, np.nan)
@@ -151,6 +185,7 @@ def deviations(pred: dict, OUT: np.ndarray, status: np.ndarray, regime) -> dict[
             "dev_roll_radius": dev(OUT[:, M_WIN_AMP_MEAN_M], pred["pred_roll_radius_m"], rolling),
             "dev_roll_whirl_ratio": dev(OUT[:, M_WHIRL_RATIO], pred["pred_roll_whirl_ratio"], rolling),
             "dev_roll_fn": dev(OUT[:, M_WIN_FN_MEAN_N], pred["pred_roll_fn_n"], rolling),
+            "dev_fwd_rub_fn": dev(OUT[:, M_WIN_FN_MEAN_N], pred["pred_fwd_rub_fn_n"], rubbing),
         }
 
 
