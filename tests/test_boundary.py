@@ -156,3 +156,52 @@ def test_a_changed_boundary_config_refuses_to_mix_results(tmp_path):
         B.BoundarySearch(changed, out=out, workers=2, progress=False).run()
     crossings, info = B.BoundarySearch(changed, out=out, workers=2, progress=False, force=True).run()
     assert info["computed"] == info["cases"]  # started over
+
+
+P_BACKWARD = """
+name = "pb"
+[solver]
+t_end_s = 6.0
+[ensemble]
+replicas = 6
+perturb_mm = 1e-6
+[[grid]]
+name = "cs"
+[grid.axes]
+speed_hz = [2.6]
+[boundary]
+axis = "mu"
+start = 0.0
+stop = 0.08
+coarse = 3
+tolerance = 0.01
+predicate = "p_backward"
+level = 0.5
+"""
+
+
+def test_a_boundary_on_a_probability_level_brackets_where_the_replicas_cross_it(tmp_path):
+    from engine.figures import onset_probability
+    from engine.sweep.run import run_sweep
+
+    config = write(tmp_path, P_BACKWARD)
+    crossings, info = B.BoundarySearch(config, out=tmp_path / "b", workers=2, progress=False).run()
+    assert len(crossings) >= 1 and info["cases"] % 6 == 0
+    row = crossings.iloc[0]
+    assert (row["below"], row["above"]) == ("p_backward < 0.5", "p_backward >= 0.5")
+    # The same replicas, run as a sweep at the bracket's ends, give probabilities on either side.
+    sweep = write(tmp_path, P_BACKWARD.split("[boundary]")[0].replace("speed_hz = [2.6]",
+                  f"speed_hz = [2.6]\nmu = [{float(row['lower'])!r}, {float(row['upper'])!r}]"), "ends.toml")
+    run_sweep(sweep, out=tmp_path / "ends", workers=2, progress=False)
+    p = onset_probability(pd.read_parquet(tmp_path / "ends"), ["mu"]).set_index("mu")["p_backward"]
+    assert p[float(row["lower"])] < 0.5 <= p[float(row["upper"])]
+
+
+@pytest.mark.parametrize("old, new, key", [
+    ('predicate = "p_backward"', 'predicate = "backward"', "boundary.level"),
+    ("level = 0.5", "level = 1.5", "boundary.level"),
+    ("replicas = 6", "replicas = 1", "boundary.predicate"),
+])
+def test_bad_probability_boundaries(tmp_path, old, new, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        write(tmp_path, P_BACKWARD.replace(old, new))

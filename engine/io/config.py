@@ -57,8 +57,8 @@ INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s", "theta0_rad", "phi0_rad"
 REST = "rest"
 GRID_KEYS = {"name", "drive", "fixed", "solver", "axes"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
-BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate"}
-PREDICATES = ("backward", "contact", "regime")
+BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate", "level"}
+PREDICATES = ("backward", "contact", "regime", "p_backward")
 
 #: Parameters that a drive mode never reads: an axis over one of them is a mistake.
 IGNORED_BY_DRIVE = {
@@ -149,6 +149,7 @@ class BoundarySpec:
     coarse: int
     tolerance: float
     predicate: str
+    level: float = 0.5  # p_backward: the probability whose crossing is searched
 
     @property
     def scan(self) -> np.ndarray:
@@ -442,7 +443,7 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
     return Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
 
 
-def _boundary(path, raw, grids) -> BoundarySpec:
+def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
     _check_keys(path, "boundary", raw, BOUNDARY_KEYS)
     if len(grids) != 1:
         _fail(path, "grid", "a boundary search takes exactly one [[grid]] (its axes are the outer axes)")
@@ -479,9 +480,17 @@ def _boundary(path, raw, grids) -> BoundarySpec:
     predicate = raw.get("predicate", "backward")
     if predicate not in PREDICATES:
         _fail(path, "boundary.predicate", f"must be one of {list(PREDICATES)}, got {_show(predicate)}")
+    level = raw.get("level", 0.5)
+    if predicate != "p_backward" and "level" in raw:
+        _fail(path, "boundary.level", "a probability level is for predicate = \"p_backward\"")
+    if not _is_number(level) or not 0 < level < 1:
+        _fail(path, "boundary.level", f"must be a probability in (0, 1), got {_show(level)}")
+    if predicate == "p_backward" and (ensemble is None or ensemble.replicas < 2):
+        _fail(path, "boundary.predicate", "p_backward is a probability over starts: it needs an [ensemble] table "
+                                          "with replicas >= 2")
     for v in (start, stop):
         _check_params(path, "boundary", {**grid.fixed, key: v}, grid.drive)
-    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate)
+    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate, float(level))
 
 
 def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:
@@ -559,7 +568,9 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
         _fail(path, "grid", f"at least one [[grid]] table is needed, got {_show(grids_raw)}")
     grids, seen, total = [], set(), 0
     for i, g in enumerate(grids_raw):
-        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit, ensemble)
+        # A boundary search runs its replicas per point itself: they are no outer axis.
+        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit,
+                     None if "boundary" in raw else ensemble)
         if grid.name in seen:
             _fail(path, f"grid[{i}].name", f"must be unique, got {grid.name!r} twice")
         seen.add(grid.name)
@@ -568,13 +579,13 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
             _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
                                 f"config if you mean it")
         grids.append(grid)
-    boundary = _boundary(path, raw["boundary"], grids) if "boundary" in raw else None
+    boundary = _boundary(path, raw["boundary"], grids, ensemble) if "boundary" in raw else None
     hysteresis = _hysteresis(path, raw["hysteresis"], grids, limit) if "hysteresis" in raw else None
     if boundary is not None and hysteresis is not None:
         _fail(path, "hysteresis", "a config has a [boundary] or a [hysteresis] table, not both")
-    if ensemble is not None and (boundary is not None or hysteresis is not None):
-        _fail(path, "ensemble", "replicas are for sweeps: a boundary search or a hysteresis run takes one start "
-                                "per point")
+    if ensemble is not None and (hysteresis is not None or (boundary is not None and boundary.predicate != "p_backward")):
+        _fail(path, "ensemble", "replicas are for sweeps, and for a boundary search with predicate = \"p_backward\": "
+                                "a hysteresis run or another boundary takes one start per point")
     canonical = json.dumps(raw, sort_keys=True, default=str)
     fingerprint = hashlib.sha256(canonical.encode()).hexdigest()[:16]
     return SweepConfig(

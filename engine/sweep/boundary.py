@@ -22,10 +22,10 @@ import numpy as np
 
 from ..core import run_block
 from ..integrator.status import STATUS_NAMES
-from ..io.config import BoundarySpec, ConfigError, SweepConfig
+from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
 from ..io.folder import FolderError, OutputFolder, engine_identity, io_message
 from ..io.parquet import METADATA_KEY, block_table, header, part_name
-from ..metrics.classify import classify
+from ..metrics.classify import classify, derived_columns
 from ..metrics.online import N_METRICS
 from .grid import Plan, case_id
 from .run import connect, default_workers, output_dir, refuse_other_tables, warm_up
@@ -113,8 +113,12 @@ def boundary_spec(config: SweepConfig) -> BoundarySpec:
 
 
 def predicate_value(predicate: str, labels: dict, status: int, i: int) -> str:
+    """The predicate's value for case ``i``; for ``p_backward`` the one start's share of it:
+    ``backward`` if its whirl turned backward to stay (not censored)."""
     if STATUS_NAMES[status] != "ok":
         return labels["regime"][i]  # diverged / failed: a value of its own, so it is bracketed too
+    if predicate == "p_backward":
+        return "not_backward" if labels["backward_censored"][i] else "backward"
     if predicate == "backward":
         return "backward" if labels["whirl_direction"][i] == "backward" else "not_backward"
     if predicate == "contact":
@@ -143,6 +147,7 @@ class BoundarySearch:
         self.stream = stream or sys.stderr
         self.folder: OutputFolder | None = None
         self.known: dict[str, tuple[str, str]] = {}  # case id -> (predicate value, regime)
+        self.replicas = config.ensemble.replicas if self.spec.predicate == "p_backward" else 1
         self.n_computed = 0
         self.round = 0
 
@@ -155,36 +160,46 @@ class BoundarySearch:
             if name == CROSSINGS:
                 continue
             table = pq.read_table(self.out / name, columns=["_case_id", "regime", "whirl_direction", "contact_regime",
-                                                            "_status"]).to_pydict()
+                                                            "backward_censored", "_status"]).to_pydict()
             self.round = max(self.round, int(entry["unit"]) + 1)
-            labels = {k: table[k] for k in ("regime", "whirl_direction", "contact_regime")}
+            labels = {k: table[k] for k in ("regime", "whirl_direction", "contact_regime", "backward_censored")}
             for i, cid in enumerate(table["_case_id"]):
                 status = STATUS_NAMES.index(table["_status"][i])
                 self.known[cid] = (predicate_value(self.spec.predicate, labels, status, i), table["regime"][i])
 
     # -- evaluating a batch
-    def case_params(self, outer: int, x: float) -> tuple[np.ndarray, str]:
-        return self.plan.resolve_case({**self.plan.grid_case(0, outer), self.spec.key: x})
+    def case_params(self, outer: int, x: float, replica: int = 0) -> tuple[np.ndarray, str]:
+        return self.plan.resolve_case({**self.plan.grid_case(0, outer), self.spec.key: x, REPLICA: replica})
 
     def evaluate(self, points) -> list[str]:
-        rows = [self.case_params(o, x) for o, x in points]
+        """The predicate at each (outer, x); for ``p_backward``, whether the share of the point's
+        replicas whose whirl turned backward to stay reaches ``level``."""
+        k = self.replicas
+        rows = [self.case_params(o, x, r) for o, x in points for r in range(k)]
         ids = [case_id(p, self.settings) for p, _ in rows]
-        todo = sorted({i: k for k, i in enumerate(ids) if i not in self.known}.values())
+        todo = sorted({i: t for t, i in enumerate(ids) if i not in self.known}.values())
         if todo:
-            P = np.array([rows[k][0] for k in todo])
+            P = np.array([rows[t][0] for t in todo])
             OUT, status, runtime = self._run(P)
-            labels = classify(P, OUT, status, self.config.classify)
+            labels = {**classify(P, OUT, status, self.config.classify),
+                      "backward_censored": derived_columns(P, OUT)["backward_censored"]}
             metadata = {"fingerprint": self.config.fingerprint, "block": self.round, "kind": "boundary-round",
                         "n_cases": len(todo), "engine": engine_identity()}
-            table = block_table(P, OUT, status, runtime, [ids[k] for k in todo], self.round, self.grid.name,
+            table = block_table(P, OUT, status, runtime, [ids[t] for t in todo], self.round, self.grid.name,
                                 [self.grid.name], self.config.classify, metadata,
-                                initial=[rows[k][1] for k in todo], initial_names=list(self.config.initial))
+                                initial=[rows[t][1] for t in todo], initial_names=list(self.config.initial),
+                                replica=[t % k for t in todo])
             self.folder.commit(table, _round_name(self.round), self.round)
-            for j, k in enumerate(todo):
-                self.known[ids[k]] = (predicate_value(self.spec.predicate, labels, int(status[j]), j), labels["regime"][j])
+            for j, t in enumerate(todo):
+                self.known[ids[t]] = (predicate_value(self.spec.predicate, labels, int(status[j]), j), labels["regime"][j])
             self.n_computed += len(todo)
             self.round += 1
-        return [self.known[i][0] for i in ids]
+        values = [self.known[i][0] for i in ids]
+        if k == 1:
+            return values
+        level = self.spec.level
+        shares = [sum(v == "backward" for v in values[j * k:(j + 1) * k]) / k for j in range(len(points))]
+        return [f"p_backward >= {level:g}" if p >= level else f"p_backward < {level:g}" for p in shares]
 
     def _run(self, P):
         n = len(P)
@@ -250,7 +265,7 @@ class BoundarySearch:
             row.update({"crossing": per_outer[b.outer], "axis": self.spec.key, "lower": b.lo, "upper": b.hi,
                         "estimate": 0.5 * (b.lo + b.hi), "predicate": self.spec.predicate,
                         "below": b.p_lo, "above": b.p_hi, "regime_below": self.known[lo_id][1],
-                        "regime_above": self.known[hi_id][1], "n_cases": counts[b.outer]})
+                        "regime_above": self.known[hi_id][1], "n_cases": counts[b.outer] * self.replicas})
             rows.append(row)
         columns = [a.key for a in self.grid.axes] + ["crossing", "axis", "lower", "upper", "estimate", "predicate",
                                                      "below", "above", "regime_below", "regime_above", "n_cases"]
@@ -259,10 +274,10 @@ class BoundarySearch:
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: json.dumps(
             {"fingerprint": self.config.fingerprint, "kind": "crossings", "engine": engine_identity()}).encode()})
         self.folder.commit(table, CROSSINGS, 0)
-        self.folder.finish(n_cases=sum(counts), n_crossings=len(rows),
-                           dense_equivalent_cases=self.n_outer * self.spec.dense_equivalent)
-        return frame, {"cases": sum(counts), "computed": self.n_computed, "wall_s": wall,
-                       "dense_equivalent": self.n_outer * self.spec.dense_equivalent}
+        self.folder.finish(n_cases=sum(counts) * self.replicas, n_crossings=len(rows),
+                           dense_equivalent_cases=self.n_outer * self.spec.dense_equivalent * self.replicas)
+        return frame, {"cases": sum(counts) * self.replicas, "computed": self.n_computed, "wall_s": wall,
+                       "dense_equivalent": self.n_outer * self.spec.dense_equivalent * self.replicas}
 
 
 def _round_name(round_index: int) -> str:
