@@ -17,6 +17,8 @@ from .io.config import parse_config
 from .io.folder import read_manifest
 
 METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n")
+#: Deviations from the closed forms (docs/closed_forms.md), mapped where a grid has any.
+DEVIATIONS_TO_MAP = ("dev_roll_whirl_ratio", "dev_roll_fn", "dev_free_amp")
 
 
 def save_figure(fig, path: Path, svg: bool) -> list[Path]:
@@ -89,7 +91,8 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
             fig = plots.regime_map(grid_df, x, y)
         fig.suptitle(f"{sweep_dir.name}: {label} regimes")
         written += save_figure(fig, out / f"{stem}_regimes", svg)
-        for metric in METRICS_TO_MAP:
+        deviations = tuple(d for d in DEVIATIONS_TO_MAP if d in grid_df.columns and grid_df[d].notna().any())
+        for metric in METRICS_TO_MAP + deviations:
             if facet:
                 fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric, valid_only=valid_only)
             else:

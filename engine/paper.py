@@ -224,6 +224,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     lines += ["", "'agrees?' judges the `consistent` model, which must reproduce the paper's whirl directions; "
               "the window is the last half of each run.", ""]
+    lines += _damping_table(cases)
 
     by_key = {c.key: c for c in cases}
     fig6 = [by_key["fig6_mu0.01"], by_key["fig6_mu0.2"]]
@@ -268,6 +269,21 @@ def damping_readings(scales=tuple(PAPER_PEAKS)) -> pd.DataFrame:
         ratio = runup_peak_ratio(scale, J_M_CALIBRATED, zeta_b=0.01, zeta_t=0.01) * OMEGA_C_MODEL_HZ
         rows.append({"torque_scale": scale, "coefficient_hz": coefficient, "ratio_hz": ratio})
     return pd.DataFrame(rows)
+
+
+def _damping_table(cases: list[Case]) -> list[str]:
+    """Every whirl-direction verdict under both readings of the table's damping '0.01'."""
+    lines = ["The table's damping '0.01' has no unit. Every direction verdict under both readings (`consistent` "
+             "model): as a coefficient in N s/m (the default, zeta about 2e-4) and as a ratio zeta_b = zeta_t = 0.01:",
+             "", "| case | paper says | coefficient | reproduced? | ratio | reproduced? |", "|---|---|---|---|---|---|"]
+    for case in cases:
+        coefficient, _ = case.results["consistent"]
+        ratio = simulate(contact_model="consistent", t_end_s=case.t_end_s, zeta_b=0.01, zeta_t=0.01, **case.params)
+        cells = []
+        for row in (coefficient, ratio):
+            cells += [_direction_cell(row), direction_verdict(row, case.paper_direction)]
+        lines.append(f"| {case.figure}: {case.title} | {case.paper_direction} | " + " | ".join(cells) + " |")
+    return lines + [""]
 
 
 def _explain_runups(peaks: pd.DataFrame, reduced: bool = False) -> list[str]:

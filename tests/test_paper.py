@@ -34,6 +34,7 @@ def test_report_is_written_with_every_case(tmp_path):
     assert "the printed law ends `diverged`" in text and "give the same orbit (within 1 um) until" in text
     assert "| torque | paper (Hz) | best J_m (kg m^2) |" in text and "coefficient (Hz) | ratio (Hz)" in text
     assert "forward whirl over 4 starts" in text
+    assert "| case | paper says | coefficient | reproduced? | ratio | reproduced? |" in text
     for claim in ("No J_m brings", "higher still", "for any J_m"):
         assert claim not in text  # claims the numbers contradicted
     for name in ("fig5_runup.png", "fig6_orbits.png", "fig7_orbits.png", "experiment_spectra.png"):
