@@ -117,3 +117,34 @@ def test_the_forward_rub_fixed_point_exists_only_where_the_unbalance_can_press_t
     inside, outside = predicted(speed_hz=2.25), predicted(speed_hz=1.0)
     assert inside["pred_fwd_rub_radius_m"] > 0.9e-3 and inside["pred_fwd_rub_fn_n"] > 0
     assert np.isnan(outside["pred_fwd_rub_radius_m"])  # below the reach band the orbit cannot reach the ring
+
+
+def _start_on_forward_rub(params, scale=1.0):
+    """Position and velocity on the forward-rub fixed point (moved radially by ``scale``)."""
+    prm = resolve_params(params)
+    pred = predicted(**params)
+    om = 2 * math.pi * params["speed_hz"]
+    R, m1 = pred["pred_fwd_rub_radius_m"], prm["m_d"] + prm["m_e"]
+    pressed = prm["K_c"] * (R - prm["gap_m"])
+    response = (prm["k_b"] - m1 * om**2) * R + pressed + 1j * (prm["c_b"] * om * R + prm["mu"] * pressed)
+    z0 = R * scale * np.exp(1j * (math.atan2(prm["ey_m"], prm["ex_m"]) - np.angle(response)))
+    return dict(x0_m=z0.real, y0_m=z0.imag, vx0_m_s=(1j * om * z0).real, vy0_m_s=(1j * om * z0).imag)
+
+
+@pytest.mark.parametrize("speed_hz, zeta_b", [(1.9, 0.1), (2.0, 0.05), (2.2, 0.1)])
+def test_forward_rub_loses_stability_at_the_predicted_friction(speed_hz, zeta_b):
+    mu_max = predicted(speed_hz=speed_hz, zeta_b=zeta_b)["pred_fwd_rub_mu_max"]
+    assert 0 < mu_max < 1
+    tight = dict(rtol=1e-9, atol_pos=1e-13, atol_vel=1e-10, t_end_s=20.0)
+    regimes = {}
+    for factor in (0.8, 1.25):  # 20 % either side of the limit
+        params = dict(speed_hz=speed_hz, zeta_b=zeta_b, zeta_t=0.05, mu=factor * mu_max)
+        # Nudged 2e-5 off the fixed point (18 nm), so that an unstable one is left within the run.
+        regimes[factor] = engine.simulate(**params, **_start_on_forward_rub(params, 1 + 2e-5), **tight)["regime"]
+    assert regimes == {0.8: "forward_rub", 1.25: "impacting"}
+
+
+def test_the_forward_rub_friction_limit_scales_with_the_damping():
+    weak, strong = predicted(speed_hz=2.0, zeta_b=0.01)["pred_fwd_rub_mu_max"], predicted(
+        speed_hz=2.0, zeta_b=0.1)["pred_fwd_rub_mu_max"]
+    assert 8 < strong / weak < 12  # about tenfold, as the damping

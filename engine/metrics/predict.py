@@ -27,6 +27,7 @@ from ..integrator.status import OK
 from ..model.params import (
     DRIVE_CONSTANT_SPEED,
     P_C_B,
+    P_C_C,
     P_DRIVE,
     P_EX_M,
     P_EY_M,
@@ -55,6 +56,8 @@ PREDICTED = (
     ("pred_fwd_rub_radius_m", "m", "radius of synchronous forward full annular rub at this speed and friction "
      "(NaN where that fixed point does not exist)"),
     ("pred_fwd_rub_fn_n", "N", "its normal force K_c (R - gap)"),
+    ("pred_fwd_rub_mu_max", "-", "the friction coefficient above which that fixed point is unstable (linearised "
+     "translational motion in the frame turning with the unbalance); inf if stable up to mu = 2"),
     ("dev_free_amp", "-", "win_amp_mean_m / pred_free_amp_m - 1 for a case ok without contact; NaN otherwise"),
     ("dev_roll_radius", "-", "win_amp_mean_m / pred_roll_radius_m - 1 for a case rolling backward; NaN otherwise"),
     ("dev_roll_whirl_ratio", "-", "whirl_ratio / pred_roll_whirl_ratio - 1 for a case rolling backward"),
@@ -143,6 +146,68 @@ def forward_rub_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]
     return {"radius": radius, "fn": k_c * (radius - gap)}
 
 
+def _rub_acceleration(w, v, omega, m1, c_b, k_b, k_c, c_c, gap, mu, force):
+    """Disk-centre acceleration in the frame turning at ``omega`` with the unbalance (complex
+    position ``w``, velocity ``v``), in contact with friction along -t (a forward slip)."""
+    r = np.abs(w)
+    n = w / r
+    r_dot = (np.conj(w) * v).real / r
+    f_n = k_c * (r - gap) + c_c * r_dot
+    contact = -f_n * (1.0 + 1j * mu) * n
+    inertial = -2j * omega * v + omega**2 * w
+    return (force + contact - c_b * (v + 1j * omega * w) - k_b * w) / m1 + inertial
+
+
+def _rub_growth(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """The largest real part of the linearised forward-rub fixed point's eigenvalues (1/s; NaN
+    where the fixed point does not exist), from a central-difference Jacobian."""
+    Q = P.copy()
+    Q[:, P_MU] = mu
+    radius = forward_rub_state(Q, omega)["radius"]
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    args = (omega, m1, P[:, P_C_B], P[:, P_K_B], P[:, P_K_C], P[:, P_C_C], P[:, P_GAP_M], mu,
+            unbalance_moment(P) * omega**2)
+    ok = np.isfinite(radius)
+    w0 = np.where(ok, radius, 1.0) + 0j
+    # The phase of the fixed point is the force's minus the response's: rotate the force instead.
+    pull = -_rub_acceleration(w0, 0j * w0, *args[:-1], 0.0) * m1  # what the unbalance must supply
+    force = np.abs(args[-1]) * pull / np.abs(pull)
+    args = (*args[:-1], force)
+    h_w, h_v = 1e-7 * np.abs(w0), 1e-7 * np.abs(w0) * np.maximum(omega, 1.0)
+    jac = np.zeros((len(P), 4, 4))
+    for j, (dw, dv) in enumerate(((h_w, 0), (1j * h_w, 0), (0, h_v), (0, 1j * h_v))):
+        plus = _rub_acceleration(w0 + dw, 0j + dv, *args)
+        minus = _rub_acceleration(w0 - dw, 0j - dv, *args)
+        step = 2.0 * (h_w if j < 2 else h_v)
+        d_acc = (plus - minus) / step
+        jac[:, 0, j] = 1.0 if j == 2 else 0.0
+        jac[:, 1, j] = 1.0 if j == 3 else 0.0
+        jac[:, 2, j] = d_acc.real
+        jac[:, 3, j] = d_acc.imag
+    growth = np.linalg.eigvals(jac).real.max(axis=1)
+    return np.where(ok, growth, np.nan)
+
+
+def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, rounds: int = 30) -> np.ndarray:
+    """Per row, the friction coefficient above which synchronous forward rub is unstable (bisection on
+    the sign of ``_rub_growth``, to mu_top / 2^rounds): 0 if unstable even without friction, inf if
+    stable up to ``mu_top``, NaN where the fixed point does not exist without friction.  Only the
+    rows with a limit to find are bisected."""
+    at_zero = _rub_growth(P, omega, np.zeros(len(P)))
+    limit = np.where(np.isfinite(at_zero), 0.0, np.nan)
+    candidates = np.flatnonzero(at_zero < 0.0)
+    if len(candidates):
+        Q, w = P[candidates], omega[candidates]
+        at_top = _rub_growth(Q, w, np.full(len(Q), mu_top))
+        lo, hi = np.zeros(len(Q)), np.full(len(Q), mu_top)
+        for _ in range(rounds):
+            mid = 0.5 * (lo + hi)
+            stable = _rub_growth(Q, w, mid) < 0.0
+            lo, hi = np.where(stable, mid, lo), np.where(stable, hi, mid)
+        limit[candidates] = np.where(at_top < 0.0, np.inf, 0.5 * (lo + hi))
+    return limit
+
+
 def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     """The ``pred_*`` columns of a parameter block; NaN where a prediction does not apply
     (a run-up has no one speed; without the ring there is no rolling)."""
@@ -164,6 +229,7 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
         "pred_roll_mu_min": np.where(ring, roll["mu_min"], nan),
         "pred_fwd_rub_radius_m": np.where(ring, rub["radius"], nan),
         "pred_fwd_rub_fn_n": np.where(ring, rub["fn"], nan),
+        "pred_fwd_rub_mu_max": np.where(ring & constant, forward_rub_mu_max(P, np.where(constant, omega, 1.0)), nan),
     }
 
 
