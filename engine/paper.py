@@ -255,8 +255,12 @@ def j_m_fits(scales=tuple(PAPER_PEAKS), grid=None) -> pd.DataFrame:
         target = PAPER_PEAKS[scale] * PAPER_OMEGA_C_HZ
         hz = np.array([runup_peak_ratio(scale, j) for j in grid]) * OMEGA_C_MODEL_HZ
         best = int(np.argmin(np.abs(hz - target)))
+        side = np.sign(hz - target)
+        crossings = [float(np.sqrt(grid[i] * grid[i + 1])) for i in range(len(grid) - 1) if side[i] * side[i + 1] < 0]
+        above = grid >= J_M_CALIBRATED
         rows.append({"torque_scale": scale, "paper_hz": target, "best_j_m": grid[best], "best_hz": hz[best],
-                     "min_hz": hz.min(), "max_hz": hz.max()})
+                     "min_hz": hz.min(), "max_hz": hz.max(), "crossings": crossings,
+                     "falls_above_default": bool(np.all(np.diff(hz[above]) < 0)) if above.sum() > 1 else False})
     return pd.DataFrame(rows)
 
 
@@ -305,6 +309,19 @@ def _explain_runups(peaks: pd.DataFrame, reduced: bool = False) -> list[str]:
     lines += ["", ("One J_m can serve every scale: their best values coincide." if np.isclose(lo, hi) else
                    f"The best J_m differ between scales ({min(f['best_j_m'] for f in common):.2g} to {lo:.2g} "
                    "kg m^2), so one J_m fits them only as far as each peak's range above allows."), ""]
+    full = fits.set_index("torque_scale").loc[1.0]
+    met = full["crossings"]
+    where = ", ".join(f"{j:.2g}" for j in met) or "nowhere on the scan"
+    basis = (f"Calibrating on the paper's 100 % peak in Hz ({full['paper_hz']:.2f} Hz) instead: the scan meets it "
+             f"{len(met)} time(s), at J_m = {where} kg m^2. ")
+    if len(met) > 1:
+        basis += ("The Hz target does not pin J_m, because the peak is not monotonic in J_m there. The default "
+                  "keeps the calibration on the ratio 3.10 x the model's omega_c")
+        basis += (", where the 100 % peak falls steadily as J_m grows (on this scan)." if full["falls_above_default"]
+                  else ".")
+    elif len(met) == 1:
+        basis += "That J_m would fit the 100 % peak in Hz; the default is calibrated on the ratio instead."
+    lines += [basis, ""]
     lines += ["The damping reading (the table's '0.01' as N s/m, or as a ratio zeta = 0.01) moves the peaks to:", "",
               "| torque | coefficient (Hz) | ratio (Hz) | change |", "|---|---|---|---|"]
     for _, d in damping.iterrows():
