@@ -291,7 +291,7 @@ def _damping_table(cases: list[Case]) -> list[str]:
 
 
 def _explain_runups(peaks: pd.DataFrame, reduced: bool = False) -> list[str]:
-    fits = j_m_fits(grid=np.geomspace(1e-5, 2e-3, 5 if reduced else 25))
+    fits = j_m_fits(grid=np.geomspace(1e-5, 2e-3, 5 if reduced else 61))
     damping = damping_readings()
     lines = ["**Fig. 5, the run-up peaks.** The paper gives its peaks as ratios to its omega_c = 2.29 Hz, the "
              f"model's own is {OMEGA_C_MODEL_HZ:.3f} Hz, so the table compares the peaks in Hz first. J_m is not "
@@ -315,8 +315,14 @@ def _explain_runups(peaks: pd.DataFrame, reduced: bool = False) -> list[str]:
     basis = (f"Calibrating on the paper's 100 % peak in Hz ({full['paper_hz']:.2f} Hz) instead: the scan meets it "
              f"{len(met)} time(s), at J_m = {where} kg m^2. ")
     if len(met) > 1:
-        basis += ("The Hz target does not pin J_m, because the peak is not monotonic in J_m there. The default "
-                  "keeps the calibration on the ratio 3.10 x the model's omega_c")
+        grid = np.geomspace(1e-5, 2e-3, 5 if reduced else 61)
+        spread = []
+        for scale in (0.01, 0.1):
+            hz = [runup_peak_ratio(scale, j) * OMEGA_C_MODEL_HZ for j in met]
+            spread.append(f"{scale:.0%} {min(hz):.2f}-{max(hz):.2f} Hz")
+        basis += ("The Hz target does not pin J_m: the 100 % peak is not monotonic in J_m there (scan of "
+                  f"{len(grid)} values). At those J_m the other peaks lie at {', '.join(spread)}. The default keeps "
+                  "the calibration on the ratio 3.10 x the model's omega_c")
         basis += (", where the 100 % peak falls steadily as J_m grows (on this scan)." if full["falls_above_default"]
                   else ".")
     elif len(met) == 1:
@@ -393,21 +399,24 @@ def onset_distribution(params: dict, replicas: int, t_end_s: float, perturb_m: f
 
 
 def _explain_forward_claims(by_key: dict, reduced: bool) -> list[str]:
-    """The paper's forward whirl at mu 0.01 (Fig. 7) against the onset of backward whirl over
-    perturbed starts and a longer run."""
-    case = by_key["fig7_mu0.01"]
+    """The paper's forward whirl at mu 0.01 (Figs. 6 and 7) against the onset of backward whirl
+    over perturbed starts and longer runs."""
     replicas, long_s = (4, 8.0) if reduced else (16, 30.0)
-    onsets = onset_distribution(case.params, replicas, long_s)
-    by_paper = int(np.sum(onsets <= case.t_end_s))
-    by_long = int(np.sum(np.isfinite(onsets)))
-    times = ", ".join(f"{t:.1f}" for t in np.sort(onsets[np.isfinite(onsets)])) or "none"
-    verdict = "reproduced" if by_paper <= replicas // 2 else "not reproduced"
-    return [f"**{case.figure}, {case.title}: forward whirl over {replicas} starts.** Started {replicas} times, "
-            f"moved by at most 1 nm, the whirl had turned backward to stay by {case.t_end_s:g} s (the paper's run) "
-            f"in {by_paper} of {replicas} starts and by {long_s:g} s in {by_long} (onset times: {times} s). The "
-            f"paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome; over "
-            f"{long_s:g} s the forward state {'persists in most starts' if by_long <= replicas // 2 else 'does not last'}.",
-            ""]
+    lines = []
+    for key in ("fig6_mu0.01", "fig7_mu0.01"):
+        case = by_key[key]
+        onsets = onset_distribution(case.params, replicas, long_s)
+        by_paper = int(np.sum(onsets <= case.t_end_s))
+        by_long = int(np.sum(np.isfinite(onsets)))
+        times = ", ".join(f"{t:.1f}" for t in np.sort(onsets[np.isfinite(onsets)])) or "none"
+        verdict = "reproduced" if by_paper <= replicas // 2 else "not reproduced"
+        lines += [f"**{case.figure}, {case.title}: forward whirl over {replicas} starts.** Started {replicas} times, "
+                  f"moved by at most 1 nm, the whirl had turned backward to stay by {case.t_end_s:g} s (the paper's "
+                  f"run) in {by_paper} of {replicas} starts and by {long_s:g} s in {by_long} (onset times: {times} s). "
+                  f"The paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome; "
+                  f"over {long_s:g} s the forward state "
+                  f"{'persists in most starts' if by_long <= replicas // 2 else 'does not last in most'}.", ""]
+    return lines
 
 
 def _explain_experiment(by_key: dict) -> list[str]:
