@@ -77,8 +77,9 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     resolved = resolve_params(params)
     p = param_vector(resolved)
     s = settings_vector(resolve_settings(settings))
-    if resolved["drive"] == DRIVE_CONSTANT_SPEED and s[SETTING_NAMES.index("stop_speed_ratio")] > 0:
-        raise ValueError("setting 'stop_speed_ratio' is for motor run-ups; the constant_speed drive holds its speed")
+    for target in ("stop_speed_ratio", "stop_speed_hz"):
+        if resolved["drive"] == DRIVE_CONSTANT_SPEED and s[SETTING_NAMES.index(target)] > 0:
+            raise ValueError(f"setting {target!r} is for motor run-ups; the constant_speed drive holds its speed")
     if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
                                or not math.isfinite(record) or not record > 0):
         raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")

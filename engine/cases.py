@@ -141,6 +141,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "window_start_fraction": lambda v: 0.0 <= v < 1.0,
         "onset_revolutions": lambda v: v > 0.0,
         "stop_speed_ratio": lambda v: v >= 0.0,
+        "stop_speed_hz": lambda v: v >= 0.0,
         "settle_window_s": lambda v: v >= 0.0,
         "settle_tolerance": lambda v: 0.0 < v < 1.0,
         "settle_stop": lambda v: v in (0.0, 1.0),
@@ -151,13 +152,15 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "h0_s": ">= 0", "t_end_s": "> 0", "max_steps": "a whole number >= 1",
         "fifth_order": "0 or 1", "impact_step_fraction": "> 0",
         "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)", "onset_revolutions": "> 0",
-        "stop_speed_ratio": ">= 0", "settle_window_s": ">= 0", "settle_tolerance": "in (0, 1)",
+        "stop_speed_ratio": ">= 0", "stop_speed_hz": ">= 0", "settle_window_s": ">= 0", "settle_tolerance": "in (0, 1)",
         "settle_stop": "0 or 1",
     }
     for name, ok in checks.items():
         if not ok(settings[name]):
             raise ValueError(f"setting {name!r} must be {rules[name]}, got {given.get(name, settings[name])!r}")
-    if settings["settle_window_s"] > 0.0 and settings["stop_speed_ratio"] > 0.0:
+    if settings["stop_speed_ratio"] > 0.0 and settings["stop_speed_hz"] > 0.0:
+        raise ValueError("give the run-up's speed target once: 'stop_speed_ratio' or 'stop_speed_hz'")
+    if settings["settle_window_s"] > 0.0 and (settings["stop_speed_ratio"] > 0.0 or settings["stop_speed_hz"] > 0.0):
         raise ValueError("setting 'settle_window_s' judges a steady state; a run-up to 'stop_speed_ratio' has none: "
                          "give one of them")
     if settings["settle_stop"] == 1.0 and settings["settle_window_s"] == 0.0:

@@ -442,7 +442,7 @@ def _explain_experiment(by_key: dict) -> list[str]:
         f"the ring in forward whirl: it then ends {rt['regime'].replace('_', ' ')} (whirl ratio "
         f"{rt['whirl_ratio']:+.2f}) with full-spectrum lines at +{fp:.1f} Hz ({ap * 1e3:.2f} mm) and {fn:.1f} Hz "
         f"({an * 1e3:.2f} mm): {'one of them is' if shows else 'neither is'} within 20 % of the measured 12.5 Hz "
-        "line (the model's free whirl is at +-2.25 Hz, its forcing at 7 Hz).",
+        f"line (the model's free whirl is at +-{OMEGA_C_MODEL_HZ:.2f} Hz, its forcing at 7 Hz).",
         "",
         f"**The experiment at 12 Hz (dry).** The consistent model whirls {r12['whirl_direction']}"
         f"{', as measured' if backward else ', where the rig whirled backward'}, "

@@ -184,3 +184,11 @@ def test_settling_off_leaves_the_columns_neutral_and_bad_settings_are_refused():
         engine.simulate(settle_stop=1)
     with pytest.raises(ValueError, match="stop_speed_ratio"):
         engine.simulate(drive="motor", settle_window_s=0.5, stop_speed_ratio=2.0)
+
+
+def test_a_speed_target_in_hz_is_the_same_target():
+    ratio = engine.simulate(drive="motor", ring=0, t_end_s=8.0, stop_speed_ratio=4.0)
+    hz = engine.simulate(drive="motor", ring=0, t_end_s=8.0, stop_speed_hz=4.0 * ratio["omega_c_hz"])
+    assert hz["target_reached"] == 1.0 and abs(hz["t_final_s"] - ratio["t_final_s"]) < 1e-3
+    with pytest.raises(ValueError, match="once"):
+        engine.simulate(drive="motor", stop_speed_ratio=4.0, stop_speed_hz=9.0)

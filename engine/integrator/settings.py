@@ -48,6 +48,7 @@ SETTINGS: tuple[Field, ...] = (
         "a motor run-up ends once the spin speed reaches this multiple of the model's critical speed "
         "(0: it runs to t_end_s, which is otherwise the most time it may take)",
     ),
+    Field("stop_speed_hz", 0.0, "Hz", "the same target as a spin speed in Hz (give one of the two)"),
     Field(
         "onset_revolutions",
         3.0,

@@ -387,10 +387,11 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         name = next((k for k in SETTING_NAMES if f"{k!r}" in str(exc)), "")
         layer = f"{where}.solver" if name in gsolver or (not name and gsolver) else "solver"
         _fail(path, f"{layer}.{name}" if name else layer, str(exc))
-    if drive == "constant_speed" and resolved_solver["stop_speed_ratio"] > 0:
-        layer = f"{where}.solver" if "stop_speed_ratio" in gsolver else "solver"
-        _fail(path, f"{layer}.stop_speed_ratio", "the constant_speed drive holds its speed; a speed target is for "
-                                                  f"motor run-ups, got {resolved_solver['stop_speed_ratio']!r}")
+    for target in ("stop_speed_ratio", "stop_speed_hz"):
+        if drive == "constant_speed" and resolved_solver[target] > 0:
+            layer = f"{where}.solver" if target in gsolver else "solver"
+            _fail(path, f"{layer}.{target}", "the constant_speed drive holds its speed; a speed target is for "
+                                             f"motor run-ups, got {resolved_solver[target]!r}")
     axes_raw = g.get("axes")
     if not isinstance(axes_raw, dict) or not axes_raw:
         _fail(path, f"{where}.axes", f"a grid needs at least one axis (a table of them), got {_show(axes_raw)}")

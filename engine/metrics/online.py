@@ -22,6 +22,7 @@ from ..integrator.settings import (
     S_SETTLE_STOP,
     S_SETTLE_TOLERANCE,
     S_SETTLE_WINDOW_S,
+    S_STOP_SPEED_HZ,
     S_STOP_SPEED_RATIO,
     S_T_END_S,
     S_WINDOW_START_FRACTION,
@@ -78,7 +79,8 @@ METRICS = (
      "disk centre never turned forward by more than a quarter turn, if it whirled onset_revolutions backward in it; "
      "NaN if not (right-censored at t_final_s)"),
     ("backward_revs", "rev", "backward revolutions whirled in that last stretch"),
-    ("target_reached", "-", "1 if a run-up with a stop_speed_ratio ended on it, 0 if it ran out of t_end_s first; "
+    ("target_reached", "-", "1 if a run-up with a speed target (stop_speed_ratio or stop_speed_hz) ended on it, 0 "
+     "if it ran out of t_end_s first; "
      "NaN without a target"),
     ("win_start_s", "s", "time at which the analysis window opened (NaN if it never did)"),
     ("settled", "-", "1 if the last three settle windows agree (the motion has settled), 0 if not; NaN when "
@@ -107,10 +109,15 @@ del _i, _m, _a
 
 @jit
 def stop_speed(p, s):
-    """The spin speed (rad/s) at which a run-up ends (``stop_speed_ratio`` x omega_c); 0 for none."""
-    if p[P_DRIVE] != DRIVE_MOTOR or s[S_STOP_SPEED_RATIO] <= 0.0:
+    """The spin speed (rad/s) at which a run-up ends (``stop_speed_ratio`` x omega_c, or
+    ``stop_speed_hz``); 0 for none."""
+    if p[P_DRIVE] != DRIVE_MOTOR:
         return 0.0
-    return s[S_STOP_SPEED_RATIO] * math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
+    if s[S_STOP_SPEED_HZ] > 0.0:
+        return TWO_PI * s[S_STOP_SPEED_HZ]
+    if s[S_STOP_SPEED_RATIO] > 0.0:
+        return s[S_STOP_SPEED_RATIO] * math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
+    return 0.0
 
 
 @jit
