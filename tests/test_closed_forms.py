@@ -10,7 +10,7 @@ import pytest
 import engine
 from engine.cases import param_vector, resolve_params
 from engine.metrics.predict import free_amplitude, predictions, reach_band
-from engine.model.params import P_GAP_M
+from engine.model.params import P_GAP_M, P_SPEED_HZ
 
 
 def predicted(**params):
@@ -148,3 +148,17 @@ def test_the_forward_rub_friction_limit_scales_with_the_damping():
     weak, strong = predicted(speed_hz=2.0, zeta_b=0.01)["pred_fwd_rub_mu_max"], predicted(
         speed_hz=2.0, zeta_b=0.1)["pred_fwd_rub_mu_max"]
     assert 8 < strong / weak < 12  # about tenfold, as the damping
+
+
+def test_the_routh_hurwitz_test_agrees_with_the_eigenvalues():
+    from engine.metrics.predict import _rub_stable, rub_jacobian
+
+    P = np.array([param_vector(resolve_params(dict(speed_hz=s, zeta_b=z))) for s in np.geomspace(1.5, 4.0, 40)
+                  for z in (0.01, 0.05, 0.2)])
+    omega = 2 * math.pi * P[:, P_SPEED_HZ]
+    for mu in (0.0, 0.01, 0.03, 0.1, 0.3, 1.0):
+        m = np.full(len(P), mu)
+        jac, exists = rub_jacobian(P, omega, m)
+        by_eigenvalues = np.linalg.eigvals(jac[exists]).real.max(axis=1) < 0
+        assert exists.sum() > 30
+        np.testing.assert_array_equal(_rub_stable(P, omega, m)[exists] == 1.0, by_eigenvalues)

@@ -158,53 +158,61 @@ def _rub_acceleration(w, v, omega, m1, c_b, k_b, k_c, c_c, gap, mu, force):
     return (force + contact - c_b * (v + 1j * omega * w) - k_b * w) / m1 + inertial
 
 
-def _rub_growth(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """The largest real part of the linearised forward-rub fixed point's eigenvalues (1/s; NaN
-    where the fixed point does not exist), from a central-difference Jacobian."""
+def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The linearised forward-rub motion at its fixed point, per row: ``(jac, exists)``, ``jac``
+    of shape (n, 4, 4) for the state (Re w, Im w, Re w', Im w'), from central differences."""
     Q = P.copy()
     Q[:, P_MU] = mu
     radius = forward_rub_state(Q, omega)["radius"]
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    args = (omega, m1, P[:, P_C_B], P[:, P_K_B], P[:, P_K_C], P[:, P_C_C], P[:, P_GAP_M], mu,
-            unbalance_moment(P) * omega**2)
-    ok = np.isfinite(radius)
-    w0 = np.where(ok, radius, 1.0) + 0j
-    # The phase of the fixed point is the force's minus the response's: rotate the force instead.
-    pull = -_rub_acceleration(w0, 0j * w0, *args[:-1], 0.0) * m1  # what the unbalance must supply
-    force = np.abs(args[-1]) * pull / np.abs(pull)
-    args = (*args[:-1], force)
+    args = (omega, m1, P[:, P_C_B], P[:, P_K_B], P[:, P_K_C], P[:, P_C_C], P[:, P_GAP_M], mu)
+    exists = np.isfinite(radius)
+    w0 = np.where(exists, radius, 1.0) + 0j
+    # At the fixed point the unbalance supplies exactly what the rest needs: its force, rotated so.
+    force = -_rub_acceleration(w0, 0j * w0, *args, 0.0) * m1
     h_w, h_v = 1e-7 * np.abs(w0), 1e-7 * np.abs(w0) * np.maximum(omega, 1.0)
     jac = np.zeros((len(P), 4, 4))
-    for j, (dw, dv) in enumerate(((h_w, 0), (1j * h_w, 0), (0, h_v), (0, 1j * h_v))):
-        plus = _rub_acceleration(w0 + dw, 0j + dv, *args)
-        minus = _rub_acceleration(w0 - dw, 0j - dv, *args)
-        step = 2.0 * (h_w if j < 2 else h_v)
-        d_acc = (plus - minus) / step
-        jac[:, 0, j] = 1.0 if j == 2 else 0.0
-        jac[:, 1, j] = 1.0 if j == 3 else 0.0
+    jac[:, 0, 2] = jac[:, 1, 3] = 1.0
+    for j, (dw, dv, h) in enumerate(((h_w, 0, h_w), (1j * h_w, 0, h_w), (0, h_v, h_v), (0, 1j * h_v, h_v))):
+        d_acc = (_rub_acceleration(w0 + dw, 0j + dv, *args, force)
+                 - _rub_acceleration(w0 - dw, 0j - dv, *args, force)) / (2.0 * h)
         jac[:, 2, j] = d_acc.real
         jac[:, 3, j] = d_acc.imag
-    growth = np.linalg.eigvals(jac).real.max(axis=1)
-    return np.where(ok, growth, np.nan)
+    return jac, exists
+
+
+def _rub_stable(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """Whether the forward-rub fixed point is stable (1.0), unstable (0.0) or missing (NaN): the
+    Routh-Hurwitz conditions on det(l^2 I - l B - A) of the Jacobian [[0, I], [A, B]], a quartic
+    whose coefficients follow from the 2x2 blocks, so no eigenvalues are computed."""
+    jac, exists = rub_jacobian(P, omega, mu)
+    a11, a12, a21, a22 = jac[:, 2, 0], jac[:, 2, 1], jac[:, 3, 0], jac[:, 3, 1]
+    b11, b12, b21, b22 = jac[:, 2, 2], jac[:, 2, 3], jac[:, 3, 2], jac[:, 3, 3]
+    c3 = -(b11 + b22)
+    c2 = b11 * b22 - a11 - a22 - b12 * b21
+    c1 = b11 * a22 + b22 * a11 - b12 * a21 - a12 * b21
+    c0 = a11 * a22 - a12 * a21
+    stable = (c3 > 0) & (c1 > 0) & (c0 > 0) & (c3 * c2 > c1) & (c3 * c2 * c1 > c1 * c1 + c3 * c3 * c0)
+    return np.where(exists, stable.astype(float), np.nan)
 
 
 def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, rounds: int = 30) -> np.ndarray:
     """Per row, the friction coefficient above which synchronous forward rub is unstable (bisection on
-    the sign of ``_rub_growth``, to mu_top / 2^rounds): 0 if unstable even without friction, inf if
-    stable up to ``mu_top``, NaN where the fixed point does not exist without friction.  Only the
-    rows with a limit to find are bisected."""
-    at_zero = _rub_growth(P, omega, np.zeros(len(P)))
+    ``_rub_stable``, to mu_top / 2^rounds): 0 if unstable even without friction, inf if stable up to
+    ``mu_top``, NaN where the fixed point does not exist without friction.  Only the rows with a
+    limit to find are bisected."""
+    at_zero = _rub_stable(P, omega, np.zeros(len(P)))
     limit = np.where(np.isfinite(at_zero), 0.0, np.nan)
-    candidates = np.flatnonzero(at_zero < 0.0)
+    candidates = np.flatnonzero(at_zero == 1.0)
     if len(candidates):
         Q, w = P[candidates], omega[candidates]
-        at_top = _rub_growth(Q, w, np.full(len(Q), mu_top))
+        at_top = _rub_stable(Q, w, np.full(len(Q), mu_top))
         lo, hi = np.zeros(len(Q)), np.full(len(Q), mu_top)
         for _ in range(rounds):
             mid = 0.5 * (lo + hi)
-            stable = _rub_growth(Q, w, mid) < 0.0
+            stable = _rub_stable(Q, w, mid) == 1.0
             lo, hi = np.where(stable, mid, lo), np.where(stable, hi, mid)
-        limit[candidates] = np.where(at_top < 0.0, np.inf, 0.5 * (lo + hi))
+        limit[candidates] = np.where(at_top == 1.0, np.inf, 0.5 * (lo + hi))
     return limit
 
 
