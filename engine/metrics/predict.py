@@ -188,11 +188,14 @@ def _rub_stable(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> np.ndarray:
     jac, exists = rub_jacobian(P, omega, mu)
     a11, a12, a21, a22 = jac[:, 2, 0], jac[:, 2, 1], jac[:, 3, 0], jac[:, 3, 1]
     b11, b12, b21, b22 = jac[:, 2, 2], jac[:, 2, 3], jac[:, 3, 2], jac[:, 3, 3]
-    c3 = -(b11 + b22)
-    c2 = b11 * b22 - a11 - a22 - b12 * b21
-    c1 = b11 * a22 + b22 * a11 - b12 * a21 - a12 * b21
-    c0 = a11 * a22 - a12 * a21
-    stable = (c3 > 0) & (c1 > 0) & (c0 > 0) & (c3 * c2 > c1) & (c3 * c2 * c1 > c1 * c1 + c3 * c3 * c0)
+    # A ring stiffer than any material (K_c ~ 1e300) overflows these products; the verdict there
+    # is only as good as float64 allows, and says nothing a physical case depends on.
+    with np.errstate(over="ignore", invalid="ignore"):
+        c3 = -(b11 + b22)
+        c2 = b11 * b22 - a11 - a22 - b12 * b21
+        c1 = b11 * a22 + b22 * a11 - b12 * a21 - a12 * b21
+        c0 = a11 * a22 - a12 * a21
+        stable = (c3 > 0) & (c1 > 0) & (c0 > 0) & (c3 * c2 > c1) & (c3 * c2 * c1 > c1 * c1 + c3 * c3 * c0)
     return np.where(exists, stable.astype(float), np.nan)
 
 
