@@ -345,6 +345,8 @@ CORPUS = [
         "hysteresis"),
     Bad("hysteresis-number-speeds", edit(HYSTERESIS, "[2.29, 3.0]", "3"), "hysteresis.speed_hz"),
     Bad("hysteresis-nan", edit(HYSTERESIS, "[2.29, 3.0]", "[2.29, nan]"), "hysteresis.speed_hz"),
+    Bad("hysteresis-settle-stop", edit(HYSTERESIS, "t_end_s = 0.2", "t_end_s = 0.2\nsettle_window_s = 0.05\nsettle_stop = 1"),
+        "solver.settle_stop"),
     Bad("hysteresis-huge", edit(HYSTERESIS, "[2.29, 3.0]", "{ start = 1.0, stop = 8.0, num = 100000000 }"),
         "hysteresis.speed_hz"),
     # -- a config meant for another command

@@ -503,6 +503,8 @@ def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:
     grid = grids[0]
     if any(a.field == "speed_hz" for a in grid.axes) or "speed_hz" in grid.fixed:
         _fail(path, "grid", "speed_hz is the hysteresis axis; remove it from the grid")
+    if grid.solver["settle_stop"]:
+        _fail(path, "solver.settle_stop", "a hysteresis step hands its end state on at t_end_s, so it cannot stop early")
     speeds = sorted(float(v) for v in _axis_values(path, "hysteresis.speed_hz", raw["speed_hz"], limit, "speed_hz"))
     if len(speeds) < 2 or speeds[0] <= 0:
         _fail(path, "hysteresis.speed_hz", f"needs at least two speeds > 0, got {speeds!r}")
