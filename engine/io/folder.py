@@ -523,7 +523,19 @@ class OutputFolder:
     # -- writing
     def commit(self, table, name: str, unit: int, **extra) -> dict:
         """Write ``table`` as data file ``name`` (``part-00003.parquet``): into a temporary file,
-        listed with its checksum, then renamed into place.  Thread-safe."""
+        listed with its checksum, then renamed into place.  Thread-safe.
+
+        Raises
+        ------
+        FolderError
+            If the write fails (a full disk): the files committed before stay valid.
+        """
+        try:
+            return self._commit(table, name, unit, extra)
+        except OSError as exc:
+            raise FolderError(f"writing {self.path}: {io_message(exc)}") from None
+
+    def _commit(self, table, name: str, unit: int, extra: dict) -> dict:
         data = table_bytes(table)
         target = self.path / name
         entry = {"file": name, "unit": int(unit), "rows": table.num_rows, "bytes": len(data),
@@ -550,10 +562,22 @@ class OutputFolder:
         finally:
             os.close(fd)
 
+    def status_counts(self) -> dict[str, int]:
+        """How many cases of the listed files ended with each status (from their entries, so no
+        data file is read)."""
+        counts: dict[str, int] = {}
+        for entry in self.entries.values():
+            for name, n in entry.get("status_counts", {}).items():
+                counts[name] = counts.get(name, 0) + n
+        return counts
+
     def finish(self, **fields) -> None:
         """Record the end of the run (and ``fields``) in the manifest."""
         self.manifest.update(fields, finished_utc=utc_now())
-        self._write_manifest(self.manifest)
+        try:
+            self._write_manifest(self.manifest)
+        except OSError as exc:
+            raise FolderError(f"writing {self.path}: {io_message(exc)}") from None
 
 
 def _size(path: Path) -> int:

@@ -23,7 +23,7 @@ import numpy as np
 from ..core import run_block
 from ..integrator.status import STATUS_NAMES
 from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
-from ..io.folder import FolderError, OutputFolder, engine_identity, io_message
+from ..io.folder import OutputFolder, engine_identity
 from ..io.parquet import METADATA_KEY, block_table, header, part_name
 from ..metrics.classify import classify, derived_columns
 from ..metrics.online import N_METRICS
@@ -239,8 +239,6 @@ class BoundarySearch:
             with self.folder:
                 self._load_cache()
                 return self._search()
-        except OSError as exc:
-            raise FolderError(f"writing {self.out}: {io_message(exc)}") from None
         finally:
             if own_client:
                 self.client.close()

@@ -17,16 +17,15 @@ import json
 import math
 import sys
 import time
-from collections import Counter
 
 import numpy as np
 import pyarrow as pa
 
 from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
-from ..integrator.status import OK, STATUS_NAMES
+from ..integrator.status import OK, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import FolderError, OutputFolder, engine_identity, io_message
+from ..io.folder import OutputFolder, engine_identity
 from ..io.parquet import METADATA_KEY, block_table, header, part_name
 from ..metrics.online import N_METRICS
 from ..model.params import N_STATE, NAMES
@@ -82,18 +81,17 @@ def run_chain(config: SweepConfig, chain: int, speeds):
         carried["theta0_rad"] = math.fmod(carried["theta0_rad"], 2.0 * math.pi)  # the phase is what matters
     P, OUT = np.array(rows), np.array(outs)
     status_arr = np.array(statuses, dtype=np.int64)
-    counts = np.bincount(status_arr, minlength=len(STATUS_NAMES))
-    status_counts = {STATUS_NAMES[i]: int(c) for i, c in enumerate(counts) if c}
+    counts = status_counts(status_arr)
     meta = {"fingerprint": config.fingerprint, "block": chain, "kind": "hysteresis-chain", "n_cases": len(steps),
-            "engine": engine_identity(), "status_counts": status_counts}
+            "engine": engine_identity(), "status_counts": counts}
     table = block_table(P, OUT, status_arr, np.array(runtimes), ids, chain, config.grids[0].name,
                         [config.grids[0].name], config.classify, meta, initial=initial,
                         initial_names=[*config.initial, "carried"])
     table = table.append_column("branch", pa.array(branch).dictionary_encode())
     table = table.append_column("step", pa.array(step, type=pa.int32()))
     table = table.replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
-    return table, {"chain": chain, "n": len(steps), "failed": int(len(steps) - counts[0]),
-                   "status_counts": status_counts}
+    return table, {"chain": chain, "n": len(steps), "failed": len(steps) - counts.get("ok", 0),
+                   "status_counts": counts}
 
 
 def _run_and_commit(config, chain, speeds, folder):
@@ -122,34 +120,28 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     out_dir = output_dir(config, out)
     folder = OutputFolder(out_dir, "hysteresis", header(config, grid.n_cases * n_steps, grid.n_cases), force,
                           command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream))
-    try:
-        with folder:
-            done = {e["unit"] for e in folder.committed(
-                lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
-            ).values()}
-            pending = [c for c in range(grid.n_cases) if c not in done]
-            bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
+    with folder:
+        done = {e["unit"] for e in folder.committed(
+            lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
+        ).values()}
+        pending = [c for c in range(grid.n_cases) if c not in done]
+        bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
 
-            class _Report(Callback):
-                def _posttask(self, key, result, dsk, state, worker_id):
-                    if isinstance(result, dict) and "chain" in result:
-                        bar.update(result["n"], result["failed"])
+        class _Report(Callback):
+            def _posttask(self, key, result, dsk, state, worker_id):
+                if isinstance(result, dict) and "chain" in result:
+                    bar.update(result["n"], result["failed"])
 
-            warm_up()
-            cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
-            tasks = [dask.delayed(_run_and_commit, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), fld)
-                     for c in pending]
-            try:
-                with _Report():
-                    dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
-            finally:
-                bar.close()
-            counts = Counter()
-            for entry in folder.entries.values():
-                counts.update(entry.get("status_counts", {}))
-            folder.finish(status_counts=dict(counts))
-    except OSError as exc:
-        raise FolderError(f"writing {out_dir}: {io_message(exc)}") from None
+        warm_up()
+        cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
+        tasks = [dask.delayed(_run_and_commit, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), fld)
+                 for c in pending]
+        try:
+            with _Report():
+                dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
+        finally:
+            bar.close()
+        folder.finish(status_counts=folder.status_counts())
     return out_dir, branch_differences(out_dir)
 
 

@@ -14,22 +14,19 @@ import os
 import socket
 import sys
 import time
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..core import run_block, run_case
-from ..integrator.status import FAILED, STATUS_NAMES
+from ..integrator.status import FAILED, status_counts
 from ..io.config import ConfigError, SweepConfig
 from ..io.folder import (
-    FolderError,
     OutputFolder,
     check_entry,
     check_output_path,
     engine_identity,
-    io_message,
     utc_now,
 )
 from ..io.parquet import block_table, empty_table, header, part_name
@@ -157,18 +154,17 @@ def compute_block(config: SweepConfig, block):
                 OUT[i] = np.nan
                 status[i] = FAILED
             runtime[i] = time.perf_counter() - t0
-    counts = np.bincount(status, minlength=len(STATUS_NAMES))
-    status_counts = {STATUS_NAMES[i]: int(c) for i, c in enumerate(counts) if c}
+    counts = status_counts(status)
     engine = engine_identity()
     # Each part describes itself as the manifest does the dataset, so a part copied out alone
     # still says which sweep, config and engine it came from.
     metadata = {"fingerprint": config.fingerprint, "block": block.index, "digest": digest, "engine": engine,
                 "sweep": config.name, "grid": grid_name, "n_cases": n, "sweep_cases": plan.n_cases,
-                "status_counts": status_counts, "config_text": config.text, "written_utc": utc_now()}
+                "status_counts": counts, "config_text": config.text, "written_utc": utc_now()}
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
                         initial=labels["initial"], initial_names=list(config.initial), replica=labels["replica"])
-    summary = {"block": block.index, "n": n, "failed": int(n - counts[0]), "kernel_s": float(runtime.sum()),
-               "status_counts": status_counts, "digest": digest, "engine": engine}
+    summary = {"block": block.index, "n": n, "failed": n - counts.get("ok", 0), "kernel_s": float(runtime.sum()),
+               "status_counts": counts, "digest": digest, "engine": engine}
     return table, summary
 
 
@@ -269,8 +265,6 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
 
             done = {e["unit"]: e for e in folder.committed(valid).values()}
             return _run(config, plan, digests, folder, done, workers, client, progress, stream)
-    except OSError as exc:
-        raise FolderError(f"writing {out_dir}: {io_message(exc)}") from None
     finally:
         if own_client:
             client.close()
@@ -302,12 +296,9 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
     if missing:
         raise RuntimeError(f"{folder.path}: {len(missing)} of {len(plan.blocks)} blocks have no part on disk "
                            f"(first: block {missing[0]}); rerun to compute them")
-    counts = Counter()
-    for entry in entries.values():
-        counts.update(entry.get("status_counts", {}))
+    counts = folder.status_counts()
     if sum(counts.values()) != plan.n_cases:
         raise RuntimeError(f"{folder.path}: the parts hold {sum(counts.values())} cases, not {plan.n_cases}")
-    counts = dict(counts)
     folder.finish(status_counts=counts)
     return SweepResult(folder.path, plan.n_cases, sum(r["n"] for r in results), len(done), counts, wall,
                        sum(r["kernel_s"] for r in results), load_s)
