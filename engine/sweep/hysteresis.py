@@ -31,7 +31,7 @@ from ..metrics.online import N_METRICS
 from ..model.params import N_STATE, NAMES
 from .grid import Plan, case_id
 from .progress import Progress
-from .run import default_workers, output_dir, refuse_other_tables, warm_up
+from .run import default_workers, on_summary, output_dir, refuse_other_tables, warm_up
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
 _STATE_INDEX = (0, 1, 2, 3, 4, 5, 7)  # the state components the CARRIED parameters start
@@ -109,7 +109,6 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
         As ``run_sweep`` does, before anything is written.
     """
     import dask
-    from dask.callbacks import Callback
 
     stream = stream or sys.stderr
     refuse_other_tables(config, "hysteresis")
@@ -127,17 +126,12 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
         pending = [c for c in range(grid.n_cases) if c not in done]
         bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
 
-        class _Report(Callback):
-            def _posttask(self, key, result, dsk, state, worker_id):
-                if isinstance(result, dict) and "chain" in result:
-                    bar.update(result["n"], result["failed"])
-
         warm_up()
         cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
         tasks = [dask.delayed(_run_and_commit, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), fld)
                  for c in pending]
         try:
-            with _Report():
+            with on_summary("chain", lambda summary: bar.update(summary["n"], summary["failed"])):
                 dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
         finally:
             bar.close()

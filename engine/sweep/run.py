@@ -184,22 +184,32 @@ def _compute_and_commit(config, block, folder, digest):
     return commit_block(folder, *compute_block(config, block), digest)
 
 
-def _run_threads(config, pending, digests, folder, workers, progress, results):
-    import dask
+def on_summary(marker: str, handle):
+    """A dask callback that passes each finished task's summary (a dict holding ``marker``) to
+    ``handle``, as the local scheduler reports it, in this thread."""
     from dask.callbacks import Callback
 
     class _Report(Callback):
         def _posttask(self, key, result, dsk, state, worker_id):
-            if isinstance(result, dict) and "block" in result:
-                results.append(result)
-                progress.update(result["n"], result["failed"])
+            if isinstance(result, dict) and marker in result:
+                handle(result)
+
+    return _Report()
+
+
+def _run_threads(config, pending, digests, folder, workers, progress, results):
+    import dask
+
+    def report(summary):
+        results.append(summary)
+        progress.update(summary["n"], summary["failed"])
 
     # traverse=False: dask would otherwise unpack the dataclasses field by field.
     cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
     tasks = [dask.delayed(_compute_and_commit, pure=False)(cfg, dask.delayed(b, traverse=False), fld,
                                                             digests[b.index])
              for b in pending]
-    with _Report():
+    with on_summary("block", report):
         dask.compute(*tasks, scheduler="threads", num_workers=workers)
 
 
