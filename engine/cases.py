@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
+from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
 from .model.params import DEFAULTS, DRIVE_CONSTANT_SPEED, ENUMS, NAMES
 
 DAMPING_RATIOS = ("zeta_b", "zeta_t")
@@ -52,6 +52,18 @@ def _number(name: str, value) -> float:
     return value
 
 
+def _enum_code(kind: str, name: str, value, codes: Mapping[str, int]) -> float:
+    """The code of an enumerated value given by name or by code."""
+    if isinstance(value, str):
+        if value not in codes:
+            raise ValueError(f"{kind} {name!r} must be one of {sorted(codes)}, got {value!r}")
+        return float(codes[value])
+    code = _number(name, value)
+    if code not in codes.values():
+        raise ValueError(f"{kind} {name!r} must be one of {sorted(codes)}, got {value!r}")
+    return code
+
+
 def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
     """Full SI parameter dict from user names: defaults filled, units and enums resolved.
 
@@ -69,16 +81,7 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
             raise ValueError(f"parameter {name!r} given twice: as {source[name]!r} and as {raw!r}")
         source[name] = raw
         if name in ENUMS:
-            codes = ENUMS[name]
-            if isinstance(value, str):
-                if value not in codes:
-                    raise ValueError(f"parameter {raw!r} must be one of {sorted(codes)}, got {value!r}")
-                values[name] = float(codes[value])
-                continue
-            code = _number(raw, value)
-            if code not in codes.values():
-                raise ValueError(f"parameter {raw!r} must be one of {sorted(codes)}, got {value!r}")
-            values[name] = code
+            values[name] = _enum_code("parameter", raw, value, ENUMS[name])
             continue
         values[name] = _number(raw, value) * factor
     for ratio, coeff in (("zeta_b", "c_b"), ("zeta_t", "c_t")):
@@ -127,6 +130,9 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
     for name, value in given.items():
         if name not in SETTING_DEFAULTS:
             raise ValueError(f"unknown setting {name!r}{_suggest(name, SETTING_NAMES)}")
+        if name in SETTING_ENUMS:
+            settings[name] = _enum_code("setting", name, value, SETTING_ENUMS[name])
+            continue
         settings[name] = _number(name, value)
     checks = {
         "rtol": lambda v: 0.0 < v < 1.0,

@@ -13,7 +13,17 @@ import numba
 import numpy as np
 
 from ._jit import hot, jit
-from .integrator.rkf45 import MIN_FACTOR, bind_rhs, error_norm, min_step, stage_arrays, step_factor
+from .integrator import rodas4
+from .integrator.rkf45 import (
+    MIN_FACTOR,
+    bind_rhs,
+    controller_factor,
+    error_norm,
+    min_step,
+    stage_arrays,
+    step_factor,
+)
+from .integrator.rodas4 import bind_rosenbrock, spectral_radius_estimate
 from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
 from .integrator.settings import (
     S_ATOL_POS,
@@ -22,11 +32,22 @@ from .integrator.settings import (
     S_H0_S,
     S_H_MAX_S,
     S_IMPACT_STEP_FRACTION,
+    S_INTEGRATOR,
     S_MAX_STEPS,
     S_RTOL,
     S_T_END_S,
 )
-from .metrics.online import N_ACC, metrics_finalize, metrics_init, metrics_update
+from .integrator.settings import INTEGRATOR_AUTO, INTEGRATOR_RODAS4
+from .metrics.online import (
+    M_IMPLICIT_STEPS,
+    M_IMPLICIT_TIME_S,
+    M_N_JACOBIANS,
+    M_N_SWITCHES,
+    N_ACC,
+    metrics_finalize,
+    metrics_init,
+    metrics_update,
+)
 from .model.contact import contact_forces
 from .model.params import (
     DRIVE_CONSTANT_SPEED,
@@ -47,11 +68,27 @@ from .model.params import (
     P_X0_M,
     P_Y0_M,
 )
-from .model.rhs import drive_torque_from_contact, rhs
+from .model.rhs import JACOBIAN_WORK_SHAPE, drive_torque_from_contact, jacobian, rhs
 
 _rotor = bind_rhs(rhs, "rotor", N_STATE)
 rkf45_step = _rotor.rkf45_step
+stiffness_product = _rotor.stiffness_product
 initial_step = _rotor.initial_step
+_rotor_implicit = bind_rosenbrock(rhs, jacobian, "rotor", N_STATE)
+rodas4_step = _rotor_implicit.rodas4_step
+
+_RODAS4_EXPONENT = -1.0 / (rodas4.ERROR_ESTIMATOR_ORDER + 1)
+#: ``auto`` switches to Rodas4 after ``STIFF_STEPS`` stiff-looking RKF45 steps without
+#: ``CALM_STEPS`` calm ones in between, and back once ``CALM_STEPS`` Rodas4 steps in a row would
+#: look calm to RKF45.  A step looks stiff when it spans more than ``STIFF_HLAMBDA`` time constants
+#: of the fastest mode it excites (h |lambda| from ``stiffness_product``; for Rodas4, from |lambda|max
+#: of its Jacobian).  Hairer's DOPRI5 test puts the mark at 98 % of the stability boundary (3.68
+#: here), but in sustained rolling RKF45's error control holds h |lambda| between 1.3 and 2.5 (5th
+#: and 95th percentiles) while Rodas4 takes steps 2.6x longer and 70x more accurate: the explicit
+#: step is held by the stiff mode well inside the boundary.  Counts: DOPRI5's, 15 and 6.
+STIFF_STEPS = 15
+CALM_STEPS = 6
+STIFF_HLAMBDA = 1.0
 
 
 
@@ -119,6 +156,15 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     y_err = np.empty(n)
     f_new = np.empty(n)
     k1, k2, k3, k4, k5, k6 = stage_arrays(n)
+    # Rodas4's scratch: the Jacobian, the reduced LU, the six stages, the power-iteration vector.
+    jm = np.empty((n, n))
+    jwork = np.empty(JACOBIAN_WORK_SHAPE)
+    lu = np.empty((n // 2, n // 2))
+    piv = np.empty(n // 2, dtype=np.int64)
+    winv = np.empty((n // 2, n))
+    stages = np.empty((rodas4.N_STAGES, n))
+    power_v = np.ones(n)
+    power_jv = np.empty(n)
     acc = np.empty(N_ACC)
     # theta grows without bound and is held through theta' and phi instead (see rkf45).
     atol = np.empty(n)
@@ -132,6 +178,8 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     t_end = s[S_T_END_S]
     max_steps = s[S_MAX_STEPS]
     fifth = s[S_FIFTH_ORDER] != 0.0
+    auto = s[S_INTEGRATOR] == INTEGRATOR_AUTO
+    implicit = s[S_INTEGRATOR] == INTEGRATOR_RODAS4
     ring = p[P_RING] != 0.0
     gap = p[P_GAP_M]
     r_diverge = p[P_DIVERGE_RADIUS_M]
@@ -155,6 +203,13 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     t = 0.0
     n_acc = 0
     n_rej = 0
+    n_jac = 0
+    n_implicit = 0
+    implicit_time = 0.0
+    n_switches = 0
+    stiff_count = 0  # auto: stiff-looking steps, in the method's own test (see STIFF_STEPS)
+    calm_count = 0
+    new_state = True  # the Jacobian at y is not evaluated yet
     status = OK
     rejected = False
     last_nonfinite = False
@@ -176,8 +231,23 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         if h < 1e-12 * abs(t) + 1e-300 and h < min_step(t):
             status = NONFINITE if last_nonfinite else STEP_TOO_SMALL
             break
-        rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
-        n_rhs += 5
+        if implicit:
+            n_jac += 1 if new_state else 0
+            n_stage_rhs = rodas4_step(t, y, h, p, k1, jm, jwork, lu, piv, winv, stages, y_stage, f_new, y_new, y_err,
+                                      new_state)
+            new_state = False
+            exponent = _RODAS4_EXPONENT
+            if n_stage_rhs < 0:  # W singular or not finite: retry smaller, as for a non-finite step
+                n_rej += 1
+                rejected = True
+                last_nonfinite = True
+                h *= MIN_FACTOR
+                continue
+            n_rhs += n_stage_rhs
+        else:
+            rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
+            n_rhs += 5
+            exponent = 0.0
         norm = error_norm(y, y_new, y_err, rtol, atol)
         if not math.isfinite(norm):
             n_rej += 1
@@ -189,7 +259,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             n_rej += 1
             rejected = True
             last_nonfinite = False
-            h *= step_factor(norm, True)
+            h *= controller_factor(norm, True, exponent) if implicit else step_factor(norm, True)
             continue
         t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
         rhs(t_new, y_new, p, f_new)
@@ -199,12 +269,38 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             rec_t[n_rec] = n_rec * rec_dt
             _hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
             n_rec += 1
+        h_step = t_new - t
+        h *= controller_factor(norm, rejected, exponent) if implicit else step_factor(norm, rejected)
+        if implicit:
+            n_implicit += 1
+            implicit_time += h_step
+        if auto:
+            switch = False
+            if implicit:
+                if h * spectral_radius_estimate(jm, power_v, power_jv, n) < STIFF_HLAMBDA:
+                    calm_count += 1
+                    switch = calm_count >= CALM_STEPS
+                else:
+                    calm_count = 0
+            elif stiffness_product(h_step, y, y_new, k1, k2, k3, k4, k5, f_new) > STIFF_HLAMBDA:
+                calm_count = 0
+                stiff_count += 1
+                switch = stiff_count >= STIFF_STEPS
+            else:
+                calm_count += 1
+                if calm_count >= CALM_STEPS:
+                    stiff_count = 0
+            if switch:
+                implicit = not implicit
+                n_switches += 1
+                stiff_count = 0
+                calm_count = 0
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
             k1[i] = f_new[i]
         n_acc += 1
-        h *= step_factor(norm, rejected)
+        new_state = True
         rejected = False
         last_nonfinite = False
         if y[0] * y[0] + y[1] * y[1] > r_diverge * r_diverge:
@@ -213,6 +309,10 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         if done:  # a run-up at its speed target, or a settled case whose window is full
             break
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
+    out[M_N_JACOBIANS] = n_jac
+    out[M_IMPLICIT_STEPS] = n_implicit
+    out[M_IMPLICIT_TIME_S] = implicit_time
+    out[M_N_SWITCHES] = n_switches
     return status, n_rec
 
 

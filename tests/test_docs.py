@@ -4,7 +4,7 @@ import pathlib
 import pytest
 
 from engine.integrator.settings import SETTING_NAMES
-from engine.io.parquet import LABELS
+from engine.io.parquet import BOOKKEEPING_METRICS, LABELS
 from engine.metrics.classify import DERIVED, THRESHOLDS
 from engine.metrics.online import METRIC_NAMES
 from engine.metrics.predict import PREDICTED_NAMES
@@ -19,7 +19,7 @@ def test_readme_documents(name):
     assert f"`{name}`" in README
 
 
-@pytest.mark.parametrize("name", [m for m in METRIC_NAMES if m not in ("n_accepted", "n_rejected", "n_rhs")])
+@pytest.mark.parametrize("name", [BOOKKEEPING_METRICS.get(m, m) for m in METRIC_NAMES])
 def test_readme_documents_every_metric_column(name):
     assert f"`{name}`" in README
 

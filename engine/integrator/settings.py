@@ -7,7 +7,21 @@ from __future__ import annotations
 
 from ..model.params import Field
 
+#: The integrators a run can use (the ``integrator`` setting), by name -> code.
+INTEGRATORS = {"rkf45": 0, "auto": 1, "rodas4": 2}
+INTEGRATOR_RKF45 = INTEGRATORS["rkf45"]
+INTEGRATOR_AUTO = INTEGRATORS["auto"]
+INTEGRATOR_RODAS4 = INTEGRATORS["rodas4"]
+
 SETTINGS: tuple[Field, ...] = (
+    Field(
+        "integrator",
+        float(INTEGRATOR_RKF45),
+        "name",
+        "rkf45 (the paper's explicit method throughout), rodas4 (the L-stable Rosenbrock method "
+        "throughout) or auto (RKF45, switching to Rodas4 while a stiffness test says the explicit step "
+        "is held by stability, and back when it is not)",
+    ),
     Field("rtol", 1e-6, "-", "relative tolerance"),
     Field("atol_pos", 1e-9, "m, rad", "absolute tolerance on x, y and phi"),
     Field("atol_vel", 1e-6, "m/s, rad/s", "absolute tolerance on x', y', theta' and phi'"),
@@ -65,6 +79,9 @@ SETTINGS: tuple[Field, ...] = (
         "beats of the undamped free whirl are not the resonance",
     ),
 )
+
+#: Settings given by name, stored as the float of their code (as ``engine.model.params.ENUMS``).
+SETTING_ENUMS = {"integrator": INTEGRATORS}
 
 SETTING_NAMES = tuple(f.name for f in SETTINGS)
 N_SETTINGS = len(SETTINGS)

@@ -34,8 +34,10 @@ METADATA_KEY = b"rubmap"
 RESULT_SOURCES = ("_jit.py", "core.py", "cases.py", "model/*.py", "integrator/*.py", "metrics/*.py", "io/*.py",
                   "sweep/grid.py", "sweep/run.py", "sweep/boundary.py", "sweep/hysteresis.py")
 
-# Kernel counters that become bookkeeping columns rather than metrics.
-_BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n_rhs": "_n_rhs"}
+# Kernel counters that become bookkeeping columns rather than metrics (integers, but for times in s).
+BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n_rhs": "_n_rhs",
+                        "n_jacobians": "_n_jacobians", "implicit_steps": "_implicit_steps",
+                        "implicit_time_s": "_implicit_time_s", "n_switches": "_n_switches"}
 _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
 _ENUM_COLUMNS = {"drive": DRIVES, "contact_model": CONTACT_MODELS}
 LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES,
@@ -95,7 +97,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         else:
             cols[name] = pa.array(P[:, j])
     for j, name in enumerate(METRIC_NAMES):
-        if name in _BOOKKEEPING_METRICS:
+        if name in BOOKKEEPING_METRICS:
             continue
         cols[name] = pa.array(OUT[:, j].astype(np.int64) if name in _COUNT_METRICS else OUT[:, j])
     for name, values in derived_columns(P, OUT).items():
@@ -108,8 +110,9 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
     cols["valid"] = pa.array(labels["valid"])
     cols["_status"] = _categorical([STATUS_NAMES[int(s)] for s in status], STATUS_NAMES)
-    for name, column in _BOOKKEEPING_METRICS.items():
-        cols[column] = pa.array(OUT[:, METRIC_NAMES.index(name)].astype(np.int64))
+    for name, column in BOOKKEEPING_METRICS.items():
+        values = OUT[:, METRIC_NAMES.index(name)]
+        cols[column] = pa.array(values if name.endswith("_s") else values.astype(np.int64))
     cols["_runtime_s"] = pa.array(np.asarray(runtime, dtype=np.float64))
     table = pa.table(cols)
     return table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata).encode()})
@@ -141,7 +144,7 @@ def header(config, n_cases: int, n_units: int) -> dict:
         "grids": [g.name for g in config.grids],
         "columns": {
             "parameters": list(NAMES),
-            "metrics": [m for m in METRIC_NAMES if m not in _BOOKKEEPING_METRICS],
+            "metrics": [m for m in METRIC_NAMES if m not in BOOKKEEPING_METRICS],
             "derived": [d[0] for d in DERIVED],
             "predicted": list(PREDICTED_NAMES),
             "labels": [*LABELS, "pen_exceeded", "valid"],

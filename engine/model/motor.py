@@ -1,7 +1,7 @@
 """The motor's torque-speed curve (paper, section 2.2)."""
 from __future__ import annotations
 
-from .._jit import hot, jit
+from .._jit import hot
 
 # T_m(w) = C [a3 (w/C)^3 + a2 (w/C)^2 + a1 (w/C) + a0] in N mm, C = 150/66.
 _C = 150.0 / 66.0
@@ -15,7 +15,7 @@ def _polynomial_nm(w):
     return _C * (((_A3 * u + _A2) * u + _A1) * u + _A0) * _NMM_TO_NM
 
 
-@jit
+@hot
 def _polynomial_slope(w):
     u = w / _C
     return (3.0 * _A3 * u * u + 2.0 * _A2 * u + _A1) * _NMM_TO_NM
@@ -54,3 +54,13 @@ def motor_torque(w, scale):
     if w >= NO_LOAD_SPEED:
         return scale * _NO_LOAD_SLOPE * (w - NO_LOAD_SPEED)
     return scale * _polynomial_nm(w)
+
+
+@hot
+def motor_torque_slope(w, scale):
+    """d(motor_torque)/dw (N m s/rad), for the Jacobian: the same three pieces."""
+    if w <= 0.0:
+        return 0.0
+    if w >= NO_LOAD_SPEED:
+        return scale * _NO_LOAD_SLOPE
+    return scale * _polynomial_slope(w)

@@ -15,8 +15,20 @@ from __future__ import annotations
 import math
 
 from .._jit import hot
-from .contact import contact_forces
-from .motor import motor_torque
+from .contact import (
+    DL_FX,
+    DL_FY,
+    DL_Q_PHI,
+    DL_Q_THETA,
+    DV_ALPHA_DOT,
+    DV_VX,
+    DV_VY,
+    DV_X,
+    DV_Y,
+    contact_forces,
+    contact_partials,
+)
+from .motor import motor_torque, motor_torque_slope
 from .params import (
     DRIVE_MOTOR,
     P_C_B,
@@ -90,6 +102,106 @@ def rhs(t, s, p, dsdt):
     dsdt[5] = (r2 - m3 * alpha_dd) * inv_m1
     dsdt[6] = theta_dd
     dsdt[7] = alpha_dd - theta_dd
+
+
+#: The partials ``jacobian`` needs from the contact: rows of ``contact_partials``' output.
+JACOBIAN_WORK_SHAPE = (4, 5)
+
+
+@hot
+def jacobian(t, s, p, jac, work):
+    """Write the Jacobian d(ds/dt)/ds of ``rhs`` at state ``s`` into ``jac`` (shape (8, 8)).
+
+    ``work`` is scratch of shape ``JACOBIAN_WORK_SHAPE``.  Rows 0-3 are [0 | I] (the
+    positions' derivatives are the velocities); rows 4-7 differentiate the closed-form
+    solve of ``rhs`` term by term: with dm2/dalpha = -m3 and dm3/dalpha = m2,
+
+        d alpha'' = (d r4 - (d m2 r1 + m2 d r1 + d m3 r2 + m3 d r2) / m1) / pivot,
+        d x'' = (d r1 - d m2 alpha'' - m2 d alpha'') / m1,   (y'' alike with m3, r2)
+        d theta'' = (T'(theta') d theta' + d q_theta - d r4) / J_m   (motor; 0 at constant speed),
+        d phi'' = d alpha'' - d theta''.
+    """
+    x = s[0]
+    y = s[1]
+    phi = s[3]
+    vx = s[4]
+    vy = s[5]
+    omega = s[6]
+    phi_dot = s[7]
+    alpha = s[2] + phi
+    alpha_dot = omega + phi_dot
+    sin_a = math.sin(alpha)
+    cos_a = math.cos(alpha)
+    m_e = p[P_M_E]
+    ex = p[P_EX_M]
+    ey = p[P_EY_M]
+    m1 = p[P_M_D] + m_e
+    inv_m1 = 1.0 / m1
+    m_e_e2 = m_e * (ex * ex + ey * ey)
+    inv_pivot = 1.0 / (m_e_e2 + p[P_J] - m_e * m_e_e2 * inv_m1)
+    m2 = -m_e * (ex * sin_a + ey * cos_a)
+    m3 = m_e * (ex * cos_a - ey * sin_a)
+    ad2 = alpha_dot * alpha_dot
+    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p)
+    contact_partials(x, y, vx, vy, alpha_dot, p, work)
+    c_b = p[P_C_B]
+    k_b = p[P_K_B]
+    r1 = f_x - c_b * vx - k_b * x + ad2 * m3
+    r2 = f_y - c_b * vy - k_b * y - ad2 * m2
+    r4 = q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
+    alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
+    motor = p[P_DRIVE] == DRIVE_MOTOR
+    inv_j_m = 1.0 / p[P_J_M]
+    torque_slope = motor_torque_slope(omega, p[P_TORQUE_SCALE]) if motor else 0.0
+    for i in range(4):
+        for j in range(8):
+            jac[i, j] = 1.0 if j == i + 4 else 0.0
+    for j in range(8):
+        # The state variable j's effect on the contact variables (x, y, x', y', alpha') and on alpha.
+        if j == 0:
+            c = DV_X
+        elif j == 1:
+            c = DV_Y
+        elif j == 4:
+            c = DV_VX
+        elif j == 5:
+            c = DV_VY
+        elif j == 6 or j == 7:
+            c = DV_ALPHA_DOT
+        else:
+            c = -1
+        d_alpha = 1.0 if j == 2 or j == 3 else 0.0
+        d_alpha_dot = 1.0 if j == 6 or j == 7 else 0.0
+        dfx = work[DL_FX, c] if c >= 0 else 0.0
+        dfy = work[DL_FY, c] if c >= 0 else 0.0
+        dq_theta = work[DL_Q_THETA, c] if c >= 0 else 0.0
+        dq_phi = work[DL_Q_PHI, c] if c >= 0 else 0.0
+        dm2 = -m3 * d_alpha
+        dm3 = m2 * d_alpha
+        dr1 = dfx + ad2 * dm3 + 2.0 * alpha_dot * d_alpha_dot * m3
+        dr2 = dfy - ad2 * dm2 - 2.0 * alpha_dot * d_alpha_dot * m2
+        dr4 = dq_phi
+        if j == 0:
+            dr1 -= k_b
+        elif j == 1:
+            dr2 -= k_b
+        elif j == 3:
+            dr4 -= p[P_K_T]
+        elif j == 4:
+            dr1 -= c_b
+        elif j == 5:
+            dr2 -= c_b
+        elif j == 7:
+            dr4 -= p[P_C_T]
+        d_alpha_dd = (dr4 - (dm2 * r1 + m2 * dr1 + dm3 * r2 + m3 * dr2) * inv_m1) * inv_pivot
+        if motor:
+            d_theta_dd = ((torque_slope if j == 6 else 0.0) + dq_theta - dr4) * inv_j_m
+        else:
+            d_theta_dd = 0.0
+        jac[4, j] = (dr1 - dm2 * alpha_dd - m2 * d_alpha_dd) * inv_m1
+        jac[5, j] = (dr2 - dm3 * alpha_dd - m3 * d_alpha_dd) * inv_m1
+        jac[6, j] = d_theta_dd
+        jac[7, j] = d_alpha_dd - d_theta_dd
 
 
 @hot

@@ -1,0 +1,320 @@
+"""Rodas4, an L-stable Rosenbrock method of order 4(3), written by hand for Numba.
+
+The stiff phases of a map (sustained rolling contact, a stiff contact law) bind an explicit
+method's step to its stability limit, not to accuracy.  A Rosenbrock method solves one linear
+system per stage with W = I/(h gamma) - J instead of iterating Newton's method, so its step
+follows the accuracy asked for.  Rodas4 is stiffly accurate and L-stable (R(inf) = 0): a fast
+mode is damped in one step instead of ringing.
+
+The tableau is Hairer & Wanner's (*Solving Ordinary Differential Equations II*, 2nd ed.,
+section VI.7, Table 7.2, "RODAS"; ``rodas.f``, METH = 1), in their transformed variables
+u_i = gamma-scaled stages, so that each stage needs one solve with the same W:
+
+    W u_i = f(y + sum_j a_ij u_j) + (1/h) sum_j c_ij u_j,      i = 1..6,
+    y_new = y + sum_j a_6j u_j + u_6   (stiffly accurate: c_5 = c_6 = 1),
+    error = u_6                         (against the embedded 3rd-order solution).
+
+The equations are autonomous (``rhs`` ignores t), so the d_i df/dt terms are dropped.
+
+The state must be laid out as ``[q, q']``: its first half's derivatives are its second half.
+Then J = [[0, I], [J_q, J_v]] and W [a; b] = [r_1; r_2] reduces to one system of half the size,
+
+    (g^2 I - g J_v - J_q) a = r_2 + g r_1 - J_v r_1,   b = g a - r_1,   g = 1/(h gamma),
+
+a 4x4 LU for the 8-state rotor instead of an 8x8 one.
+
+``rodas4_step`` and ``integrate_fixed`` are templates over globals ``rhs``, ``jac`` and
+``N_STATE``, bound by ``bind_rosenbrock`` as ``engine.integrator.rkf45.bind_rhs`` binds RKF45.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from .._jit import HOT_OPTIONS, hot, specialise
+
+GAMMA = 0.25
+C2, C3, C4 = 0.386, 0.21, 0.63
+A21 = 1.544
+A31, A32 = 0.9466785280815826, 0.2557011698983284
+A41, A42, A43 = 3.314825187068521, 2.896124015972201, 0.9986419139977817
+A51, A52, A53, A54 = 1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950
+C21 = -5.668800000000000
+C31, C32 = -2.430093356833875, -0.2063599157091915
+C41, C42, C43 = -0.1073529058151375, -9.594562251023355, -20.47028614809616
+C51, C52, C53, C54 = 7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160
+C61, C62, C63, C64, C65 = 8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054
+N_STAGES = 6
+ORDER = 4
+ERROR_ESTIMATOR_ORDER = 3
+
+#: The transformed tableau as arrays, for tests and the stability function.
+A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [A21, 0.0, 0.0, 0.0, 0.0],
+    [A31, A32, 0.0, 0.0, 0.0],
+    [A41, A42, A43, 0.0, 0.0],
+    [A51, A52, A53, A54, 0.0],
+    [A51, A52, A53, A54, 1.0],  # stage 6 sits at the embedded solution: stage 5's point plus u_5
+])
+CT = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0],
+    [C21, 0.0, 0.0, 0.0, 0.0],
+    [C31, C32, 0.0, 0.0, 0.0],
+    [C41, C42, C43, 0.0, 0.0],
+    [C51, C52, C53, C54, 0.0],
+    [C61, C62, C63, C64, C65],
+])
+
+
+def stability_function(z: complex) -> complex:
+    """R(z) of one Rodas4 step on y' = lambda y, z = h lambda, from the tableau above."""
+    w = 1.0 / GAMMA - z  # h W for the scalar problem
+    u = []
+    for i in range(N_STAGES):
+        arg = 1.0 + sum(A[i, j] * u[j] for j in range(i))
+        u.append((z * arg + sum(CT[i, j] * u[j] for j in range(i))) / w)
+    return 1.0 + sum(A[5, j] * u[j] for j in range(5)) + u[5]
+
+
+@hot
+def lu_factor(a, piv, m):
+    """LU with partial pivoting of the leading m x m block of ``a``, in place; False if singular."""
+    for k in range(m):
+        big = abs(a[k, k])
+        row = k
+        for i in range(k + 1, m):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
+                row = i
+        if not big > 0.0:  # zero or NaN: no pivot
+            return False
+        piv[k] = row
+        if row != k:
+            for j in range(m):
+                tmp = a[k, j]
+                a[k, j] = a[row, j]
+                a[row, j] = tmp
+        inv = 1.0 / a[k, k]
+        for i in range(k + 1, m):
+            a[i, k] *= inv
+            f = a[i, k]
+            for j in range(k + 1, m):
+                a[i, j] -= f * a[k, j]
+    return True
+
+
+def _lu_solve_tail(lu, piv, m, r):
+    """Solve (LU from ``lu_factor``) x = b in place for b the second half of ``r``."""
+    for k in range(m):
+        row = piv[k]
+        if row != k:
+            tmp = r[m + k]
+            r[m + k] = r[m + row]
+            r[m + row] = tmp
+    for i in range(1, m):
+        acc = r[m + i]
+        for j in range(i):
+            acc -= lu[i, j] * r[m + j]
+        r[m + i] = acc
+    for i in range(m - 1, -1, -1):
+        acc = r[m + i]
+        for j in range(i + 1, m):
+            acc -= lu[i, j] * r[m + j]
+        r[m + i] = acc / lu[i, i]
+
+
+def _inverse_rows(lu, piv, jm, g, winv, col):
+    """``winv`` (shape (n/2, n)) = the map r -> a of the reduced solve: a = S^-1 (r_2 + (g I - J_v) r_1).
+
+    Its second half is S^-1, column by column from the LU; its first half S^-1 (g I - J_v).
+    Each stage is then one (n/2) x n product with no triangular solve in it: the products of the
+    six stages run in parallel, where chained substitutions would wait on one another.  ``col``
+    is scratch of length n.
+    """
+    m = N_STATE // 2
+    for c in range(m):
+        for i in range(m):
+            col[m + i] = 1.0 if i == c else 0.0
+        _lu_solve_tail(lu, piv, m, col)
+        for i in range(m):
+            winv[i, m + c] = col[m + i]
+    for i in range(m):
+        for c in range(m):
+            acc = g * winv[i, m + c]
+            for q in range(m):
+                acc -= winv[i, m + q] * jm[m + q, m + c]
+            winv[i, c] = acc
+
+
+def _solve_stage(winv, g, r, U, k):
+    """U[k] = W^-1 r by the reduction of the module docstring: a = winv r, b = g a - r_1."""
+    m = N_STATE // 2
+    for i in range(m):
+        acc = 0.0
+        for j in range(N_STATE):
+            acc += winv[i, j] * r[j]
+        U[k, i] = acc
+        U[k, m + i] = g * acc - r[i]
+
+
+def rodas4_step(t, y, h, p, f0, jm, jwork, lu, piv, winv, U, y_stage, r, y_new, y_err, new_jacobian):
+    """One Rodas4 step from (t, y) with step h.
+
+    Parameters
+    ----------
+    f0 : ndarray, shape (n,)
+        f(t, y) on entry.
+    jm : ndarray, shape (n, n)
+        The Jacobian at (t, y): evaluated here into ``jm`` when ``new_jacobian``, else reused
+        (a step retried from the same y after a rejection).
+    jwork : ndarray
+        Scratch for ``jac``.
+    lu : ndarray, shape (n/2, n/2); piv : int64 ndarray, shape (n/2,); winv : ndarray, shape (n/2, n)
+        Scratch for the LU of the reduced matrix and the solve it gives (``_inverse_rows``).
+    U : ndarray, shape (6, n)
+        The transformed stages u_1..u_6 (rows indexed directly: no views).
+    y_stage, r : ndarray, shape (n,)
+        Scratch.
+    y_new, y_err : ndarray, shape (n,)
+        Output: the 4th-order solution and the local error estimate u_6.
+
+    Returns
+    -------
+    int
+        The number of RHS evaluations, or -1 if the reduced matrix was singular (or not
+        finite): the caller treats that as a rejected step.
+    """
+    n = N_STATE
+    m = n // 2
+    if new_jacobian:
+        jac(t, y, p, jm, jwork)
+    g = 1.0 / (h * GAMMA)
+    g2 = g * g
+    for i in range(m):
+        for j in range(m):
+            lu[i, j] = -g * jm[m + i, m + j] - jm[m + i, j]
+        lu[i, i] += g2
+    if not lu_factor(lu, piv, m):
+        return -1
+    _inverse_rows(lu, piv, jm, g, winv, r)
+    inv_h = 1.0 / h
+    for i in range(n):
+        r[i] = f0[i]
+    _solve_stage(winv, g, r, U, 0)
+    for i in range(n):
+        y_stage[i] = y[i] + A21 * U[0, i]
+    rhs(t + C2 * h, y_stage, p, r)
+    for i in range(n):
+        r[i] += inv_h * (C21 * U[0, i])
+    _solve_stage(winv, g, r, U, 1)
+    for i in range(n):
+        y_stage[i] = y[i] + A31 * U[0, i] + A32 * U[1, i]
+    rhs(t + C3 * h, y_stage, p, r)
+    for i in range(n):
+        r[i] += inv_h * (C31 * U[0, i] + C32 * U[1, i])
+    _solve_stage(winv, g, r, U, 2)
+    for i in range(n):
+        y_stage[i] = y[i] + A41 * U[0, i] + A42 * U[1, i] + A43 * U[2, i]
+    rhs(t + C4 * h, y_stage, p, r)
+    for i in range(n):
+        r[i] += inv_h * (C41 * U[0, i] + C42 * U[1, i] + C43 * U[2, i])
+    _solve_stage(winv, g, r, U, 3)
+    for i in range(n):
+        y_stage[i] = y[i] + A51 * U[0, i] + A52 * U[1, i] + A53 * U[2, i] + A54 * U[3, i]
+    rhs(t + h, y_stage, p, r)
+    for i in range(n):
+        r[i] += inv_h * (C51 * U[0, i] + C52 * U[1, i] + C53 * U[2, i] + C54 * U[3, i])
+    _solve_stage(winv, g, r, U, 4)
+    for i in range(n):
+        y_stage[i] += U[4, i]  # the embedded 3rd-order solution
+    rhs(t + h, y_stage, p, r)
+    for i in range(n):
+        r[i] += inv_h * (C61 * U[0, i] + C62 * U[1, i] + C63 * U[2, i] + C64 * U[3, i] + C65 * U[4, i])
+    _solve_stage(winv, g, r, U, 5)
+    for i in range(n):
+        y_new[i] = y_stage[i] + U[5, i]
+        y_err[i] = U[5, i]
+    return 5
+
+
+def integrate_fixed(t0, y0, t_end, n_steps, p, jwork):
+    """Integrate with ``n_steps`` equal Rodas4 steps; for convergence-order checks.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        The 4th-order state at ``t_end`` and the embedded 3rd-order one.
+    """
+    n = y0.shape[0]
+    m = n // 2
+    y = y0.copy()
+    f0 = np.empty(n)
+    jm = np.empty((n, n))
+    lu = np.empty((m, m))
+    piv = np.empty(m, dtype=np.int64)
+    winv = np.empty((m, n))
+    U = np.empty((N_STAGES, n))
+    y_stage, r, y_new, y_err = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    y_low = y0.copy()
+    h = (t_end - t0) / n_steps
+    t = t0
+    for _ in range(n_steps):
+        rhs(t, y, p, f0)
+        rodas4_step(t, y, h, p, f0, jm, jwork, lu, piv, winv, U, y_stage, r, y_new, y_err, True)
+        for i in range(n):
+            y_low[i] = y_new[i] - y_err[i]
+            y[i] = y_new[i]
+        t += h
+    return y, y_low
+
+
+_HOT_TEMPLATES = (_lu_solve_tail, _inverse_rows, _solve_stage, rodas4_step)
+_TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
+
+
+def bind_rosenbrock(rhs, jac, tag: str, n_state: int) -> SimpleNamespace:
+    """Compile Rodas4 for one right-hand side and its Jacobian.
+
+    ``jac(t, y, p, jm, jwork)`` writes d rhs / d y into ``jm``; ``n_state`` must be even, the
+    state laid out as ``[q, q']`` (module docstring).  Returns ``rodas4_step`` and
+    ``integrate_fixed`` with ``rhs``, ``jac`` and ``N_STATE`` bound.
+    """
+    if n_state % 2:
+        raise ValueError(f"Rodas4's reduced solve needs a state [q, q'] of even length, got {n_state}")
+    bound = {"rhs": rhs, "jac": jac, "N_STATE": int(n_state)}
+    for template in _TEMPLATES:
+        # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
+        options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
+        bound[template.__name__] = specialise(template, tag, bound, **options)
+    return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"])
+
+
+@hot
+def spectral_radius_estimate(jm, v, jv, n):
+    """Two power iterations on ``jm`` from ``v`` (kept between calls, so it converges over
+    steps); returns |J v| / |v|, an estimate of J's largest eigenvalue modulus."""
+    estimate = 0.0
+    for _ in range(2):
+        norm_v = 0.0
+        for i in range(n):
+            norm_v += v[i] * v[i]
+        norm_v = math.sqrt(norm_v)
+        if not norm_v > 0.0 or not math.isfinite(norm_v):
+            for i in range(n):
+                v[i] = 1.0
+            norm_v = math.sqrt(n)
+        norm_jv = 0.0
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += jm[i, j] * v[j]
+            jv[i] = acc
+            norm_jv += acc * acc
+        norm_jv = math.sqrt(norm_jv)
+        estimate = norm_jv / norm_v
+        for i in range(n):
+            v[i] = jv[i] / norm_v
+    return estimate
