@@ -1,0 +1,223 @@
+"""The stiff integrator: the analytic Jacobian, Rodas4's tableau and order, and the auto switch."""
+import math
+
+import numpy as np
+import pytest
+
+import engine
+from engine._jit import jit
+from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
+from engine.core import run_case
+from engine.integrator import rodas4
+from engine.integrator.rkf45 import STABILITY_BOUNDARY
+from engine.metrics.online import METRIC_NAMES, N_METRICS
+from engine.model.contact import contact_forces
+from engine.model.params import N_STATE
+from engine.model.rhs import JACOBIAN_WORK_SHAPE, jacobian, rhs
+
+
+def _random_state(rng, gap):
+    r = gap * rng.uniform(0.6, 1.4)  # about half the states in contact
+    a = rng.uniform(0.0, 2.0 * math.pi)
+    return np.array([r * math.cos(a), r * math.sin(a), rng.uniform(-10, 10), rng.uniform(-0.05, 0.05),
+                     rng.normal(0, 0.2), rng.normal(0, 0.2), rng.uniform(-20, 160), rng.normal(0, 3)])
+
+
+def _contact_branch(s, p):
+    """Which branch of the contact law a state is on (out, in with F_n > 0, in with F_n clipped)."""
+    f_n, *_, pen, _ = contact_forces(s[0], s[1], s[4], s[5], s[6] + s[7], s[7], p)
+    return 0 if pen <= 0 else (1 if f_n > 0 else 2)
+
+
+@pytest.mark.parametrize("contact_model", ["consistent", "paper"])
+@pytest.mark.parametrize("drive", ["motor", "constant_speed"])
+def test_jacobian_matches_finite_differences(contact_model, drive):
+    rng = np.random.default_rng(11)
+    jm = np.empty((N_STATE, N_STATE))
+    work = np.empty(JACOBIAN_WORK_SHAPE)
+    f_plus, f_minus = np.empty(N_STATE), np.empty(N_STATE)
+    checked = in_contact = 0
+    for _ in range(1000):
+        p = param_vector(resolve_params({"contact_model": contact_model, "drive": drive,
+                                         "mu": rng.uniform(0, 0.5), "v_eps_m_s": 10 ** rng.uniform(-4, -1),
+                                         "K_c": 10 ** rng.uniform(5, 9)}))
+        s = _random_state(rng, p[2])
+        jacobian(0.0, s, p, jm, work)
+        fd = np.empty((N_STATE, N_STATE))
+        crossed = False
+        for j in range(N_STATE):
+            step = 1e-7 * max(abs(s[j]), 1e-3)
+            sp, sm = s.copy(), s.copy()
+            sp[j] += step
+            sm[j] -= step
+            crossed |= _contact_branch(sp, p) != _contact_branch(s, p) or _contact_branch(sm, p) != _contact_branch(s, p)
+            rhs(0.0, sp, p, f_plus)
+            rhs(0.0, sm, p, f_minus)
+            fd[:, j] = (f_plus - f_minus) / (2 * step)
+        if crossed:  # a difference across touch-down or the F_n >= 0 clip is no derivative
+            continue
+        checked += 1
+        in_contact += _contact_branch(s, p) != 0
+        scale = np.abs(fd).max(axis=1, keepdims=True) + 1e-12
+        # Central differences at a relative step of 1e-7 are good to about 1e-7 of the row's scale.
+        assert np.abs(jm - fd).max() / 1.0 <= 1e-5 * scale.max() and (np.abs(jm - fd) / scale).max() < 1e-5
+    assert checked > 900 and in_contact > 300
+
+
+def test_jacobian_rows_of_the_positions_are_the_identity_block():
+    p = param_vector(resolve_params({"mu": 0.3}))
+    jm = np.empty((N_STATE, N_STATE))
+    jacobian(0.0, _random_state(np.random.default_rng(1), p[2]), p, jm, np.empty(JACOBIAN_WORK_SHAPE))
+    assert np.array_equal(jm[:4], np.hstack([np.zeros((4, 4)), np.eye(4)]))
+
+
+def test_tableau_is_l_stable_and_consistent():
+    # R(z) -> 0 as z -> -inf (L-stable), |R| <= 1 over the left half-plane sampled (A-stable).
+    assert abs(rodas4.stability_function(-1e12)) < 1e-9
+    grid = [complex(-x, y) for x in np.geomspace(1e-3, 1e4, 40) for y in np.linspace(-1e4, 1e4, 81)]
+    assert max(abs(rodas4.stability_function(z)) for z in grid) <= 1.0 + 1e-12
+    # R agrees with exp(z) to 4th order: the error falls 32x when z halves.
+    e1, e2 = (abs(rodas4.stability_function(z) - np.exp(z)) for z in (0.1, 0.05))
+    assert 25 < e1 / e2 < 40
+    # Stiffly accurate: stages 5 and 6 sit at t + h, and the coefficients are Hairer's (ROCOEF).
+    assert rodas4.GAMMA == 0.25 and rodas4.A[5, 4] == 1.0 and rodas4.CT.shape == (6, 5)
+
+
+@jit
+def _duffing(t, y, p, d):
+    d[0] = y[1]
+    d[1] = -y[0] - p[0] * y[0] ** 3 - p[1] * y[1]
+
+
+@jit
+def _duffing_jacobian(t, y, p, jm, work):
+    jm[0, 0] = 0.0
+    jm[0, 1] = 1.0
+    jm[1, 0] = -1.0 - 3.0 * p[0] * y[0] ** 2
+    jm[1, 1] = -p[1]
+
+
+_duffing_rodas = rodas4.bind_rosenbrock(_duffing, _duffing_jacobian, "test_duffing", 2)
+
+
+def test_observed_order_of_convergence_is_four():
+    p = np.array([0.5, 0.1])
+    y0 = np.array([1.0, 0.0])
+    work = np.empty(1)
+    ref, _ = _duffing_rodas.integrate_fixed(0.0, y0, 5.0, 20000, p, work)
+    errors = [np.abs(_duffing_rodas.integrate_fixed(0.0, y0, 5.0, n, p, work)[0] - ref).max() for n in (100, 200, 400)]
+    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:])]
+    assert all(3.8 < q < 4.2 for q in orders), orders
+
+
+def test_local_errors_have_orders_five_and_four():
+    """One step: the solution's local error is O(h^5), the embedded one's O(h^4)."""
+    p = np.array([0.5, 0.1])
+    y0 = np.array([1.0, 0.0])
+    work = np.empty(1)
+    ref = _duffing_rodas.integrate_fixed(0.0, y0, 0.2, 2000, p, work)[0]
+    high, low = [], []
+    for h in (0.2, 0.1):
+        ref_h = _duffing_rodas.integrate_fixed(0.0, y0, h, 2000, p, work)[0]
+        y1, y1_low = _duffing_rodas.integrate_fixed(0.0, y0, h, 1, p, work)
+        high.append(np.abs(y1 - ref_h).max())
+        low.append(np.abs(y1_low - ref_h).max())
+    assert ref.shape == (2,)
+    assert 4.6 < math.log2(high[0] / high[1]) < 5.4
+    assert 3.6 < math.log2(low[0] / low[1]) < 4.4
+
+
+def test_a_stiff_mode_is_damped_in_one_step():
+    """A damped oscillator 1e6 times faster than the step: one step removes it (R(inf) = 0)."""
+    omega = 1e6
+    p = np.array([0.0, 0.0])
+
+    @jit
+    def stiff(t, y, q, d):
+        d[0] = y[1]
+        d[1] = -omega * omega * y[0] - 2.0 * omega * y[1]
+
+    @jit
+    def stiff_jacobian(t, y, q, jm, work):
+        jm[0, 0] = 0.0
+        jm[0, 1] = 1.0
+        jm[1, 0] = -omega * omega
+        jm[1, 1] = -2.0 * omega
+
+    bound = rodas4.bind_rosenbrock(stiff, stiff_jacobian, "test_stiff_oscillator", 2)
+    y1, _ = bound.integrate_fixed(0.0, np.array([1.0, 0.0]), 1.0, 1, p, np.empty(1))
+    # R(z) = O(1/z) for Rodas4 (R(inf) = 0): at h|lambda| ~ 1e6 what survives is ~1e-5 of the start.
+    # An explicit step of this length would multiply it by about z^6 / 720, 1e33.
+    assert abs(y1[0]) < 1e-4
+
+
+def test_an_odd_state_is_refused():
+    with pytest.raises(ValueError, match="even length"):
+        rodas4.bind_rosenbrock(_duffing, _duffing_jacobian, "test_odd", 3)
+
+
+def _run(given, t_end, integrator, rtol=1e-6, atol=None):
+    atol = rtol * 1e-3 if atol is None else atol
+    p = param_vector(resolve_params(given))
+    s = settings_vector(resolve_settings({"rtol": rtol, "atol_pos": atol, "atol_vel": atol, "t_end_s": t_end,
+                                          "integrator": integrator}))
+    out = np.zeros(N_METRICS)
+    rec_t, rec_y = np.zeros(2), np.zeros((2, N_STATE))
+    status, _ = run_case(p, s, out, t_end, rec_t, rec_y)
+    return status, dict(zip(METRIC_NAMES, out)), rec_y[1]
+
+
+ROLLING = {"mu": 0.3, "v_eps_m_s": 1e-3}
+IMPACTING = {"mu": 0.01, "v_eps_m_s": 1e-3}
+
+
+def test_each_integrator_reports_its_own_steps():
+    _, rk, _ = _run(ROLLING, 2.0, "rkf45")
+    assert rk["implicit_steps"] == rk["n_switches"] == rk["n_jacobians"] == rk["implicit_time_s"] == 0
+    _, ro, _ = _run(ROLLING, 2.0, "rodas4")
+    assert ro["implicit_steps"] == ro["n_accepted"] and ro["n_switches"] == 0
+    assert ro["implicit_time_s"] == pytest.approx(2.0)
+    # One Jacobian per attempt from a new state: every accepted step, and no more than the attempts.
+    assert ro["n_accepted"] <= ro["n_jacobians"] <= ro["n_accepted"] + ro["n_rejected"]
+
+
+def test_auto_switches_to_rodas4_in_rolling_and_back_out_of_contact():
+    _, auto, _ = _run(ROLLING, 2.0, "auto")
+    assert auto["n_switches"] >= 1 and 0 < auto["implicit_time_s"] < 2.0
+    # The case rolls in the second half; most of that is integrated implicitly.
+    assert auto["implicit_time_s"] > 0.25 * auto["win_contact_fraction"]
+    _, free, _ = _run({"ring": 0}, 2.0, "auto")
+    assert free["n_switches"] == 0 and free["implicit_steps"] == 0  # no stiffness without contact
+
+
+def test_rolling_takes_fewer_steps_with_rodas4_at_no_less_accuracy():
+    _, _, ref = _run(ROLLING, 2.0, "rkf45", rtol=1e-11)
+    _, rk, y_rk = _run(ROLLING, 2.0, "rkf45", rtol=1e-6)
+    _, ro, y_ro = _run(ROLLING, 2.0, "rodas4", rtol=1e-6)
+    assert ro["n_accepted"] < 0.6 * rk["n_accepted"]
+    assert np.abs(y_ro[:2] - ref[:2]).max() <= np.abs(y_rk[:2] - ref[:2]).max()
+
+
+@pytest.mark.parametrize("integrator", ["rodas4", "auto"])
+def test_impacts_stay_resolved(integrator):
+    """The touch-down guard works in both methods: the impact count matches a tight reference."""
+    _, ref, _ = _run(IMPACTING, 1.0, "rkf45", rtol=1e-10)
+    status, m, _ = _run(IMPACTING, 1.0, integrator)
+    assert status == 0
+    assert m["n_impacts"] == ref["n_impacts"] > 3
+    # pen_max_m is the largest penetration at a step's end, so it moves with where the steps fall.
+    assert m["pen_max_m"] == pytest.approx(ref["pen_max_m"], rel=1e-2)
+
+
+def test_integrator_setting_takes_names_and_refuses_others():
+    assert resolve_settings({"integrator": "auto"})["integrator"] == 1.0
+    assert resolve_settings({})["integrator"] == 0.0
+    with pytest.raises(ValueError, match="integrator.*one of"):
+        resolve_settings({"integrator": "radau"})
+    metrics = engine.simulate(integrator="rodas4", t_end_s=0.2, mu=0.3)
+    assert metrics["implicit_steps"] == metrics["n_accepted"] > 0
+
+
+def test_stability_boundary_of_rkf45():
+    # The 5th-order propagated Fehlberg pair leaves its stability region at h lambda = -3.68.
+    assert 3.6 < STABILITY_BOUNDARY < 3.75
