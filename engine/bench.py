@@ -202,11 +202,156 @@ def compile_times() -> None:
     print(f"fresh process, import + one short case: cold compile {cold:.1f} s, warm start {warm:.2f} s")
 
 
+#: The issue-10 cases: constant speed 2.29 Hz, gap 0.9 mm, consistent friction at v_eps 1e-3 m/s.
+WP_CASES = {
+    "impacting, mu 0.01, 1 s": ({"mu": 0.01, "v_eps_m_s": 1e-3}, 1.0),
+    "rolling, mu 0.3, 2 s": ({"mu": 0.3, "v_eps_m_s": 1e-3}, 2.0),
+}
+WP_RTOLS = (1e-5, 1e-6, 1e-7, 1e-8)
+#: scipy with the RHS as Python source is slow (seconds a run): one tolerance only.
+WP_PYTHON_RTOL = 1e-6
+
+
+def _best_of(fn, repeats=3):
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, result
+
+
+def _numbalsoda():
+    """numbalsoda's (lsoda, dop853, the address of a cfunc RHS factory), or None where it is missing."""
+    try:
+        import numbalsoda
+        from numba import carray, cfunc
+    except ImportError:
+        return None
+    from .model.params import N_PARAMS
+
+    @cfunc(numbalsoda.lsoda_sig)
+    def rhs_c(t, u, du, q):
+        rhs(t, carray(u, (N_STATE,)), carray(q, (N_PARAMS,)), carray(du, (N_STATE,)))
+
+    return numbalsoda.lsoda, numbalsoda.dop853, rhs_c.address
+
+
+def _engine_final(p, t_end, rtol, integrator):
+    s = settings_vector(resolve_settings({"rtol": rtol, "atol_pos": rtol * 1e-3, "atol_vel": rtol * 1e-3,
+                                          "t_end_s": t_end, "integrator": integrator}))
+    out = np.zeros(N_METRICS)
+    rec_t, rec_y = np.zeros(2), np.zeros((2, N_STATE))
+
+    def run():
+        run_case(p, s, out, t_end, rec_t, rec_y)
+        return rec_y[1, :2].copy()
+
+    return _best_of(run)
+
+
+def _scipy_final(p, t_end, method, rtol, python):
+    from scipy.integrate import solve_ivp
+
+    from .model.rhs import JACOBIAN_WORK_SHAPE, jacobian
+
+    y0 = np.zeros(N_STATE)
+    initial_state(p, y0)
+    fun = python_rhs() if python else rhs
+    d = np.empty(N_STATE)
+    jm = np.empty((N_STATE, N_STATE))
+    work = np.empty(JACOBIAN_WORK_SHAPE)
+
+    def f(t, y):
+        fun(t, y, p, d)
+        return d.copy()
+
+    def jac(t, y):
+        jacobian(t, y, p, jm, work)
+        return jm.copy()
+
+    atol = np.full(N_STATE, rtol * 1e-3)
+    atol[2] = 1e30  # theta out of the norm, as in the engine
+    extra = {"jac": jac} if method in ("Radau", "LSODA") and not python else {}
+    repeats = 1 if python else 3
+    return _best_of(lambda: solve_ivp(f, (0.0, t_end), y0, method=method, rtol=rtol, atol=atol, **extra).y[:2, -1],
+                    repeats)
+
+
+def work_precision() -> None:
+    """Error at t_end against time, rtol 1e-5 to 1e-8 (atol = rtol 1e-3), side by side in one run."""
+    print("\n== work-precision: constant speed 2.29 Hz, gap 0.9 mm, consistent friction, v_eps 1e-3 m/s ==")
+    print("error: largest |x|, |y| error at t_end against DOP853 at rtol 1e-12; atol = rtol * 1e-3; best of 3")
+    print("(scipy with the Python RHS: one run at rtol 1e-6).  scipy Radau/LSODA get the engine's analytic Jacobian.")
+    peer = _numbalsoda()
+    if peer is None:
+        print("numbalsoda is not installed (an sdist that needs gfortran: apt-get install gfortran; "
+              "pip install numbalsoda): its rows are skipped.")
+    for label, (given, t_end) in WP_CASES.items():
+        p = param_vector(resolve_params(given))
+        y0 = np.zeros(N_STATE)
+        initial_state(p, y0)
+        t_eval = np.array([0.0, t_end])
+        if peer is not None:
+            lsoda, dop853, address = peer
+            ref = dop853(address, y0, t_eval, data=p, rtol=1e-12, atol=1e-15, mxstep=10**9)[0][-1, :2]
+        else:
+            ref = _scipy_final(p, t_end, "DOP853", 1e-12, False)[1]
+        rows = []  # (solver, rtol, seconds, error)
+        for integrator in ("rkf45", "auto", "rodas4"):
+            for rtol in WP_RTOLS:
+                seconds, y = _engine_final(p, t_end, rtol, integrator)
+                rows.append((f"engine {integrator}", rtol, seconds, y))
+        if peer is not None:
+            for name, method in (("numbalsoda LSODA", lsoda), ("numbalsoda DOP853", dop853)):
+                for rtol in WP_RTOLS:
+                    # mxstep high: numbalsoda's default gives up silently after 10,000 steps.
+                    seconds, sol = _best_of(lambda: method(address, y0, t_eval, data=p, rtol=rtol, atol=rtol * 1e-3,
+                                                           mxstep=10**9))
+                    rows.append((name, rtol, seconds, sol[0][-1, :2]))
+        for method in ("RK45", "DOP853", "LSODA", "Radau"):
+            for rtol in WP_RTOLS:
+                seconds, y = _scipy_final(p, t_end, method, rtol, False)
+                rows.append((f"scipy {method} jit", rtol, seconds, y))
+            seconds, y = _scipy_final(p, t_end, method, WP_PYTHON_RTOL, True)
+            rows.append((f"scipy {method} py", WP_PYTHON_RTOL, seconds, y))
+        print(f"\n{label}")
+        print(f"{'solver':<22}{'rtol':>8}{'ms':>11}{'error m':>10}")
+        table = [(name, rtol, seconds, float(np.max(np.abs(y - ref)))) for name, rtol, seconds, y in rows]
+        for name, rtol, seconds, err in table:
+            print(f"{name:<22}{rtol:>8.0e}{seconds * 1e3:>11.2f}{err:>10.1e}")
+        for engine in ("engine rkf45", "engine auto", "engine rodas4"):
+            print(equal_accuracy_summary(table, engine))
+
+
+def equal_accuracy_summary(table, engine) -> str:
+    """For each peer, its time over the engine's at equal accuracy: for each of the peer's runs, the
+    engine's fastest run at least as accurate; the figure is the least of those ratios (the peer's best
+    showing), or n/a where the engine never reached the peer's accuracy."""
+    mine = [(seconds, err) for name, _, seconds, err in table if name == engine]
+    parts = []
+    for peer in dict.fromkeys(name for name, *_ in table if not name.startswith("engine")):
+        ratios = []
+        for _, _, seconds, err in (row for row in table if row[0] == peer):
+            match = [t for t, e in mine if e <= err]
+            if match:
+                ratios.append(seconds / min(match))
+        parts.append(f"{peer} {min(ratios):.2f}x" if ratios else f"{peer} n/a")
+    return f"{engine}, peer time / engine time at equal accuracy (least over the peer's runs): " + ", ".join(parts)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python -m engine.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--no-sweep", action="store_true", help="measure the simulation core only")
+    parser.add_argument("--no-work-precision", action="store_true", help="skip the work-precision table")
+    parser.add_argument("--work-precision-only", action="store_true", help="print the work-precision table only")
     args = parser.parse_args(argv)
+    if args.work_precision_only:
+        work_precision()
+        return
     bench_core()
+    if not args.no_work_precision:
+        work_precision()
     if not args.no_sweep:
         from .sweep.bench import bench_boundary, bench_sweep
 

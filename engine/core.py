@@ -89,6 +89,14 @@ _RODAS4_EXPONENT = -1.0 / (rodas4.ERROR_ESTIMATOR_ORDER + 1)
 STIFF_STEPS = 15
 CALM_STEPS = 6
 STIFF_HLAMBDA = 1.0
+#: A Rodas4 step attempt costs about this many RKF45 attempts (the Jacobian, the LU and six solves on
+#: top of six RHS calls; 0.69 against 0.31 us measured in rolling contact, ``make bench``).  After
+#: ``PROBE_STEPS`` Rodas4 steps, ``auto`` goes back to RKF45 unless Rodas4's steps are this much
+#: longer than RKF45's were before the switch (LSODA's rule, in the cost of these two methods), and
+#: then waits twice as many stiff-looking steps before it tries again (reset by a switch that pays).
+COST_RATIO = 2.2
+PROBE_STEPS = 20
+MAX_STIFF_STEPS = 15 * 64
 
 
 
@@ -209,6 +217,10 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     n_switches = 0
     stiff_count = 0  # auto: stiff-looking steps, in the method's own test (see STIFF_STEPS)
     calm_count = 0
+    stiff_needed = STIFF_STEPS
+    rk_h_mean = 0.0  # running means of the accepted step lengths of RKF45, and of Rodas4 since the switch
+    ros_h_mean = 0.0
+    ros_steps = 0
     new_state = True  # the Jacobian at y is not evaluated yet
     status = OK
     rejected = False
@@ -277,24 +289,36 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         if auto:
             switch = False
             if implicit:
+                ros_steps += 1
+                ros_h_mean += (h_step - ros_h_mean) / min(ros_steps, PROBE_STEPS)
                 if h * spectral_radius_estimate(jm, power_v, power_jv, n) < STIFF_HLAMBDA:
                     calm_count += 1
                     switch = calm_count >= CALM_STEPS
                 else:
                     calm_count = 0
-            elif stiffness_product(h_step, y, y_new, k1, k2, k3, k4, k5, f_new) > STIFF_HLAMBDA:
-                calm_count = 0
-                stiff_count += 1
-                switch = stiff_count >= STIFF_STEPS
+                if ros_steps == PROBE_STEPS:
+                    if ros_h_mean < COST_RATIO * rk_h_mean:
+                        switch = True  # stiff, but Rodas4 does not pay here
+                        stiff_needed = min(2 * stiff_needed, MAX_STIFF_STEPS)
+                    else:
+                        stiff_needed = STIFF_STEPS
             else:
-                calm_count += 1
-                if calm_count >= CALM_STEPS:
-                    stiff_count = 0
+                rk_h_mean = h_step if rk_h_mean == 0.0 else rk_h_mean + 0.1 * (h_step - rk_h_mean)
+                if stiffness_product(h_step, y, y_new, k1, k2, k3, k4, k5, f_new) > STIFF_HLAMBDA:
+                    calm_count = 0
+                    stiff_count += 1
+                    switch = stiff_count >= stiff_needed
+                else:
+                    calm_count += 1
+                    if calm_count >= CALM_STEPS:
+                        stiff_count = 0
             if switch:
                 implicit = not implicit
                 n_switches += 1
                 stiff_count = 0
                 calm_count = 0
+                ros_steps = 0
+                ros_h_mean = 0.0
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
