@@ -10,6 +10,7 @@ from engine.cases import param_vector, resolve_params, resolve_settings, setting
 from engine.core import run_case
 from engine.integrator import rodas4
 from engine.integrator.rkf45 import STABILITY_BOUNDARY
+from engine.integrator.settings import INTEGRATORS, SETTING_NAMES
 from engine.metrics.online import METRIC_NAMES, N_METRICS
 from engine.model.contact import contact_forces
 from engine.model.params import N_STATE
@@ -221,3 +222,34 @@ def test_integrator_setting_takes_names_and_refuses_others():
 def test_stability_boundary_of_rkf45():
     # The 5th-order propagated Fehlberg pair leaves its stability region at h lambda = -3.68.
     assert 3.6 < STABILITY_BOUNDARY < 3.75
+
+
+def _smoke_labels(integrator):
+    from engine.core import run_block
+    from engine.io.config import load_config
+    from engine.metrics.classify import classify
+    from engine.sweep.grid import Plan
+
+    plan = Plan(load_config("sweeps/smoke.toml"))
+    regimes, columns = [], []
+    for block in plan.blocks:
+        P, _ = plan.block_cases(block)
+        s = plan.settings[block.grid].copy()
+        s[SETTING_NAMES.index("integrator")] = INTEGRATORS[integrator]
+        out = np.zeros((len(P), N_METRICS))
+        status = np.zeros(len(P), dtype=np.int64)
+        run_block(P, s, out, status, np.zeros(len(P)))
+        regimes += list(classify(P, out, status)["regime"])
+        columns.append(out[:, [METRIC_NAMES.index(c) for c in ("win_amp_mean_m", "amp_max_m", "peak_amp_m",
+                                                                 "implicit_steps")]])
+    return regimes, np.vstack(columns)
+
+
+def test_auto_gives_the_smoke_maps_regimes_and_columns():
+    """auto against rkf45 on every smoke-map case: the same regimes, window columns within 1 %
+    (docs/convergence.md: the columns' own convergence under rtol and v_eps is about that)."""
+    regimes_rk, cols_rk = _smoke_labels("rkf45")
+    regimes_auto, cols_auto = _smoke_labels("auto")
+    assert cols_rk[:, 3].sum() == 0 and cols_auto[:, 3].sum() > 100  # auto did use Rodas4
+    assert regimes_auto == regimes_rk
+    assert np.allclose(cols_auto[:, :3], cols_rk[:, :3], rtol=1e-2, atol=1e-7, equal_nan=True)  # NaN: a window never opened
