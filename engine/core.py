@@ -15,13 +15,13 @@ import numpy as np
 from ._jit import hot, jit
 from .integrator import rodas4
 from .integrator.rkf45 import (
+    ERROR_EXPONENT,
     MIN_FACTOR,
     bind_rhs,
     controller_factor,
     error_norm,
     min_step,
     stage_arrays,
-    step_factor,
 )
 from .integrator.rodas4 import bind_rosenbrock, spectral_radius_estimate
 from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
@@ -259,7 +259,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         else:
             rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
             n_rhs += 5
-            exponent = 0.0
+            exponent = ERROR_EXPONENT
         norm = error_norm(y, y_new, y_err, rtol, atol)
         if not math.isfinite(norm):
             n_rej += 1
@@ -271,7 +271,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             n_rej += 1
             rejected = True
             last_nonfinite = False
-            h *= controller_factor(norm, True, exponent) if implicit else step_factor(norm, True)
+            h *= controller_factor(norm, True, exponent)
             continue
         t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
         rhs(t_new, y_new, p, f_new)
@@ -282,7 +282,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             _hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
             n_rec += 1
         h_step = t_new - t
-        h *= controller_factor(norm, rejected, exponent) if implicit else step_factor(norm, rejected)
+        h *= controller_factor(norm, rejected, exponent)
         if implicit:
             n_implicit += 1
             implicit_time += h_step

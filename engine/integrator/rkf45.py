@@ -53,7 +53,8 @@ ERROR_ESTIMATOR_ORDER = 4
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
-_ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+#: The step controller's exponent -1/(q + 1) for RKF45's 4th-order error estimate.
+ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
 
 # Scalars for the unrolled kernel, taken from the arrays above so the two cannot drift.
 _C2, _C3, _C4, _C5, _C6 = (float(c) for c in C[1:])
@@ -153,7 +154,7 @@ def controller_factor(norm, rejected_before, exponent):
 @hot
 def step_factor(norm, rejected_before):
     """RKF45's step factor: ``controller_factor`` with its 4th-order error estimate."""
-    return controller_factor(norm, rejected_before, _ERROR_EXPONENT)
+    return controller_factor(norm, rejected_before, ERROR_EXPONENT)
 
 
 def _stability_boundary() -> float:
