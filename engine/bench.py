@@ -202,12 +202,20 @@ def compile_times() -> None:
     print(f"fresh process, import + one short case: cold compile {cold:.1f} s, warm start {warm:.2f} s")
 
 
-#: The issue-10 cases: constant speed 2.29 Hz, gap 0.9 mm, consistent friction at v_eps 1e-3 m/s.
+#: The issue-10 cases: constant speed 2.29 Hz, gap 0.9 mm, consistent friction at v_eps 1e-3 m/s, from
+#: rest; and sustained rolling alone, started from the state the case has rolled into at 2 s (the
+#: impacting prelude to rolling is chaotic, so the error at the end of the whole case is erratic),
+#: at v_eps 1e-3 and at the maps' 1e-2 (the flagship's median backward-rolling cell).  Name ->
+#: (parameters, t_end, the time of the start state or 0 for rest).
 WP_CASES = {
-    "impacting, mu 0.01, 1 s": ({"mu": 0.01, "v_eps_m_s": 1e-3}, 1.0),
-    "rolling, mu 0.3, 2 s": ({"mu": 0.3, "v_eps_m_s": 1e-3}, 2.0),
+    "impacting, mu 0.01, 1 s": ({"mu": 0.01, "v_eps_m_s": 1e-3}, 1.0, 0.0),
+    "rolling, mu 0.3, 2 s": ({"mu": 0.3, "v_eps_m_s": 1e-3}, 2.0, 0.0),
+    "sustained rolling, mu 0.3, v_eps 1e-3, 0.5 s from the state at 2 s": ({"mu": 0.3, "v_eps_m_s": 1e-3}, 0.5, 2.0),
+    "sustained rolling, mu 0.175, gap 0.5 mm, 4.44 Hz, v_eps 1e-2, 0.5 s from the state at 2 s": (
+        {"mu": 0.175, "gap_mm": 0.5, "speed_hz": 4.441286}, 0.5, 2.0),
 }
 WP_RTOLS = (1e-5, 1e-6, 1e-7, 1e-8)
+WP_ENGINE = ("rkf45", "dop853", "auto", "rodas4")
 #: scipy with the RHS as Python source is slow (seconds a run): one tolerance only.
 WP_PYTHON_RTOL = 1e-6
 
@@ -235,6 +243,17 @@ def _numbalsoda():
         rhs(t, carray(u, (N_STATE,)), carray(q, (N_PARAMS,)), carray(du, (N_STATE,)))
 
     return numbalsoda.lsoda, numbalsoda.dop853, rhs_c.address
+
+
+def _started_at(given, t_start):
+    """``given`` with the initial state set to the state the case reaches at ``t_start`` (default settings)."""
+    p = param_vector(resolve_params(given))
+    s = settings_vector(resolve_settings({"t_end_s": t_start}))
+    rec_t, rec_y = np.zeros(2), np.zeros((2, N_STATE))
+    run_case(p, s, np.zeros(N_METRICS), t_start, rec_t, rec_y)
+    y = rec_y[1]
+    return {**given, "x0_m": y[0], "y0_m": y[1], "theta0_rad": y[2], "phi0_rad": y[3], "vx0_m_s": y[4],
+            "vy0_m_s": y[5], "phidot0_rad_s": y[7]}
 
 
 def _engine_final(p, t_end, rtol, integrator):
@@ -280,15 +299,15 @@ def _scipy_final(p, t_end, method, rtol, python):
 
 def work_precision() -> None:
     """Error at t_end against time, rtol 1e-5 to 1e-8 (atol = rtol 1e-3), side by side in one run."""
-    print("\n== work-precision: constant speed 2.29 Hz, gap 0.9 mm, consistent friction, v_eps 1e-3 m/s ==")
+    print("\n== work-precision: constant speed, gap 0.9 mm unless named, consistent friction ==")
     print("error: largest |x|, |y| error at t_end against DOP853 at rtol 1e-12; atol = rtol * 1e-3; best of 3")
     print("(scipy with the Python RHS: one run at rtol 1e-6).  scipy Radau/LSODA get the engine's analytic Jacobian.")
     peer = _numbalsoda()
     if peer is None:
         print("numbalsoda is not installed (an sdist that needs gfortran: apt-get install gfortran; "
               "pip install numbalsoda): its rows are skipped.")
-    for label, (given, t_end) in WP_CASES.items():
-        p = param_vector(resolve_params(given))
+    for label, (given, t_end, t_start) in WP_CASES.items():
+        p = param_vector(resolve_params(_started_at(given, t_start) if t_start > 0 else given))
         y0 = np.zeros(N_STATE)
         initial_state(p, y0)
         t_eval = np.array([0.0, t_end])
@@ -298,7 +317,7 @@ def work_precision() -> None:
         else:
             ref = _scipy_final(p, t_end, "DOP853", 1e-12, False)[1]
         rows = []  # (solver, rtol, seconds, error)
-        for integrator in ("rkf45", "auto", "rodas4"):
+        for integrator in WP_ENGINE:
             for rtol in WP_RTOLS:
                 seconds, y = _engine_final(p, t_end, rtol, integrator)
                 rows.append((f"engine {integrator}", rtol, seconds, y))
@@ -320,8 +339,8 @@ def work_precision() -> None:
         table = [(name, rtol, seconds, float(np.max(np.abs(y - ref)))) for name, rtol, seconds, y in rows]
         for name, rtol, seconds, err in table:
             print(f"{name:<22}{rtol:>8.0e}{seconds * 1e3:>11.2f}{err:>10.1e}")
-        for engine in ("engine rkf45", "engine auto", "engine rodas4"):
-            print(equal_accuracy_summary(table, engine))
+        for integrator in WP_ENGINE:
+            print(equal_accuracy_summary(table, f"engine {integrator}"))
 
 
 def equal_accuracy_summary(table, engine) -> str:

@@ -1,4 +1,4 @@
-"""The case loop: the rotor's RHS, the RKF45 step and the online metrics, in one jitted kernel.
+"""The case loop: the rotor's RHS, the integrator's step and the online metrics, in one jitted kernel.
 
 ``run_case`` integrates one parameter vector and fills a metrics vector; ``run_block``
 does the same for a ``(n_cases, N_PARAMS)`` block in one compiled loop, which is what a
@@ -13,7 +13,8 @@ import numba
 import numpy as np
 
 from ._jit import hot, jit
-from .integrator import rodas4
+from .integrator import dop853, rodas4
+from .integrator.dop853 import bind_dop853
 from .integrator.rkf45 import (
     ERROR_EXPONENT,
     MIN_FACTOR,
@@ -37,7 +38,7 @@ from .integrator.settings import (
     S_RTOL,
     S_T_END_S,
 )
-from .integrator.settings import INTEGRATOR_AUTO, INTEGRATOR_RODAS4
+from .integrator.settings import INTEGRATOR_AUTO, INTEGRATOR_DOP853, INTEGRATOR_RODAS4
 from .metrics.online import (
     M_IMPLICIT_STEPS,
     M_IMPLICIT_TIME_S,
@@ -72,29 +73,31 @@ from .model.rhs import JACOBIAN_WORK_SHAPE, drive_torque_from_contact, jacobian,
 
 _rotor = bind_rhs(rhs, "rotor", N_STATE)
 rkf45_step = _rotor.rkf45_step
-stiffness_product = _rotor.stiffness_product
 initial_step = _rotor.initial_step
 _rotor_implicit = bind_rosenbrock(rhs, jacobian, "rotor", N_STATE)
 rodas4_step = _rotor_implicit.rodas4_step
+_rotor_dop853 = bind_dop853(rhs, "rotor", N_STATE)
+dop853_step = _rotor_dop853.dop853_step
+dop853_stiffness_product = _rotor_dop853.stiffness_product
 
 _RODAS4_EXPONENT = -1.0 / (rodas4.ERROR_ESTIMATOR_ORDER + 1)
-#: ``auto`` switches to Rodas4 after ``STIFF_STEPS`` stiff-looking RKF45 steps without
-#: ``CALM_STEPS`` calm ones in between, and back once ``CALM_STEPS`` Rodas4 steps in a row would
-#: look calm to RKF45.  A step looks stiff when it spans more than ``STIFF_HLAMBDA`` time constants
-#: of the fastest mode it excites (h |lambda| from ``stiffness_product``; for Rodas4, from |lambda|max
-#: of its Jacobian).  Hairer's DOPRI5 test puts the mark at 98 % of the stability boundary (3.68
-#: here), but in sustained rolling RKF45's error control holds h |lambda| between 1.3 and 2.5 (5th
-#: and 95th percentiles) while Rodas4 takes steps 2.6x longer and 70x more accurate: the explicit
-#: step is held by the stiff mode well inside the boundary.  Counts: DOPRI5's, 15 and 6.
+#: ``auto`` runs DOP853 and switches to Rodas4 after ``STIFF_STEPS`` stiff-looking DOP853 steps
+#: without ``CALM_STEPS`` calm ones in between, and back once ``CALM_STEPS`` Rodas4 steps in a row
+#: would look calm to DOP853.  A step looks stiff when h |lambda| of the fastest mode it excites
+#: (``dop853.stiffness_product``; for Rodas4, |lambda|max of its Jacobian) passes ``STIFF_HLAMBDA``,
+#: the mark of Hairer's ``dop853.f`` (95 % of DOP853's real stability boundary, 6.39).  Its counts,
+#: 15 and 6, are Hairer's too.  Measured at 1.0 and 3.0 instead, auto switched hundreds of times in
+#: sustained rolling at v_eps 1e-2, where DOP853's step is held by accuracy, and was slower for it.
 STIFF_STEPS = 15
 CALM_STEPS = 6
-STIFF_HLAMBDA = 1.0
-#: A Rodas4 step attempt costs about this many RKF45 attempts (the Jacobian, the LU and six solves on
-#: top of six RHS calls; 0.69 against 0.31 us measured in rolling contact, ``make bench``).  After
-#: ``PROBE_STEPS`` Rodas4 steps, ``auto`` goes back to RKF45 unless Rodas4's steps are this much
-#: longer than RKF45's were before the switch (LSODA's rule, in the cost of these two methods), and
-#: then waits twice as many stiff-looking steps before it tries again (reset by a switch that pays).
-COST_RATIO = 2.2
+STIFF_HLAMBDA = 6.1
+#: A Rodas4 step attempt costs about this many DOP853 attempts (the Jacobian, the LU and six solves on
+#: top of six RHS calls, against twelve RHS calls; 0.68 against 0.57 us per attempt measured in
+#: rolling contact at v_eps 1e-3).  After ``PROBE_STEPS`` Rodas4 steps, ``auto`` goes back to DOP853
+#: unless Rodas4's steps are this much longer than DOP853's were before the switch (LSODA's rule, in
+#: the cost of these two methods), and then waits twice as many stiff-looking steps before it tries
+#: again (reset by a switch that pays).
+COST_RATIO = 1.3
 PROBE_STEPS = 20
 MAX_STIFF_STEPS = 15 * 64
 
@@ -164,6 +167,8 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     y_err = np.empty(n)
     f_new = np.empty(n)
     k1, k2, k3, k4, k5, k6 = stage_arrays(n)
+    K = np.empty((dop853.N_STAGES, n))  # DOP853's stages
+    err3 = np.empty(n)
     # Rodas4's scratch: the Jacobian, the reduced LU, the six stages, the power-iteration vector.
     jm = np.empty((n, n))
     jwork = np.empty(JACOBIAN_WORK_SHAPE)
@@ -188,6 +193,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     fifth = s[S_FIFTH_ORDER] != 0.0
     auto = s[S_INTEGRATOR] == INTEGRATOR_AUTO
     implicit = s[S_INTEGRATOR] == INTEGRATOR_RODAS4
+    eighth = auto or s[S_INTEGRATOR] == INTEGRATOR_DOP853  # the explicit method is DOP853, not RKF45
     ring = p[P_RING] != 0.0
     gap = p[P_GAP_M]
     r_diverge = p[P_DIVERGE_RADIUS_M]
@@ -218,7 +224,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     stiff_count = 0  # auto: stiff-looking steps, in the method's own test (see STIFF_STEPS)
     calm_count = 0
     stiff_needed = STIFF_STEPS
-    rk_h_mean = 0.0  # running means of the accepted step lengths of RKF45, and of Rodas4 since the switch
+    rk_h_mean = 0.0  # running means of the accepted step lengths of DOP853, and of Rodas4 since the switch
     ros_h_mean = 0.0
     ros_steps = 0
     new_state = True  # the Jacobian at y is not evaluated yet
@@ -256,11 +262,20 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
                 h *= MIN_FACTOR
                 continue
             n_rhs += n_stage_rhs
+        elif eighth:
+            for i in range(n):
+                K[0, i] = k1[i]
+            dop853_step(t, y, h, p, K, y_stage, y_new, y_err, err3)
+            n_rhs += dop853.N_STAGES - 1
+            exponent = dop853.ERROR_EXPONENT
         else:
             rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
             n_rhs += 5
             exponent = ERROR_EXPONENT
-        norm = error_norm(y, y_new, y_err, rtol, atol)
+        if eighth and not implicit:
+            norm = dop853.error_norm(y, y_new, y_err, err3, h, rtol, atol)
+        else:
+            norm = error_norm(y, y_new, y_err, rtol, atol)
         if not math.isfinite(norm):
             n_rej += 1
             rejected = True
@@ -304,7 +319,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
                         stiff_needed = STIFF_STEPS
             else:
                 rk_h_mean = h_step if rk_h_mean == 0.0 else rk_h_mean + 0.1 * (h_step - rk_h_mean)
-                if stiffness_product(h_step, y, y_new, k1, k2, k3, k4, k5, f_new) > STIFF_HLAMBDA:
+                if dop853_stiffness_product(h_step, y_stage, y_new, K, f_new) > STIFF_HLAMBDA:
                     calm_count = 0
                     stiff_count += 1
                     switch = stiff_count >= stiff_needed

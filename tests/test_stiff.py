@@ -199,15 +199,18 @@ def test_rolling_takes_fewer_steps_with_rodas4_at_no_less_accuracy():
     assert np.abs(y_ro[:2] - ref[:2]).max() <= np.abs(y_rk[:2] - ref[:2]).max()
 
 
-@pytest.mark.parametrize("integrator", ["rodas4", "auto"])
+@pytest.mark.parametrize("integrator", ["rodas4", "auto", "dop853"])
 def test_impacts_stay_resolved(integrator):
-    """The touch-down guard works in both methods: the impact count matches a tight reference."""
+    """The touch-down guard works in every method: the impact count matches a tight reference."""
     _, ref, _ = _run(IMPACTING, 1.0, "rkf45", rtol=1e-10)
     status, m, _ = _run(IMPACTING, 1.0, integrator)
     assert status == 0
     assert m["n_impacts"] == ref["n_impacts"] > 3
-    # pen_max_m is the largest penetration at a step's end, so it moves with where the steps fall.
-    assert m["pen_max_m"] == pytest.approx(ref["pen_max_m"], rel=1e-2)
+    # pen_max_m is the largest penetration at a step's end, so it moves with where the steps fall:
+    # DOP853 (auto's explicit half) takes steps in contact several times longer than RKF45's at the
+    # same rtol, and its step ends miss the peak by up to 2 % here (measured 1.9 %); Rodas4 within 1 %.
+    tolerance = 1e-2 if integrator == "rodas4" else 3e-2
+    assert m["pen_max_m"] == pytest.approx(ref["pen_max_m"], rel=tolerance)
 
 
 def test_integrator_setting_takes_names_and_refuses_others():
@@ -224,7 +227,7 @@ def test_stability_boundary_of_rkf45():
     assert 3.6 < STABILITY_BOUNDARY < 3.75
 
 
-def _smoke_labels(integrator):
+def _smoke_labels(integrator, rtol=None):
     from engine.core import run_block
     from engine.io.config import load_config
     from engine.metrics.classify import classify
@@ -236,20 +239,31 @@ def _smoke_labels(integrator):
         P, _ = plan.block_cases(block)
         s = plan.settings[block.grid].copy()
         s[SETTING_NAMES.index("integrator")] = INTEGRATORS[integrator]
+        if rtol is not None:
+            for name, value in (("rtol", rtol), ("atol_pos", rtol * 1e-3), ("atol_vel", rtol)):
+                s[SETTING_NAMES.index(name)] = value
         out = np.zeros((len(P), N_METRICS))
         status = np.zeros(len(P), dtype=np.int64)
         run_block(P, s, out, status, np.zeros(len(P)))
         regimes += list(classify(P, out, status)["regime"])
         columns.append(out[:, [METRIC_NAMES.index(c) for c in ("win_amp_mean_m", "amp_max_m", "peak_amp_m",
-                                                                 "implicit_steps")]])
+                                                                 "n_accepted")]])
     return regimes, np.vstack(columns)
 
 
 def test_auto_gives_the_smoke_maps_regimes_and_columns():
-    """auto against rkf45 on every smoke-map case: the same regimes, window columns within 1 %
-    (docs/convergence.md: the columns' own convergence under rtol and v_eps is about that)."""
+    """auto against rkf45 on every smoke-map case, both at the default tolerances, and rkf45 at rtol
+    1e-9 as the reference: the same regimes, and auto's window columns no farther from the reference
+    than rkf45's own, or within 1.5 % of it.  rkf45 itself is 15 % off in one impacting cell (chaos
+    parts the trajectories at any tolerance; docs/convergence.md), and auto's step ends, fewer and
+    longer (DOP853), sample the peaks up to 0.7 % low (measured; the 1.5 %).  At the smoke map's v_eps
+    (1e-2) no phase is stiff to DOP853: auto runs it throughout, in fewer steps."""
     regimes_rk, cols_rk = _smoke_labels("rkf45")
+    regimes_ref, cols_ref = _smoke_labels("rkf45", rtol=1e-9)
     regimes_auto, cols_auto = _smoke_labels("auto")
-    assert cols_rk[:, 3].sum() == 0 and cols_auto[:, 3].sum() > 100  # auto did use Rodas4
-    assert regimes_auto == regimes_rk
-    assert np.allclose(cols_auto[:, :3], cols_rk[:, :3], rtol=1e-2, atol=1e-7, equal_nan=True)  # NaN: a window never opened
+    assert cols_auto[:, 3].sum() < 0.6 * cols_rk[:, 3].sum()
+    assert regimes_auto == regimes_rk == regimes_ref
+    ref = cols_ref[:, :3]
+    allowed = np.maximum(np.abs(cols_rk[:, :3] - ref), 0.015 * np.abs(ref)) + 1e-9
+    off = np.abs(cols_auto[:, :3] - ref)
+    assert np.all((off <= allowed) | (np.isnan(ref) & np.isnan(cols_auto[:, :3])))  # NaN: no window opened

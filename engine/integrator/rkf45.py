@@ -157,17 +157,19 @@ def step_factor(norm, rejected_before):
     return controller_factor(norm, rejected_before, ERROR_EXPONENT)
 
 
-def _stability_boundary() -> float:
-    """Where the real axis leaves the stability region of the propagated (5th-order) solution:
-    |R(-x)| <= 1 for 0 <= x <= this, with R(z) = 1 + z b5^T (I - z A)^-1 1."""
-    a = np.zeros((N_STAGES, N_STAGES))
-    a[:, : N_STAGES - 1] = A
-    ones = np.ones(N_STAGES)
+def real_stability_boundary(a, b) -> float:
+    """Where the real axis leaves the stability region of the explicit method (a, b): |R(-x)| <= 1
+    for 0 <= x <= this, with R(z) = 1 + z b^T (I - z A)^-1 1 (``a``: the stages' rows, shape (s, s-1)
+    or (s, s)).  Bisection between 1 and 10, where |R| < 1 at 1 and > 1 at 10 (tested per method)."""
+    s = a.shape[0]
+    full = np.zeros((s, s))
+    full[:, : a.shape[1]] = a
+    ones = np.ones(s)
 
     def amplification(x):
-        return abs(1.0 - x * B5 @ np.linalg.solve(np.eye(N_STAGES) + x * a, ones))
+        return abs(1.0 - x * b @ np.linalg.solve(np.eye(s) + x * full, ones))
 
-    lo, hi = 1.0, 10.0  # |R| < 1 at 1, > 1 at 10, one crossing between (tested)
+    lo, hi = 1.0, 10.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if amplification(mid) <= 1.0 else (lo, mid)
@@ -175,27 +177,7 @@ def _stability_boundary() -> float:
 
 
 #: h |lambda| at the edge of RKF45's stability region on the negative real axis (about 3.68).
-STABILITY_BOUNDARY = _stability_boundary()
-
-
-def stiffness_product(h, y, y_new, k1, k2, k3, k4, k5, f_new):
-    """Hairer's stiffness test for an accepted step: h |f(y_new) - k5| / |y_new - y_5|.
-
-    Stage 5 and the new point both sit at t + h, so the ratio estimates the local Lipschitz
-    constant |lambda| of the mode the step excites (Hairer & Wanner I, section IV.2, as in
-    DOPRI5).  Near ``STABILITY_BOUNDARY`` the step is held by stability, not accuracy.
-    """
-    dk = 0.0
-    dy = 0.0
-    for i in range(N_STATE):
-        stage5 = y[i] + h * (_A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i])
-        a = f_new[i] - k5[i]
-        b = y_new[i] - stage5
-        dk += a * a
-        dy += b * b
-    if not dy > 0.0:
-        return 0.0
-    return h * math.sqrt(dk / dy)
+STABILITY_BOUNDARY = real_stability_boundary(A, B5)
 
 
 @hot
@@ -304,7 +286,7 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
     return y, n_acc, n_rej, n_fev
 
 
-_TEMPLATES = (rkf45_step, stiffness_product, initial_step, integrate_fixed, integrate_adaptive)
+_TEMPLATES = (rkf45_step, initial_step, integrate_fixed, integrate_adaptive)
 
 
 def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
@@ -322,13 +304,13 @@ def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
     Returns
     -------
     SimpleNamespace
-        ``rkf45_step``, ``stiffness_product``, ``initial_step``, ``integrate_fixed`` and ``integrate_adaptive``,
+        ``rkf45_step``, ``initial_step``, ``integrate_fixed`` and ``integrate_adaptive``,
         with the signatures of the templates, ``rhs`` bound.
     """
     bound = {"rhs": rhs, "N_STATE": int(n_state)}
     for template in _TEMPLATES:
         # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-        options = HOT_OPTIONS if template in (rkf45_step, stiffness_product) else {}
+        options = HOT_OPTIONS if template is rkf45_step else {}
         bound[template.__name__] = specialise(template, tag, bound, **options)
     del bound["rhs"], bound["N_STATE"]
     return SimpleNamespace(**bound)

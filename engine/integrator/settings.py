@@ -8,19 +8,21 @@ from __future__ import annotations
 from ..model.params import Field
 
 #: The integrators a run can use (the ``integrator`` setting), by name -> code.
-INTEGRATORS = {"rkf45": 0, "auto": 1, "rodas4": 2}
+INTEGRATORS = {"rkf45": 0, "auto": 1, "rodas4": 2, "dop853": 3}
 INTEGRATOR_RKF45 = INTEGRATORS["rkf45"]
 INTEGRATOR_AUTO = INTEGRATORS["auto"]
 INTEGRATOR_RODAS4 = INTEGRATORS["rodas4"]
+INTEGRATOR_DOP853 = INTEGRATORS["dop853"]
 
 SETTINGS: tuple[Field, ...] = (
     Field(
         "integrator",
         float(INTEGRATOR_RKF45),
         "name",
-        "rkf45 (the paper's explicit method throughout), rodas4 (the L-stable Rosenbrock method "
-        "throughout) or auto (RKF45, switching to Rodas4 while a stiffness test says the explicit step "
-        "is held by stability, and back when it is not)",
+        "rkf45 (the paper's explicit method throughout), dop853 (Dormand-Prince's explicit 8th-order "
+        "method throughout), rodas4 (the L-stable Rosenbrock method throughout) or auto (DOP853, "
+        "switching to Rodas4 while a stiffness test says the explicit step is held by stability and "
+        "Rodas4's steps pay for their cost, and back when not)",
     ),
     Field("rtol", 1e-6, "-", "relative tolerance"),
     Field("atol_pos", 1e-9, "m, rad", "absolute tolerance on x, y and phi"),
