@@ -2,10 +2,15 @@
 
 ``out`` is a float64 vector of ``N_METRICS`` named results (``M_<NAME>``, names with unit
 suffixes, which become Parquet columns).  ``acc`` is a scratch vector of running sums
-(``A_<NAME>``).  Quantities are evaluated at the step's end point and weighted by the step
-length; while the disk approaches the ring the integrator limits the step (see
-``impact_step_fraction``), and in contact the error control keeps steps short, so this
-quadrature resolves every impact.
+(``A_<NAME>``).  The quadrature does not lean on short steps, so that an 8th-order step several
+times longer than RKF45's gives the same columns: time integrals are trapezoidal over each step
+(the values at its start are kept from the step before); a step that touches down or lifts off
+counts in contact for the part of it that the penetration, linear across the step, puts inside
+(F_n taken as 0 at the crossing), and the share of backward whirl likewise; and the largest
+radius (so the largest penetration) is found inside the step, on the cubic Hermite curve of the
+positions and velocities at its two ends, where the radial speed changes sign.  While the disk
+approaches the ring the integrator limits the step (see ``impact_step_fraction``), so no impact
+is stepped over.
 
 The analysis window is [window_start_fraction * t_end, t_end]; a step that straddles its
 start counts with the part inside.  Means "while in contact" are over the time with
@@ -28,7 +33,7 @@ from ..integrator.settings import (
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact import contact_forces
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
 
 TWO_PI = 2.0 * math.pi
@@ -103,7 +108,7 @@ _ACCUMULATORS = (
     "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
     "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low", "t_win", "win_speed", "stop_speed",
     "stop_t", "st_t0", "st_r_dt", "st_c_dt", "st_psi0", "st_theta0", "prev_r", "prev_c", "prev_w", "prev_t0",
-    "prev_ok", "agree_n", "agree_t", "settled_t",
+    "prev_ok", "agree_n", "agree_t", "settled_t", "prev_pen", "prev_fn", "prev_torque", "prev_slip",
 )
 N_ACC = len(_ACCUMULATORS)
 for _i, _a in enumerate(_ACCUMULATORS):
@@ -133,8 +138,12 @@ def metrics_init(acc, out, y, p, s):
     f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
         y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p
     )
-    acc[A_IN_CONTACT] = 1.0 if pen > 0.0 else 0.0
+    acc[A_IN_CONTACT] = 1.0 if pen > 0.0 and p[P_RING] != 0.0 else 0.0
     acc[A_FRICTION_POWER] = power
+    acc[A_PREV_PEN] = pen
+    acc[A_PREV_FN] = f_n if acc[A_IN_CONTACT] != 0.0 else 0.0
+    acc[A_PREV_TORQUE] = drive_torque_from_contact(y, p, q_theta, q_phi)
+    acc[A_PREV_SLIP] = _slip(v_s, y[6], p)
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
     r = math.hypot(y[0], y[1])
     out[M_AMP_MAX_M] = r
@@ -157,6 +166,58 @@ def metrics_init(acc, out, y, p, s):
 
 
 @hot
+def _slip(v_s, omega, p):
+    """|v_s| over the disk's surface speed R_d theta' (0 where the disk does not spin forward)."""
+    surface_speed = p[P_R_D_M] * omega
+    return abs(v_s) / surface_speed if surface_speed > 0.0 else 0.0
+
+
+@hot
+def _crossing_share(a0, a1):
+    """The part of a step on which a quantity, linear from a0 to a1, is > 0."""
+    if a0 > 0.0 and a1 > 0.0:
+        return 1.0
+    if a0 <= 0.0 and a1 <= 0.0:
+        return 0.0
+    return a1 / (a1 - a0) if a1 > 0.0 else a0 / (a0 - a1)
+
+
+@hot
+def _radius_peak(y0, y1, dt):
+    """The largest R = |(x, y)| on the step, and where (0..1): a local maximum inside the step, on the
+    cubic Hermite curves of x and y through their values and velocities at its ends, if the radial
+    speed falls from > 0 to < 0 across it; else the step's end.  Bisection on d(R^2)/ds."""
+    x0, yy0, vx0, vy0 = y0[0], y0[1], y0[4] * dt, y0[5] * dt
+    x1, yy1, vx1, vy1 = y1[0], y1[1], y1[4] * dt, y1[5] * dt
+    r1 = math.sqrt(x1 * x1 + yy1 * yy1)
+    if not (x0 * vx0 + yy0 * vy0 > 0.0 and x1 * vx1 + yy1 * vy1 < 0.0):
+        return r1, 1.0
+    lo, hi = 0.0, 1.0
+    px = py = 0.0
+    for _ in range(40):
+        u = 0.5 * (lo + hi)
+        u2 = u * u
+        u3 = u2 * u
+        h00 = 2.0 * u3 - 3.0 * u2 + 1.0
+        h10 = u3 - 2.0 * u2 + u
+        h01 = -2.0 * u3 + 3.0 * u2
+        h11 = u3 - u2
+        d00 = 6.0 * u2 - 6.0 * u
+        d10 = 3.0 * u2 - 4.0 * u + 1.0
+        d11 = 3.0 * u2 - 2.0 * u
+        px = h00 * x0 + h10 * vx0 + h01 * x1 + h11 * vx1
+        py = h00 * yy0 + h10 * vy0 + h01 * yy1 + h11 * vy1
+        dx = d00 * x0 + d10 * vx0 - d00 * x1 + d11 * vx1
+        dy = d00 * yy0 + d10 * vy0 - d00 * yy1 + d11 * vy1
+        if px * dx + py * dy > 0.0:
+            lo = u
+        else:
+            hi = u
+    r = math.sqrt(px * px + py * py)
+    return (r, 0.5 * (lo + hi)) if r > r1 else (r1, 1.0)
+
+
+@hot
 def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics; return True once the
     run is done before ``t_end_s`` (a run-up at its speed target, or a settled case's window full)."""
@@ -173,34 +234,42 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     vx = y1[4]
     vy = y1[5]
     omega = y1[6]
+    r0 = math.sqrt(x0 * x0 + yy0 * yy0)
     r = math.sqrt(x1 * x1 + yy1 * yy1)
     speed_hz = omega / TWO_PI
     f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
         x1, yy1, vx, vy, omega + y1[7], y1[7], p
     )
-    in_contact = pen > 0.0 and p[P_RING] != 0.0
+    ring = p[P_RING] != 0.0
+    in_contact = pen > 0.0 and ring
+    was_in_contact = acc[A_IN_CONTACT] != 0.0
+    contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
+    fn_end = f_n if in_contact else 0.0
+    fn_step = 0.5 * (acc[A_PREV_FN] + fn_end) * contact_share  # mean F_n over the step, F_n = 0 at a crossing
+    r_peak, at = _radius_peak(y0, y1, dt)
+    t_peak = t0 + at * dt
+    pen_peak = r_peak - p[P_GAP_M]
 
     acc[A_TIME] += dt
-    if r > out[M_AMP_MAX_M]:
-        out[M_AMP_MAX_M] = r
-        out[M_AMP_MAX_TIME_S] = t1
+    if r_peak > out[M_AMP_MAX_M]:
+        out[M_AMP_MAX_M] = r_peak
+        out[M_AMP_MAX_TIME_S] = t_peak
         out[M_AMP_MAX_SPEED_HZ] = speed_hz
     if acc[A_PEAK_FROZEN] == 0.0:
-        if r > out[M_PEAK_AMP_M]:
-            out[M_PEAK_AMP_M] = r
-            out[M_PEAK_TIME_S] = t1
+        if r_peak > out[M_PEAK_AMP_M]:
+            out[M_PEAK_AMP_M] = r_peak
+            out[M_PEAK_TIME_S] = t_peak
             out[M_PEAK_SPEED_HZ] = speed_hz
         elif omega > acc[A_OMEGA_C] and r < (1.0 - s[S_PEAK_DROP_FRACTION]) * out[M_PEAK_AMP_M]:
             acc[A_PEAK_FROZEN] = 1.0
 
-    onset = in_contact and acc[A_IN_CONTACT] == 0.0
-    if in_contact:
-        acc[A_CONTACT_TIME] += dt
-        acc[A_FN_DT] += f_n * dt
-        if f_n > out[M_FN_MAX_N]:
-            out[M_FN_MAX_N] = f_n
-        if pen > out[M_PEN_MAX_M]:
-            out[M_PEN_MAX_M] = pen
+    onset = in_contact and not was_in_contact
+    acc[A_CONTACT_TIME] += contact_share * dt
+    acc[A_FN_DT] += fn_step * dt
+    if in_contact and f_n > out[M_FN_MAX_N]:
+        out[M_FN_MAX_N] = f_n
+    if ring and pen_peak > out[M_PEN_MAX_M]:
+        out[M_PEN_MAX_M] = pen_peak
     if onset:
         out[M_N_IMPACTS] += 1.0
     acc[A_IN_CONTACT] = 1.0 if in_contact else 0.0
@@ -220,36 +289,45 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + power) * dt
     acc[A_FRICTION_POWER] = power
 
+    torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
+    slip = _slip(v_s, omega, p)
     if dt_win > 0.0:
         share = dt_win / dt
         if acc[A_WIN_STARTED] == 0.0:
             acc[A_WIN_STARTED] = 1.0
             acc[A_THETA_WIN] = y0[2] + (1.0 - share) * (y1[2] - y0[2])
         acc[A_WIN_TIME] += dt_win
-        acc[A_WIN_R_DT] += r * dt_win
-        acc[A_WIN_R2_DT] += r * r * dt_win
-        if r > out[M_WIN_AMP_MAX_M]:
+        acc[A_WIN_R_DT] += 0.5 * (r0 + r) * dt_win
+        acc[A_WIN_R2_DT] += 0.5 * (r0 * r0 + r * r) * dt_win
+        if t_peak >= acc[A_T_WIN] and r_peak > out[M_WIN_AMP_MAX_M]:
+            out[M_WIN_AMP_MAX_M] = r_peak
+        elif r > out[M_WIN_AMP_MAX_M]:
             out[M_WIN_AMP_MAX_M] = r
         acc[A_PSI_WIN] += share * d_psi
-        if x1 * vy - yy1 * vx < 0.0:
-            acc[A_BACKWARD_TIME] += dt_win
+        # psi' < 0 where x y' - y x' < 0, taken linear across the step.
+        acc[A_BACKWARD_TIME] += _crossing_share(yy0 * y0[4] - x0 * y0[5], yy1 * vx - x1 * vy) * dt_win
+        acc[A_WIN_CONTACT_TIME] += contact_share * dt_win
+        acc[A_WIN_FN_DT] += fn_step * dt_win
         if in_contact:
-            acc[A_WIN_CONTACT_TIME] += dt_win
-            acc[A_WIN_FN_DT] += f_n * dt_win
             if f_n > out[M_WIN_FN_MAX_N]:
                 out[M_WIN_FN_MAX_N] = f_n
-            if pen > out[M_WIN_PEN_MAX_M]:
-                out[M_WIN_PEN_MAX_M] = pen
-            surface_speed = p[P_R_D_M] * omega
-            if surface_speed > 0.0:
-                acc[A_SLIP_DT] += abs(v_s) / surface_speed * dt_win
-                acc[A_SLIP_TIME] += dt_win
+            if p[P_R_D_M] * omega > 0.0:
+                slip_start = acc[A_PREV_SLIP] if was_in_contact else slip
+                acc[A_SLIP_DT] += 0.5 * (slip_start + slip) * contact_share * dt_win
+                acc[A_SLIP_TIME] += contact_share * dt_win
+        if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
+            out[M_WIN_PEN_MAX_M] = pen_peak
+        elif in_contact and pen > out[M_WIN_PEN_MAX_M]:
+            out[M_WIN_PEN_MAX_M] = pen
         if onset:
             out[M_WIN_N_IMPACTS] += 1.0
-        torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
-        acc[A_TORQUE_DT] += torque * dt_win
+        acc[A_TORQUE_DT] += 0.5 * (acc[A_PREV_TORQUE] + torque) * dt_win
         if torque > out[M_TORQUE_MAX_NM]:
             out[M_TORQUE_MAX_NM] = torque
+    acc[A_PREV_PEN] = pen
+    acc[A_PREV_FN] = fn_end
+    acc[A_PREV_TORQUE] = torque
+    acc[A_PREV_SLIP] = slip
 
     if s[S_SETTLE_WINDOW_S] > 0.0:
         _settle_update(acc, t1, y1, r, in_contact, dt, s)
