@@ -12,9 +12,10 @@ import warnings
 import numba
 import numpy as np
 
-from ._jit import hot, jit
+from ._jit import jit
 from .integrator import dop853, rodas4
 from .integrator.dop853 import bind_dop853
+from .integrator.interpolate import hermite
 from .integrator.rkf45 import (
     ERROR_EXPONENT,
     MIN_FACTOR,
@@ -122,21 +123,6 @@ def initial_state(p, y):
         y[6] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 
-@hot
-def _hermite(t0, y0, f0, t1, y1, f1, t, out):
-    """Cubic Hermite interpolation on [t0, t1] from end values and derivatives."""
-    h = t1 - t0
-    u = (t - t0) / h
-    u2 = u * u
-    u3 = u2 * u
-    h00 = 2.0 * u3 - 3.0 * u2 + 1.0
-    h10 = u3 - 2.0 * u2 + u
-    h01 = -2.0 * u3 + 3.0 * u2
-    h11 = u3 - u2
-    for i in range(y0.shape[0]):
-        out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]
-
-
 @jit
 def run_case(p, s, out, rec_dt, rec_t, rec_y):
     """Integrate one case from t = 0 to t_end and fill its metrics.
@@ -166,6 +152,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     y_stage = np.empty(n)
     y_err = np.empty(n)
     f_new = np.empty(n)
+    y_mid = np.empty(n)  # the metrics' midpoint state
     k1, k2, k3, k4, k5, k6 = stage_arrays(n)
     K = np.empty((dop853.N_STAGES, n))  # DOP853's stages
     err3 = np.empty(n)
@@ -291,10 +278,10 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
         rhs(t_new, y_new, p, f_new)
         n_rhs += 1
-        done = metrics_update(acc, out, t, y, t_new, y_new, p, s)
+        done = metrics_update(acc, out, t, y, k1, t_new, y_new, f_new, y_mid, p, s)
         while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
             rec_t[n_rec] = n_rec * rec_dt
-            _hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
+            hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
             n_rec += 1
         h_step = t_new - t
         h *= controller_factor(norm, rejected, exponent)

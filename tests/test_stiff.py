@@ -206,11 +206,10 @@ def test_impacts_stay_resolved(integrator):
     status, m, _ = _run(IMPACTING, 1.0, integrator)
     assert status == 0
     assert m["n_impacts"] == ref["n_impacts"] > 3
-    # pen_max_m is the largest penetration at a step's end, so it moves with where the steps fall:
-    # DOP853 (auto's explicit half) takes steps in contact several times longer than RKF45's at the
-    # same rtol, and its step ends miss the peak by up to 2 % here (measured 1.9 %); Rodas4 within 1 %.
-    tolerance = 1e-2 if integrator == "rodas4" else 3e-2
-    assert m["pen_max_m"] == pytest.approx(ref["pen_max_m"], rel=tolerance)
+    # The largest penetration is found inside the step, on its Hermite curve (engine.metrics.online),
+    # so it holds however long the steps are (DOP853's in contact are several times RKF45's); 1 %:
+    # the impacts' speeds themselves move with the integration (measured 0.15 % for DOP853).
+    assert m["pen_max_m"] == pytest.approx(ref["pen_max_m"], rel=1e-2)
 
 
 def test_integrator_setting_takes_names_and_refuses_others():
@@ -225,6 +224,10 @@ def test_integrator_setting_takes_names_and_refuses_others():
 def test_stability_boundary_of_rkf45():
     # The 5th-order propagated Fehlberg pair leaves its stability region at h lambda = -3.68.
     assert 3.6 < STABILITY_BOUNDARY < 3.75
+
+
+SMOKE_COLUMNS = ("win_amp_mean_m", "amp_max_m", "peak_amp_m", "win_fn_mean_n", "win_contact_fraction",
+                 "torque_mean_nm", "win_pen_max_m")
 
 
 def _smoke_labels(integrator, rtol=None):
@@ -246,24 +249,30 @@ def _smoke_labels(integrator, rtol=None):
         status = np.zeros(len(P), dtype=np.int64)
         run_block(P, s, out, status, np.zeros(len(P)))
         regimes += list(classify(P, out, status)["regime"])
-        columns.append(out[:, [METRIC_NAMES.index(c) for c in ("win_amp_mean_m", "amp_max_m", "peak_amp_m",
-                                                                 "n_accepted")]])
+        columns.append(out[:, [METRIC_NAMES.index(c) for c in (*SMOKE_COLUMNS, "n_accepted")]])
     return regimes, np.vstack(columns)
 
 
 def test_auto_gives_the_smoke_maps_regimes_and_columns():
-    """auto against rkf45 on every smoke-map case, both at the default tolerances, and rkf45 at rtol
-    1e-9 as the reference: the same regimes, and auto's window columns no farther from the reference
-    than rkf45's own, or within 1.5 % of it.  rkf45 itself is 15 % off in one impacting cell (chaos
-    parts the trajectories at any tolerance; docs/convergence.md), and auto's step ends, fewer and
-    longer (DOP853), sample the peaks up to 0.7 % low (measured; the 1.5 %).  At the smoke map's v_eps
-    (1e-2) no phase is stiff to DOP853: auto runs it throughout, in fewer steps."""
+    """auto against rkf45 on every smoke-map case, both at the default tolerances, with rkf45 at rtol
+    1e-9 as the reference.  Every case: the same regime.  Cases that settle (rolling, no contact):
+    auto's window columns no farther from the reference than rkf45's own, or within 1.5 % of it
+    (measured: within 0.3 %; rkf45's own are up to 33 % off, in a near-zero torque).  Impacting cases
+    are chaotic: their trajectories part at any tolerance (docs/convergence.md), so there the test is
+    on the median deviation over cases and columns, below 1 % (measured: auto 0.1 %, rkf45 0.03 %).
+    At the smoke map's v_eps (1e-2) no phase is stiff to DOP853: auto runs it throughout, in fewer
+    steps."""
     regimes_rk, cols_rk = _smoke_labels("rkf45")
     regimes_ref, cols_ref = _smoke_labels("rkf45", rtol=1e-9)
     regimes_auto, cols_auto = _smoke_labels("auto")
-    assert cols_auto[:, 3].sum() < 0.6 * cols_rk[:, 3].sum()
+    k = len(SMOKE_COLUMNS)
+    assert cols_auto[:, k].sum() < 0.6 * cols_rk[:, k].sum()
     assert regimes_auto == regimes_rk == regimes_ref
-    ref = cols_ref[:, :3]
-    allowed = np.maximum(np.abs(cols_rk[:, :3] - ref), 0.015 * np.abs(ref)) + 1e-9
-    off = np.abs(cols_auto[:, :3] - ref)
-    assert np.all((off <= allowed) | (np.isnan(ref) & np.isnan(cols_auto[:, :3])))  # NaN: no window opened
+    ref, auto, rk = cols_ref[:, :k], cols_auto[:, :k], cols_rk[:, :k]
+    chaotic = np.array([r == "impacting" for r in regimes_ref])
+    assert 0 < chaotic.sum() < len(chaotic)
+    both_nan = np.isnan(ref) & np.isnan(auto)  # NaN: a window that never opened
+    allowed = np.maximum(np.abs(rk - ref), 0.015 * np.abs(ref)) + 1e-9
+    assert np.all(((np.abs(auto - ref) <= allowed) | both_nan)[~chaotic])
+    relative = np.abs(auto - ref) / np.maximum(np.abs(ref), 1e-12)
+    assert np.nanmedian(relative[chaotic]) < 0.01

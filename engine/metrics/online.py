@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from .._jit import hot, jit
+from ..integrator.interpolate import hermite
 from ..integrator.settings import (
     S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
@@ -33,7 +34,7 @@ from ..integrator.settings import (
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact import contact_forces
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_K_C, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
 
 TWO_PI = 2.0 * math.pi
@@ -42,6 +43,11 @@ TWO_PI = 2.0 * math.pi
 ONSET_FORWARD_TOLERANCE_RAD = 0.5 * math.pi
 #: Settled: this many consecutive pairs of settle windows agree (three windows in a row).
 SETTLE_PAIRS = 2
+#: A step in or next to contact longer than this fraction of the contact time pi sqrt(m1/K_c) is
+#: integrated by Simpson's rule with its Hermite midpoint; a shorter one by the trapezoid, whose error
+#: on an impact's half wave, (pi h / T)^2 / 12, is then below 3e-4 (RKF45's steps in rolling contact
+#: are about 0.005 T, DOP853's in an impact about 0.2 T).
+SIMPSON_STEP_FRACTION = 0.02
 
 METRICS = (
     ("t_final_s", "s", "time reached"),
@@ -109,6 +115,7 @@ _ACCUMULATORS = (
     "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low", "t_win", "win_speed", "stop_speed",
     "stop_t", "st_t0", "st_r_dt", "st_c_dt", "st_psi0", "st_theta0", "prev_r", "prev_c", "prev_w", "prev_t0",
     "prev_ok", "agree_n", "agree_t", "settled_t", "prev_pen", "prev_fn", "prev_torque", "prev_slip",
+    "simpson_dt",
 )
 N_ACC = len(_ACCUMULATORS)
 for _i, _a in enumerate(_ACCUMULATORS):
@@ -144,6 +151,7 @@ def metrics_init(acc, out, y, p, s):
     acc[A_PREV_FN] = f_n if acc[A_IN_CONTACT] != 0.0 else 0.0
     acc[A_PREV_TORQUE] = drive_torque_from_contact(y, p, q_theta, q_phi)
     acc[A_PREV_SLIP] = _slip(v_s, y[6], p)
+    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * math.pi * math.sqrt((p[P_M_D] + p[P_M_E]) / p[P_K_C])
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
     r = math.hypot(y[0], y[1])
     out[M_AMP_MAX_M] = r
@@ -218,9 +226,13 @@ def _radius_peak(y0, y1, dt):
 
 
 @hot
-def metrics_update(acc, out, t0, y0, t1, y1, p, s):
+def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics; return True once the
-    run is done before ``t_end_s`` (a run-up at its speed target, or a settled case's window full)."""
+    run is done before ``t_end_s`` (a run-up at its speed target, or a settled case's window full).
+
+    ``f0``, ``f1``: the derivatives at the step's ends; ``y_mid``: scratch for the state at its
+    middle, on their Hermite curve, where contact makes the quantities too curved for a trapezoid.
+    """
     dt = t1 - t0
     if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[6] >= acc[A_WIN_SPEED]:
         acc[A_T_WIN] = t1  # a run-up's window opens at its speed
@@ -245,7 +257,23 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     was_in_contact = acc[A_IN_CONTACT] != 0.0
     contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
     fn_end = f_n if in_contact else 0.0
-    fn_step = 0.5 * (acc[A_PREV_FN] + fn_end) * contact_share  # mean F_n over the step, F_n = 0 at a crossing
+    torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
+    slip = _slip(v_s, omega, p)
+    # Means over the step: trapezoids, but Simpson's rule with the midpoint on a long step in or next
+    # to contact, where F_n, the torque and the slip follow an impact's half wave (a few DOP853 steps).
+    if contact_share > 0.0 and dt > acc[A_SIMPSON_DT]:
+        hermite(t0, y0, f0, t1, y1, f1, 0.5 * (t0 + t1), y_mid)
+        fn_m, _, _, qt_m, qp_m, vs_m, pen_m, _ = contact_forces(
+            y_mid[0], y_mid[1], y_mid[4], y_mid[5], y_mid[6] + y_mid[7], y_mid[7], p
+        )
+        fn_mid = fn_m if pen_m > 0.0 else 0.0
+        fn_step = (acc[A_PREV_FN] + 4.0 * fn_mid + fn_end) / 6.0
+        torque_step = (acc[A_PREV_TORQUE] + 4.0 * drive_torque_from_contact(y_mid, p, qt_m, qp_m) + torque) / 6.0
+        slip_mid = _slip(vs_m, y_mid[6], p)
+    else:
+        fn_step = 0.5 * (acc[A_PREV_FN] + fn_end) * contact_share  # F_n = 0 at a crossing
+        torque_step = 0.5 * (acc[A_PREV_TORQUE] + torque)
+        slip_mid = 0.5 * ((acc[A_PREV_SLIP] if was_in_contact else slip) + slip)
     r_peak, at = _radius_peak(y0, y1, dt)
     t_peak = t0 + at * dt
     pen_peak = r_peak - p[P_GAP_M]
@@ -265,7 +293,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
 
     onset = in_contact and not was_in_contact
     acc[A_CONTACT_TIME] += contact_share * dt
-    acc[A_FN_DT] += fn_step * dt
+    acc[A_FN_DT] += fn_step * dt  # F_n = 0 out of contact: the step's mean over its whole length
     if in_contact and f_n > out[M_FN_MAX_N]:
         out[M_FN_MAX_N] = f_n
     if ring and pen_peak > out[M_PEN_MAX_M]:
@@ -289,8 +317,6 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
     out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + power) * dt
     acc[A_FRICTION_POWER] = power
 
-    torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
-    slip = _slip(v_s, omega, p)
     if dt_win > 0.0:
         share = dt_win / dt
         if acc[A_WIN_STARTED] == 0.0:
@@ -313,7 +339,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
                 out[M_WIN_FN_MAX_N] = f_n
             if p[P_R_D_M] * omega > 0.0:
                 slip_start = acc[A_PREV_SLIP] if was_in_contact else slip
-                acc[A_SLIP_DT] += 0.5 * (slip_start + slip) * contact_share * dt_win
+                acc[A_SLIP_DT] += (slip_start + 4.0 * slip_mid + slip) / 6.0 * contact_share * dt_win
                 acc[A_SLIP_TIME] += contact_share * dt_win
         if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
             out[M_WIN_PEN_MAX_M] = pen_peak
@@ -321,7 +347,7 @@ def metrics_update(acc, out, t0, y0, t1, y1, p, s):
             out[M_WIN_PEN_MAX_M] = pen
         if onset:
             out[M_WIN_N_IMPACTS] += 1.0
-        acc[A_TORQUE_DT] += 0.5 * (acc[A_PREV_TORQUE] + torque) * dt_win
+        acc[A_TORQUE_DT] += torque_step * dt_win
         if torque > out[M_TORQUE_MAX_NM]:
             out[M_TORQUE_MAX_NM] = torque
     acc[A_PREV_PEN] = pen
