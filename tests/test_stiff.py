@@ -230,7 +230,7 @@ SMOKE_COLUMNS = ("win_amp_mean_m", "amp_max_m", "peak_amp_m", "win_fn_mean_n", "
                  "torque_mean_nm", "win_pen_max_m")
 
 
-def _smoke_labels(integrator, rtol=None):
+def _smoke_labels(integrator, **settings):
     from engine.core import run_block
     from engine.io.config import load_config
     from engine.metrics.classify import classify
@@ -242,9 +242,8 @@ def _smoke_labels(integrator, rtol=None):
         P, _ = plan.block_cases(block)
         s = plan.settings[block.grid].copy()
         s[SETTING_NAMES.index("integrator")] = INTEGRATORS[integrator]
-        if rtol is not None:
-            for name, value in (("rtol", rtol), ("atol_pos", rtol * 1e-3), ("atol_vel", rtol)):
-                s[SETTING_NAMES.index(name)] = value
+        for name, value in settings.items():
+            s[SETTING_NAMES.index(name)] = value
         out = np.zeros((len(P), N_METRICS))
         status = np.zeros(len(P), dtype=np.int64)
         run_block(P, s, out, status, np.zeros(len(P)))
@@ -253,9 +252,10 @@ def _smoke_labels(integrator, rtol=None):
     return regimes, np.vstack(columns)
 
 
-def test_auto_gives_the_smoke_maps_regimes_and_columns():
-    """auto against rkf45 on every smoke-map case, both at the default tolerances, with rkf45 at rtol
-    1e-9 as the reference.  Every case: the same regime.  Cases that settle (rolling, no contact):
+@pytest.mark.parametrize("auto_rtol", [1e-6, 1e-5])  # the default, and sweeps/friction.toml's
+def test_auto_gives_the_smoke_maps_regimes_and_columns(auto_rtol):
+    """auto (at rtol 1e-6 and 1e-5) against rkf45 (at the default 1e-6) on every smoke-map case, with
+    rkf45 at rtol 1e-9 as the reference.  Every case: the same regime.  Cases that settle (rolling, no contact):
     auto's window columns no farther from the reference than rkf45's own, or within 1.5 % of it
     (measured: within 0.3 %; rkf45's own are up to 33 % off, in a near-zero torque).  Impacting cases
     are chaotic: their trajectories part at any tolerance (docs/convergence.md), so there the test is
@@ -263,8 +263,8 @@ def test_auto_gives_the_smoke_maps_regimes_and_columns():
     At the smoke map's v_eps (1e-2) no phase is stiff to DOP853: auto runs it throughout, in fewer
     steps."""
     regimes_rk, cols_rk = _smoke_labels("rkf45")
-    regimes_ref, cols_ref = _smoke_labels("rkf45", rtol=1e-9)
-    regimes_auto, cols_auto = _smoke_labels("auto")
+    regimes_ref, cols_ref = _smoke_labels("rkf45", rtol=1e-9, atol_pos=1e-12, atol_vel=1e-9)
+    regimes_auto, cols_auto = _smoke_labels("auto", rtol=auto_rtol)
     k = len(SMOKE_COLUMNS)
     assert cols_auto[:, k].sum() < 0.6 * cols_rk[:, k].sum()
     assert regimes_auto == regimes_rk == regimes_ref
