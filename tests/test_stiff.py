@@ -257,9 +257,10 @@ def test_auto_gives_the_smoke_maps_regimes_and_columns(auto_rtol):
     """auto (at rtol 1e-6 and 1e-5) against rkf45 (at the default 1e-6) on every smoke-map case, with
     rkf45 at rtol 1e-9 as the reference.  Every case: the same regime.  Cases that settle (rolling, no contact):
     auto's window columns no farther from the reference than rkf45's own, or within 1.5 % of it
-    (measured: within 0.3 %; rkf45's own are up to 33 % off, in a near-zero torque).  Impacting cases
-    are chaotic: their trajectories part at any tolerance (docs/convergence.md), so there the test is
-    on the median deviation over cases and columns, below 1 % (measured: auto 0.1 %, rkf45 0.03 %).
+    (measured: auto within 0.3 % at 1e-6; at 1e-5 within 13 %, in the rolling case's small mean
+    torque, where rkf45 is 33 % off).  Impacting cases are chaotic: their trajectories part at any
+    tolerance (docs/convergence.md), so there the test is on the median deviation over cases and
+    columns, below 1 % (measured: auto 0.10 % / 0.14 %, rkf45 0.03 %).
     At the smoke map's v_eps (1e-2) no phase is stiff to DOP853: auto runs it throughout, in fewer
     steps."""
     regimes_rk, cols_rk = _smoke_labels("rkf45")
