@@ -5,15 +5,17 @@ from .._jit import hot
 
 
 @hot
+def hermite_weights(u):
+    """The cubic Hermite basis at u in [0, 1]: the weights of y0, h f0, y1 and h f1."""
+    u2 = u * u
+    u3 = u2 * u
+    return 2.0 * u3 - 3.0 * u2 + 1.0, u3 - 2.0 * u2 + u, -2.0 * u3 + 3.0 * u2, u3 - u2
+
+
+@hot
 def hermite(t0, y0, f0, t1, y1, f1, t, out):
     """Cubic Hermite interpolation on [t0, t1] from end values and derivatives."""
     h = t1 - t0
-    u = (t - t0) / h
-    u2 = u * u
-    u3 = u2 * u
-    h00 = 2.0 * u3 - 3.0 * u2 + 1.0
-    h10 = u3 - 2.0 * u2 + u
-    h01 = -2.0 * u3 + 3.0 * u2
-    h11 = u3 - u2
+    h00, h10, h01, h11 = hermite_weights((t - t0) / h)
     for i in range(y0.shape[0]):
         out[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i]

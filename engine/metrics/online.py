@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 from .._jit import hot, jit
-from ..integrator.interpolate import hermite
+from ..integrator.interpolate import hermite, hermite_weights
 from ..integrator.settings import (
     S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
@@ -204,15 +204,10 @@ def _radius_peak(y0, y1, dt):
     px = py = 0.0
     for _ in range(40):
         u = 0.5 * (lo + hi)
-        u2 = u * u
-        u3 = u2 * u
-        h00 = 2.0 * u3 - 3.0 * u2 + 1.0
-        h10 = u3 - 2.0 * u2 + u
-        h01 = -2.0 * u3 + 3.0 * u2
-        h11 = u3 - u2
-        d00 = 6.0 * u2 - 6.0 * u
-        d10 = 3.0 * u2 - 4.0 * u + 1.0
-        d11 = 3.0 * u2 - 2.0 * u
+        h00, h10, h01, h11 = hermite_weights(u)
+        d00 = 6.0 * u * u - 6.0 * u  # the basis' derivatives (that of h01 is -d00)
+        d10 = 3.0 * u * u - 4.0 * u + 1.0
+        d11 = 3.0 * u * u - 2.0 * u
         px = h00 * x0 + h10 * vx0 + h01 * x1 + h11 * vx1
         py = h00 * yy0 + h10 * vy0 + h01 * yy1 + h11 * vy1
         dx = d00 * x0 + d10 * vx0 - d00 * x1 + d11 * vx1
