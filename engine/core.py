@@ -211,7 +211,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     stiff_count = 0  # auto: stiff-looking steps, in the method's own test (see STIFF_STEPS)
     calm_count = 0
     stiff_needed = STIFF_STEPS
-    rk_h_mean = 0.0  # running means of the accepted step lengths of DOP853, and of Rodas4 since the switch
+    explicit_h_mean = 0.0  # running means of the accepted step lengths of DOP853, and of Rodas4 since the switch
     ros_h_mean = 0.0
     ros_steps = 0
     new_state = True  # the Jacobian at y is not evaluated yet
@@ -299,13 +299,13 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
                 else:
                     calm_count = 0
                 if ros_steps == PROBE_STEPS:
-                    if ros_h_mean < COST_RATIO * rk_h_mean:
+                    if ros_h_mean < COST_RATIO * explicit_h_mean:
                         switch = True  # stiff, but Rodas4 does not pay here
                         stiff_needed = min(2 * stiff_needed, MAX_STIFF_STEPS)
                     else:
                         stiff_needed = STIFF_STEPS
             else:
-                rk_h_mean = h_step if rk_h_mean == 0.0 else rk_h_mean + 0.1 * (h_step - rk_h_mean)
+                explicit_h_mean = h_step if explicit_h_mean == 0.0 else explicit_h_mean + 0.1 * (h_step - explicit_h_mean)
                 if dop853_stiffness_product(h_step, y_stage, y_new, K, f_new) > STIFF_HLAMBDA:
                     calm_count = 0
                     stiff_count += 1

@@ -31,7 +31,7 @@ SETTINGS: tuple[Field, ...] = (
     Field("h0_s", 0.0, "s", "first step; 0 chooses it automatically"),
     Field("t_end_s", 5.0, "s", "simulated time"),
     Field("max_steps", 5.0e6, "-", "budget of step attempts (accepted + rejected)"),
-    Field("fifth_order", 1.0, "0/1", "1 propagates the 5th-order solution, 0 the 4th-order one"),
+    Field("fifth_order", 1.0, "0/1", "rkf45: 1 propagates the 5th-order solution, 0 the 4th-order one"),
     Field(
         "impact_step_fraction",
         0.25,
