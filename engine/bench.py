@@ -102,20 +102,34 @@ def python_rhs():
     return unjit(rhs_module.rhs, contact_forces=contact_py, motor_torque=motor_py)
 
 
-def _scipy_run(p, method, rtol, atol, python=False):
+def _scipy_run(p, method, rtol, atol, python=False, t_end=T_END, jacobian_too=False, dense=True):
+    """One ``solve_ivp`` run from the case's initial state; returns (seconds, solution).
+
+    ``python``: the RHS as Python source (``python_rhs``) instead of the compiled one;
+    ``jacobian_too``: give Radau/LSODA the engine's analytic Jacobian.
+    """
     from scipy.integrate import solve_ivp
+
+    from .model.rhs import JACOBIAN_WORK_SHAPE, jacobian
 
     y0 = np.zeros(N_STATE)
     initial_state(p, y0)
     d = np.empty(N_STATE)
+    jm = np.empty((N_STATE, N_STATE))
+    work = np.empty(JACOBIAN_WORK_SHAPE)
     fun = python_rhs() if python else rhs
 
     def f(t, y):
         fun(t, y, p, d)
         return d.copy()
 
+    def jac(t, y):
+        jacobian(t, y, p, jm, work)
+        return jm.copy()
+
+    extra = {"jac": jac} if jacobian_too else {}
     t0 = time.perf_counter()
-    sol = solve_ivp(f, (0.0, T_END), y0, method=method, rtol=rtol, atol=atol, dense_output=True)
+    sol = solve_ivp(f, (0.0, t_end), y0, method=method, rtol=rtol, atol=atol, dense_output=dense, **extra)
     return time.perf_counter() - t0, sol
 
 
@@ -270,31 +284,15 @@ def _engine_final(p, t_end, rtol, integrator):
 
 
 def _scipy_final(p, t_end, method, rtol, python):
-    from scipy.integrate import solve_ivp
-
-    from .model.rhs import JACOBIAN_WORK_SHAPE, jacobian
-
-    y0 = np.zeros(N_STATE)
-    initial_state(p, y0)
-    fun = python_rhs() if python else rhs
-    d = np.empty(N_STATE)
-    jm = np.empty((N_STATE, N_STATE))
-    work = np.empty(JACOBIAN_WORK_SHAPE)
-
-    def f(t, y):
-        fun(t, y, p, d)
-        return d.copy()
-
-    def jac(t, y):
-        jacobian(t, y, p, jm, work)
-        return jm.copy()
-
+    """Best-of-3 (1 with the Python RHS) seconds and (x, y)(t_end) of ``solve_ivp`` at atol = rtol 1e-3."""
     atol = np.full(N_STATE, rtol * 1e-3)
     atol[2] = 1e30  # theta out of the norm, as in the engine
-    extra = {"jac": jac} if method in ("Radau", "LSODA") and not python else {}
-    repeats = 1 if python else 3
-    return _best_of(lambda: solve_ivp(f, (0.0, t_end), y0, method=method, rtol=rtol, atol=atol, **extra).y[:2, -1],
-                    repeats)
+    jacobian_too = method in ("Radau", "LSODA") and not python
+    best = math.inf
+    for _ in range(1 if python else 3):
+        seconds, sol = _scipy_run(p, method, rtol, atol, python, t_end, jacobian_too, dense=False)
+        best = min(best, seconds)
+    return best, sol.y[:2, -1]
 
 
 def work_precision() -> None:
