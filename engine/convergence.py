@@ -157,7 +157,7 @@ def report(changes: list[Change]) -> str:
         "  moves each impact a little, the trajectories part, and window statistics over a few seconds differ",
         "  by as much as the motion varies. Only statistics over many starts (`[ensemble]`) converge there.",
         "",
-        "The defaults are kept (`v_eps_m_s` 0.01, `rtol` 1e-6, `impact_step_fraction` 0.25): the columns above",
+        "The defaults are kept (" + ", ".join(f"`{k}` {v[0]:g}" for k, v in STUDIES.items()) + "): the columns above",
         "that are not converged are flagged here rather than hidden, and a finer `v_eps_m_s` makes rolling",
         "stiff for the explicit integrator (issue: stiff integration).",
         "",

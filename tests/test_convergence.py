@@ -35,3 +35,11 @@ def test_the_study_runs_and_finds_what_the_physics_says():
     assert all(by[("free", col)].converged for col in ("slip_ratio", "win_amp_mean_m"))
     text = report(changes)
     assert "| rolling | v_eps_m_s | backward_rolling |" in text and "not converged" in text
+
+
+def test_each_study_starts_at_the_engines_default():
+    from engine.cases import resolve_params, resolve_settings
+    from engine.convergence import STUDIES
+
+    defaults = {**resolve_params({}), **resolve_settings({})}
+    assert all(values[0] == defaults[name] for name, values in STUDIES.items())
