@@ -28,8 +28,8 @@ def test_radius_peak_inside_a_step_is_found_on_the_hermite_curve(dt):
     a, b, w = 2.0, 1.0, 1.0
     t0 = -0.3 * dt
     y0, y1 = _ellipse_state(t0, a, b, w), _ellipse_state(t0 + dt, a, b, w)
-    r, at = _radius_peak(y0, y1, dt)
     end = math.hypot(y1[0], y1[1])
+    r, at = _radius_peak(y0, y1, end, dt)
     assert a - r < 1e-3 * (a - end)  # far closer to the peak than either end of the step
     assert abs(r - a) < 2.0 * dt**4  # a cubic's error, O(dt^4)
     assert t0 + at * dt == pytest.approx(0.0, abs=0.05 * dt)
@@ -37,5 +37,5 @@ def test_radius_peak_inside_a_step_is_found_on_the_hermite_curve(dt):
 
 def test_radius_peak_is_the_end_without_a_maximum_inside():
     y0, y1 = _ellipse_state(0.2, 2.0, 1.0, 1.0), _ellipse_state(0.4, 2.0, 1.0, 1.0)  # R falling throughout
-    r, at = _radius_peak(y0, y1, 0.2)
+    r, at = _radius_peak(y0, y1, math.hypot(y1[0], y1[1]), 0.2)
     assert at == 1.0 and r == pytest.approx(math.hypot(y1[0], y1[1]), rel=1e-15)

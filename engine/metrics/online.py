@@ -191,13 +191,13 @@ def _crossing_share(a0, a1):
 
 
 @hot
-def _radius_peak(y0, y1, dt):
+def _radius_peak(y0, y1, r1, dt):
     """The largest R = |(x, y)| on the step, and where (0..1): a local maximum inside the step, on the
     cubic Hermite curves of x and y through their values and velocities at its ends, if the radial
-    speed falls from > 0 to < 0 across it; else the step's end.  Bisection on d(R^2)/ds."""
+    speed falls from > 0 to < 0 across it; else the step's end, where R is ``r1``.  Bisection on
+    d(R^2)/ds."""
     x0, yy0, vx0, vy0 = y0[0], y0[1], y0[4] * dt, y0[5] * dt
     x1, yy1, vx1, vy1 = y1[0], y1[1], y1[4] * dt, y1[5] * dt
-    r1 = math.sqrt(x1 * x1 + yy1 * yy1)
     if not (x0 * vx0 + yy0 * vy0 > 0.0 and x1 * vx1 + yy1 * vy1 < 0.0):
         return r1, 1.0
     lo, hi = 0.0, 1.0
@@ -254,6 +254,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     fn_end = f_n if in_contact else 0.0
     torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
     slip = _slip(v_s, omega, p)
+    slip_start = acc[A_PREV_SLIP] if was_in_contact else slip  # the slip is not defined out of contact
     # Means over the step: trapezoids, but Simpson's rule with the midpoint on a long step in or next
     # to contact, where F_n, the torque and the slip follow an impact's half wave (a few DOP853 steps).
     if contact_share > 0.0 and dt > acc[A_SIMPSON_DT]:
@@ -264,12 +265,12 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
         fn_mid = fn_m if pen_m > 0.0 else 0.0
         fn_step = (acc[A_PREV_FN] + 4.0 * fn_mid + fn_end) / 6.0
         torque_step = (acc[A_PREV_TORQUE] + 4.0 * drive_torque_from_contact(y_mid, p, qt_m, qp_m) + torque) / 6.0
-        slip_mid = _slip(vs_m, y_mid[6], p)
+        slip_step = (slip_start + 4.0 * _slip(vs_m, y_mid[6], p) + slip) / 6.0
     else:
         fn_step = 0.5 * (acc[A_PREV_FN] + fn_end) * contact_share  # F_n = 0 at a crossing
         torque_step = 0.5 * (acc[A_PREV_TORQUE] + torque)
-        slip_mid = 0.5 * ((acc[A_PREV_SLIP] if was_in_contact else slip) + slip)
-    r_peak, at = _radius_peak(y0, y1, dt)
+        slip_step = 0.5 * (slip_start + slip)
+    r_peak, at = _radius_peak(y0, y1, r, dt)
     t_peak = t0 + at * dt
     pen_peak = r_peak - p[P_GAP_M]
 
@@ -333,8 +334,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             if f_n > out[M_WIN_FN_MAX_N]:
                 out[M_WIN_FN_MAX_N] = f_n
             if p[P_R_D_M] * omega > 0.0:
-                slip_start = acc[A_PREV_SLIP] if was_in_contact else slip
-                acc[A_SLIP_DT] += (slip_start + 4.0 * slip_mid + slip) / 6.0 * contact_share * dt_win
+                acc[A_SLIP_DT] += slip_step * contact_share * dt_win
                 acc[A_SLIP_TIME] += contact_share * dt_win
         if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
             out[M_WIN_PEN_MAX_M] = pen_peak
