@@ -19,7 +19,8 @@ import warnings
 from pathlib import Path
 
 #: The kernels' sources, relative to ``engine/``: they key the compiled-code cache.
-KERNEL_SOURCES = ("_jit.py", "core.py", "model/*.py", "integrator/*.py", "metrics/*.py")
+KERNEL_SOURCES = ("_jit.py", "layout.py", "core.py", "model/*.py", "model/contact/*.py", "integrator/*.py",
+                  "metrics/*.py")
 
 
 def source_fingerprint(patterns, root=None) -> str:
@@ -86,6 +87,17 @@ hot = hot_decorator(bool(HOT_OPTIONS))
 
 ``error_model="numpy"``: a division by zero gives inf or nan, which the integrator turns into
 a status, instead of a Python exception check on every division of the hot path."""
+
+
+def unbound(name: str):
+    """A placeholder for a global that ``specialise`` rebinds: it names the global for readers and
+    linters, and fails loudly if a template is ever called without being specialised."""
+
+    def placeholder(*args):
+        raise RuntimeError(f"{name} is a template placeholder: compile the template with specialise()")
+
+    placeholder.__name__ = name
+    return placeholder
 
 
 def specialise(template, tag: str, bindings: dict, **options):

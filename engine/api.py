@@ -13,12 +13,12 @@ from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
 from .metrics.online import METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
-from .model.params import DRIVE_CONSTANT_SPEED, N_STATE
+from .model.params import DRIVE_CONSTANT_SPEED
+from .model.state import N_STATE, STATE_NAMES
 
 #: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.7 GiB).
 MAX_RECORD_SAMPLES = 10_000_000
 
-STATE_NAMES = ("x_m", "y_m", "theta_rad", "phi_rad", "vx_m_s", "vy_m_s", "omega_rad_s", "phi_dot_rad_s")
 
 
 def split_settings(kwargs: dict) -> tuple[dict, dict]:

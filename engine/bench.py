@@ -25,7 +25,7 @@ import numpy as np
 from .cases import param_vector, resolve_params, resolve_settings, settings_vector
 from .core import initial_state, run_block, run_case
 from .metrics.online import METRIC_NAMES, N_METRICS
-from .model.params import N_STATE
+from .model.state import N_STATE
 from .model.rhs import rhs
 from ._jit import jit
 
@@ -87,19 +87,33 @@ def python_rhs():
     This is what a user writing the model for ``solve_ivp`` would have: the same
     equations, executed as Python.
     """
-    import types
-
-    from .model import contact, motor
     from .model import rhs as rhs_module
 
-    def unjit(dispatcher, **bindings):
-        fn = dispatcher.py_func
-        return types.FunctionType(fn.__code__, {**fn.__globals__, **bindings}, fn.__name__)
+    return pure_python(rhs_module.rhs)
 
-    poly = motor._polynomial_nm.py_func
-    motor_py = unjit(motor.motor_torque, _polynomial_nm=poly)
-    contact_py = unjit(contact.contact_forces)
-    return unjit(rhs_module.rhs, contact_forces=contact_py, motor_torque=motor_py)
+
+def pure_python(dispatcher, _done=None):
+    """The plain-Python function of a jitted kernel, whose callees (jitted functions it names, and
+    those of the engine modules it names) are plain Python too, recursively."""
+    import types
+
+    import numba
+
+    done = {} if _done is None else _done
+    if dispatcher in done:
+        return done[dispatcher]
+    fn = dispatcher.py_func
+    namespace = dict(fn.__globals__)
+    copy = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
+    done[dispatcher] = copy
+    for name, value in fn.__globals__.items():
+        if isinstance(value, numba.core.registry.CPUDispatcher):
+            namespace[name] = pure_python(value, done)
+        elif isinstance(value, types.ModuleType) and value.__name__.startswith("engine."):
+            namespace[name] = types.SimpleNamespace(**{
+                k: pure_python(v, done) if isinstance(v, numba.core.registry.CPUDispatcher) else v
+                for k, v in vars(value).items()})
+    return copy
 
 
 def _scipy_run(p, method, rtol, atol, python=False, t_end=T_END, jacobian_too=False, dense=True):

@@ -14,14 +14,14 @@ from collections.abc import Mapping
 import numpy as np
 
 from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
-from .model.params import DEFAULTS, DRIVE_CONSTANT_SPEED, ENUMS, NAMES
+from .model.field import bound_check
+from .model.params import BOUNDS, DEFAULTS, DRIVE_CONSTANT_SPEED, ENUMS, MEMORY_START, N_MEMORY, NAMES
 
 DAMPING_RATIOS = ("zeta_b", "zeta_t")
 
-# Bounds: (lower, lower-inclusive?) for each parameter that has one.
-_POSITIVE = {"m_d", "R_d_m", "gap_m", "k_b", "k_t", "K_c", "J", "J_m", "v_eps_m_s", "diverge_radius_m"}
-_NON_NEGATIVE = {"c_b", "c_t", "C_c", "m_e", "mu", "torque_scale", "zeta_b", "zeta_t"}
-_BINARY = {"ring"}
+#: Each bounded parameter's rule (``Field.bound``) and its predicate; the damping ratios too.
+_BOUNDS = {**BOUNDS, **{ratio: ">= 0" for ratio in DAMPING_RATIOS}}
+_CHECKS = {name: bound_check(bound) for name, bound in _BOUNDS.items()}
 
 
 def _suggest(name: str, known) -> str:
@@ -90,12 +90,8 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
     params = {**DEFAULTS, **{k: v for k, v in values.items() if k in DEFAULTS}}
     for name, value in {**params, **values}.items():
         label = source.get(name, name)
-        if name in _POSITIVE and not value > 0.0:
-            raise ValueError(f"parameter {label!r} must be > 0, got {given.get(label, value)!r}")
-        if name in _NON_NEGATIVE and value < 0.0:
-            raise ValueError(f"parameter {label!r} must be >= 0, got {given.get(label, value)!r}")
-        if name in _BINARY and value not in (0.0, 1.0):
-            raise ValueError(f"parameter {label!r} must be 0 or 1, got {given.get(label, value)!r}")
+        if name in _CHECKS and not _CHECKS[name](value):
+            raise ValueError(f"parameter {label!r} must be {_BOUNDS[name]}, got {given.get(label, value)!r}")
     if params["drive"] == DRIVE_CONSTANT_SPEED and not params["speed_hz"] > 0.0:
         raise ValueError(
             f"parameter 'speed_hz' must be > 0 in constant_speed mode, got {given.get('speed_hz', params['speed_hz'])!r}"
@@ -120,8 +116,13 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
 
 
 def param_vector(params: Mapping[str, float]) -> np.ndarray:
-    """Vector of a resolved parameter dict (``resolve_params``), in field order."""
-    return np.array([params[name] for name in NAMES], dtype=np.float64)
+    """Vector of a resolved parameter dict (``resolve_params``), in field order, with the contact
+    law's memory slots after the fields, as a case starts."""
+    from .model.contact.forces import prepare
+
+    p = np.array([params[name] for name in NAMES] + [MEMORY_START] * N_MEMORY, dtype=np.float64)
+    prepare(p)
+    return p
 
 
 def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:

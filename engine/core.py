@@ -50,14 +50,14 @@ from .metrics.online import (
     metrics_init,
     metrics_update,
 )
-from .model.contact import contact_forces
+from .model.contact.forces import contact, contact_time, lift_off, prepare, touch_down
 from .model.params import (
     DRIVE_CONSTANT_SPEED,
-    N_STATE,
+    N_FIELDS,
+    N_PARAMS,
     P_DIVERGE_RADIUS_M,
     P_DRIVE,
     P_GAP_M,
-    P_K_C,
     P_M_D,
     P_M_E,
     P_RING,
@@ -71,6 +71,7 @@ from .model.params import (
     P_Y0_M,
 )
 from .model.rhs import JACOBIAN_WORK_SHAPE, drive_torque_from_contact, jacobian, rhs
+from .model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
 
 _rotor = bind_rhs(rhs, "rotor", N_STATE)
 rkf45_step = _rotor.rkf45_step
@@ -112,25 +113,43 @@ def initial_state(p, y):
     with the motor at rest.
     """
     y[:] = 0.0
-    y[0] = p[P_X0_M]
-    y[1] = p[P_Y0_M]
-    y[2] = p[P_THETA0_RAD]
-    y[3] = p[P_PHI0_RAD]
-    y[4] = p[P_VX0_M_S]
-    y[5] = p[P_VY0_M_S]
-    y[7] = p[P_PHIDOT0_RAD_S]
+    y[I_X] = p[P_X0_M]
+    y[I_Y] = p[P_Y0_M]
+    y[I_THETA] = p[P_THETA0_RAD]
+    y[I_PHI] = p[P_PHI0_RAD]
+    y[I_VX] = p[P_VX0_M_S]
+    y[I_VY] = p[P_VY0_M_S]
+    y[I_PHIDOT] = p[P_PHIDOT0_RAD_S]
     if p[P_DRIVE] == DRIVE_CONSTANT_SPEED:
-        y[6] = 2.0 * math.pi * p[P_SPEED_HZ]
+        y[I_OMEGA] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 
 @jit
-def run_case(p, s, out, rec_dt, rec_t, rec_y):
+def _tell_the_law(y0, y1, gap, p):
+    """After an accepted step from ``y0`` to ``y1``: a touch-down inside it gives the contact law the
+    approach speed at the crossing (the penetration rate, linear across the step), a lift-off tells
+    it the contact ended."""
+    r0 = math.sqrt(y0[I_X] * y0[I_X] + y0[I_Y] * y0[I_Y])
+    r1 = math.sqrt(y1[I_X] * y1[I_X] + y1[I_Y] * y1[I_Y])
+    pen0 = r0 - gap
+    pen1 = r1 - gap
+    if pen0 <= 0.0 < pen1:
+        rate0 = (y0[I_X] * y0[I_VX] + y0[I_Y] * y0[I_VY]) / r0 if r0 > 0.0 else 0.0
+        rate1 = (y1[I_X] * y1[I_VX] + y1[I_Y] * y1[I_VY]) / r1
+        u = -pen0 / (pen1 - pen0)
+        touch_down(rate0 + u * (rate1 - rate0), p)
+    elif pen1 <= 0.0 < pen0:
+        lift_off(p)
+
+
+@jit
+def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     """Integrate one case from t = 0 to t_end and fill its metrics.
 
     Parameters
     ----------
-    p : ndarray, shape (N_PARAMS,)
-        Case parameters.
+    p_case : ndarray, shape (N_PARAMS,)
+        Case parameters; not written to (the contact law's memory lives in a copy).
     s : ndarray, shape (N_SETTINGS,)
         Run settings.
     out : ndarray, shape (N_METRICS,)
@@ -147,6 +166,9 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         The status code and the number of samples recorded.
     """
     n = N_STATE
+    p = np.empty(N_PARAMS)
+    p[:N_FIELDS] = p_case[:N_FIELDS]
+    prepare(p)  # the contact law's memory: no contact yet
     y = np.empty(n)
     y_new = np.empty(n)
     y_stage = np.empty(n)
@@ -169,10 +191,10 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     # theta grows without bound and is held through theta' and phi instead (see rkf45).
     atol = np.empty(n)
     atol[:] = s[S_ATOL_VEL]
-    atol[0] = s[S_ATOL_POS]
-    atol[1] = s[S_ATOL_POS]
-    atol[2] = math.inf
-    atol[3] = s[S_ATOL_POS]
+    atol[I_X] = s[S_ATOL_POS]
+    atol[I_Y] = s[S_ATOL_POS]
+    atol[I_THETA] = math.inf
+    atol[I_PHI] = s[S_ATOL_POS]
     rtol = s[S_RTOL]
     h_max = s[S_H_MAX_S]
     t_end = s[S_T_END_S]
@@ -184,8 +206,8 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     ring = p[P_RING] != 0.0
     gap = p[P_GAP_M]
     r_diverge = p[P_DIVERGE_RADIUS_M]
-    contact_time = math.pi * math.sqrt((p[P_M_D] + p[P_M_E]) / p[P_K_C])
-    overshoot = s[S_IMPACT_STEP_FRACTION] * contact_time
+    m1 = p[P_M_D] + p[P_M_E]
+    overshoot_fraction = s[S_IMPACT_STEP_FRACTION]
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
@@ -224,11 +246,11 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             break
         h = min(h, h_max, t_end - t)
         if ring:
-            r = math.sqrt(y[0] * y[0] + y[1] * y[1])
+            r = math.sqrt(y[I_X] * y[I_X] + y[I_Y] * y[I_Y])
             if r > 0.0:
-                pen_rate = (y[0] * y[4] + y[1] * y[5]) / r
+                pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
                 if r < gap and pen_rate > 0.0:
-                    h = min(h, (gap - r) / pen_rate + overshoot)
+                    h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m1, pen_rate, p))
         if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
             status = NONFINITE
             break
@@ -285,6 +307,8 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
             n_rec += 1
         h_step = t_new - t
         h *= controller_factor(norm, rejected, exponent)
+        if ring:
+            _tell_the_law(y, y_new, gap, p)
         if implicit:
             n_implicit += 1
             implicit_time += h_step
@@ -329,7 +353,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
         new_state = True
         rejected = False
         last_nonfinite = False
-        if y[0] * y[0] + y[1] * y[1] > r_diverge * r_diverge:
+        if y[I_X] * y[I_X] + y[I_Y] * y[I_Y] > r_diverge * r_diverge:
             status = DIVERGED
             break
         if done:  # a run-up at its speed target, or a settled case whose window is full
@@ -381,17 +405,15 @@ def derived_channels(rec_y, p, out):
     """
     for k in range(rec_y.shape[0]):
         y = rec_y[k]
-        f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
-            y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p
-        )
-        r2 = y[0] * y[0] + y[1] * y[1]
+        load = contact(y, p)
+        r2 = y[I_X] * y[I_X] + y[I_Y] * y[I_Y]
         out[k, 0] = math.sqrt(r2)
-        out[k, 1] = (y[0] * y[5] - y[1] * y[4]) / r2 if r2 > 0.0 else 0.0
-        out[k, 2] = f_n if pen > 0.0 else 0.0
-        out[k, 3] = v_s
-        out[k, 4] = drive_torque_from_contact(y, p, q_theta, q_phi)
-        out[k, 5] = pen
-        out[k, 6] = power
+        out[k, 1] = (y[I_X] * y[I_VY] - y[I_Y] * y[I_VX]) / r2 if r2 > 0.0 else 0.0
+        out[k, 2] = load.f_n if load.pen > 0.0 else 0.0
+        out[k, 3] = load.v_slip
+        out[k, 4] = drive_torque_from_contact(y, p, load.q_theta, load.q_phi)
+        out[k, 5] = load.pen
+        out[k, 6] = load.power
 
 
 DERIVED_CHANNELS = ("r_m", "psi_dot_rad_s", "fn_n", "v_slip_m_s", "torque_nm", "pen_m", "friction_power_w")

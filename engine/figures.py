@@ -211,7 +211,7 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     import pyarrow.dataset as ds
 
     from .integrator.settings import SETTING_NAMES
-    from .model.params import NAMES
+    from .model.params import ENUMS, NAMES
 
     if len(case_id) < 6:
         raise KeyError(f"give at least 6 characters of the case id, got {case_id!r}")
@@ -222,7 +222,7 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     if len(hits) != 1:
         raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")
     row = hits.iloc[0]
-    params = {name: (str(row[name]) if name in ("drive", "contact_model") else float(row[name])) for name in NAMES}
+    params = {name: (str(row[name]) if name in ENUMS else float(row[name])) for name in NAMES}
     manifest = read_manifest(Path(sweep_dir))
     config = parse_config(manifest["config_text"], manifest.get("config_path", "<manifest>"))
     grid = next(g for g in config.grids if g.name == str(row["grid"]))

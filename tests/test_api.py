@@ -79,7 +79,8 @@ def test_a_nan_step_ends_nonfinite_at_once():
     from engine.core import run_case
     from engine.integrator.status import NONFINITE
     from engine.metrics.online import METRIC_NAMES, N_METRICS
-    from engine.model.params import N_STATE, P_X0_M
+    from engine.model.params import P_X0_M
+    from engine.model.state import N_STATE
 
     p = param_vector(resolve_params({}))
     p[P_X0_M] = float("nan")

@@ -51,3 +51,11 @@ def test_the_readme_python_example_runs():
     namespace = {}
     exec(code, namespace)
     assert namespace["row"]["regime"] == "impacting"  # the second call's case: mu 0.01 at 2.29 Hz
+
+
+def test_the_readme_parameter_reference_is_the_generated_one():
+    # Every rotor field and every registered contact law's fields, with their defaults, units,
+    # bounds and docs, as engine.reference writes them from the field lists.
+    from engine.reference import parameter_tables
+
+    assert parameter_tables() in README, "run python -m engine.reference and paste its output into the README"

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import engine
-from engine.model.contact import contact_forces
+from engine.model.contact.forces import contact
 from engine.model.motor import NO_LOAD_SPEED, motor_torque
 
 from engine.model.rhs import drive_torque, rhs
@@ -40,8 +40,8 @@ def test_closed_form_solve_matches_the_matrix_equation(vectors, rng, contact_mod
         y = rng.normal(size=8) * np.array([1e-3, 1e-3, 10, 0.05, 0.05, 0.05, 30, 2])
         M, C, K, P = _matrix_form(y, prm)
         q_dot = y[4:]
-        f_n, f_x, f_y, q_th, q_ph, *_ = contact_forces(y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p)
-        Q = np.array([f_x, f_y, motor_torque(y[6], prm["torque_scale"]) + q_th, q_ph])
+        load = contact(y, p)
+        Q = np.array([load.f_x, load.f_y, motor_torque(y[6], prm["torque_scale"]) + load.q_theta, load.q_phi])
         expected = np.linalg.solve(M, Q - C @ q_dot - K @ y[:4] - P)
         d = np.empty(8)
         rhs(0.0, y, p, d)
@@ -60,10 +60,10 @@ def test_constant_speed_holds_theta_and_reports_the_torque_that_does(vectors, rn
     assert d[6] == 0.0
     # The theta row of Eq. (11) with theta'' = 0 must balance with the reported torque.
     M, C, K, P = _matrix_form(y, prm)
-    f_n, f_x, f_y, q_th, q_ph, *_ = contact_forces(y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p)
+    q_theta = contact(y, p).q_theta
     q_dd = d[4:]
     lhs_theta = M[2] @ q_dd
-    assert math.isclose(lhs_theta, drive_torque(y, p) + q_th, rel_tol=1e-9, abs_tol=1e-12)
+    assert math.isclose(lhs_theta, drive_torque(y, p) + q_theta, rel_tol=1e-9, abs_tol=1e-12)
 
 
 def test_motor_curve():
@@ -150,15 +150,16 @@ def test_friction_directions_when_the_slip_reverses(vectors):
     x, y = 1.5e-3, 0.0
     vx, vy = 0.0, -2.0  # R psi' = -2 m/s, against spin
     alpha_dot = 2 * math.pi * 2.29  # R_d alpha' = 0.72 m/s, so v_s < 0
-    fc = contact_forces(x, y, vx, vy, alpha_dot, 0.0, p_c)
-    fp = contact_forces(x, y, vx, vy, alpha_dot, 0.0, p_p)
-    assert fc[5] < 0 and fp[5] < 0  # the same slip speed
+    state = np.array([x, y, 0.0, 0.0, vx, vy, alpha_dot, 0.0])
+    fc = contact(state, p_c)
+    fp = contact(state, p_p)
+    assert fc.v_slip < 0 and fp.v_slip < 0  # the same slip speed
     # Tangent at (x, 0) is +y.  The consistent friction opposes the slip: +y, and the
     # friction torque drives the disk forward; the printed law still pushes -y.
-    assert fc[2] > 0 and fp[2] < 0
-    assert fc[3] > 0 and fc[4] > 0 and fp[3] == 0 and fp[4] < 0
-    assert fc[7] > 0  # consistent friction always dissipates
-    assert fp[7] < 0  # the printed law pumps energy in here
+    assert fc.f_y > 0 and fp.f_y < 0
+    assert fc.q_theta > 0 and fc.q_phi > 0 and fp.q_theta == 0 and fp.q_phi < 0
+    assert fc.power > 0  # consistent friction always dissipates
+    assert fp.power < 0  # the printed law pumps energy in here
 
 
 def test_printed_friction_law_runs_away_where_the_consistent_one_rolls():

@@ -12,8 +12,8 @@ from engine.integrator import rodas4
 from engine.integrator.rkf45 import STABILITY_BOUNDARY
 from engine.integrator.settings import INTEGRATORS, SETTING_NAMES
 from engine.metrics.online import METRIC_NAMES, N_METRICS
-from engine.model.contact import contact_forces
-from engine.model.params import N_STATE
+from engine.model.contact.forces import contact
+from engine.model.state import N_STATE
 from engine.model.rhs import JACOBIAN_WORK_SHAPE, jacobian, rhs
 
 
@@ -26,8 +26,8 @@ def _random_state(rng, gap):
 
 def _contact_branch(s, p):
     """Which branch of the contact law a state is on (out, in with F_n > 0, in with F_n clipped)."""
-    f_n, *_, pen, _ = contact_forces(s[0], s[1], s[4], s[5], s[6] + s[7], s[7], p)
-    return 0 if pen <= 0 else (1 if f_n > 0 else 2)
+    load = contact(s, p)
+    return 0 if load.pen <= 0 else (1 if load.f_n > 0 else 2)
 
 
 @pytest.mark.parametrize("contact_model", ["consistent", "paper"])

@@ -27,8 +27,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, hot, specialise
+from .._jit import HOT_OPTIONS, hot, specialise, unbound
 from .rkf45 import real_stability_boundary
+
+# The templates below call these globals; the bind function compiles a copy of each with them
+# rebound to one model's right-hand side and state length (engine._jit.specialise).
+rhs = unbound("rhs")
+N_STATE = 0
+
 
 N_STAGES = 12
 ORDER = 8

@@ -30,7 +30,13 @@ import numpy as np
 
 from types import SimpleNamespace
 
-from .._jit import HOT_OPTIONS, hot, jit, specialise
+from .._jit import HOT_OPTIONS, hot, jit, specialise, unbound
+
+# The templates below call these globals; the bind function compiles a copy of each with them
+# rebound to one model's right-hand side and state length (engine._jit.specialise).
+rhs = unbound("rhs")
+N_STATE = 0
+
 
 C = np.array([0.0, 1.0 / 4.0, 3.0 / 8.0, 12.0 / 13.0, 1.0, 1.0 / 2.0])
 A = np.array(

@@ -33,7 +33,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, hot, specialise
+from .._jit import HOT_OPTIONS, hot, specialise, unbound
+
+# The templates below call these globals; the bind function compiles a copy of each with them
+# rebound to one model's right-hand side and state length (engine._jit.specialise).
+rhs = unbound("rhs")
+jac = unbound("jac")
+N_STATE = 0
+
 
 GAMMA = 0.25
 C2, C3, C4 = 0.386, 0.21, 0.63

@@ -5,6 +5,7 @@ Like the parameter vector, one ordered field list makes the index constants
 """
 from __future__ import annotations
 
+from ..layout import check_indices
 from ..model.params import Field
 
 #: The integrators a run can use (the ``integrator`` setting), by name -> code.
@@ -88,6 +89,10 @@ SETTING_ENUMS = {"integrator": INTEGRATORS}
 SETTING_NAMES = tuple(f.name for f in SETTINGS)
 N_SETTINGS = len(SETTINGS)
 SETTING_DEFAULTS = {f.name: f.default for f in SETTINGS}
-for _i, _f in enumerate(SETTINGS):
-    globals()["S_" + _f.name.upper()] = _i
-del _i, _f
+(
+    S_INTEGRATOR, S_RTOL, S_ATOL_POS, S_ATOL_VEL, S_H_MAX_S, S_H0_S, S_T_END_S, S_MAX_STEPS,
+    S_FIFTH_ORDER, S_IMPACT_STEP_FRACTION, S_WINDOW_START_FRACTION, S_SETTLE_WINDOW_S,
+    S_SETTLE_TOLERANCE, S_SETTLE_STOP, S_STOP_SPEED_RATIO, S_STOP_SPEED_HZ, S_ONSET_REVOLUTIONS,
+    S_PEAK_DROP_FRACTION,
+) = range(N_SETTINGS)
+check_indices(globals(), "S_", SETTING_NAMES)

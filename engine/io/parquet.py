@@ -25,21 +25,22 @@ from ..metrics.classify import (
 )
 from ..metrics.online import METRIC_NAMES
 from ..metrics.predict import PREDICTED_NAMES, predicted_columns
-from ..model.params import CONTACT_MODELS, DRIVES, NAMES
+from ..model.params import ENUMS, NAMES
 
 METADATA_KEY = b"rubmap"
 
 #: The engine sources that decide a row (values, labels, ids, schema), relative to ``engine/``;
 #: ``engine.io.folder.engine_identity`` hashes them, so editing any makes results another engine's.
-RESULT_SOURCES = ("_jit.py", "core.py", "cases.py", "model/*.py", "integrator/*.py", "metrics/*.py", "io/*.py",
-                  "sweep/grid.py", "sweep/run.py", "sweep/boundary.py", "sweep/hysteresis.py")
+RESULT_SOURCES = ("_jit.py", "layout.py", "core.py", "cases.py", "model/*.py", "model/contact/*.py",
+                  "integrator/*.py", "metrics/*.py", "io/*.py", "sweep/grid.py", "sweep/run.py", "sweep/boundary.py",
+                  "sweep/hysteresis.py")
 
 # Kernel counters that become bookkeeping columns rather than metrics (integers, but for times in s).
 BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n_rhs": "_n_rhs",
                         "n_jacobians": "_n_jacobians", "implicit_steps": "_implicit_steps",
                         "implicit_time_s": "_implicit_time_s", "n_switches": "_n_switches"}
 _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
-_ENUM_COLUMNS = {"drive": DRIVES, "contact_model": CONTACT_MODELS}
+_ENUM_COLUMNS = ENUMS
 LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES,
           "invalid_reason": INVALID_REASONS}
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from .._jit import hot, jit
+from ..layout import check_indices
 from ..integrator.interpolate import hermite, hermite_weights
 from ..integrator.settings import (
     S_ONSET_REVOLUTIONS,
@@ -33,9 +34,10 @@ from ..integrator.settings import (
     S_T_END_S,
     S_WINDOW_START_FRACTION,
 )
-from ..model.contact import contact_forces
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_K_C, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.contact.forces import contact, contact_time
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
+from ..model.state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_Y
 
 TWO_PI = 2.0 * math.pi
 #: A forward turn larger than this ends a stretch of backward whirl (a bounce can reverse
@@ -48,6 +50,9 @@ SETTLE_PAIRS = 2
 #: on an impact's half wave, (pi h / T)^2 / 12, is then below 3e-4 (RKF45's steps in rolling contact
 #: are about 0.005 T, DOP853's in an impact about 0.2 T).
 SIMPSON_STEP_FRACTION = 0.02
+#: The approach speed whose contact time sets that threshold, for a law whose contact time depends on
+#: it (Hertzian): the disk's orbit speed near the gap at the critical speed, about 1 mm x 14 rad/s.
+SIMPSON_APPROACH_SPEED_M_S = 0.01
 
 METRICS = (
     ("t_final_s", "s", "time reached"),
@@ -105,22 +110,30 @@ METRICS = (
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
-for _i, _m in enumerate(METRICS):
-    globals()["M_" + _m[0].upper()] = _i
+(
+    M_T_FINAL_S, M_N_ACCEPTED, M_N_REJECTED, M_N_RHS, M_N_JACOBIANS, M_IMPLICIT_STEPS,
+    M_IMPLICIT_TIME_S, M_N_SWITCHES, M_AMP_MAX_M, M_AMP_MAX_TIME_S, M_AMP_MAX_SPEED_HZ,
+    M_PEAK_AMP_M, M_PEAK_TIME_S, M_PEAK_SPEED_HZ, M_WIN_AMP_MAX_M, M_WIN_AMP_MEAN_M,
+    M_WIN_AMP_RMS_M, M_CONTACT_FRACTION, M_N_IMPACTS, M_IMPACT_RATE_HZ, M_FN_MAX_N, M_FN_MEAN_N,
+    M_PEN_MAX_M, M_FRICTION_ENERGY_J, M_WIN_CONTACT_FRACTION, M_WIN_N_IMPACTS, M_WIN_IMPACT_RATE_HZ,
+    M_WIN_FN_MAX_N, M_WIN_FN_MEAN_N, M_WIN_PEN_MAX_M, M_WHIRL_SPEED_RAD_S, M_WHIRL_RATIO,
+    M_WHIRL_FREQ_HZ, M_BACKWARD_FRACTION, M_SLIP_RATIO, M_SPEED_FINAL_HZ, M_SPEED_MEAN_HZ,
+    M_TORQUE_MEAN_NM, M_TORQUE_MAX_NM, M_BACKWARD_ONSET_S, M_BACKWARD_REVS, M_TARGET_REACHED,
+    M_WIN_START_S, M_SETTLED, M_T_SETTLED_S, M_SETTLE_SAVED_S,
+) = range(N_METRICS)
+check_indices(globals(), "M_", METRIC_NAMES)
 
-_ACCUMULATORS = (
-    "time", "win_time", "win_r_dt", "win_r2_dt", "contact_time", "win_contact_time",
-    "fn_dt", "win_fn_dt", "psi_win", "backward_time", "slip_dt", "slip_time",
-    "theta_win", "torque_dt", "in_contact", "peak_frozen", "friction_power",
-    "win_started", "omega_c", "psi", "onset_t", "onset_psi", "psi_low", "t_win", "win_speed", "stop_speed",
-    "stop_t", "st_t0", "st_r_dt", "st_c_dt", "st_psi0", "st_theta0", "prev_r", "prev_c", "prev_w", "prev_t0",
-    "prev_ok", "agree_n", "agree_t", "settled_t", "prev_pen", "prev_fn", "prev_torque", "prev_slip",
-    "simpson_dt",
-)
-N_ACC = len(_ACCUMULATORS)
-for _i, _a in enumerate(_ACCUMULATORS):
-    globals()["A_" + _a.upper()] = _i
-del _i, _m, _a
+# The running sums and state of the metrics, slots of ``acc``.
+N_ACC = 45
+(
+    A_TIME, A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_CONTACT_TIME, A_WIN_CONTACT_TIME, A_FN_DT,
+    A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME, A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT,
+    A_IN_CONTACT, A_PEAK_FROZEN, A_FRICTION_POWER, A_WIN_STARTED, A_OMEGA_C, A_PSI, A_ONSET_T,
+    A_ONSET_PSI, A_PSI_LOW, A_T_WIN, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
+    A_ST_C_DT, A_ST_PSI0, A_ST_THETA0, A_PREV_R, A_PREV_C, A_PREV_W, A_PREV_T0, A_PREV_OK,
+    A_AGREE_N, A_AGREE_T, A_SETTLED_T, A_PREV_PEN, A_PREV_FN, A_PREV_TORQUE, A_PREV_SLIP,
+    A_SIMPSON_DT,
+) = range(N_ACC)
 
 
 @jit
@@ -142,26 +155,24 @@ def metrics_init(acc, out, y, p, s):
     acc[:] = 0.0
     out[:] = 0.0
     out[M_TORQUE_MAX_NM] = -math.inf
-    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
-        y[0], y[1], y[4], y[5], y[6] + y[7], y[7], p
-    )
-    acc[A_IN_CONTACT] = 1.0 if pen > 0.0 and p[P_RING] != 0.0 else 0.0
-    acc[A_FRICTION_POWER] = power
-    acc[A_PREV_PEN] = pen
-    acc[A_PREV_FN] = f_n if acc[A_IN_CONTACT] != 0.0 else 0.0
-    acc[A_PREV_TORQUE] = drive_torque_from_contact(y, p, q_theta, q_phi)
-    acc[A_PREV_SLIP] = _slip(v_s, y[6], p)
-    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * math.pi * math.sqrt((p[P_M_D] + p[P_M_E]) / p[P_K_C])
+    load = contact(y, p)
+    acc[A_IN_CONTACT] = 1.0 if load.pen > 0.0 and p[P_RING] != 0.0 else 0.0
+    acc[A_FRICTION_POWER] = load.power
+    acc[A_PREV_PEN] = load.pen
+    acc[A_PREV_FN] = load.f_n if acc[A_IN_CONTACT] != 0.0 else 0.0
+    acc[A_PREV_TORQUE] = drive_torque_from_contact(y, p, load.q_theta, load.q_phi)
+    acc[A_PREV_SLIP] = _slip(load.v_slip, y[I_OMEGA], p)
+    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * contact_time(p[P_M_D] + p[P_M_E], SIMPSON_APPROACH_SPEED_M_S, p)
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
-    r = math.hypot(y[0], y[1])
+    r = math.hypot(y[I_X], y[I_Y])
     out[M_AMP_MAX_M] = r
-    out[M_AMP_MAX_SPEED_HZ] = y[6] / TWO_PI
+    out[M_AMP_MAX_SPEED_HZ] = y[I_OMEGA] / TWO_PI
     out[M_PEAK_AMP_M] = r
-    out[M_PEAK_SPEED_HZ] = y[6] / TWO_PI
+    out[M_PEAK_SPEED_HZ] = y[I_OMEGA] / TWO_PI
     acc[A_STOP_SPEED] = stop_speed(p, s)
     acc[A_STOP_T] = math.inf
     acc[A_SETTLED_T] = -1.0
-    acc[A_ST_THETA0] = y[2]
+    acc[A_ST_THETA0] = y[I_THETA]
     if acc[A_STOP_SPEED] > 0.0:  # the window opens at a speed, at a time not known in advance
         acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED]
         acc[A_T_WIN] = math.inf
@@ -170,7 +181,7 @@ def metrics_init(acc, out, y, p, s):
         acc[A_T_WIN] = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
         if s[S_WINDOW_START_FRACTION] <= 0.0:
             acc[A_WIN_STARTED] = 1.0
-            acc[A_THETA_WIN] = y[2]
+            acc[A_THETA_WIN] = y[I_THETA]
 
 
 @hot
@@ -196,8 +207,8 @@ def _radius_peak(y0, y1, r1, dt):
     cubic Hermite curves of x and y through their values and velocities at its ends, if the radial
     speed falls from > 0 to < 0 across it; else the step's end, where R is ``r1``.  Bisection on
     d(R^2)/ds."""
-    x0, yy0, vx0, vy0 = y0[0], y0[1], y0[4] * dt, y0[5] * dt
-    x1, yy1, vx1, vy1 = y1[0], y1[1], y1[4] * dt, y1[5] * dt
+    x0, yy0, vx0, vy0 = y0[I_X], y0[I_Y], y0[I_VX] * dt, y0[I_VY] * dt
+    x1, yy1, vx1, vy1 = y1[I_X], y1[I_Y], y1[I_VX] * dt, y1[I_VY] * dt
     if not (x0 * vx0 + yy0 * vy0 > 0.0 and x1 * vx1 + yy1 * vy1 < 0.0):
         return r1, 1.0
     lo, hi = 0.0, 1.0
@@ -229,43 +240,41 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     middle, on their Hermite curve, where contact makes the quantities too curved for a trapezoid.
     """
     dt = t1 - t0
-    if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[6] >= acc[A_WIN_SPEED]:
+    if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
         acc[A_T_WIN] = t1  # a run-up's window opens at its speed
     dt_win = t1 - max(t0, acc[A_T_WIN])
     if dt_win < 0.0:
         dt_win = 0.0
-    x0 = y0[0]
-    yy0 = y0[1]
-    x1 = y1[0]
-    yy1 = y1[1]
-    vx = y1[4]
-    vy = y1[5]
-    omega = y1[6]
+    x0 = y0[I_X]
+    yy0 = y0[I_Y]
+    x1 = y1[I_X]
+    yy1 = y1[I_Y]
+    vx = y1[I_VX]
+    vy = y1[I_VY]
+    omega = y1[I_OMEGA]
     r0 = math.sqrt(x0 * x0 + yy0 * yy0)
     r = math.sqrt(x1 * x1 + yy1 * yy1)
     speed_hz = omega / TWO_PI
-    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
-        x1, yy1, vx, vy, omega + y1[7], y1[7], p
-    )
+    load = contact(y1, p)
+    pen = load.pen
     ring = p[P_RING] != 0.0
     in_contact = pen > 0.0 and ring
     was_in_contact = acc[A_IN_CONTACT] != 0.0
     contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
-    fn_end = f_n if in_contact else 0.0
-    torque = drive_torque_from_contact(y1, p, q_theta, q_phi)
-    slip = _slip(v_s, omega, p)
+    fn_end = load.f_n if in_contact else 0.0
+    torque = drive_torque_from_contact(y1, p, load.q_theta, load.q_phi)
+    slip = _slip(load.v_slip, omega, p)
     slip_start = acc[A_PREV_SLIP] if was_in_contact else slip  # the slip is not defined out of contact
     # Means over the step: trapezoids, but Simpson's rule with the midpoint on a long step in or next
     # to contact, where F_n, the torque and the slip follow an impact's half wave (a few DOP853 steps).
     if contact_share > 0.0 and dt > acc[A_SIMPSON_DT]:
         hermite(t0, y0, f0, t1, y1, f1, 0.5 * (t0 + t1), y_mid)
-        fn_m, _, _, qt_m, qp_m, vs_m, pen_m, _ = contact_forces(
-            y_mid[0], y_mid[1], y_mid[4], y_mid[5], y_mid[6] + y_mid[7], y_mid[7], p
-        )
-        fn_mid = fn_m if pen_m > 0.0 else 0.0
+        mid = contact(y_mid, p)
+        fn_mid = mid.f_n if mid.pen > 0.0 else 0.0
         fn_step = (acc[A_PREV_FN] + 4.0 * fn_mid + fn_end) / 6.0
-        torque_step = (acc[A_PREV_TORQUE] + 4.0 * drive_torque_from_contact(y_mid, p, qt_m, qp_m) + torque) / 6.0
-        slip_step = (slip_start + 4.0 * _slip(vs_m, y_mid[6], p) + slip) / 6.0
+        torque_step = (acc[A_PREV_TORQUE] + 4.0 * drive_torque_from_contact(y_mid, p, mid.q_theta, mid.q_phi)
+                       + torque) / 6.0
+        slip_step = (slip_start + 4.0 * _slip(mid.v_slip, y_mid[I_OMEGA], p) + slip) / 6.0
     else:
         fn_step = 0.5 * (acc[A_PREV_FN] + fn_end) * contact_share  # F_n = 0 at a crossing
         torque_step = 0.5 * (acc[A_PREV_TORQUE] + torque)
@@ -290,8 +299,8 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     onset = in_contact and not was_in_contact
     acc[A_CONTACT_TIME] += contact_share * dt
     acc[A_FN_DT] += fn_step * dt  # F_n = 0 out of contact: the step's mean over its whole length
-    if in_contact and f_n > out[M_FN_MAX_N]:
-        out[M_FN_MAX_N] = f_n
+    if in_contact and load.f_n > out[M_FN_MAX_N]:
+        out[M_FN_MAX_N] = load.f_n
     if ring and pen_peak > out[M_PEN_MAX_M]:
         out[M_PEN_MAX_M] = pen_peak
     if onset:
@@ -310,14 +319,14 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
         acc[A_PSI_LOW] = psi
     elif psi < acc[A_PSI_LOW]:
         acc[A_PSI_LOW] = psi
-    out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + power) * dt
-    acc[A_FRICTION_POWER] = power
+    out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + load.power) * dt
+    acc[A_FRICTION_POWER] = load.power
 
     if dt_win > 0.0:
         share = dt_win / dt
         if acc[A_WIN_STARTED] == 0.0:
             acc[A_WIN_STARTED] = 1.0
-            acc[A_THETA_WIN] = y0[2] + (1.0 - share) * (y1[2] - y0[2])
+            acc[A_THETA_WIN] = y0[I_THETA] + (1.0 - share) * (y1[I_THETA] - y0[I_THETA])
         acc[A_WIN_TIME] += dt_win
         acc[A_WIN_R_DT] += 0.5 * (r0 + r) * dt_win
         acc[A_WIN_R2_DT] += 0.5 * (r0 * r0 + r * r) * dt_win
@@ -327,12 +336,12 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             out[M_WIN_AMP_MAX_M] = r
         acc[A_PSI_WIN] += share * d_psi
         # psi' < 0 where x y' - y x' < 0, taken linear across the step.
-        acc[A_BACKWARD_TIME] += _crossing_share(yy0 * y0[4] - x0 * y0[5], yy1 * vx - x1 * vy) * dt_win
+        acc[A_BACKWARD_TIME] += _crossing_share(yy0 * y0[I_VX] - x0 * y0[I_VY], yy1 * vx - x1 * vy) * dt_win
         acc[A_WIN_CONTACT_TIME] += contact_share * dt_win
         acc[A_WIN_FN_DT] += fn_step * dt_win
         if in_contact:
-            if f_n > out[M_WIN_FN_MAX_N]:
-                out[M_WIN_FN_MAX_N] = f_n
+            if load.f_n > out[M_WIN_FN_MAX_N]:
+                out[M_WIN_FN_MAX_N] = load.f_n
             if p[P_R_D_M] * omega > 0.0:
                 acc[A_SLIP_DT] += slip_step * contact_share * dt_win
                 acc[A_SLIP_TIME] += contact_share * dt_win
@@ -352,7 +361,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
 
     if s[S_SETTLE_WINDOW_S] > 0.0:
         _settle_update(acc, t1, y1, r, in_contact, dt, s)
-    if acc[A_STOP_SPEED] > 0.0 and y1[6] >= acc[A_STOP_SPEED]:
+    if acc[A_STOP_SPEED] > 0.0 and y1[I_OMEGA] >= acc[A_STOP_SPEED]:
         return True
     return t1 >= acc[A_STOP_T]
 
@@ -371,7 +380,7 @@ def _settle_update(acc, t1, y1, r, in_contact, dt, s):
     tol = s[S_SETTLE_TOLERANCE]
     mean_r = acc[A_ST_R_DT] / length
     share = acc[A_ST_C_DT] / length
-    spin = y1[2] - acc[A_ST_THETA0]
+    spin = y1[I_THETA] - acc[A_ST_THETA0]
     ratio = (acc[A_PSI] - acc[A_ST_PSI0]) / spin if spin != 0.0 else 0.0
     if acc[A_PREV_OK] != 0.0:
         agree = (abs(mean_r - acc[A_PREV_R]) <= tol * max(mean_r, acc[A_PREV_R])
@@ -398,7 +407,7 @@ def _settle_update(acc, t1, y1, r, in_contact, dt, s):
     acc[A_ST_R_DT] = 0.0
     acc[A_ST_C_DT] = 0.0
     acc[A_ST_PSI0] = acc[A_PSI]
-    acc[A_ST_THETA0] = y1[2]
+    acc[A_ST_THETA0] = y1[I_THETA]
 
 
 @jit
@@ -408,7 +417,7 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     out[M_N_ACCEPTED] = n_accepted
     out[M_N_REJECTED] = n_rejected
     out[M_N_RHS] = n_rhs
-    out[M_SPEED_FINAL_HZ] = y[6] / TWO_PI
+    out[M_SPEED_FINAL_HZ] = y[I_OMEGA] / TWO_PI
     total = acc[A_TIME]
     if total > 0.0:
         out[M_CONTACT_FRACTION] = acc[A_CONTACT_TIME] / total
@@ -425,7 +434,7 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_WHIRL_SPEED_RAD_S] = acc[A_PSI_WIN] / win
         out[M_WHIRL_FREQ_HZ] = out[M_WHIRL_SPEED_RAD_S] / TWO_PI
         out[M_BACKWARD_FRACTION] = acc[A_BACKWARD_TIME] / win
-        spin = (y[2] - acc[A_THETA_WIN]) / win
+        spin = (y[I_THETA] - acc[A_THETA_WIN]) / win
         out[M_SPEED_MEAN_HZ] = spin / TWO_PI
         out[M_WHIRL_RATIO] = out[M_WHIRL_SPEED_RAD_S] / spin if spin != 0.0 else nan
         out[M_TORQUE_MEAN_NM] = acc[A_TORQUE_DT] / win
@@ -440,7 +449,7 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     if out[M_TORQUE_MAX_NM] == -math.inf:
         out[M_TORQUE_MAX_NM] = nan
     if acc[A_STOP_SPEED] > 0.0:
-        out[M_TARGET_REACHED] = 1.0 if y[6] >= acc[A_STOP_SPEED] else 0.0
+        out[M_TARGET_REACHED] = 1.0 if y[I_OMEGA] >= acc[A_STOP_SPEED] else 0.0
     else:
         out[M_TARGET_REACHED] = nan
     out[M_WIN_START_S] = acc[A_T_WIN] if acc[A_WIN_STARTED] != 0.0 else nan

@@ -1,6 +1,7 @@
 """Closed-form predictions of the model's steady states, beside every case (``pred_*``).
 
-Derived in ``docs/closed_forms.md`` from the equations of motion.  Vectorised over a
+Derived in ``docs/closed_forms.md`` from the equations of motion, for the linear contact law
+F_n = K_c p + C_c p' (``kelvin_voigt``; a law that is not linear there gives NaN).  Vectorised over a
 parameter block like ``classify``: each function takes arrays with one row per case.
 
 * The free unbalance orbit (no ring, linear): amplitude ``A(Omega) = m_e e Omega^2 /
@@ -27,13 +28,11 @@ from ..integrator.status import OK
 from ..model.params import (
     DRIVE_CONSTANT_SPEED,
     P_C_B,
-    P_C_C,
     P_DRIVE,
     P_EX_M,
     P_EY_M,
     P_GAP_M,
     P_K_B,
-    P_K_C,
     P_M_D,
     P_M_E,
     P_MU,
@@ -41,6 +40,8 @@ from ..model.params import (
     P_RING,
     P_SPEED_HZ,
 )
+from ..model.params import LAW_BASES, P_CONTACT_LAW
+from ..model.contact.registry import LAWS
 from .online import M_WHIRL_RATIO, M_WIN_AMP_MEAN_M, M_WIN_FN_MEAN_N
 
 PREDICTED = (
@@ -104,11 +105,22 @@ def reach_band(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.sqrt(lo) * to_hz, np.sqrt(hi) * to_hz
 
 
+def linear_contact(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the contact's (K_c, C_c) where its law is the linear F_n = K_c p + C_c p' (each law's
+    ``linear_coefficients``; NaN where it is not, which makes the predictions that need it NaN)."""
+    k_c, c_c = np.full(len(P), np.nan), np.full(len(P), np.nan)
+    for code, law in enumerate(LAWS):
+        rows = P[:, P_CONTACT_LAW] == code
+        if rows.any():
+            k_c[rows], c_c[rows] = law.linear_coefficients(P[rows], LAW_BASES[code])
+    return k_c, c_c
+
+
 def rolling_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
     """Steady backward rolling without slip at spin ``omega`` (rad/s): radius, whirl ratio,
     normal force and the least friction coefficient that holds it."""
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    k_c, k_b, gap, r_d = P[:, P_K_C], P[:, P_K_B], P[:, P_GAP_M], P[:, P_R_D_M]
+    k_c, k_b, gap, r_d = linear_contact(P)[0], P[:, P_K_B], P[:, P_GAP_M], P[:, P_R_D_M]
     inertia = m1 * r_d**2 * omega**2
     # R = [K_c gap + sqrt((K_c gap)^2 + 4 (K_c + k_b) I)] / (2 (K_c + k_b)), scaled by K_c gap so
     # that no term overflows for a stiff ring.
@@ -130,7 +142,7 @@ def forward_rub_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]
 
     a quadratic in R; its larger root above the gap is the fixed point (NaN if none)."""
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    k_c, gap, mu = P[:, P_K_C], P[:, P_GAP_M], P[:, P_MU]
+    k_c, gap, mu = linear_contact(P)[0], P[:, P_GAP_M], P[:, P_MU]
     a1 = P[:, P_K_B] - m1 * omega**2 + k_c
     c1 = P[:, P_C_B] * omega + mu * k_c
     force = unbalance_moment(P) * omega**2
@@ -165,8 +177,9 @@ def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> tuple[np.n
     Q[:, P_MU] = mu
     radius = forward_rub_state(Q, omega)["radius"]
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    args = (omega, m1, P[:, P_C_B], P[:, P_K_B], P[:, P_K_C], P[:, P_C_C], P[:, P_GAP_M], mu)
-    exists = np.isfinite(radius)
+    k_c, c_c = linear_contact(P)
+    args = (omega, m1, P[:, P_C_B], P[:, P_K_B], k_c, c_c, P[:, P_GAP_M], mu)
+    exists = np.isfinite(radius) & np.isfinite(c_c)
     w0 = np.where(exists, radius, 1.0) + 0j
     # At the fixed point the unbalance supplies exactly what the rest needs: its force, rotated so.
     force = -_rub_acceleration(w0, 0j * w0, *args, 0.0) * m1

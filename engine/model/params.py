@@ -1,24 +1,26 @@
 """The parameter vector of one case: an ordered field list and the index constants made from it.
 
 A case is one float64 vector ``p`` of length ``N_PARAMS``; a sweep block is an
-``(n_cases, N_PARAMS)`` array.  ``P_<NAME>`` is the index of field ``<name>``
+``(n_cases, N_PARAMS)`` array.  ``P_<NAME>`` is the index of the rotor's field ``<name>``
 (upper-cased).  Every value is SI; a name carries its unit where the unit could be
 guessed wrong (``gap_m``, ``speed_hz``).  Defaults are the paper's (Table 1,
 read as in ``shared/physics-notes.md``, section 2).
 
-Enumerated fields (``drive``, ``contact_model``) are stored as the float of their
-code; ``DRIVES`` and ``CONTACT_MODELS`` map names to codes.
+The vector is the rotor's fields (``CORE_FIELDS``), then each registered contact law's own
+(``engine.model.contact``: the law at code c starts at ``LAW_BASES[c]``), then the laws' memory
+slots (``LAW_MEMORY[c]``), which are not parameters: the case loop resets and updates them, and
+they are not columns of a map.  ``NAMES`` are the parameters, the first ``N_FIELDS`` entries.
+
+Enumerated fields (``drive``, ``contact_model``, ``contact_law``, a law's own) are stored as the
+float of their code; ``ENUMS`` maps each to its names and codes.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from ..layout import check_indices
+from .contact.registry import LAW_CODES, LAWS
+from .field import Field
 
-
-class Field(NamedTuple):
-    name: str
-    default: float
-    unit: str
-    doc: str
+__all__ = ["Field"]  # re-exported: the settings' fields are declared with it too
 
 
 #: The motor-rotor inertia J_m is not in the paper.  This value is calibrated so that
@@ -26,29 +28,29 @@ class Field(NamedTuple):
 #: omega_c), see ``engine/calibration.py`` and the README.
 J_M_CALIBRATED = 2.4e-4
 
-FIELDS: tuple[Field, ...] = (
-    Field("m_d", 2.5, "kg", "disk mass"),
-    Field("R_d_m", 0.050, "m", "disk radius"),
-    Field("gap_m", 0.9e-3, "m", "radial gap between disk and ring, delta"),
-    Field("k_b", 506.1, "N/m", "flexural stiffness of the shaft"),
-    Field("k_t", 51.8, "N m/rad", "torsional stiffness of the shaft"),
-    Field("c_b", 0.01, "N s/m", "flexural damping coefficient (or give zeta_b)"),
-    Field("c_t", 0.01, "N m s/rad", "torsional damping coefficient (or give zeta_t)"),
-    Field("K_c", 1.0e6, "N/m", "contact stiffness"),
-    Field("C_c", 0.1, "N s/m", "contact damping"),
-    Field("m_e", 0.03, "kg", "unbalance mass"),
+CORE_FIELDS: tuple[Field, ...] = (
+    Field("m_d", 2.5, "kg", "disk mass", "> 0"),
+    Field("R_d_m", 0.050, "m", "disk radius", "> 0"),
+    Field("gap_m", 0.9e-3, "m", "radial gap between disk and ring, delta", "> 0"),
+    Field("k_b", 506.1, "N/m", "flexural stiffness of the shaft", "> 0"),
+    Field("k_t", 51.8, "N m/rad", "torsional stiffness of the shaft", "> 0"),
+    Field("c_b", 0.01, "N s/m", "flexural damping coefficient (or give zeta_b)", ">= 0"),
+    Field("c_t", 0.01, "N m s/rad", "torsional damping coefficient (or give zeta_t)", ">= 0"),
+    Field("m_e", 0.03, "kg", "unbalance mass", ">= 0"),
     Field("ex_m", 0.0282, "m", "unbalance position along the disk x_d axis"),
     Field("ey_m", 0.0282, "m", "unbalance position along the disk y_d axis"),
-    Field("J", 3.125e-3, "kg m^2", "disk polar inertia (solid disk, m_d R_d^2 / 2)"),
-    Field("J_m", J_M_CALIBRATED, "kg m^2", "motor-rotor inertia (not in the paper; calibrated)"),
-    Field("mu", 0.1, "-", "Coulomb friction coefficient between disk and ring"),
+    Field("J", 3.125e-3, "kg m^2", "disk polar inertia (solid disk, m_d R_d^2 / 2)", "> 0"),
+    Field("J_m", J_M_CALIBRATED, "kg m^2", "motor-rotor inertia (not in the paper; calibrated)", "> 0"),
+    Field("mu", 0.1, "-", "Coulomb friction coefficient between disk and ring", ">= 0"),
     Field("speed_hz", 2.29, "Hz", "spin speed in constant_speed mode (the paper's omega_c)"),
-    Field("torque_scale", 1.0, "-", "scale s of the motor torque polynomial (1.0 = 100 %)"),
+    Field("torque_scale", 1.0, "-", "scale s of the motor torque polynomial (1.0 = 100 %)", ">= 0"),
     Field("drive", 1.0, "code", "0 = motor (run-up from rest), 1 = constant_speed"),
     Field("contact_model", 0.0, "code", "0 = consistent (default), 1 = paper (as printed)"),
-    Field("ring", 1.0, "0/1", "1 = the ring is there, 0 = free rotor (no contact at all)"),
-    Field("v_eps_m_s", 0.01, "m/s", "slip speed that regularises sign(v_s) in the consistent model"),
-    Field("diverge_radius_m", 0.05, "m", "R beyond this ends the case as diverged"),
+    Field("contact_law", 0.0, "code", "the normal-force law (its own parameters below); by code: "
+          + ", ".join(f"{c} = {n}" for n, c in LAW_CODES.items())),
+    Field("ring", 1.0, "0/1", "1 = the ring is there, 0 = free rotor (no contact at all)", "0 or 1"),
+    Field("v_eps_m_s", 0.01, "m/s", "slip speed that regularises sign(v_s) in the consistent model", "> 0"),
+    Field("diverge_radius_m", 0.05, "m", "R beyond this ends the case as diverged", "> 0"),
     Field("x0_m", 0.0, "m", "initial disk-centre x"),
     Field("y0_m", 0.0, "m", "initial disk-centre y"),
     Field("vx0_m_s", 0.0, "m/s", "initial disk-centre x velocity"),
@@ -58,24 +60,40 @@ FIELDS: tuple[Field, ...] = (
     Field("phidot0_rad_s", 0.0, "rad/s", "initial torsion rate"),
 )
 
+N_CORE = len(CORE_FIELDS)
+#: Where each registered law's fields start, by law code, and where its memory slots start.
+LAW_BASES = tuple(N_CORE + sum(len(law.FIELDS) for law in LAWS[:code]) for code in range(len(LAWS)))
+FIELDS: tuple[Field, ...] = CORE_FIELDS + tuple(field for law in LAWS for field in law.FIELDS)
+N_FIELDS = len(FIELDS)
+LAW_MEMORY = tuple(N_FIELDS + sum(len(law.MEMORY) for law in LAWS[:code]) for code in range(len(LAWS)))
+N_MEMORY = sum(len(law.MEMORY) for law in LAWS)
+N_PARAMS = N_FIELDS + N_MEMORY
+MEMORY_NAMES = tuple(name for law in LAWS for name in law.MEMORY)
+#: What a memory slot holds at the start of a case, "no contact yet".  Zero, not NaN, so that two
+#: equal cases have equal vectors.
+MEMORY_START = 0.0
+
 NAMES: tuple[str, ...] = tuple(f.name for f in FIELDS)
-N_PARAMS = len(FIELDS)
 DEFAULTS = {f.name: f.default for f in FIELDS}
+BOUNDS = {f.name: f.bound for f in FIELDS if f.bound}
 
 DRIVES = {"motor": 0, "constant_speed": 1}
 CONTACT_MODELS = {"consistent": 0, "paper": 1}
-ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS}
+ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES}
+for _law in LAWS:
+    ENUMS.update(_law.ENUMS)
+del _law
 
-# Index constants P_M_D, P_R_D_M, P_GAP_M, ...: module globals, so numba folds them.
-for _i, _f in enumerate(FIELDS):
-    globals()["P_" + _f.name.upper()] = _i
-del _i, _f
+# Index constants of the rotor's own fields: module globals, so numba folds them.
+(
+    P_M_D, P_R_D_M, P_GAP_M, P_K_B, P_K_T, P_C_B, P_C_T, P_M_E, P_EX_M, P_EY_M, P_J, P_J_M, P_MU,
+    P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING, P_V_EPS_M_S,
+    P_DIVERGE_RADIUS_M, P_X0_M, P_Y0_M, P_VX0_M_S, P_VY0_M_S, P_THETA0_RAD, P_PHI0_RAD,
+    P_PHIDOT0_RAD_S,
+) = range(N_CORE)
+check_indices(globals(), "P_", NAMES[:N_CORE])
 
 DRIVE_MOTOR = DRIVES["motor"]
 DRIVE_CONSTANT_SPEED = DRIVES["constant_speed"]
 CONTACT_CONSISTENT = CONTACT_MODELS["consistent"]
 CONTACT_PAPER = CONTACT_MODELS["paper"]
-
-# State layout y = [x, y, theta, phi, x', y', theta', phi'].
-N_STATE = 8
-I_X, I_Y, I_THETA, I_PHI, I_VX, I_VY, I_OMEGA, I_PHIDOT = range(N_STATE)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from .._jit import hot
-from .contact import (
+from .contact.forces import (
     DL_FX,
     DL_FY,
     DL_Q_PHI,
@@ -25,7 +25,7 @@ from .contact import (
     DV_VY,
     DV_X,
     DV_Y,
-    contact_forces,
+    contact,
     contact_partials,
 )
 from .motor import motor_torque, motor_torque_slope
@@ -44,6 +44,7 @@ from .params import (
     P_M_E,
     P_TORQUE_SCALE,
 )
+from .state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_COORDS, N_STATE
 
 
 @hot
@@ -54,21 +55,21 @@ def rhs(t, s, p, dsdt):
     ----------
     t : float
         Time (s); the system is autonomous, ``t`` is there for the integrator's signature.
-    s : ndarray, shape (8,)
-        State, SI units (m, rad, m/s, rad/s).
+    s : ndarray, shape (N_STATE,)
+        State (``engine.model.state``), SI units (m, rad, m/s, rad/s).
     p : ndarray, shape (N_PARAMS,)
         Case parameters.
-    dsdt : ndarray, shape (8,)
+    dsdt : ndarray, shape (N_STATE,)
         Output.
     """
-    x = s[0]
-    y = s[1]
-    phi = s[3]
-    vx = s[4]
-    vy = s[5]
-    omega = s[6]
-    phi_dot = s[7]
-    alpha = s[2] + phi
+    x = s[I_X]
+    y = s[I_Y]
+    phi = s[I_PHI]
+    vx = s[I_VX]
+    vy = s[I_VY]
+    omega = s[I_OMEGA]
+    phi_dot = s[I_PHIDOT]
+    alpha = s[I_THETA] + phi
     alpha_dot = omega + phi_dot
     sin_a = math.sin(alpha)
     cos_a = math.cos(alpha)
@@ -85,23 +86,23 @@ def rhs(t, s, p, dsdt):
     m3 = m_e * (ex * cos_a - ey * sin_a)
     # Centrifugal terms of the unbalance: P_x = -alpha'^2 m3, P_y = alpha'^2 m2.
     ad2 = alpha_dot * alpha_dot
-    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p)
-    r1 = f_x - p[P_C_B] * vx - p[P_K_B] * x + ad2 * m3
-    r2 = f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
-    r4 = q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
+    load = contact(s, p)
+    r1 = load.f_x - p[P_C_B] * vx - p[P_K_B] * x + ad2 * m3
+    r2 = load.f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
+    r4 = load.q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
     alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
     if p[P_DRIVE] == DRIVE_MOTOR:
-        theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + q_theta - r4) / p[P_J_M]
+        theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + load.q_theta - r4) / p[P_J_M]
     else:
         theta_dd = 0.0
-    dsdt[0] = vx
-    dsdt[1] = vy
-    dsdt[2] = omega
-    dsdt[3] = phi_dot
-    dsdt[4] = (r1 - m2 * alpha_dd) * inv_m1
-    dsdt[5] = (r2 - m3 * alpha_dd) * inv_m1
-    dsdt[6] = theta_dd
-    dsdt[7] = alpha_dd - theta_dd
+    dsdt[I_X] = vx
+    dsdt[I_Y] = vy
+    dsdt[I_THETA] = omega
+    dsdt[I_PHI] = phi_dot
+    dsdt[I_VX] = (r1 - m2 * alpha_dd) * inv_m1
+    dsdt[I_VY] = (r2 - m3 * alpha_dd) * inv_m1
+    dsdt[I_OMEGA] = theta_dd
+    dsdt[I_PHIDOT] = alpha_dd - theta_dd
 
 
 #: The partials ``jacobian`` needs from the contact: rows of ``contact_partials``' output.
@@ -110,7 +111,7 @@ JACOBIAN_WORK_SHAPE = (4, 5)
 
 @hot
 def jacobian(t, s, p, jac, work):
-    """Write the Jacobian d(ds/dt)/ds of ``rhs`` at state ``s`` into ``jac`` (shape (8, 8)).
+    """Write the Jacobian d(ds/dt)/ds of ``rhs`` at state ``s`` into ``jac`` (shape (N_STATE, N_STATE)).
 
     ``work`` is scratch of shape ``JACOBIAN_WORK_SHAPE``.  Rows 0-3 are [0 | I] (the
     positions' derivatives are the velocities); rows 4-7 differentiate the closed-form
@@ -121,14 +122,14 @@ def jacobian(t, s, p, jac, work):
         d theta'' = (T'(theta') d theta' + d q_theta - d r4) / J_m   (motor; 0 at constant speed),
         d phi'' = d alpha'' - d theta''.
     """
-    x = s[0]
-    y = s[1]
-    phi = s[3]
-    vx = s[4]
-    vy = s[5]
-    omega = s[6]
-    phi_dot = s[7]
-    alpha = s[2] + phi
+    x = s[I_X]
+    y = s[I_Y]
+    phi = s[I_PHI]
+    vx = s[I_VX]
+    vy = s[I_VY]
+    omega = s[I_OMEGA]
+    phi_dot = s[I_PHIDOT]
+    alpha = s[I_THETA] + phi
     alpha_dot = omega + phi_dot
     sin_a = math.sin(alpha)
     cos_a = math.cos(alpha)
@@ -142,66 +143,66 @@ def jacobian(t, s, p, jac, work):
     m2 = -m_e * (ex * sin_a + ey * cos_a)
     m3 = m_e * (ex * cos_a - ey * sin_a)
     ad2 = alpha_dot * alpha_dot
-    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(x, y, vx, vy, alpha_dot, phi_dot, p)
-    contact_partials(x, y, vx, vy, alpha_dot, p, work)
+    load = contact(s, p)
+    contact_partials(s, p, work)
     c_b = p[P_C_B]
     k_b = p[P_K_B]
-    r1 = f_x - c_b * vx - k_b * x + ad2 * m3
-    r2 = f_y - c_b * vy - k_b * y - ad2 * m2
-    r4 = q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
+    r1 = load.f_x - c_b * vx - k_b * x + ad2 * m3
+    r2 = load.f_y - c_b * vy - k_b * y - ad2 * m2
+    r4 = load.q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
     alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
     motor = p[P_DRIVE] == DRIVE_MOTOR
     inv_j_m = 1.0 / p[P_J_M]
     torque_slope = motor_torque_slope(omega, p[P_TORQUE_SCALE]) if motor else 0.0
-    for i in range(4):
-        for j in range(8):
-            jac[i, j] = 1.0 if j == i + 4 else 0.0
-    for j in range(8):
+    for i in range(N_COORDS):
+        for j in range(N_STATE):
+            jac[i, j] = 1.0 if j == i + N_COORDS else 0.0
+    for j in range(N_STATE):
         # The state variable j's effect on the contact variables (x, y, x', y', alpha') and on alpha.
-        if j == 0:
-            c = DV_X
-        elif j == 1:
-            c = DV_Y
-        elif j == 4:
-            c = DV_VX
-        elif j == 5:
-            c = DV_VY
-        elif j == 6 or j == 7:
-            c = DV_ALPHA_DOT
+        if j == I_X:
+            col = DV_X
+        elif j == I_Y:
+            col = DV_Y
+        elif j == I_VX:
+            col = DV_VX
+        elif j == I_VY:
+            col = DV_VY
+        elif j == I_OMEGA or j == I_PHIDOT:
+            col = DV_ALPHA_DOT
         else:
-            c = -1
-        d_alpha = 1.0 if j == 2 or j == 3 else 0.0
-        d_alpha_dot = 1.0 if j == 6 or j == 7 else 0.0
-        dfx = work[DL_FX, c] if c >= 0 else 0.0
-        dfy = work[DL_FY, c] if c >= 0 else 0.0
-        dq_theta = work[DL_Q_THETA, c] if c >= 0 else 0.0
-        dq_phi = work[DL_Q_PHI, c] if c >= 0 else 0.0
+            col = -1
+        d_alpha = 1.0 if j == I_THETA or j == I_PHI else 0.0
+        d_alpha_dot = 1.0 if j == I_OMEGA or j == I_PHIDOT else 0.0
+        dfx = work[DL_FX, col] if col >= 0 else 0.0
+        dfy = work[DL_FY, col] if col >= 0 else 0.0
+        dq_theta = work[DL_Q_THETA, col] if col >= 0 else 0.0
+        dq_phi = work[DL_Q_PHI, col] if col >= 0 else 0.0
         dm2 = -m3 * d_alpha
         dm3 = m2 * d_alpha
         dr1 = dfx + ad2 * dm3 + 2.0 * alpha_dot * d_alpha_dot * m3
         dr2 = dfy - ad2 * dm2 - 2.0 * alpha_dot * d_alpha_dot * m2
         dr4 = dq_phi
-        if j == 0:
+        if j == I_X:
             dr1 -= k_b
-        elif j == 1:
+        elif j == I_Y:
             dr2 -= k_b
-        elif j == 3:
+        elif j == I_PHI:
             dr4 -= p[P_K_T]
-        elif j == 4:
+        elif j == I_VX:
             dr1 -= c_b
-        elif j == 5:
+        elif j == I_VY:
             dr2 -= c_b
-        elif j == 7:
+        elif j == I_PHIDOT:
             dr4 -= p[P_C_T]
         d_alpha_dd = (dr4 - (dm2 * r1 + m2 * dr1 + dm3 * r2 + m3 * dr2) * inv_m1) * inv_pivot
         if motor:
-            d_theta_dd = ((torque_slope if j == 6 else 0.0) + dq_theta - dr4) * inv_j_m
+            d_theta_dd = ((torque_slope if j == I_OMEGA else 0.0) + dq_theta - dr4) * inv_j_m
         else:
             d_theta_dd = 0.0
-        jac[4, j] = (dr1 - dm2 * alpha_dd - m2 * d_alpha_dd) * inv_m1
-        jac[5, j] = (dr2 - dm3 * alpha_dd - m3 * d_alpha_dd) * inv_m1
-        jac[6, j] = d_theta_dd
-        jac[7, j] = d_alpha_dd - d_theta_dd
+        jac[I_VX, j] = (dr1 - dm2 * alpha_dd - m2 * d_alpha_dd) * inv_m1
+        jac[I_VY, j] = (dr2 - dm3 * alpha_dd - m3 * d_alpha_dd) * inv_m1
+        jac[I_OMEGA, j] = d_theta_dd
+        jac[I_PHIDOT, j] = d_alpha_dd - d_theta_dd
 
 
 @hot
@@ -213,15 +214,12 @@ def drive_torque_from_contact(s, p, q_theta, q_phi):
     so T = r4 - q_theta = q_phi - c_t phi' - k_t phi - q_theta.
     """
     if p[P_DRIVE] == DRIVE_MOTOR:
-        return motor_torque(s[6], p[P_TORQUE_SCALE])
-    return q_phi - p[P_C_T] * s[7] - p[P_K_T] * s[3] - q_theta
+        return motor_torque(s[I_OMEGA], p[P_TORQUE_SCALE])
+    return q_phi - p[P_C_T] * s[I_PHIDOT] - p[P_K_T] * s[I_PHI] - q_theta
 
 
 @hot
 def drive_torque(s, p):
     """Torque (N m) the drive puts into the motor shaft at state ``s``."""
-    phi_dot = s[7]
-    f_n, f_x, f_y, q_theta, q_phi, v_s, pen, power = contact_forces(
-        s[0], s[1], s[4], s[5], s[6] + phi_dot, phi_dot, p
-    )
-    return drive_torque_from_contact(s, p, q_theta, q_phi)
+    load = contact(s, p)
+    return drive_torque_from_contact(s, p, load.q_theta, load.q_phi)

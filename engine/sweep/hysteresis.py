@@ -28,7 +28,8 @@ from ..io.config import ConfigError, SweepConfig
 from ..io.folder import OutputFolder, engine_identity
 from ..io.parquet import METADATA_KEY, block_table, header, part_name
 from ..metrics.online import N_METRICS
-from ..model.params import N_STATE, NAMES
+from ..model.params import NAMES
+from ..model.state import N_STATE
 from .grid import Plan, case_id
 from .progress import Progress
 from .run import default_workers, on_summary, output_dir, refuse_other_tables, warm_up

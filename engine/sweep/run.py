@@ -31,7 +31,7 @@ from ..io.folder import (
 )
 from ..io.parquet import block_table, empty_table, header, part_name
 from ..metrics.online import N_METRICS
-from ..model.params import N_STATE
+from ..model.state import N_STATE
 from .grid import Plan, block_digest
 from .progress import Progress
 

@@ -1,0 +1,157 @@
+"""Hunt and Crossley's contact: F_n = K p^n (1 + alpha p' / v0), with the damping set by a restitution.
+
+v0 is the approach speed p' at the touch-down that began the contact (the law's memory), so the
+force is zero at first touch and an impact ends with the restitution alpha implies, at any
+speed.  The exponent n is 1 for a line contact, 1.5 for Hertz's point contact.  ``hc_damping``
+chooses how alpha follows from the restitution e:
+
+* ``hunt_crossley``: alpha = 3 (1 - e) / 2 (Hunt & Crossley 1975), the form of the issue and of
+  most codes; the restitution it gives is e only for e near 1 (0.909 for e = 0.9);
+* ``lankarani_nikravesh``: alpha = 3 (1 - e^2) / 4 (Lankarani & Nikravesh 1990); 0.913 for e = 0.9;
+* ``exact``: the alpha for which a free head-on impact ends with restitution e exactly.  In the
+  phase plane, with u = p^(n+1) / (n + 1), the impact obeys v dv/du = -(K/m)(1 + alpha v / v0),
+  whatever n is; integrating it from touch-down (v0) to lift-off (-e v0) gives
+  alpha (1 + e) = ln((1 + alpha) / (1 - alpha e)), which ``exact_alpha`` solves.
+
+The same relation gives the restitution of the other two (``restitution``), which the tests hold
+the simulation to.  A contact that begins slower than ``hc_v_min_m_s`` (grazing, or rolling on)
+takes that speed as v0, so the damping stays bounded.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..._jit import hot, jit
+from ...layout import check_indices
+from ..field import Field
+
+NAME = "hunt_crossley"
+DAMPING_HUNT_CROSSLEY, DAMPING_LANKARANI_NIKRAVESH, DAMPING_EXACT = range(3)
+DAMPING_FORMS = {"hunt_crossley": DAMPING_HUNT_CROSSLEY, "lankarani_nikravesh": DAMPING_LANKARANI_NIKRAVESH,
+                 "exact": DAMPING_EXACT}
+ENUMS = {"hc_damping": DAMPING_FORMS}
+FIELDS = (
+    Field("K_hc", 1.0e6, "N/m^n", "contact stiffness K of F_n = K p^n (1 + alpha p'/v0)", "> 0"),
+    Field("hc_exponent", 1.0, "-", "exponent n: 1 for a line contact, 1.5 for Hertz's point contact", "in [1, 3]"),
+    Field("restitution", 0.8, "-", "coefficient of restitution e that sets the damping alpha", "in (0, 1]"),
+    Field("hc_damping", 0.0, "code", "alpha from e: 0 = hunt_crossley 3(1-e)/2, 1 = lankarani_nikravesh "
+          "3(1-e^2)/4, 2 = exact (a head-on impact ends with restitution e)"),
+    Field("hc_v_min_m_s", 1e-3, "m/s", "least approach speed v0 the damping divides by", "> 0"),
+)
+#: alpha, worked out from the fields once a case starts (``prepare``), and the approach speed at the
+#: touch-down of the current contact (0 between contacts).
+MEMORY = ("hc_alpha", "hc_impact_speed")
+K_HC, HC_EXPONENT, RESTITUTION, HC_DAMPING, HC_V_MIN_M_S = range(len(FIELDS))
+check_indices(globals(), "", [f.name for f in FIELDS])
+ALPHA, IMPACT_SPEED = range(len(MEMORY))
+
+
+@jit
+def exact_alpha(e):
+    """The alpha > 0 with alpha (1 + e) = ln((1 + alpha) / (1 - alpha e)); 0 for e = 1.
+
+    G(alpha) = ln(1 + alpha) - ln(1 - alpha e) - alpha (1 + e) is 0 at alpha = 0 too, negative
+    just above it (G''(0) = e^2 - 1 < 0) and grows without bound towards 1/e: bisection on
+    (0, 1/e) finds the root that is not the trivial one."""
+    if e >= 1.0:
+        return 0.0
+    lo, hi = 0.0, 1.0 / e if e > 0.0 else 1e300
+    if hi > 1e6:
+        hi = 1e6  # e below 1e-6: G is positive long before
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if math.log1p(mid) - math.log1p(-mid * e) - mid * (1.0 + e) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@jit
+def damping_alpha(p, base):
+    e = p[base + RESTITUTION]
+    form = p[base + HC_DAMPING]
+    if form == DAMPING_HUNT_CROSSLEY:
+        return 1.5 * (1.0 - e)
+    if form == DAMPING_LANKARANI_NIKRAVESH:
+        return 0.75 * (1.0 - e * e)
+    if form == DAMPING_EXACT:
+        return exact_alpha(e)
+    return math.nan
+
+
+def restitution(alpha: float) -> float:
+    """The restitution of a free head-on impact under damping ``alpha``: the e in (0, 1] with
+    alpha (1 + e) = ln((1 + alpha) / (1 - alpha e)), by bisection."""
+    if alpha <= 0.0:
+        return 1.0
+
+    def g(e):
+        return math.log1p(alpha) - math.log1p(-alpha * e) - alpha * (1.0 + e)
+
+    lo, hi = 0.0, min(1.0, (1.0 - 1e-15) / alpha)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if g(mid) < 0.0 else (lo, mid)  # g rises with e
+    return 0.5 * (lo + hi)
+
+
+@hot
+def _approach_speed(pen_rate, p, base, mem):
+    v0 = p[mem + IMPACT_SPEED]
+    if not v0 > 0.0:  # the step that touches down, before the loop has recorded its speed
+        v0 = pen_rate
+    return max(v0, p[base + HC_V_MIN_M_S])
+
+
+@jit
+def prepare(p, base, mem):
+    p[mem + ALPHA] = damping_alpha(p, base)
+    p[mem + IMPACT_SPEED] = 0.0
+
+
+@hot
+def normal_force(pen, pen_rate, p, base, mem):
+    damping = p[mem + ALPHA] / _approach_speed(pen_rate, p, base, mem)
+    return p[base + K_HC] * pen ** p[base + HC_EXPONENT] * (1.0 + damping * pen_rate)
+
+
+@hot
+def normal_force_partials(pen, pen_rate, p, base, mem):
+    """(dF_n/dpen, dF_n/dpen_rate), v0 held (its dependence on p' is the one-step fallback's)."""
+    n = p[base + HC_EXPONENT]
+    damping = p[mem + ALPHA] / _approach_speed(pen_rate, p, base, mem)
+    spring = p[base + K_HC] * pen ** n
+    d_pen = n * spring / pen * (1.0 + damping * pen_rate) if pen > 0.0 else 0.0
+    return d_pen, spring * damping
+
+
+@hot
+def contact_time(m, v, p, base):
+    """The length of an undamped impact of mass m at approach speed v: 2 (p_max / v) I_k with
+    p_max = ((n + 1) m v^2 / (2 K))^(1/(n + 1)) and I_k = integral_0^1 (1 - x^k)^(-1/2) dx,
+    k = n + 1 (pi sqrt(m / K) for n = 1, whatever v is)."""
+    n = p[base + HC_EXPONENT]
+    k = n + 1.0
+    v = max(abs(v), p[base + HC_V_MIN_M_S])
+    p_max = (k * m * v * v / (2.0 * p[base + K_HC])) ** (1.0 / k)
+    integral = math.gamma(1.0 / k) * math.sqrt(math.pi) / (k * math.gamma(1.0 / k + 0.5))
+    return 2.0 * p_max / v * integral
+
+
+@hot
+def touch_down(pen_rate, p, base, mem):
+    p[mem + IMPACT_SPEED] = max(pen_rate, p[base + HC_V_MIN_M_S])
+
+
+@hot
+def lift_off(p, base, mem):
+    p[mem + IMPACT_SPEED] = 0.0
+
+
+def linear_coefficients(P, base):
+    """K_hc where n = 1; the damping K alpha p / v0 is not a linear one: NaN."""
+    linear = P[:, base + HC_EXPONENT] == 1.0
+    return np.where(linear, P[:, base + K_HC], np.nan), np.full(len(P), np.nan)

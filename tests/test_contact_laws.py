@@ -1,0 +1,118 @@
+"""The contact laws as plug-ins: registration and dispatch, bounds, and the Hunt-Crossley law's physics."""
+import math
+
+import numpy as np
+import pytest
+
+import engine
+from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
+from engine.core import run_case
+from engine.integrator.status import NONFINITE, STATUS_NAMES
+from engine.metrics.online import N_METRICS
+from engine.model.contact import forces, hunt_crossley
+from engine.model.contact.registry import LAWS
+from engine.model.params import LAW_BASES, LAW_MEMORY, P_CONTACT_LAW
+from engine.model.state import N_STATE
+
+
+@pytest.mark.parametrize("code", range(len(LAWS)))
+def test_every_registered_law_is_dispatched(code):
+    law = LAWS[code]
+    p = param_vector(resolve_params({"contact_law": law.NAME}))
+    for pen, rate in ((1e-5, 0.0), (2e-4, 0.05), (3e-6, -0.02)):
+        expected = law.normal_force(pen, rate, p, LAW_BASES[code], LAW_MEMORY[code])
+        assert math.isfinite(expected)
+        assert forces.normal_force(pen, rate, p) == expected
+        assert forces.normal_force_partials(pen, rate, p) == law.normal_force_partials(
+            pen, rate, p, LAW_BASES[code], LAW_MEMORY[code])
+
+
+@pytest.mark.parametrize("value", ["hertz", 7, 0.5, True])
+def test_an_unknown_law_is_refused_with_its_name(value):
+    with pytest.raises(ValueError, match="contact_law"):
+        resolve_params({"contact_law": value})
+
+
+def test_the_kernel_never_falls_back_to_another_law():
+    # A vector that skipped validation, with a code no law has: the case ends non-finite.
+    p = param_vector(resolve_params({"mu": 0.01}))
+    p[P_CONTACT_LAW] = 7.0
+    s = settings_vector(resolve_settings({"t_end_s": 1.0}))
+    out = np.empty(N_METRICS)
+    status, _ = run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
+    assert STATUS_NAMES[status] == STATUS_NAMES[NONFINITE]
+    assert math.isnan(forces.normal_force(1e-5, 0.0, p))
+
+
+@pytest.mark.parametrize("key, value, rule", [("restitution", 1.5, "in (0, 1]"), ("restitution", 0.0, "in (0, 1]"),
+                                              ("hc_exponent", 0.5, "in [1, 3]"), ("K_hc", -1.0, "> 0"),
+                                              ("C_c", -0.1, ">= 0"), ("hc_damping", "linear", "hc_damping")])
+def test_a_law_parameter_out_of_its_bounds_is_refused(key, value, rule):
+    with pytest.raises(ValueError, match=key) as info:
+        resolve_params({"contact_law": "hunt_crossley", key: value})
+    assert rule in str(info.value) and (str(value) in str(info.value))
+
+
+@pytest.mark.parametrize("e", [0.1, 0.5, 0.8, 0.95, 0.999])
+def test_exact_alpha_inverts_the_restitution_relation(e):
+    alpha = hunt_crossley.exact_alpha(e)
+    assert alpha * (1 + e) == pytest.approx(math.log((1 + alpha) / (1 - alpha * e)), rel=1e-12)
+    assert hunt_crossley.restitution(alpha) == pytest.approx(e, rel=1e-9)
+    # The published forms sit below it: they under-damp, more so for a low e.
+    assert 1.5 * (1 - e) < alpha and 0.75 * (1 - e * e) < alpha
+
+
+def _head_on(v, form, n, e, k=1e6):
+    """The rebound speed over the approach speed of the disk thrown radially at the ring, alone: no
+    unbalance, no friction, a shaft too soft to matter during the contact."""
+    common = dict(contact_law="hunt_crossley", hc_damping=form, hc_exponent=n, restitution=e, K_hc=k,
+                  m_e=0.0, mu=0.0, k_b=1e-6, c_b=0.0, speed_hz=1.0)
+    p = param_vector(resolve_params(common))
+    m = 2.5
+    duration = forces.contact_time(m, v, p)
+    gap = 0.9e-3
+    lead = 1e-4
+    row, traj = engine.simulate(x0_m=gap - v * lead, vx0_m_s=v, t_end_s=lead + 1.5 * duration,
+                                rtol=1e-9, atol_pos=1e-14, atol_vel=1e-11, record=duration / 400, **common)
+    assert row["status"] == "ok" and row["n_impacts"] >= 1
+    pen = traj["pen_m"].to_numpy()
+    touched = np.flatnonzero(pen > 0)
+    after = np.flatnonzero((np.arange(len(pen)) > touched[0]) & (pen <= 0))
+    assert len(after), "the disk must have left the ring"
+    # In free flight after the lift-off the speed stays (the shaft's 1e-6 N/m aside).
+    return -traj["vx_m_s"].iloc[after[0]] / v
+
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
+@pytest.mark.parametrize("form, e", [("exact", 0.8), ("exact", 0.5), ("hunt_crossley", 0.8),
+                                     ("lankarani_nikravesh", 0.8)])
+def test_a_head_on_impact_rebounds_with_the_chosen_restitution_at_any_speed(form, e, n):
+    p = param_vector(resolve_params({"contact_law": "hunt_crossley", "hc_damping": form, "restitution": e}))
+    predicted = hunt_crossley.restitution(hunt_crossley.damping_alpha(p, LAW_BASES[1]))
+    if form == "exact":
+        assert predicted == pytest.approx(e, rel=1e-9)
+    for v in (0.01, 0.1, 1.0):
+        # Measured within 5e-7 of the phase-plane prediction (rtol 1e-9); 1e-4, well inside the
+        # issue's 1 %, leaves room for the touch-down speed's linear interpolation across a step.
+        assert _head_on(v, form, n, e) == pytest.approx(predicted, rel=1e-4), (form, e, n, v)
+
+
+def test_the_force_is_continuous_at_touch_down_unlike_kelvin_voigt():
+    hc = param_vector(resolve_params({"contact_law": "hunt_crossley"}))
+    kv = param_vector(resolve_params({}))
+    assert forces.normal_force(1e-12, 0.1, hc) < 1e-5  # K p (1 + ...) -> 0
+    assert forces.normal_force(1e-12, 0.1, kv) == pytest.approx(0.01, rel=1e-3)  # C_c p' = 0.1 * 0.1
+
+
+def test_hunt_crossley_without_damping_is_kelvin_voigt_without_damping():
+    # n = 1 and e = 1 (alpha = 0) make F_n = K p, which is Kelvin-Voigt with C_c = 0: the same case,
+    # step for step.
+    common = dict(mu=0.01, t_end_s=1.0)
+    kv = engine.simulate(C_c=0.0, K_c=2e6, **common)
+    hc = engine.simulate(contact_law="hunt_crossley", K_hc=2e6, hc_exponent=1.0, restitution=1.0, **common)
+    for key in ("n_accepted", "n_impacts", "amp_max_m", "pen_max_m", "fn_max_n", "win_amp_mean_m", "whirl_ratio"):
+        assert hc[key] == pytest.approx(kv[key], rel=1e-12, abs=1e-300), key
+    # And as the damping vanishes, Hunt-Crossley tends to it: e = 0.9999 is within 1e-3 of it.
+    near = engine.simulate(contact_law="hunt_crossley", K_hc=2e6, restitution=0.9999, hc_damping="exact", **common)
+    assert near["n_impacts"] == kv["n_impacts"]
+    assert near["pen_max_m"] == pytest.approx(kv["pen_max_m"], rel=1e-3)

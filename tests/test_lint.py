@@ -1,0 +1,36 @@
+"""The engine and its tests read clearly to a linter: no undefined or unused names."""
+import pathlib
+import subprocess
+import sys
+
+ROOT = pathlib.Path(__file__).parents[1]
+
+
+def test_ruff_finds_nothing():
+    # pyproject.toml's [tool.ruff.lint] chooses the rules: pyflakes and syntax errors.
+    result = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "engine", "tests"], cwd=ROOT,
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_an_undefined_name_is_caught(tmp_path):
+    # The check above would pass vacuously if ruff read no files or no rules.
+    (tmp_path / "bad.py").write_text("def f():\n    return P_NOT_DEFINED\n")
+    result = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "--config",
+                             str(ROOT / "pyproject.toml"), str(tmp_path / "bad.py")],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 1 and "F821" in result.stdout
+
+
+def test_every_kernel_source_keys_the_cache_and_the_results():
+    # A jitted module the fingerprints miss would let a stale compiled kernel, or a result computed
+    # by another engine, pass for this one's.
+    from engine._jit import KERNEL_SOURCES
+    from engine.io.parquet import RESULT_SOURCES
+
+    engine_dir = ROOT / "engine"
+    kernels = {path for path in engine_dir.rglob("*.py") if "@jit" in path.read_text() or "@hot" in path.read_text()}
+    kernels -= {engine_dir / "bench.py", engine_dir / "sweep" / "bench.py"}  # timing harnesses, not results
+    for patterns in (KERNEL_SOURCES, RESULT_SOURCES):
+        keyed = {path for pattern in patterns for path in engine_dir.glob(pattern)}
+        assert kernels <= keyed, sorted(str(p.relative_to(engine_dir)) for p in kernels - keyed)
