@@ -54,6 +54,7 @@ from .model.contact.forces import contact, contact_time, lift_off, prepare, touc
 from .model.params import (
     DRIVE_CONSTANT_SPEED,
     N_FIELDS,
+    N_MEMORY,
     N_PARAMS,
     P_DIVERGE_RADIUS_M,
     P_DRIVE,
@@ -124,6 +125,22 @@ def initial_state(p, y):
         y[I_OMEGA] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 
+#: Columns of a recorded sample that carries the contact law's memory: the state, then the memory.
+N_RECORD = N_STATE + N_MEMORY
+
+
+@jit
+def _record(rec_y, k, y, p):
+    """Sample ``k``: its state is in place (a Hermite value, or ``y`` itself at t = 0); add the
+    law's memory if ``rec_y`` has room for it."""
+    if k == 0:
+        for i in range(N_STATE):
+            rec_y[0, i] = y[i]
+    if rec_y.shape[1] == N_RECORD:
+        for i in range(N_MEMORY):
+            rec_y[k, N_STATE + i] = p[N_FIELDS + i]
+
+
 @jit
 def _tell_the_law(y0, y1, gap, p):
     """After an accepted step from ``y0`` to ``y1``: a touch-down inside it gives the contact law the
@@ -157,8 +174,10 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     rec_dt : float
         Sampling interval (s) of the recorded trajectory; <= 0 records nothing.
     rec_t : ndarray, shape (n_rec,)
-    rec_y : ndarray, shape (n_rec, 8)
-        Output trajectory samples, interpolated (cubic Hermite) at multiples of rec_dt.
+    rec_y : ndarray, shape (n_rec, N_STATE) or (n_rec, N_RECORD)
+        Output trajectory samples, interpolated (cubic Hermite) at multiples of rec_dt; with
+        ``N_RECORD`` columns, the contact law's memory follows the state (what the step that holds
+        the sample computed its forces with), so ``derived_channels`` gives the forces of the run.
 
     Returns
     -------
@@ -221,7 +240,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     n_rec = 0
     if rec_dt > 0.0 and rec_t.shape[0] > 0:
         rec_t[0] = 0.0
-        rec_y[0, :] = y
+        _record(rec_y, 0, y, p)
         n_rec = 1
     t = 0.0
     n_acc = 0
@@ -304,6 +323,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
         while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
             rec_t[n_rec] = n_rec * rec_dt
             hermite(t, y, k1, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
+            _record(rec_y, n_rec, y_new, p)
             n_rec += 1
         h_step = t_new - t
         h *= controller_factor(norm, rejected, exponent)
@@ -398,20 +418,25 @@ def _perf_counter() -> float:
 
 @jit
 def derived_channels(rec_y, p, out):
-    """Per-sample channels of a recorded trajectory, from the same kernels as the run.
+    """Per-sample channels of a recorded trajectory, from the same kernels as the run (and the
+    contact law's memory each sample recorded, where ``rec_y`` has ``N_RECORD`` columns).
 
     ``out`` has shape (n, 7): R (m), psi' (rad/s), F_n (N), v_s (m/s), drive torque (N m),
     penetration (m) and the power friction takes out of the rotor (W; < 0 puts energy in).
     """
+    q = p.copy()
     for k in range(rec_y.shape[0]):
         y = rec_y[k]
-        load = contact(y, p)
+        if rec_y.shape[1] == N_RECORD:
+            for i in range(N_MEMORY):
+                q[N_FIELDS + i] = y[N_STATE + i]
+        load = contact(y, q)
         r2 = y[I_X] * y[I_X] + y[I_Y] * y[I_Y]
         out[k, 0] = math.sqrt(r2)
         out[k, 1] = (y[I_X] * y[I_VY] - y[I_Y] * y[I_VX]) / r2 if r2 > 0.0 else 0.0
         out[k, 2] = load.f_n if load.pen > 0.0 else 0.0
         out[k, 3] = load.v_slip
-        out[k, 4] = drive_torque_from_contact(y, p, load.q_theta, load.q_phi)
+        out[k, 4] = drive_torque_from_contact(y, q, load.q_theta, load.q_phi)
         out[k, 5] = load.pen
         out[k, 6] = load.power
 

@@ -112,7 +112,49 @@ def test_hunt_crossley_without_damping_is_kelvin_voigt_without_damping():
     hc = engine.simulate(contact_law="hunt_crossley", K_hc=2e6, hc_exponent=1.0, restitution=1.0, **common)
     for key in ("n_accepted", "n_impacts", "amp_max_m", "pen_max_m", "fn_max_n", "win_amp_mean_m", "whirl_ratio"):
         assert hc[key] == pytest.approx(kv[key], rel=1e-12, abs=1e-300), key
-    # And as the damping vanishes, Hunt-Crossley tends to it: e = 0.9999 is within 1e-3 of it.
-    near = engine.simulate(contact_law="hunt_crossley", K_hc=2e6, restitution=0.9999, hc_damping="exact", **common)
-    assert near["n_impacts"] == kv["n_impacts"]
-    assert near["pen_max_m"] == pytest.approx(kv["pen_max_m"], rel=1e-3)
+    # And as the damping vanishes (e -> 1), its force tends to that one's, at any state of an impact.
+    undamped = param_vector(resolve_params({"C_c": 0.0, "K_c": 2e6}))
+    for e, closeness in ((0.99, 1e-1), (0.9999, 1e-3)):
+        near = param_vector(resolve_params({"contact_law": "hunt_crossley", "K_hc": 2e6, "restitution": e,
+                                            "hc_damping": "exact"}))
+        forces.touch_down(0.1, near)  # an impact at 0.1 m/s, under way
+        for pen, rate in ((1e-5, 0.05), (2e-5, -0.03), (5e-6, 0.1)):
+            assert forces.normal_force(pen, rate, near) == pytest.approx(forces.normal_force(pen, rate, undamped),
+                                                                         rel=closeness)
+
+
+def _energy_mismatch(rtol, t0=3.0, t1=3.3, dt=2e-5):
+    """(E(t1) - E(t0) - work of the non-conservative loads) / the drive's work, over a window of
+    backward rolling under Hunt-Crossley with n = 1.5.  E is the kinetic energy 1/2 q'^T M(alpha) q'
+    plus the shaft's and the contact's potential K p^(n+1) / (n+1); the loads are the drive's torque,
+    the shaft's damping, friction and the contact's damping F_n - K p^n."""
+    from scipy.integrate import simpson
+    from test_model import _matrix_form
+
+    law = dict(contact_law="hunt_crossley", hc_exponent=1.5, K_hc=1e7, restitution=0.8, hc_damping="exact")
+    row, tr = engine.simulate(mu=0.4, speed_hz=2.29, t_end_s=t1, rtol=rtol, atol_pos=rtol * 1e-3, atol_vel=rtol,
+                              record=dt, **law)
+    assert row["regime"] == "backward_rolling"
+    prm = resolve_params({"mu": 0.4, **law})
+    tr = tr[tr.t_s >= t0]
+    y = tr[["x_m", "y_m", "theta_rad", "phi_rad", "vx_m_s", "vy_m_s", "omega_rad_s", "phi_dot_rad_s"]].to_numpy()
+    k, n = prm["K_hc"], prm["hc_exponent"]
+    pen = np.maximum(tr["pen_m"].to_numpy(), 0.0)
+    pen_rate = (y[:, 0] * y[:, 4] + y[:, 1] * y[:, 5]) / np.hypot(y[:, 0], y[:, 1])
+    kinetic = np.array([0.5 * s[4:] @ _matrix_form(s, prm)[0] @ s[4:] for s in y])
+    energy = (kinetic + 0.5 * prm["k_b"] * (y[:, 0] ** 2 + y[:, 1] ** 2) + 0.5 * prm["k_t"] * y[:, 3] ** 2
+              + k * pen ** (n + 1) / (n + 1))
+    drive = tr["torque_nm"].to_numpy() * y[:, 6]
+    power = (drive - prm["c_b"] * (y[:, 4] ** 2 + y[:, 5] ** 2) - prm["c_t"] * y[:, 7] ** 2
+             - tr["friction_power_w"].to_numpy() - (tr["fn_n"].to_numpy() - k * pen ** n) * pen_rate)
+    t = tr["t_s"].to_numpy()
+    return abs(energy[-1] - energy[0] - simpson(power, x=t)) / simpson(np.abs(drive), x=t)
+
+
+def test_energy_balance_holds_to_the_integrators_tolerance_over_a_rolling_window():
+    loose, tight = _energy_mismatch(1e-6), _energy_mismatch(1e-8)
+    # Measured 8.6e-7 at rtol 1e-6 and 8.3e-9 at 1e-8 (Simpson's rule on 2e-5 s samples is finer still):
+    # the balance closes as the tolerance does, so a wrong potential or dissipation term would show.
+    # It needs the trajectory's F_n to be the run's, with the touch-down speed each sample used.
+    assert loose < 1e-5
+    assert tight < loose / 20

@@ -328,10 +328,10 @@ def test_the_engine_fingerprint_follows_the_physics_sources_only(tmp_path):
     shutil.copytree(ENGINE, copy, ignore=shutil.ignore_patterns("__pycache__"))
     base = source_fingerprint(RESULT_SOURCES, copy)
     assert base == source_fingerprint(RESULT_SOURCES)
-    contact = copy / "model" / "contact.py"
+    contact = copy / "model" / "contact" / "hunt_crossley.py"  # a law's own file counts too
     text = contact.read_text()
-    assert "f_n = " in text
-    contact.write_text(text.replace("f_n = ", "f_n = 2.0 * ", 1))  # the doubled normal force
+    assert "return p[base + K_HC] * " in text
+    contact.write_text(text.replace("return p[base + K_HC] * ", "return 2.0 * p[base + K_HC] * ", 1))  # a doubled force
     assert source_fingerprint(RESULT_SOURCES, copy) != base
     contact.write_text(text)
     (copy / "plots.py").write_text("# a figure change does not change a result\n")
