@@ -56,6 +56,12 @@ jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
 
 
 
+def python_of(kernel):
+    """The plain Python function of a kernel, to run at import without compiling it; the kernel
+    itself under ``NUMBA_DISABLE_JIT=1``, where the decorators return plain functions."""
+    return getattr(kernel, "py_func", kernel)
+
+
 def nrt_option_available() -> bool:
     """Whether this Numba still takes the private ``_nrt`` option that ``hot`` relies on."""
     try:

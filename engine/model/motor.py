@@ -1,7 +1,7 @@
 """The motor's torque-speed curve (paper, section 2.2)."""
 from __future__ import annotations
 
-from .._jit import hot
+from .._jit import hot, python_of
 
 # T_m(w) = C [a3 (w/C)^3 + a2 (w/C)^2 + a1 (w/C) + a0] in N mm, C = 150/66.
 _C = 150.0 / 66.0
@@ -26,7 +26,7 @@ def _no_load_speed() -> float:
     lo, hi = 0.0, 300.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if _polynomial_nm.py_func(mid) > 0.0:
+        if python_of(_polynomial_nm)(mid) > 0.0:
             lo = mid
         else:
             hi = mid
@@ -35,8 +35,8 @@ def _no_load_speed() -> float:
 
 #: Speed (rad/s) where the measured polynomial crosses zero, about 148 rad/s (23.6 Hz).
 NO_LOAD_SPEED = _no_load_speed()
-_NO_LOAD_SLOPE = _polynomial_slope.py_func(NO_LOAD_SPEED)
-_STALL_TORQUE = _polynomial_nm.py_func(0.0)
+_NO_LOAD_SLOPE = python_of(_polynomial_slope)(NO_LOAD_SPEED)
+_STALL_TORQUE = python_of(_polynomial_nm)(0.0)
 
 
 @hot
