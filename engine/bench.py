@@ -44,7 +44,7 @@ T_END = 2.0
 
 @jit
 def _rhs_loop(y, p, n):
-    d = np.empty(8)
+    d = np.empty(N_STATE)
     acc = 0.0
     for i in range(n):
         y[0] += 1e-18  # defeats hoisting the call out of the loop
@@ -160,6 +160,20 @@ def _engine_error(p, horizon, ref):
     return float(np.max(np.abs(rec_y[1, :2] - ref.sol(horizon)[:2])))
 
 
+def _law_vectors(given):
+    """(label, parameter vector) for each registered contact law, in contact as a run would be (a
+    law with a touch-down memory has one recorded); Hunt-Crossley also with Hertz's exponent."""
+    from .model.contact.forces import touch_down
+    from .model.contact.registry import LAWS
+
+    variants = [(law.NAME, {"contact_law": law.NAME}) for law in LAWS]
+    variants.append(("hunt_crossley n=1.5", {"contact_law": "hunt_crossley", "hc_exponent": 1.5}))
+    for label, law in variants:
+        p = param_vector(resolve_params({**given, **law}))
+        touch_down(0.1, p)
+        yield label, p
+
+
 def bench_core() -> None:
     print("== simulation core ==")
     p_free = param_vector(resolve_params({"ring": 0}))
@@ -167,6 +181,8 @@ def bench_core() -> None:
     p_contact = param_vector(resolve_params({"mu": 0.3}))
     y_contact = np.array([1.5e-3, 0.2e-3, 1.0, -0.01, 0.1, -0.7, 14.4, 0.1])
     print(f"RHS evaluation: {rhs_cost_ns(p_free, y_free):.1f} ns free, {rhs_cost_ns(p_contact, y_contact):.1f} ns in contact")
+    print("RHS in contact, by contact law: " + ", ".join(
+        f"{label} {rhs_cost_ns(p_law, y_contact):.1f} ns" for label, p_law in _law_vectors({"mu": 0.3})))
     scipy_atol = np.full(N_STATE, ATOL)
     scipy_atol[2] = 1e30  # theta out of the norm, as in the engine
     s = _settings()

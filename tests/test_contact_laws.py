@@ -158,3 +158,11 @@ def test_energy_balance_holds_to_the_integrators_tolerance_over_a_rolling_window
     # It needs the trajectory's F_n to be the run's, with the touch-down speed each sample used.
     assert loose < 1e-5
     assert tight < loose / 20
+
+
+def test_the_readmes_restitutions_of_the_published_forms_are_computed():
+    import pathlib
+
+    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    hc, ln = hunt_crossley.restitution(1.5 * (1 - 0.8)), hunt_crossley.restitution(0.75 * (1 - 0.8**2))
+    assert f"give {hc:.3f} and {ln:.3f} for e = 0.8" in readme
