@@ -146,16 +146,17 @@ def _tell_the_law(y0, y1, gap, p):
     """After an accepted step from ``y0`` to ``y1``: a touch-down inside it gives the contact law the
     approach speed at the crossing (the penetration rate, linear across the step), a lift-off tells
     it the contact ended."""
-    r0 = math.sqrt(y0[I_X] * y0[I_X] + y0[I_Y] * y0[I_Y])
-    r1 = math.sqrt(y1[I_X] * y1[I_X] + y1[I_Y] * y1[I_Y])
-    pen0 = r0 - gap
-    pen1 = r1 - gap
-    if pen0 <= 0.0 < pen1:
+    r0_sq = y0[I_X] * y0[I_X] + y0[I_Y] * y0[I_Y]
+    r1_sq = y1[I_X] * y1[I_X] + y1[I_Y] * y1[I_Y]
+    gap_sq = gap * gap
+    if r0_sq <= gap_sq < r1_sq:  # the radii only where a contact begins: this runs every step
+        r0 = math.sqrt(r0_sq)
+        r1 = math.sqrt(r1_sq)
         rate0 = (y0[I_X] * y0[I_VX] + y0[I_Y] * y0[I_VY]) / r0 if r0 > 0.0 else 0.0
         rate1 = (y1[I_X] * y1[I_VX] + y1[I_Y] * y1[I_VY]) / r1
-        u = -pen0 / (pen1 - pen0)
+        u = (gap - r0) / (r1 - r0)
         touch_down(rate0 + u * (rate1 - rate0), p)
-    elif pen1 <= 0.0 < pen0:
+    elif r1_sq <= gap_sq < r0_sq:
         lift_off(p)
 
 

@@ -121,7 +121,9 @@ def lift_off(p):
         hunt_crossley.lift_off(p, _HC, _HC_MEM)
 
 
-@hot
+# Inlined at Numba's level: with the laws' dispatch in it, LLVM no longer inlined it into the RHS
+# by itself, and the call cost the RHS in contact 25 % (24.3 -> 30.3 ns; make bench).
+@hot(inline="always")
 def contact(s, p):
     """The contact loads on the disk at state ``s`` (``Contact``)."""
     x = s[I_X]
