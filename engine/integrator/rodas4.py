@@ -16,8 +16,10 @@ u_i = gamma-scaled stages, so that each stage needs one solve with the same W:
 
 The equations are autonomous (``rhs`` ignores t), so the d_i df/dt terms are dropped.
 
-The state must be laid out as ``[q, q']``: its first half's derivatives are its second half.
-Then J = [[0, I], [J_q, J_v]] and W [a; b] = [r_1; r_2] reduces to one system of half the size,
+The state must hold coordinates and their rates: the derivative of y[POSITIONS[i]] is
+y[VELOCITIES[i]] (``[q, q']`` by default; the flexible-ring model appends its ring's [q, q'] after
+the rotor's).  In those index sets J = [[0, I], [J_q, J_v]] and W [a; b] = [r_1; r_2] reduces to
+one system of half the size,
 
     (g^2 I - g J_v - J_q) a = r_2 + g r_1 - J_v r_1,   b = g a - r_1,   g = 1/(h gamma),
 
@@ -40,6 +42,8 @@ from .._jit import HOT_OPTIONS, hot, specialise, unbound
 rhs = unbound("rhs")
 jac = unbound("jac")
 N_STATE = 0
+POSITIONS = (0,)
+VELOCITIES = (0,)
 
 
 GAMMA = 0.25
@@ -147,13 +151,13 @@ def _inverse_rows(lu, piv, jm, g, winv, col):
             col[m + i] = 1.0 if i == c else 0.0
         _lu_solve_tail(lu, piv, m, col)
         for i in range(m):
-            winv[i, m + c] = col[m + i]
+            winv[i, VELOCITIES[c]] = col[m + i]
     for i in range(m):
         for c in range(m):
-            acc = g * winv[i, m + c]
+            acc = g * winv[i, VELOCITIES[c]]
             for q in range(m):
-                acc -= winv[i, m + q] * jm[m + q, m + c]
-            winv[i, c] = acc
+                acc -= winv[i, VELOCITIES[q]] * jm[VELOCITIES[q], VELOCITIES[c]]
+            winv[i, POSITIONS[c]] = acc
 
 
 def _solve_stage(winv, g, r, U, k):
@@ -163,8 +167,8 @@ def _solve_stage(winv, g, r, U, k):
         acc = 0.0
         for j in range(N_STATE):
             acc += winv[i, j] * r[j]
-        U[k, i] = acc
-        U[k, m + i] = g * acc - r[i]
+        U[k, POSITIONS[i]] = acc
+        U[k, VELOCITIES[i]] = g * acc - r[POSITIONS[i]]
 
 
 def rodas4_step(t, y, h, p, f0, jm, jwork, lu, piv, winv, U, y_stage, r, y_new, y_err, new_jacobian):
@@ -202,7 +206,7 @@ def rodas4_step(t, y, h, p, f0, jm, jwork, lu, piv, winv, U, y_stage, r, y_new, 
     g2 = g * g
     for i in range(m):
         for j in range(m):
-            lu[i, j] = -g * jm[m + i, m + j] - jm[m + i, j]
+            lu[i, j] = -g * jm[VELOCITIES[i], VELOCITIES[j]] - jm[VELOCITIES[i], POSITIONS[j]]
         lu[i, i] += g2
     if not lu_factor(lu, piv, m):
         return -1
@@ -282,16 +286,22 @@ _HOT_TEMPLATES = (_lu_solve_tail, _inverse_rows, _solve_stage, rodas4_step)
 _TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
 
 
-def bind_rosenbrock(rhs, jac, tag: str, n_state: int) -> SimpleNamespace:
+def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities=None) -> SimpleNamespace:
     """Compile Rodas4 for one right-hand side and its Jacobian.
 
     ``jac(t, y, p, jm, jwork)`` writes d rhs / d y into ``jm``; ``n_state`` must be even, the
-    state laid out as ``[q, q']`` (module docstring).  Returns ``rodas4_step`` and
-    ``integrate_fixed`` with ``rhs``, ``jac`` and ``N_STATE`` bound.
+    derivative of ``y[positions[i]]`` being ``y[velocities[i]]`` (default: the state is
+    ``[q, q']``; module docstring).  Returns ``rodas4_step`` and ``integrate_fixed`` with ``rhs``,
+    ``jac``, ``N_STATE`` and the two index sets bound.
     """
     if n_state % 2:
         raise ValueError(f"Rodas4's reduced solve needs a state [q, q'] of even length, got {n_state}")
-    bound = {"rhs": rhs, "jac": jac, "N_STATE": int(n_state)}
+    m = n_state // 2
+    positions = tuple(range(m)) if positions is None else tuple(int(i) for i in positions)
+    velocities = tuple(range(m, n_state)) if velocities is None else tuple(int(i) for i in velocities)
+    if len(positions) != m or len(velocities) != m or sorted(positions + velocities) != list(range(n_state)):
+        raise ValueError(f"positions {positions} and velocities {velocities} must split the {n_state} states in two")
+    bound = {"rhs": rhs, "jac": jac, "N_STATE": int(n_state), "POSITIONS": positions, "VELOCITIES": velocities}
     for template in _TEMPLATES:
         # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
         options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
