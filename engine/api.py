@@ -7,14 +7,14 @@ import time
 import numpy as np
 
 from .cases import param_vector, resolve_params, resolve_settings, settings_vector
-from .core import DERIVED_CHANNELS, N_RECORD, derived_channels, run_case
+from .core import DERIVED_CHANNELS, derived_channels, record_width, simulate_case, state_length
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
 from .metrics.online import METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
 from .model.params import DRIVE_CONSTANT_SPEED, MEMORY_NAMES
-from .model.state import STATE_NAMES
+from .model.state import RING_STATE_NAMES, STATE_NAMES
 
 #: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.8 GiB with the time and the contact law's memory).
 MAX_RECORD_SAMPLES = 10_000_000
@@ -86,13 +86,13 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     n_rec = int(math.floor(s[SETTING_NAMES.index("t_end_s")] / record)) + 1 if record else 0
     if n_rec > MAX_RECORD_SAMPLES:
         raise ValueError(f"record={record!r} s over t_end_s = {s[SETTING_NAMES.index('t_end_s')]!r} s is {n_rec:,} "
-                         f"samples ({n_rec * (N_RECORD + 1) * 8 / 2**30:.1f} GiB), more than {MAX_RECORD_SAMPLES:,}: "
+                         f"samples ({n_rec * (record_width(p) + 1) * 8 / 2**30:.1f} GiB), more than {MAX_RECORD_SAMPLES:,}: "
                          f"sample less often or simulate less time")
     rec_t = np.zeros(n_rec)
-    rec_y = np.zeros((n_rec, N_RECORD))
+    rec_y = np.zeros((n_rec, record_width(p)))
     out = np.zeros(N_METRICS)
     start = time.perf_counter()
-    status, n_done = run_case(p, s, out, float(record or 0.0), rec_t, rec_y)
+    status, n_done = simulate_case(p, s, out, float(record or 0.0), rec_t, rec_y)
     runtime = time.perf_counter() - start
     row = metrics_row(p[None, :], out[None, :], np.array([status]), thresholds)[0]
     row["runtime_s"] = runtime
@@ -101,8 +101,10 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     import pandas as pd
 
     extra = np.zeros((n_done, len(DERIVED_CHANNELS)))
-    derived_channels(rec_y[:n_done], p, extra)
-    traj = pd.DataFrame(rec_y[:n_done], columns=STATE_NAMES + MEMORY_NAMES)
+    n_state = state_length(p)
+    derived_channels(rec_y[:n_done], n_state, p, extra)
+    names = RING_STATE_NAMES if n_state > len(STATE_NAMES) else STATE_NAMES
+    traj = pd.DataFrame(rec_y[:n_done], columns=names + MEMORY_NAMES)
     traj.insert(0, "t_s", rec_t[:n_done])
     for j, name in enumerate(DERIVED_CHANNELS):
         traj[name] = extra[:, j]

@@ -12,7 +12,7 @@ import warnings
 import numba
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, python_of, specialise
 from .integrator import dop853, rodas4
 from .integrator.dop853 import bind_dop853
 from .integrator.interpolate import hermite
@@ -50,7 +50,7 @@ from .metrics.online import (
     metrics_init,
     metrics_update,
 )
-from .model.contact.forces import contact, contact_time, lift_off, prepare, touch_down
+from .model.contact.forces import contact, contact_mass, contact_time, lift_off, prepare, touch_down
 from .model.params import (
     DRIVE_CONSTANT_SPEED,
     N_FIELDS,
@@ -59,9 +59,8 @@ from .model.params import (
     P_DIVERGE_RADIUS_M,
     P_DRIVE,
     P_GAP_M,
-    P_M_D,
-    P_M_E,
     P_RING,
+    RING_FLEXIBLE,
     P_SPEED_HZ,
     P_PHI0_RAD,
     P_PHIDOT0_RAD_S,
@@ -71,9 +70,36 @@ from .model.params import (
     P_X0_M,
     P_Y0_M,
 )
-from .model.rhs import JACOBIAN_WORK_SHAPE, drive_torque_from_contact, jacobian, rhs
-from .model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
+from .model.rhs import (
+    JACOBIAN_WORK_SHAPE,
+    RING_JACOBIAN_WORK_SHAPE,
+    drive_torque_from_contact,
+    jacobian,
+    rhs,
+    ring_jacobian,
+    ring_rhs,
+)
+from .model.state import (
+    I_OMEGA,
+    I_PHI,
+    I_PHIDOT,
+    I_THETA,
+    I_VX,
+    I_VY,
+    I_X,
+    I_XS,
+    I_Y,
+    I_YS,
+    N_STATE,
+    N_STATE_RING,
+    RING_POSITIONS,
+    RING_VELOCITIES,
+)
 
+# The case loop below is compiled for the rotor with a fixed ring (or none) with these globals,
+# and ``_bind_model`` compiles a copy for the flexible ring's 12 states with them rebound.
+MODEL_N_STATE = N_STATE
+MODEL_JACOBIAN_WORK_SHAPE = JACOBIAN_WORK_SHAPE
 _rotor = bind_rhs(rhs, "rotor", N_STATE)
 rkf45_step = _rotor.rkf45_step
 initial_step = _rotor.initial_step
@@ -125,20 +151,17 @@ def initial_state(p, y):
         y[I_OMEGA] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 
-#: Columns of a recorded sample that carries the contact law's memory: the state, then the memory.
-N_RECORD = N_STATE + N_MEMORY
-
-
 @jit
 def _record(rec_y, k, y, p):
     """Sample ``k``: its state is in place (a Hermite value, or ``y`` itself at t = 0); add the
-    law's memory if ``rec_y`` has room for it."""
+    law's memory if ``rec_y`` has room for it (``record_width``)."""
+    n = y.shape[0]
     if k == 0:
-        for i in range(N_STATE):
+        for i in range(n):
             rec_y[0, i] = y[i]
-    if rec_y.shape[1] == N_RECORD:
+    if rec_y.shape[1] == n + N_MEMORY:
         for i in range(N_MEMORY):
-            rec_y[k, N_STATE + i] = p[N_FIELDS + i]
+            rec_y[k, n + i] = p[N_FIELDS + i]
 
 
 @jit
@@ -175,9 +198,9 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     rec_dt : float
         Sampling interval (s) of the recorded trajectory; <= 0 records nothing.
     rec_t : ndarray, shape (n_rec,)
-    rec_y : ndarray, shape (n_rec, N_STATE) or (n_rec, N_RECORD)
+    rec_y : ndarray, shape (n_rec, n_state) or (n_rec, n_state + N_MEMORY)
         Output trajectory samples, interpolated (cubic Hermite) at multiples of rec_dt; with
-        ``N_RECORD`` columns, the contact law's memory follows the state (what the step that holds
+        the wider shape, the contact law's memory follows the state (what the step that holds
         the sample computed its forces with), so ``derived_channels`` gives the forces of the run.
 
     Returns
@@ -185,7 +208,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     (int, int)
         The status code and the number of samples recorded.
     """
-    n = N_STATE
+    n = MODEL_N_STATE
     p = np.empty(N_PARAMS)
     p[:N_FIELDS] = p_case[:N_FIELDS]
     prepare(p)  # the contact law's memory: no contact yet
@@ -200,7 +223,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     err3 = np.empty(n)
     # Rodas4's scratch: the Jacobian, the reduced LU, the six stages, the power-iteration vector.
     jm = np.empty((n, n))
-    jwork = np.empty(JACOBIAN_WORK_SHAPE)
+    jwork = np.empty(MODEL_JACOBIAN_WORK_SHAPE)
     lu = np.empty((n // 2, n // 2))
     piv = np.empty(n // 2, dtype=np.int64)
     winv = np.empty((n // 2, n))
@@ -215,6 +238,9 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     atol[I_Y] = s[S_ATOL_POS]
     atol[I_THETA] = math.inf
     atol[I_PHI] = s[S_ATOL_POS]
+    if n == N_STATE_RING:
+        atol[I_XS] = s[S_ATOL_POS]
+        atol[I_YS] = s[S_ATOL_POS]
     rtol = s[S_RTOL]
     h_max = s[S_H_MAX_S]
     t_end = s[S_T_END_S]
@@ -226,7 +252,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     ring = p[P_RING] != 0.0
     gap = p[P_GAP_M]
     r_diverge = p[P_DIVERGE_RADIUS_M]
-    m1 = p[P_M_D] + p[P_M_E]
+    m_contact = contact_mass(p)
     overshoot_fraction = s[S_IMPACT_STEP_FRACTION]
 
     initial_state(p, y)
@@ -270,7 +296,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             if r > 0.0:
                 pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
                 if r < gap and pen_rate > 0.0:
-                    h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m1, pen_rate, p))
+                    h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m_contact, pen_rate, p))
         if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
             status = NONFINITE
             break
@@ -400,7 +426,7 @@ def run_block(P, s, OUT, status, runtime):
     (n_cases,) float64, the wall time of each case in seconds.
     """
     empty_t = np.empty(0)
-    empty_y = np.empty((0, N_STATE))
+    empty_y = np.empty((0, MODEL_N_STATE))
     for i in range(P.shape[0]):
         with numba.objmode(t0="float64"):
             t0 = _perf_counter()
@@ -418,9 +444,10 @@ def _perf_counter() -> float:
 
 
 @jit
-def derived_channels(rec_y, p, out):
-    """Per-sample channels of a recorded trajectory, from the same kernels as the run (and the
-    contact law's memory each sample recorded, where ``rec_y`` has ``N_RECORD`` columns).
+def derived_channels(rec_y, n_state, p, out):
+    """Per-sample channels of a recorded trajectory of ``n_state`` states, from the same kernels
+    as the run (and the contact law's memory each sample recorded, where ``rec_y`` has
+    ``n_state + N_MEMORY`` columns).  With a flexible ring they are those of the relative orbit.
 
     ``out`` has shape (n, 7): R (m), psi' (rad/s), F_n (N), v_s (m/s), drive torque (N m),
     penetration (m) and the power friction takes out of the rotor (W; < 0 puts energy in).
@@ -428,9 +455,9 @@ def derived_channels(rec_y, p, out):
     q = p.copy()
     for k in range(rec_y.shape[0]):
         y = rec_y[k]
-        if rec_y.shape[1] == N_RECORD:
+        if rec_y.shape[1] == n_state + N_MEMORY:
             for i in range(N_MEMORY):
-                q[N_FIELDS + i] = y[N_STATE + i]
+                q[N_FIELDS + i] = y[n_state + i]
         load = contact(y, q)
         r2 = y[I_X] * y[I_X] + y[I_Y] * y[I_Y]
         out[k, 0] = math.sqrt(r2)
@@ -443,3 +470,62 @@ def derived_channels(rec_y, p, out):
 
 
 DERIVED_CHANNELS = ("r_m", "psi_dot_rad_s", "fn_n", "v_slip_m_s", "torque_nm", "pen_m", "friction_power_w")
+
+
+def _bind_model(rhs_fn, jacobian_fn, work_shape, n_state, tag, positions, velocities):
+    """``run_case`` and ``run_block`` compiled for another model: its right-hand side, Jacobian
+    and state length, with every integrator bound to them."""
+    explicit = bind_rhs(rhs_fn, tag, n_state)
+    implicit = bind_rosenbrock(rhs_fn, jacobian_fn, tag, n_state, positions, velocities)
+    eighth = bind_dop853(rhs_fn, tag, n_state)
+    bindings = {
+        "rhs": rhs_fn, "MODEL_N_STATE": n_state, "MODEL_JACOBIAN_WORK_SHAPE": work_shape,
+        "rkf45_step": explicit.rkf45_step, "initial_step": explicit.initial_step,
+        "rodas4_step": implicit.rodas4_step, "dop853_step": eighth.dop853_step,
+        "dop853_stiffness_product": eighth.stiffness_product,
+    }
+    case = specialise(python_of(run_case), tag, bindings)
+    block = specialise(python_of(run_block), tag, {**bindings, "run_case": case})
+    return case, block
+
+
+#: The case loop and block loop with a flexible ring (12 states).  Numba compiles them the first
+#: time a flexible-ring case runs, so a map without one never waits for them.
+run_case_ring, run_block_ring = _bind_model(ring_rhs, ring_jacobian, RING_JACOBIAN_WORK_SHAPE, N_STATE_RING,
+                                            "ring", RING_POSITIONS, RING_VELOCITIES)
+
+
+def state_length(p) -> int:
+    """The length of a case's state: 12 with a flexible ring, 8 otherwise."""
+    return N_STATE_RING if p[P_RING] == RING_FLEXIBLE else N_STATE
+
+
+def record_width(p) -> int:
+    """Columns of a recorded sample: the case's state, then its contact law's memory."""
+    return state_length(p) + N_MEMORY
+
+
+def simulate_case(p, s, out, rec_dt, rec_t, rec_y):
+    """``run_case`` for the case's model (a flexible ring has its own compiled loop)."""
+    kernel = run_case_ring if p[P_RING] == RING_FLEXIBLE else run_case
+    if rec_t.shape[0] and rec_y.shape[1] not in (state_length(p), record_width(p)):
+        raise ValueError(f"rec_y has {rec_y.shape[1]} columns; this case records {state_length(p)} states "
+                         f"(or {record_width(p)} with its contact law's memory)")
+    return kernel(p, s, out, rec_dt, rec_t, rec_y)
+
+
+def simulate_block(P, s, OUT, status, runtime):
+    """``run_block`` for a block whose rows may use different models: each model's rows run in
+    that model's compiled loop (contiguous copies, written back), the common case of one model in
+    place."""
+    flexible = P[:, P_RING] == RING_FLEXIBLE if len(P) else np.zeros(0, dtype=bool)
+    if not flexible.any():
+        run_block(P, s, OUT, status, runtime)
+        return
+    if flexible.all():
+        run_block_ring(P, s, OUT, status, runtime)
+        return
+    for rows, kernel in ((np.flatnonzero(~flexible), run_block), (np.flatnonzero(flexible), run_block_ring)):
+        out, st, rt = OUT[rows], status[rows], runtime[rows]
+        kernel(np.ascontiguousarray(P[rows]), s, out, st, rt)
+        OUT[rows], status[rows], runtime[rows] = out, st, rt

@@ -34,10 +34,10 @@ from ..integrator.settings import (
     S_T_END_S,
     S_WINDOW_START_FRACTION,
 )
-from ..model.contact.forces import contact, contact_time
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.contact.forces import contact, contact_mass, contact_time
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING, RING_FLEXIBLE
 from ..model.rhs import drive_torque_from_contact
-from ..model.state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_Y
+from ..model.state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_XS, I_Y, I_YS
 
 TWO_PI = 2.0 * math.pi
 #: A forward turn larger than this ends a stretch of backward whirl (a bounce can reverse
@@ -107,6 +107,11 @@ METRICS = (
      "settle_window_s is 0"),
     ("t_settled_s", "s", "start of the run of agreeing settle windows the case ended in (NaN if not settled)"),
     ("settle_saved_s", "s", "simulated time a settled case saved by stopping early (settle_stop = 1)"),
+    ("ring_amp_max_m", "m", "flexible ring: the largest displacement |(x_s, y_s)| of the ring over the run (NaN with a "
+     "fixed ring; every other column is of the disk's orbit relative to the ring)"),
+    ("win_ring_amp_mean_m", "m", "flexible ring: its mean displacement in the window"),
+    ("win_ring_whirl_freq_hz", "Hz", "flexible ring: the ring centre's mean whirl frequency in the window (negative: "
+     "backward)"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -119,12 +124,13 @@ N_METRICS = len(METRICS)
     M_WIN_FN_MAX_N, M_WIN_FN_MEAN_N, M_WIN_PEN_MAX_M, M_WHIRL_SPEED_RAD_S, M_WHIRL_RATIO,
     M_WHIRL_FREQ_HZ, M_BACKWARD_FRACTION, M_SLIP_RATIO, M_SPEED_FINAL_HZ, M_SPEED_MEAN_HZ,
     M_TORQUE_MEAN_NM, M_TORQUE_MAX_NM, M_BACKWARD_ONSET_S, M_BACKWARD_REVS, M_TARGET_REACHED,
-    M_WIN_START_S, M_SETTLED, M_T_SETTLED_S, M_SETTLE_SAVED_S,
+    M_WIN_START_S, M_SETTLED, M_T_SETTLED_S, M_SETTLE_SAVED_S, M_RING_AMP_MAX_M, M_WIN_RING_AMP_MEAN_M,
+    M_WIN_RING_WHIRL_FREQ_HZ,
 ) = range(N_METRICS)
 check_indices(globals(), "M_", METRIC_NAMES)
 
 # The running sums and state of the metrics, slots of ``acc``.
-N_ACC = 45
+N_ACC = 47
 (
     A_TIME, A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_CONTACT_TIME, A_WIN_CONTACT_TIME, A_FN_DT,
     A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME, A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT,
@@ -132,7 +138,7 @@ N_ACC = 45
     A_ONSET_PSI, A_PSI_LOW, A_T_WIN, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
     A_ST_C_DT, A_ST_PSI0, A_ST_THETA0, A_PREV_R, A_PREV_C, A_PREV_W, A_PREV_T0, A_PREV_OK,
     A_AGREE_N, A_AGREE_T, A_SETTLED_T, A_PREV_PEN, A_PREV_FN, A_PREV_TORQUE, A_PREV_SLIP,
-    A_SIMPSON_DT,
+    A_SIMPSON_DT, A_WIN_RING_R_DT, A_WIN_RING_PSI,
 ) = range(N_ACC)
 
 
@@ -162,7 +168,7 @@ def metrics_init(acc, out, y, p, s):
     acc[A_PREV_FN] = load.f_n if acc[A_IN_CONTACT] != 0.0 else 0.0
     acc[A_PREV_TORQUE] = drive_torque_from_contact(y, p, load.q_theta, load.q_phi)
     acc[A_PREV_SLIP] = _slip(load.v_slip, y[I_OMEGA], p)
-    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * contact_time(p[P_M_D] + p[P_M_E], SIMPSON_APPROACH_SPEED_M_S, p)
+    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * contact_time(contact_mass(p), SIMPSON_APPROACH_SPEED_M_S, p)
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
     r = math.hypot(y[I_X], y[I_Y])
     out[M_AMP_MAX_M] = r
@@ -189,6 +195,16 @@ def _slip(v_s, omega, p):
     """|v_s| over the disk's surface speed R_d theta' (0 where the disk does not spin forward)."""
     surface_speed = p[P_R_D_M] * omega
     return abs(v_s) / surface_speed if surface_speed > 0.0 else 0.0
+
+
+@hot
+def _ring_window(acc, y0, y1, dt_win, share):
+    """The flexible ring's window sums over the part ``dt_win`` (``share`` of the step) that lies in
+    the window: its radius (trapezoid), and the angle its centre turns through (as the disk's
+    whirl, the step's turn taken short of half a revolution)."""
+    x0, yy0, x1, yy1 = y0[I_XS], y0[I_YS], y1[I_XS], y1[I_YS]
+    acc[A_WIN_RING_R_DT] += 0.5 * (math.hypot(x0, yy0) + math.hypot(x1, yy1)) * dt_win
+    acc[A_WIN_RING_PSI] += share * math.atan2(x0 * yy1 - yy0 * x1, x0 * x1 + yy0 * yy1)
 
 
 @hot
@@ -258,6 +274,11 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     load = contact(y1, p)
     pen = load.pen
     ring = p[P_RING] != 0.0
+    flexible = p[P_RING] == RING_FLEXIBLE
+    if flexible:
+        r_ring = math.hypot(y1[I_XS], y1[I_YS])
+        if r_ring > out[M_RING_AMP_MAX_M]:
+            out[M_RING_AMP_MAX_M] = r_ring
     in_contact = pen > 0.0 and ring
     was_in_contact = acc[A_IN_CONTACT] != 0.0
     contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
@@ -345,6 +366,8 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             if p[P_R_D_M] * omega > 0.0:
                 acc[A_SLIP_DT] += slip_step * contact_share * dt_win
                 acc[A_SLIP_TIME] += contact_share * dt_win
+        if flexible:
+            _ring_window(acc, y0, y1, dt_win, share)
         if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
             out[M_WIN_PEN_MAX_M] = pen_peak
         elif in_contact and pen > out[M_WIN_PEN_MAX_M]:
@@ -461,6 +484,14 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_SETTLED] = nan
         out[M_T_SETTLED_S] = nan
         out[M_SETTLE_SAVED_S] = 0.0
+    if p[P_RING] == RING_FLEXIBLE and win > 0.0:
+        out[M_WIN_RING_AMP_MEAN_M] = acc[A_WIN_RING_R_DT] / win
+        out[M_WIN_RING_WHIRL_FREQ_HZ] = acc[A_WIN_RING_PSI] / win / TWO_PI
+    else:
+        out[M_WIN_RING_AMP_MEAN_M] = nan
+        out[M_WIN_RING_WHIRL_FREQ_HZ] = nan
+    if p[P_RING] != RING_FLEXIBLE:
+        out[M_RING_AMP_MAX_M] = nan
     revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
     out[M_BACKWARD_REVS] = revs
     out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan

@@ -48,7 +48,12 @@ CORE_FIELDS: tuple[Field, ...] = (
     Field("contact_model", 0.0, "code", "0 = consistent (default), 1 = paper (as printed)"),
     Field("contact_law", 0.0, "code", "the normal-force law (its own parameters below); by code: "
           + ", ".join(f"{c} = {n}" for n, c in LAW_CODES.items())),
-    Field("ring", 1.0, "0/1", "1 = the ring is there, 0 = free rotor (no contact at all)", "0 or 1"),
+    Field("ring", 1.0, "code", "0 = none (a free rotor, no contact at all), 1 = fixed (the paper's), 2 = flexible "
+          "(a rigid ring of mass m_s on an isotropic support k_s, c_s; the contact acts on the disk's "
+          "displacement relative to it)"),
+    Field("m_s", 0.38, "kg", "flexible ring: its mass (the paper's Table 1; unused by a fixed ring)", "> 0"),
+    Field("k_s", 1.0e6, "N/m", "flexible ring: stiffness of its support", "> 0"),
+    Field("c_s", 10.0, "N s/m", "flexible ring: damping of its support", ">= 0"),
     Field("v_eps_m_s", 0.01, "m/s", "slip speed that regularises sign(v_s) in the consistent model", "> 0"),
     Field("diverge_radius_m", 0.05, "m", "R beyond this ends the case as diverged", "> 0"),
     Field("x0_m", 0.0, "m", "initial disk-centre x"),
@@ -79,7 +84,8 @@ BOUNDS = {f.name: f.bound for f in FIELDS if f.bound}
 
 DRIVES = {"motor": 0, "constant_speed": 1}
 CONTACT_MODELS = {"consistent": 0, "paper": 1}
-ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES}
+RINGS = {"none": 0, "fixed": 1, "flexible": 2}
+ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES, "ring": RINGS}
 for _law in LAWS:
     ENUMS.update(_law.ENUMS)
 del _law
@@ -87,7 +93,8 @@ del _law
 # Index constants of the rotor's own fields: module globals, so numba folds them.
 (
     P_M_D, P_R_D_M, P_GAP_M, P_K_B, P_K_T, P_C_B, P_C_T, P_M_E, P_EX_M, P_EY_M, P_J, P_J_M, P_MU,
-    P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING, P_V_EPS_M_S,
+    P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING, P_M_S, P_K_S, P_C_S,
+    P_V_EPS_M_S,
     P_DIVERGE_RADIUS_M, P_X0_M, P_Y0_M, P_VX0_M_S, P_VY0_M_S, P_THETA0_RAD, P_PHI0_RAD,
     P_PHIDOT0_RAD_S,
 ) = range(N_CORE)
@@ -97,3 +104,6 @@ DRIVE_MOTOR = DRIVES["motor"]
 DRIVE_CONSTANT_SPEED = DRIVES["constant_speed"]
 CONTACT_CONSISTENT = CONTACT_MODELS["consistent"]
 CONTACT_PAPER = CONTACT_MODELS["paper"]
+RING_NONE = RINGS["none"]
+RING_FIXED = RINGS["fixed"]
+RING_FLEXIBLE = RINGS["flexible"]

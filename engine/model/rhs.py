@@ -41,10 +41,64 @@ from .params import (
     P_K_B,
     P_K_T,
     P_M_D,
+    P_C_S,
+    P_K_S,
     P_M_E,
+    P_M_S,
     P_TORQUE_SCALE,
 )
-from .state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_COORDS, N_STATE
+from .state import (
+    I_OMEGA,
+    I_PHI,
+    I_PHIDOT,
+    I_THETA,
+    I_VX,
+    I_VXS,
+    I_VY,
+    I_VYS,
+    I_X,
+    I_XS,
+    I_Y,
+    I_YS,
+    N_COORDS,
+    N_STATE,
+    N_STATE_RING,
+)
+
+
+@hot(inline="always")
+def rotor_accelerations(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
+    """(x'', y'', theta'', phi'') of the rotor at disk-centre position (x, y) and velocity
+    (vx, vy), absolute (the shaft's restoring force is -k_b (x, y)), under the contact ``load``.
+
+    Inlined into each right-hand side, so the rotor's costs what it did before the ring existed.
+    """
+    alpha = theta + phi
+    alpha_dot = omega + phi_dot
+    sin_a = math.sin(alpha)
+    cos_a = math.cos(alpha)
+    m_e = p[P_M_E]
+    ex = p[P_EX_M]
+    ey = p[P_EY_M]
+    m1 = p[P_M_D] + m_e
+    inv_m1 = 1.0 / m1
+    m_e_e2 = m_e * (ex * ex + ey * ey)
+    # m2^2 + m3^2 = m_e^2 e^2 whatever alpha is, so the pivot below is a constant; with
+    # reciprocals taken off the sin/cos path, no division waits on another.
+    inv_pivot = 1.0 / (m_e_e2 + p[P_J] - m_e * m_e_e2 * inv_m1)
+    m2 = -m_e * (ex * sin_a + ey * cos_a)
+    m3 = m_e * (ex * cos_a - ey * sin_a)
+    # Centrifugal terms of the unbalance: P_x = -alpha'^2 m3, P_y = alpha'^2 m2.
+    ad2 = alpha_dot * alpha_dot
+    r1 = load.f_x - p[P_C_B] * vx - p[P_K_B] * x + ad2 * m3
+    r2 = load.f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
+    r4 = load.q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
+    alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
+    if p[P_DRIVE] == DRIVE_MOTOR:
+        theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + load.q_theta - r4) / p[P_J_M]
+    else:
+        theta_dd = 0.0
+    return (r1 - m2 * alpha_dd) * inv_m1, (r2 - m3 * alpha_dd) * inv_m1, theta_dd, alpha_dd - theta_dd
 
 
 @hot
@@ -62,47 +116,59 @@ def rhs(t, s, p, dsdt):
     dsdt : ndarray, shape (N_STATE,)
         Output.
     """
-    x = s[I_X]
-    y = s[I_Y]
-    phi = s[I_PHI]
     vx = s[I_VX]
     vy = s[I_VY]
     omega = s[I_OMEGA]
     phi_dot = s[I_PHIDOT]
-    alpha = s[I_THETA] + phi
-    alpha_dot = omega + phi_dot
-    sin_a = math.sin(alpha)
-    cos_a = math.cos(alpha)
-    m_e = p[P_M_E]
-    ex = p[P_EX_M]
-    ey = p[P_EY_M]
-    m1 = p[P_M_D] + m_e
-    inv_m1 = 1.0 / m1
-    m_e_e2 = m_e * (ex * ex + ey * ey)
-    # m2^2 + m3^2 = m_e^2 e^2 whatever alpha is, so the pivot below is a constant; with
-    # reciprocals taken off the sin/cos path, no division waits on another.
-    inv_pivot = 1.0 / (m_e_e2 + p[P_J] - m_e * m_e_e2 * inv_m1)
-    m2 = -m_e * (ex * sin_a + ey * cos_a)
-    m3 = m_e * (ex * cos_a - ey * sin_a)
-    # Centrifugal terms of the unbalance: P_x = -alpha'^2 m3, P_y = alpha'^2 m2.
-    ad2 = alpha_dot * alpha_dot
     load = contact(s, p)
-    r1 = load.f_x - p[P_C_B] * vx - p[P_K_B] * x + ad2 * m3
-    r2 = load.f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
-    r4 = load.q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
-    alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
-    if p[P_DRIVE] == DRIVE_MOTOR:
-        theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + load.q_theta - r4) / p[P_J_M]
-    else:
-        theta_dd = 0.0
+    ax, ay, theta_dd, phi_dd = rotor_accelerations(s[I_X], s[I_Y], s[I_THETA], s[I_PHI], vx, vy, omega, phi_dot,
+                                                   load, p)
     dsdt[I_X] = vx
     dsdt[I_Y] = vy
     dsdt[I_THETA] = omega
     dsdt[I_PHI] = phi_dot
-    dsdt[I_VX] = (r1 - m2 * alpha_dd) * inv_m1
-    dsdt[I_VY] = (r2 - m3 * alpha_dd) * inv_m1
+    dsdt[I_VX] = ax
+    dsdt[I_VY] = ay
     dsdt[I_OMEGA] = theta_dd
-    dsdt[I_PHIDOT] = alpha_dd - theta_dd
+    dsdt[I_PHIDOT] = phi_dd
+
+
+@hot
+def ring_rhs(t, s, p, dsdt):
+    """ds/dt with a flexible ring: ``s`` (shape (N_STATE_RING,)) holds the disk relative to the
+    ring in its first 8 entries, then the ring's [x_s, y_s, x_s', y_s'].
+
+    The ring, a rigid mass m_s on a support (k_s, c_s), takes the contact force's reaction:
+    m_s x_s'' = -k_s x_s - c_s x_s' - F_x.  The rotor moves as it does with a fixed ring, at its
+    absolute position (relative + ring), under a contact force of the relative state; the
+    relative acceleration is the difference of the two.
+    """
+    xs = s[I_XS]
+    ys = s[I_YS]
+    vxs = s[I_VXS]
+    vys = s[I_VYS]
+    vx = s[I_VX]
+    vy = s[I_VY]
+    omega = s[I_OMEGA]
+    phi_dot = s[I_PHIDOT]
+    load = contact(s, p)
+    inv_m_s = 1.0 / p[P_M_S]
+    axs = (-p[P_K_S] * xs - p[P_C_S] * vxs - load.f_x) * inv_m_s
+    ays = (-p[P_K_S] * ys - p[P_C_S] * vys - load.f_y) * inv_m_s
+    ax, ay, theta_dd, phi_dd = rotor_accelerations(s[I_X] + xs, s[I_Y] + ys, s[I_THETA], s[I_PHI], vx + vxs,
+                                                   vy + vys, omega, phi_dot, load, p)
+    dsdt[I_X] = vx
+    dsdt[I_Y] = vy
+    dsdt[I_THETA] = omega
+    dsdt[I_PHI] = phi_dot
+    dsdt[I_VX] = ax - axs
+    dsdt[I_VY] = ay - ays
+    dsdt[I_OMEGA] = theta_dd
+    dsdt[I_PHIDOT] = phi_dd
+    dsdt[I_XS] = vxs
+    dsdt[I_YS] = vys
+    dsdt[I_VXS] = axs
+    dsdt[I_VYS] = ays
 
 
 #: The partials ``jacobian`` needs from the contact: rows of ``contact_partials``' output.
@@ -122,14 +188,19 @@ def jacobian(t, s, p, jac, work):
         d theta'' = (T'(theta') d theta' + d q_theta - d r4) / J_m   (motor; 0 at constant speed),
         d phi'' = d alpha'' - d theta''.
     """
-    x = s[I_X]
-    y = s[I_Y]
-    phi = s[I_PHI]
-    vx = s[I_VX]
-    vy = s[I_VY]
-    omega = s[I_OMEGA]
-    phi_dot = s[I_PHIDOT]
-    alpha = s[I_THETA] + phi
+    load = contact(s, p)
+    contact_partials(s, p, work)
+    rotor_jacobian(s[I_X], s[I_Y], s[I_THETA], s[I_PHI], s[I_VX], s[I_VY], s[I_OMEGA], s[I_PHIDOT], load, work, True,
+                   p, jac, 0)
+
+
+@hot
+def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_contact, p, jac, row0):
+    """The rotor's block of the Jacobian, into ``jac[row0:row0 + 8, :8]``, at absolute disk state
+    (x, y, ...) under the contact ``load``, whose partials along the contact variables are in
+    ``work`` (``contact_partials``); ``with_contact`` False leaves them out: the shaft's share alone,
+    which is what the ring's own coordinates move."""
+    alpha = theta + phi
     alpha_dot = omega + phi_dot
     sin_a = math.sin(alpha)
     cos_a = math.cos(alpha)
@@ -143,8 +214,6 @@ def jacobian(t, s, p, jac, work):
     m2 = -m_e * (ex * sin_a + ey * cos_a)
     m3 = m_e * (ex * cos_a - ey * sin_a)
     ad2 = alpha_dot * alpha_dot
-    load = contact(s, p)
-    contact_partials(s, p, work)
     c_b = p[P_C_B]
     k_b = p[P_K_B]
     r1 = load.f_x - c_b * vx - k_b * x + ad2 * m3
@@ -156,7 +225,7 @@ def jacobian(t, s, p, jac, work):
     torque_slope = motor_torque_slope(omega, p[P_TORQUE_SCALE]) if motor else 0.0
     for i in range(N_COORDS):
         for j in range(N_STATE):
-            jac[i, j] = 1.0 if j == i + N_COORDS else 0.0
+            jac[row0 + i, j] = 1.0 if j == i + N_COORDS else 0.0
     for j in range(N_STATE):
         # The state variable j's effect on the contact variables (x, y, x', y', alpha') and on alpha.
         if j == I_X:
@@ -170,6 +239,8 @@ def jacobian(t, s, p, jac, work):
         elif j == I_OMEGA or j == I_PHIDOT:
             col = DV_ALPHA_DOT
         else:
+            col = -1
+        if not with_contact:
             col = -1
         d_alpha = 1.0 if j == I_THETA or j == I_PHI else 0.0
         d_alpha_dot = 1.0 if j == I_OMEGA or j == I_PHIDOT else 0.0
@@ -199,10 +270,83 @@ def jacobian(t, s, p, jac, work):
             d_theta_dd = ((torque_slope if j == I_OMEGA else 0.0) + dq_theta - dr4) * inv_j_m
         else:
             d_theta_dd = 0.0
-        jac[I_VX, j] = (dr1 - dm2 * alpha_dd - m2 * d_alpha_dd) * inv_m1
-        jac[I_VY, j] = (dr2 - dm3 * alpha_dd - m3 * d_alpha_dd) * inv_m1
-        jac[I_OMEGA, j] = d_theta_dd
-        jac[I_PHIDOT, j] = d_alpha_dd - d_theta_dd
+        jac[row0 + I_VX, j] = (dr1 - dm2 * alpha_dd - m2 * d_alpha_dd) * inv_m1
+        jac[row0 + I_VY, j] = (dr2 - dm3 * alpha_dd - m3 * d_alpha_dd) * inv_m1
+        jac[row0 + I_OMEGA, j] = d_theta_dd
+        jac[row0 + I_PHIDOT, j] = d_alpha_dd - d_theta_dd
+
+
+#: ``ring_jacobian``'s scratch: the contact's partials in its first rows, the shaft's block after them.
+RING_JACOBIAN_WORK_SHAPE = (4 + N_STATE, N_STATE)
+
+
+@hot
+def ring_jacobian(t, s, p, jac, work):
+    """The Jacobian of ``ring_rhs`` (shape (N_STATE_RING, N_STATE_RING)); ``work`` has shape
+    ``RING_JACOBIAN_WORK_SHAPE``.
+
+    The rotor's absolute accelerations A depend on the relative coordinates through the contact and
+    the shaft (x = relative + ring): d A / d(relative) is the fixed-ring Jacobian, and
+    d A / d(ring) its shaft share alone (``rotor_jacobian`` without the contact).  The ring's
+    accelerations a_s = (-k_s x_s - c_s x_s' - F) / m_s depend on the relative state through F;
+    the relative accelerations are A - a_s.
+    """
+    xs = s[I_XS]
+    ys = s[I_YS]
+    vxs = s[I_VXS]
+    vys = s[I_VYS]
+    load = contact(s, p)
+    contact_partials(s, p, work)
+    ax, ay, th, ph = s[I_X] + xs, s[I_Y] + ys, s[I_THETA], s[I_PHI]
+    vx, vy, om, pd = s[I_VX] + vxs, s[I_VY] + vys, s[I_OMEGA], s[I_PHIDOT]
+    rotor_jacobian(ax, ay, th, ph, vx, vy, om, pd, load, work, True, p, jac, 0)
+    rotor_jacobian(ax, ay, th, ph, vx, vy, om, pd, load, work, False, p, work, 4)
+    n = N_STATE
+    for i in range(n):
+        # The rotor's rows along the ring's coordinates: the shaft's share (rows 4.. of work).
+        jac[i, I_XS] = work[4 + i, I_X]
+        jac[i, I_YS] = work[4 + i, I_Y]
+        jac[i, I_VXS] = work[4 + i, I_VX]
+        jac[i, I_VYS] = work[4 + i, I_VY]
+    inv_m_s = 1.0 / p[P_M_S]
+    for r in range(4):
+        # a_xs (r = 0, F_x) and a_ys (r = 1, F_y); rows 2, 3 are the positions' rates.
+        for j in range(N_STATE_RING):
+            jac[N_STATE + r, j] = 0.0
+    for j in range(n):
+        if j == I_X:
+            col = DV_X
+        elif j == I_Y:
+            col = DV_Y
+        elif j == I_VX:
+            col = DV_VX
+        elif j == I_VY:
+            col = DV_VY
+        elif j == I_OMEGA or j == I_PHIDOT:
+            col = DV_ALPHA_DOT
+        else:
+            col = -1
+        dfx = work[DL_FX, col] if col >= 0 else 0.0
+        dfy = work[DL_FY, col] if col >= 0 else 0.0
+        jac[I_VXS, j] = -dfx * inv_m_s
+        jac[I_VYS, j] = -dfy * inv_m_s
+    jac[I_XS, I_VXS] = 1.0
+    jac[I_YS, I_VYS] = 1.0
+    jac[I_VXS, I_XS] = -p[P_K_S] * inv_m_s
+    jac[I_VXS, I_VXS] = -p[P_C_S] * inv_m_s
+    jac[I_VYS, I_YS] = -p[P_K_S] * inv_m_s
+    jac[I_VYS, I_VYS] = -p[P_C_S] * inv_m_s
+    for i in range(n):
+        # The first 8 rows' remaining columns: the position rows have none; the relative
+        # accelerations subtract the ring's (rows I_VX, I_VY).
+        if i < N_COORDS:
+            jac[i, I_XS] = 0.0
+            jac[i, I_YS] = 0.0
+            jac[i, I_VXS] = 0.0
+            jac[i, I_VYS] = 0.0
+    for j in range(N_STATE_RING):
+        jac[I_VX, j] -= jac[I_VXS, j]
+        jac[I_VY, j] -= jac[I_VYS, j]
 
 
 @hot

@@ -1,9 +1,13 @@
-"""The rotor's state vector: its layout, named, and the names its recorded columns carry.
+"""The state vector: its layout, named, and the names its recorded columns carry.
 
-y = [x, y, theta, phi, x', y', theta', phi']: the generalised coordinates, then their rates in
-the same order.  The integrators rely on that order (Rodas4 reduces its linear solve with it:
-the first half's derivatives are the second half), so a model that adds coordinates adds them
-to both halves.  Kernels index the state by these constants, never by a literal.
+The rotor's: y = [x, y, theta, phi, x', y', theta', phi'], its generalised coordinates, then
+their rates in the same order.  With a flexible ring (``ring = "flexible"``) the state is 12
+long: those 8, with x and y the disk centre's displacement *relative to the ring*, then the
+ring's own [x_s, y_s, x_s', y_s'].  So every kernel that looks at the contact or the orbit (the
+contact law, the touch-down guard, every metric) reads the first 8 as it does with a fixed ring,
+and sees the relative orbit; only the right-hand side knows the ring moves.  Rodas4 is told which
+entries are coordinates and which their rates (``POSITIONS``, ``VELOCITIES``).  Kernels index the
+state by these constants, never by a literal.
 """
 from __future__ import annotations
 
@@ -27,3 +31,20 @@ N_COORDS = N_STATE // 2
 
 I_X, I_Y, I_THETA, I_PHI, I_VX, I_VY, I_OMEGA, I_PHIDOT = range(N_STATE)
 check_indices(globals(), "I_", ("x", "y", "theta", "phi", "vx", "vy", "omega", "phidot"))
+
+#: The flexible ring's coordinates and rates, after the rotor's 8.
+RING_STATE = (
+    ("xs_m", "ring centre x"),
+    ("ys_m", "ring centre y"),
+    ("vxs_m_s", "ring centre x'"),
+    ("vys_m_s", "ring centre y'"),
+)
+RING_STATE_NAMES = STATE_NAMES + tuple(name for name, _ in RING_STATE)
+N_STATE_RING = N_STATE + len(RING_STATE)
+I_XS, I_YS, I_VXS, I_VYS = range(N_STATE, N_STATE_RING)
+check_indices(globals(), "I_", ("xs", "ys", "vxs", "vys"), offset=N_STATE)
+#: Which entries of each model's state are coordinates, and which their rates, pairwise.
+POSITIONS = (I_X, I_Y, I_THETA, I_PHI)
+VELOCITIES = (I_VX, I_VY, I_OMEGA, I_PHIDOT)
+RING_POSITIONS = POSITIONS + (I_XS, I_YS)
+RING_VELOCITIES = VELOCITIES + (I_VXS, I_VYS)

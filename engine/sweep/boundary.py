@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import run_block
+from ..core import simulate_block
 from ..integrator.status import STATUS_NAMES
 from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
 from ..io.folder import OutputFolder, engine_identity
@@ -287,5 +287,5 @@ def _run_chunk(P, s):
     OUT = np.zeros((n, N_METRICS))
     status = np.zeros(n, dtype=np.int64)
     runtime = np.zeros(n)
-    run_block(P, s, OUT, status, runtime)
+    simulate_block(P, s, OUT, status, runtime)
     return OUT, status, runtime

@@ -28,7 +28,7 @@ from ..io.config import ConfigError, SweepConfig
 from ..io.folder import OutputFolder, engine_identity
 from ..io.parquet import METADATA_KEY, block_table, header, part_name
 from ..metrics.online import N_METRICS
-from ..model.params import NAMES
+from ..model.params import NAMES, P_RING, RING_FLEXIBLE
 from ..model.state import N_STATE
 from .grid import Plan, case_id
 from .progress import Progress
@@ -63,6 +63,10 @@ def run_chain(config: SweepConfig, chain: int, speeds):
             given.pop("initial", None)
             given.update(carried)
         p, name = plan.resolve_case(given)
+        if p[P_RING] == RING_FLEXIBLE:
+            raise ConfigError(f"{config.path}: ring: a hysteresis chain starts each case from the previous one's end "
+                              f"state, and a flexible ring's own state has no initial-state parameters to carry it: "
+                              f"got ring = \"flexible\"; use \"fixed\"")
         out = np.zeros(N_METRICS)
         t0 = time.perf_counter()
         status, n_rec = run_case(p, s, out, t_end, rec_t, rec_y)  # samples t = 0 and t = t_end

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import run_block, run_case
+from ..core import run_block, simulate_block, simulate_case
 from ..integrator.status import FAILED, status_counts
 from ..io.config import ConfigError, SweepConfig
 from ..io.folder import (
@@ -143,13 +143,13 @@ def compute_block(config: SweepConfig, block):
     status = np.zeros(n, dtype=np.int64)
     runtime = np.zeros(n)
     try:
-        run_block(P, s, OUT, status, runtime)
+        simulate_block(P, s, OUT, status, runtime)
     except Exception:
         empty_t, empty_y = np.zeros(0), np.zeros((0, N_STATE))
         for i in range(n):
             t0 = time.perf_counter()
             try:
-                status[i] = run_case(P[i], s, OUT[i], 0.0, empty_t, empty_y)[0]
+                status[i] = simulate_case(P[i], s, OUT[i], 0.0, empty_t, empty_y)[0]
             except Exception:
                 OUT[i] = np.nan
                 status[i] = FAILED
@@ -354,9 +354,10 @@ def estimate(config: SweepConfig, workers: int, samples: int = 12) -> tuple[floa
         block = next(b for b in plan.blocks if b.start <= i < b.stop)
         P, _ = plan.block_cases(block)
         rows.append((P[i - block.start], plan.settings[block.grid]))
-    run_case(rows[0][0], rows[0][1], out, 0.0, empty_t, empty_y)  # compile or load first
+    for p, s in rows:
+        simulate_case(p, s, out, 0.0, empty_t, empty_y)  # compile or load each model's loop first
     t0 = time.perf_counter()
     for p, s in rows:
-        run_case(p, s, out, 0.0, empty_t, empty_y)
+        simulate_case(p, s, out, 0.0, empty_t, empty_y)
     per_case = (time.perf_counter() - t0) / len(rows)
     return per_case * plan.n_cases / max(1, workers), len(rows)

@@ -15,7 +15,8 @@ Friction and its coupling follow one of two models, chosen per case by ``p[P_CON
     sgn_eps(v) = v / sqrt(v^2 + v_eps^2); its torque -mu F_n sgn_eps(v_s) R_d enters both
     Q_theta and Q_phi, because the disk angle is theta + phi (virtual work).
 
-With the ring at the origin: R = |(x, y)|, p = R - gap, n = (x, y)/R, t = (-y, x)/R.
+With (x, y) the disk centre relative to the ring's (the ring's centre is the origin when it is
+fixed; ``engine.model.state``): R = |(x, y)|, p = R - gap, n = (x, y)/R, t = (-y, x)/R.
 """
 from __future__ import annotations
 
@@ -30,10 +31,14 @@ from ..params import (
     P_CONTACT_LAW,
     P_CONTACT_MODEL,
     P_GAP_M,
+    P_M_D,
+    P_M_E,
+    P_M_S,
     P_MU,
     P_R_D_M,
     P_RING,
     P_V_EPS_M_S,
+    RING_FLEXIBLE,
 )
 from ..state import I_OMEGA, I_PHIDOT, I_VX, I_VY, I_X, I_Y
 from . import hunt_crossley, kelvin_voigt
@@ -99,6 +104,16 @@ def prepare(p):
         kelvin_voigt.prepare(p, _KV, _KV_MEM)
     elif law == HUNT_CROSSLEY:
         hunt_crossley.prepare(p, _HC, _HC_MEM)
+
+
+@hot
+def contact_mass(p):
+    """The mass a head-on impact moves: the disk's m1 = m_d + m_e against a fixed ring, the
+    reduced mass m1 m_s / (m1 + m_s) of the pair against a flexible one."""
+    m1 = p[P_M_D] + p[P_M_E]
+    if p[P_RING] == RING_FLEXIBLE:
+        return m1 * p[P_M_S] / (m1 + p[P_M_S])
+    return m1
 
 
 @hot
