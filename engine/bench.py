@@ -25,9 +25,9 @@ import numpy as np
 from .cases import param_vector, resolve_params, resolve_settings, settings_vector
 from .core import initial_state, run_block, run_case
 from .metrics.online import METRIC_NAMES, N_METRICS
-from .model.state import N_STATE
-from .model.rhs import rhs
-from ._jit import jit
+from .model.rhs import rhs, ring_rhs
+from .model.state import N_STATE, N_STATE_RING
+from ._jit import jit, python_of, specialise
 
 BENCH_CASES = {
     "no contact": {"ring": 0, "speed_hz": 2.29},
@@ -44,7 +44,7 @@ T_END = 2.0
 
 @jit
 def _rhs_loop(y, p, n):
-    d = np.empty(N_STATE)
+    d = np.empty(y.shape[0])
     acc = 0.0
     for i in range(n):
         y[0] += 1e-18  # defeats hoisting the call out of the loop
@@ -53,13 +53,18 @@ def _rhs_loop(y, p, n):
     return acc
 
 
+#: The same loop around the flexible ring's right-hand side.
+_ring_rhs_loop = specialise(python_of(_rhs_loop), "ring", {"rhs": ring_rhs})
+
+
 def rhs_cost_ns(p, y, n=2_000_000):
-    _rhs_loop(y.copy(), p, 10)
+    loop = _ring_rhs_loop if len(y) == N_STATE_RING else _rhs_loop
+    loop(y.copy(), p, 10)
     best = math.inf
     for _ in range(3):
         yy = y.copy()
         t0 = time.perf_counter()
-        _rhs_loop(yy, p, n)
+        loop(yy, p, n)
         best = min(best, (time.perf_counter() - t0) / n * 1e9)
     return best
 
@@ -183,6 +188,10 @@ def bench_core() -> None:
     print(f"RHS evaluation: {rhs_cost_ns(p_free, y_free):.1f} ns free, {rhs_cost_ns(p_contact, y_contact):.1f} ns in contact")
     print("RHS in contact, by contact law: " + ", ".join(
         f"{label} {rhs_cost_ns(p_law, y_contact):.1f} ns" for label, p_law in _law_vectors({"mu": 0.3})))
+    p_ring = param_vector(resolve_params({"ring": "flexible", "mu": 0.3}))
+    ring_at_rest = np.zeros(N_STATE_RING - N_STATE)
+    print(f"RHS with a flexible ring: {rhs_cost_ns(p_ring, np.concatenate([y_free, ring_at_rest])):.1f} ns free, "
+          f"{rhs_cost_ns(p_ring, np.concatenate([y_contact, ring_at_rest])):.1f} ns in contact")
     scipy_atol = np.full(N_STATE, ATOL)
     scipy_atol[2] = 1e30  # theta out of the norm, as in the engine
     s = _settings()

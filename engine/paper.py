@@ -241,6 +241,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     lines += _explain_paper_model(cases)
     lines += _explain_forward_claims(by_key, reduced)
     lines += _explain_experiment(by_key)
+    lines += explain_dry_whip(dry_whip_study(reduced))
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -457,6 +458,93 @@ def _explain_experiment(by_key: dict) -> list[str]:
            "The case is within the penalty contact's validity."),
         "",
     ]
+
+
+#: The rig's backward whirl at 12 Hz, dry: 23 Hz, with slip (paper, section 4.3).
+MEASURED_WHIP_HZ = 23.0
+#: The experiment's conditions for the dry-whip study (Case "exp_12hz").
+EXPERIMENT_12HZ = dict(m_e=0.0093, speed_hz=12.0, mu=0.3, gap_mm=0.9)
+
+
+def black_frequency_hz(k_s, m_s, k_b=DEFAULTS["k_b"], m1=2.5 + 0.0093):
+    """Black's dry-whip frequency: rotor and ring whirling together on one closed contact, the
+    natural frequency sqrt((k_b + k_s) / (m1 + m_s)) of the pair (a rigid contact, orbit >> gap)."""
+    return math.sqrt((k_b + k_s) / (m1 + m_s)) / (2 * math.pi)
+
+
+def dry_whip_study(reduced: bool = False) -> pd.DataFrame:
+    """The 12 Hz experiment with a flexible ring over support stiffnesses k_s, ring masses m_s and
+    the paper's contact stiffness and a 100x stiffer one: regime, whirl frequency, slip, against
+    Black's frequency for the same ring.  Each case starts from rest, as the other experiment cases."""
+    m_values = (0.38,) if reduced else (0.38, 1.0)
+    k_c_values = (1e6,) if reduced else (1e6, 1e8)
+    rows = []
+    for k_c in k_c_values:
+        for m_s in m_values:
+            k_star = (2 * math.pi * MEASURED_WHIP_HZ) ** 2 * (2.5 + 0.0093 + m_s) - DEFAULTS["k_b"]
+            grid = np.geomspace(1e4, 1e7, 4 if reduced else 10)
+            for k_s in sorted([*grid, k_star]):
+                row = simulate(ring="flexible", k_s=float(k_s), m_s=m_s, K_c=k_c, t_end_s=2.0 if reduced else 4.0,
+                               integrator="auto", rtol=1e-5, **EXPERIMENT_12HZ)
+                rows.append({"K_c": k_c, "m_s": m_s, "k_s": float(k_s), "for_23_hz": bool(k_s == k_star),
+                             "status": row["status"], "regime": row["regime"], "whirl_hz": row["whirl_freq_hz"],
+                             "slip": row["slip_ratio"], "black_hz": black_frequency_hz(k_s, m_s),
+                             "kinematic_hz": DEFAULTS["R_d_m"] * EXPERIMENT_12HZ["speed_hz"] / row["win_amp_mean_m"],
+                             "ring_mm": row["win_ring_amp_mean_m"] * 1e3, "pen_ratio": row["pen_ratio"],
+                             "valid": bool(row["valid"])})
+    return pd.DataFrame(rows)
+
+
+def explain_dry_whip(study: pd.DataFrame) -> list[str]:
+    """The report's paragraph and table on the flexible ring at 12 Hz, every claim from ``study``."""
+    backward = study[(study["status"] == "ok") & study["regime"].isin(["backward_rolling", "backward_slipping"])]
+    speed = backward["whirl_hz"].abs()
+    off = (speed / backward["black_hz"] - 1).abs()
+    locked = backward[off <= 0.2]  # dry whip: at the pair's natural frequency
+    kinematic = backward[(speed / backward["kinematic_hz"] - 1).abs() <= 0.05]  # rolling on the relative orbit
+    near = locked[(locked["whirl_hz"].abs() - MEASURED_WHIP_HZ).abs() <= 0.2 * MEASURED_WHIP_HZ]
+    star = study[study["for_23_hz"]]
+    lines = ["**A flexible ring at 12 Hz (dry whip).** A stator that can move is the classical explanation of "
+             "dry whip (Black 1968): rotor and ring whirl backward together, slipping, at the natural frequency of "
+             "the pair, sqrt((k_b + k_s)/(m1 + m_s)), instead of the rolling kinematics. The experiment's case "
+             f"(12 Hz, mu 0.3) was run with `ring = \"flexible\"` over {len(study)} combinations of the support "
+             f"stiffness k_s ({study['k_s'].min():.3g} to {study['k_s'].max():.3g} N/m, and for each ring mass the "
+             f"k_s that puts Black's frequency at {MEASURED_WHIP_HZ:g} Hz), the ring mass m_s "
+             f"({', '.join(f'{m:g}' for m in sorted(study['m_s'].unique()))} kg) and the contact stiffness K_c "
+             f"({', '.join(f'{k:.0e}' for k in sorted(study['K_c'].unique()))} N/m), each from rest.", ""]
+    lines += [f"{len(backward)} of the {len(study)} end in backward whirl: {len(kinematic)} at the rolling "
+              "kinematics R_d Omega / R of their relative orbit (within 5 %), and "
+              f"{len(locked)} locked onto Black's frequency for their ring (within 20 %"
+              + (f", {off[off <= 0.2].median():.1%} from it in the median" if len(locked) else "")
+              + f"), which is dry whip; {int((locked['slip'] > 0.1).sum())} of these slip by more than 10 %.", ""]
+    if len(near):
+        best = near.iloc[int(np.argmin((near["whirl_hz"].abs() - MEASURED_WHIP_HZ).abs()))]
+        lines += [f"{len(near)} of them whirl within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz; the closest, "
+                  f"k_s = {best['k_s']:.3g} N/m, m_s = {best['m_s']:g} kg, K_c = {best['K_c']:.0e} N/m, whirls at "
+                  f"{best['whirl_hz']:.1f} Hz (slip {best['slip']:.2f}), "
+                  + ("within the penalty contact's validity." if best["valid"] else
+                     f"but outside the penalty contact's validity (it sinks {best['pen_ratio']:.1f} gaps into the "
+                     "ring)."), ""]
+    else:
+        lines += [f"None of them whirls within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz: the ring stiffnesses "
+                  "that would put the pair's frequency there do not give dry whip here.", ""]
+    for _, r in star.iterrows():
+        lines += [f"At k_s = {r['k_s']:.3g} N/m (m_s {r['m_s']:g} kg, K_c {r['K_c']:.0e} N/m), where Black puts the "
+                  f"whip at {MEASURED_WHIP_HZ:g} Hz, the model {r['regime'].replace('_', ' ')} at "
+                  f"{r['whirl_hz']:.1f} Hz (slip {r['slip']:.2f})."]
+    lines += ["", "Whether the rig's 23 Hz is a dry whip on a flexible ring is therefore "
+              + ("supported: the model reproduces it for a plausible support" if len(near) and near["valid"].any()
+                 else "not settled by this model: " + ("its cells near 23 Hz are outside the contact's validity"
+                                                       if len(near) else "no cell reproduces it")) + ". The runs "
+              "start from rest, once each; backward whirl's onset is chaotic (see the onset section), so a "
+              "cell's outcome is one draw.", "",
+              "| K_c (N/m) | m_s (kg) | k_s (N/m) | regime | whirl (Hz) | slip | Black (Hz) | rolling (Hz) | "
+              "ring orbit (mm) | valid |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for _, r in study.iterrows():
+        lines.append(f"| {r['K_c']:.0e} | {r['m_s']:g} | {r['k_s']:.3g} | {r['regime']} | {r['whirl_hz']:.1f} | "
+                     f"{r['slip']:.2f} | {r['black_hz']:.1f} | {r['kinematic_hz']:.1f} | {r['ring_mm']:.2f} | "
+                     f"{'yes' if r['valid'] else 'no'} |")
+    return lines + [""]
 
 
 def main(argv=None) -> int:

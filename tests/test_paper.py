@@ -34,6 +34,7 @@ def test_report_is_written_with_every_case(tmp_path):
     assert "the printed law ends `diverged`" in text and "give the same orbit (within 1 um) until" in text
     assert "| torque | paper (Hz) | best J_m (kg m^2) |" in text and "coefficient (Hz) | ratio (Hz)" in text
     assert "forward whirl over 4 starts" in text
+    assert "**A flexible ring at 12 Hz (dry whip).**" in text and "| K_c (N/m) | m_s (kg) | k_s (N/m) |" in text
     assert "| case | paper says | coefficient | reproduced? | ratio | reproduced? |" in text
     for claim in ("No J_m brings", "higher still", "for any J_m"):
         assert claim not in text  # claims the numbers contradicted
@@ -66,3 +67,30 @@ def test_two_orbits_part_where_they_first_differ():
     b.loc[b["t_s"] >= 1.8, "x_m"] = np.nan  # a diverged run's tail counts as apart, not as equal
     assert parting(a, b) == t[t >= 1.5][0]
     assert abs(friction_work(a) - 2.0) < 1e-12 and abs(friction_work(a, 1.0) - 1.0) < 1e-12
+
+
+def test_the_dry_whip_verdict_follows_the_study():
+    import pandas as pd
+
+    from engine.paper import black_frequency_hz, explain_dry_whip
+
+    def study(whirl_hz, valid):
+        return pd.DataFrame([
+            {"K_c": 1e6, "m_s": 0.38, "k_s": 6e4, "for_23_hz": True, "status": "ok", "regime": "backward_slipping",
+             "whirl_hz": whirl_hz, "slip": 0.5, "black_hz": black_frequency_hz(6e4, 0.38), "kinematic_hz": 150.0,
+             "ring_mm": 1.0,
+             "pen_ratio": 0.2, "valid": valid},
+            {"K_c": 1e6, "m_s": 0.38, "k_s": 1e7, "for_23_hz": False, "status": "ok", "regime": "backward_rolling",
+             "whirl_hz": -90.0, "slip": 0.0, "black_hz": black_frequency_hz(1e7, 0.38), "kinematic_hz": 90.5,
+             "ring_mm": 1.0,
+             "pen_ratio": 3.0, "valid": False}])
+
+    supported = "\n".join(explain_dry_whip(study(-23.5, True)))
+    assert "is therefore supported" in supported
+    assert "2 of the 2 end in backward whirl: 1 at the rolling kinematics" in supported
+    assert "and 1 locked onto Black's frequency" in supported and "1 of these slip" in supported
+    invalid = "\n".join(explain_dry_whip(study(-23.5, False)))
+    assert "outside the contact's validity" in invalid
+    absent = "\n".join(explain_dry_whip(study(-150.0, True)))
+    assert "no cell reproduces it" in absent and "and 0 locked onto Black's frequency" in absent
+    assert black_frequency_hz(59834.28, 0.38) == pytest.approx(23.0, rel=1e-6)
