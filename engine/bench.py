@@ -1,14 +1,16 @@
 """``make bench``: measurements, side by side in one run.  Not a test: nothing is asserted.
 
 Prints, for the simulation core:
-- the cost of one RHS evaluation, free and in contact;
+- the cost of one RHS evaluation, free and in contact, in contact under each contact law, and
+  with a flexible ring;
 - per bench case, the engine's microseconds per accepted step, its overhead over six RHS
   calls, and scipy ``solve_ivp(RK45)`` (Python RHS, the same rtol and atol) against the
   engine in wall time, steps, and error against a tight DOP853 reference;
 - the throughput in cases/s on one core on a 200-case constant-speed mix;
 - the cold compile time and the warm start time of a fresh process.
-and, for the sweep engine (``--sweep``, on by default), 2 workers against 1 on the same
-blocks, the sweep's wall time over the summed in-kernel time, and the peak RSS.
+and, for the sweep engine (on unless ``--no-sweep``), 2 workers against 1 on the same
+blocks, the sweep's wall time over the summed in-kernel time, the peak RSS, and (unless
+``--no-models``) the flagship map's time under each contact law and with a flexible ring.
 """
 from __future__ import annotations
 
@@ -401,6 +403,7 @@ def main(argv=None) -> None:
     parser.add_argument("--no-sweep", action="store_true", help="measure the simulation core only")
     parser.add_argument("--no-work-precision", action="store_true", help="skip the work-precision table")
     parser.add_argument("--work-precision-only", action="store_true", help="print the work-precision table only")
+    parser.add_argument("--no-models", action="store_true", help="skip the flagship map under each contact model")
     args = parser.parse_args(argv)
     if args.work_precision_only:
         work_precision()
@@ -409,10 +412,12 @@ def main(argv=None) -> None:
     if not args.no_work_precision:
         work_precision()
     if not args.no_sweep:
-        from .sweep.bench import bench_boundary, bench_sweep
+        from .sweep.bench import bench_boundary, bench_models, bench_sweep
 
         bench_sweep()
         bench_boundary()
+        if not args.no_models:
+            bench_models()
 
 
 if __name__ == "__main__":

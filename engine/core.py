@@ -12,7 +12,7 @@ import warnings
 import numba
 import numpy as np
 
-from ._jit import jit, python_of, specialise
+from ._jit import hot, jit, python_of, specialise
 from .integrator import dop853, rodas4
 from .integrator.dop853 import bind_dop853
 from .integrator.interpolate import hermite
@@ -164,7 +164,7 @@ def _record(rec_y, k, y, p):
             rec_y[k, n + i] = p[N_FIELDS + i]
 
 
-@jit
+@hot
 def _tell_the_law(y0, y1, gap, p):
     """After an accepted step from ``y0`` to ``y1``: a touch-down inside it gives the contact law the
     approach speed at the crossing (the penetration rate, linear across the step), a lift-off tells
