@@ -15,7 +15,17 @@ import numpy as np
 
 from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
 from .model.field import bound_check
-from .model.params import BOUNDS, DEFAULTS, DRIVE_CONSTANT_SPEED, ENUMS, MEMORY_START, N_MEMORY, NAMES
+from .model.params import (
+    BOUNDS,
+    CONTACT_MODELS,
+    DEFAULTS,
+    DRIVE_CONSTANT_SPEED,
+    ENUMS,
+    FRICTIONS,
+    MEMORY_START,
+    N_MEMORY,
+    NAMES,
+)
 
 DAMPING_RATIOS = ("zeta_b", "zeta_t")
 
@@ -96,6 +106,9 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         raise ValueError(
             f"parameter 'speed_hz' must be > 0 in constant_speed mode, got {given.get('speed_hz', params['speed_hz'])!r}"
         )
+    if params["friction"] == FRICTIONS["stribeck"] and params["contact_model"] == CONTACT_MODELS["paper"]:
+        raise ValueError("parameter 'friction' = 'stribeck' needs contact_model = 'consistent': the printed law's "
+                         "friction does not depend on the slip speed")
     if params["diverge_radius_m"] <= params["gap_m"]:
         raise ValueError(
             f"parameter 'diverge_radius_m' ({params['diverge_radius_m']!r}) must exceed the gap ({params['gap_m']!r})"

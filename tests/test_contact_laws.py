@@ -166,3 +166,27 @@ def test_the_readmes_restitutions_of_the_published_forms_are_computed():
     readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
     hc, ln = hunt_crossley.restitution(1.5 * (1 - 0.8)), hunt_crossley.restitution(0.75 * (1 - 0.8**2))
     assert f"give {hc:.3f} and {ln:.3f} for e = 0.8" in readme
+
+
+def test_stribeck_friction_falls_from_the_static_to_the_kinetic_coefficient():
+    from engine.model.params import P_MU
+
+    def state(v_slip):  # in contact at (1 mm, 0), not spinning: the slip is R psi'
+        return np.array([1.0e-3, 0.0, 0.0, 0.0, 0.0, v_slip, 0.0, 0.0])
+
+    coulomb = param_vector(resolve_params({"mu": 0.2, "v_eps_m_s": 1e-5}))
+    stribeck = param_vector(resolve_params({"mu": 0.2, "v_eps_m_s": 1e-5, "friction": "stribeck", "mu_static": 0.5,
+                                            "v_stribeck_m_s": 0.01}))
+    for v, mu in ((1e-3, 0.2 + 0.3 * math.exp(-0.01)), (0.01, 0.2 + 0.3 * math.exp(-1.0)), (0.1, 0.2)):
+        load = forces.contact(state(v), stribeck)
+        regularised = v / math.sqrt(v * v + 1e-10)  # sgn_eps(v) at v_eps = 1e-5
+        # The tangent at (x, 0) is y: |F_y| is the friction force.
+        assert abs(load.f_y) / load.f_n == pytest.approx(mu * regularised, rel=1e-12)
+    # mu_static = mu is Coulomb's law exactly.
+    from engine.model.params import P_MU_STATIC
+
+    same = stribeck.copy()
+    same[P_MU_STATIC] = same[P_MU]
+    assert forces.contact(state(0.003), same) == forces.contact(state(0.003), coulomb)
+    with pytest.raises(ValueError, match="friction"):
+        resolve_params({"friction": "stribeck", "contact_model": "paper"})

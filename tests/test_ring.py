@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import engine
+from jacobians import central_differences
 from engine.cases import param_vector, resolve_params
 from engine.model.contact.forces import contact, touch_down
 from engine.model.params import P_GAP_M
@@ -26,14 +27,16 @@ def test_the_ring_jacobian_matches_finite_differences(law, contact_model, drive)
     rng = np.random.default_rng(5)
     jm = np.empty((N_STATE_RING, N_STATE_RING))
     work = np.empty(RING_JACOBIAN_WORK_SHAPE)
-    f_plus, f_minus = np.empty(N_STATE_RING), np.empty(N_STATE_RING)
     checked = in_contact = 0
     for _ in range(300):
         p = param_vector(resolve_params({
             "ring": "flexible", "contact_law": law, "contact_model": contact_model, "drive": drive,
             "mu": rng.uniform(0, 0.5), "v_eps_m_s": 10 ** rng.uniform(-3, -1), "K_c": 10 ** rng.uniform(5, 8),
             "K_hc": 10 ** rng.uniform(5, 8), "hc_exponent": rng.choice([1.0, 1.5]),
-            "k_s": 10 ** rng.uniform(3, 7), "m_s": rng.uniform(0.1, 2.0), "c_s": rng.uniform(0, 50)}))
+            "k_s": 10 ** rng.uniform(3, 7), "m_s": rng.uniform(0.1, 2.0), "c_s": rng.uniform(0, 50),
+            # Stribeck's mu(v_s) only under the consistent model (the printed law refuses it).
+            "friction": "stribeck" if contact_model == "consistent" and rng.uniform() < 0.5 else "coulomb",
+            "mu_static": rng.uniform(0, 0.6), "v_stribeck_m_s": 10 ** rng.uniform(-3, -1)}))
         touch_down(0.05, p)  # an impact under way: Hunt-Crossley's v0 is held
         gap = p[P_GAP_M]
         r, a = gap * rng.uniform(0.6, 1.4), rng.uniform(0, 2 * math.pi)
@@ -41,17 +44,7 @@ def test_the_ring_jacobian_matches_finite_differences(law, contact_model, drive)
                       rng.normal(0, 0.2), rng.normal(0, 0.2), rng.uniform(-20, 160), rng.normal(0, 3),
                       rng.normal(0, 1e-3), rng.normal(0, 1e-3), rng.normal(0, 0.1), rng.normal(0, 0.1)])
         ring_jacobian(0.0, s, p, jm, work)
-        fd = np.empty((N_STATE_RING, N_STATE_RING))
-        crossed = False
-        for j in range(N_STATE_RING):
-            step = 1e-7 * max(abs(s[j]), 1e-3)
-            sp, sm = s.copy(), s.copy()
-            sp[j] += step
-            sm[j] -= step
-            crossed |= _branch(sp, p) != _branch(s, p) or _branch(sm, p) != _branch(s, p)
-            ring_rhs(0.0, sp, p, f_plus)
-            ring_rhs(0.0, sm, p, f_minus)
-            fd[:, j] = (f_plus - f_minus) / (2 * step)
+        fd, crossed = central_differences(ring_rhs, s, p, _branch)
         if crossed:  # a difference across touch-down or the F_n >= 0 clip is no derivative
             continue
         checked += 1

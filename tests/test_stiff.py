@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import engine
+from jacobians import central_differences
 from engine._jit import jit
 from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
 from engine.core import run_case
@@ -13,6 +14,7 @@ from engine.integrator.rkf45 import STABILITY_BOUNDARY
 from engine.integrator.settings import INTEGRATORS, SETTING_NAMES
 from engine.metrics.online import METRIC_NAMES, N_METRICS
 from engine.model.contact.forces import contact
+from engine.model.params import P_GAP_M
 from engine.model.state import N_STATE
 from engine.model.rhs import JACOBIAN_WORK_SHAPE, jacobian, rhs
 
@@ -36,25 +38,14 @@ def test_jacobian_matches_finite_differences(contact_model, drive):
     rng = np.random.default_rng(11)
     jm = np.empty((N_STATE, N_STATE))
     work = np.empty(JACOBIAN_WORK_SHAPE)
-    f_plus, f_minus = np.empty(N_STATE), np.empty(N_STATE)
     checked = in_contact = 0
     for _ in range(1000):
         p = param_vector(resolve_params({"contact_model": contact_model, "drive": drive,
                                          "mu": rng.uniform(0, 0.5), "v_eps_m_s": 10 ** rng.uniform(-4, -1),
                                          "K_c": 10 ** rng.uniform(5, 9)}))
-        s = _random_state(rng, p[2])
+        s = _random_state(rng, p[P_GAP_M])
         jacobian(0.0, s, p, jm, work)
-        fd = np.empty((N_STATE, N_STATE))
-        crossed = False
-        for j in range(N_STATE):
-            step = 1e-7 * max(abs(s[j]), 1e-3)
-            sp, sm = s.copy(), s.copy()
-            sp[j] += step
-            sm[j] -= step
-            crossed |= _contact_branch(sp, p) != _contact_branch(s, p) or _contact_branch(sm, p) != _contact_branch(s, p)
-            rhs(0.0, sp, p, f_plus)
-            rhs(0.0, sm, p, f_minus)
-            fd[:, j] = (f_plus - f_minus) / (2 * step)
+        fd, crossed = central_differences(rhs, s, p, _contact_branch)
         if crossed:  # a difference across touch-down or the F_n >= 0 clip is no derivative
             continue
         checked += 1
@@ -68,7 +59,7 @@ def test_jacobian_matches_finite_differences(contact_model, drive):
 def test_jacobian_rows_of_the_positions_are_the_identity_block():
     p = param_vector(resolve_params({"mu": 0.3}))
     jm = np.empty((N_STATE, N_STATE))
-    jacobian(0.0, _random_state(np.random.default_rng(1), p[2]), p, jm, np.empty(JACOBIAN_WORK_SHAPE))
+    jacobian(0.0, _random_state(np.random.default_rng(1), p[P_GAP_M]), p, jm, np.empty(JACOBIAN_WORK_SHAPE))
     assert np.array_equal(jm[:4], np.hstack([np.zeros((4, 4)), np.eye(4)]))
 
 

@@ -55,6 +55,10 @@ CORE_FIELDS: tuple[Field, ...] = (
     Field("k_s", 1.0e6, "N/m", "flexible ring: stiffness of its support", "> 0"),
     Field("c_s", 10.0, "N s/m", "flexible ring: damping of its support", ">= 0"),
     Field("v_eps_m_s", 0.01, "m/s", "slip speed that regularises sign(v_s) in the consistent model", "> 0"),
+    Field("friction", 0.0, "code", "the friction coefficient under contact_model = consistent: 0 = coulomb (mu at "
+          "any slip speed), 1 = stribeck (mu_static at rest, falling to mu above v_stribeck_m_s)"),
+    Field("mu_static", 0.15, "-", "stribeck: the friction coefficient at zero slip", ">= 0"),
+    Field("v_stribeck_m_s", 0.01, "m/s", "stribeck: the slip speed over which mu_static falls to mu", "> 0"),
     Field("diverge_radius_m", 0.05, "m", "R beyond this ends the case as diverged", "> 0"),
     Field("x0_m", 0.0, "m", "initial disk-centre x"),
     Field("y0_m", 0.0, "m", "initial disk-centre y"),
@@ -85,7 +89,9 @@ BOUNDS = {f.name: f.bound for f in FIELDS if f.bound}
 DRIVES = {"motor": 0, "constant_speed": 1}
 CONTACT_MODELS = {"consistent": 0, "paper": 1}
 RINGS = {"none": 0, "fixed": 1, "flexible": 2}
-ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES, "ring": RINGS}
+FRICTIONS = {"coulomb": 0, "stribeck": 1}
+ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES, "ring": RINGS,
+         "friction": FRICTIONS}
 for _law in LAWS:
     ENUMS.update(_law.ENUMS)
 del _law
@@ -94,7 +100,7 @@ del _law
 (
     P_M_D, P_R_D_M, P_GAP_M, P_K_B, P_K_T, P_C_B, P_C_T, P_M_E, P_EX_M, P_EY_M, P_J, P_J_M, P_MU,
     P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING, P_M_S, P_K_S, P_C_S,
-    P_V_EPS_M_S,
+    P_V_EPS_M_S, P_FRICTION, P_MU_STATIC, P_V_STRIBECK_M_S,
     P_DIVERGE_RADIUS_M, P_X0_M, P_Y0_M, P_VX0_M_S, P_VY0_M_S, P_THETA0_RAD, P_PHI0_RAD,
     P_PHIDOT0_RAD_S,
 ) = range(N_CORE)
@@ -107,3 +113,5 @@ CONTACT_PAPER = CONTACT_MODELS["paper"]
 RING_NONE = RINGS["none"]
 RING_FIXED = RINGS["fixed"]
 RING_FLEXIBLE = RINGS["flexible"]
+FRICTION_COULOMB = FRICTIONS["coulomb"]
+FRICTION_STRIBECK = FRICTIONS["stribeck"]

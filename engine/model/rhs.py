@@ -194,6 +194,22 @@ def jacobian(t, s, p, jac, work):
                    p, jac, 0)
 
 
+@hot(inline="always")
+def _contact_column(j):
+    """The column of ``contact_partials``' output that the rotor's state variable j moves (-1: none)."""
+    if j == I_X:
+        return DV_X
+    if j == I_Y:
+        return DV_Y
+    if j == I_VX:
+        return DV_VX
+    if j == I_VY:
+        return DV_VY
+    if j == I_OMEGA or j == I_PHIDOT:
+        return DV_ALPHA_DOT
+    return -1
+
+
 @hot
 def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_contact, p, jac, row0):
     """The rotor's block of the Jacobian, into ``jac[row0:row0 + 8, :8]``, at absolute disk state
@@ -228,18 +244,7 @@ def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_co
             jac[row0 + i, j] = 1.0 if j == i + N_COORDS else 0.0
     for j in range(N_STATE):
         # The state variable j's effect on the contact variables (x, y, x', y', alpha') and on alpha.
-        if j == I_X:
-            col = DV_X
-        elif j == I_Y:
-            col = DV_Y
-        elif j == I_VX:
-            col = DV_VX
-        elif j == I_VY:
-            col = DV_VY
-        elif j == I_OMEGA or j == I_PHIDOT:
-            col = DV_ALPHA_DOT
-        else:
-            col = -1
+        col = _contact_column(j)
         if not with_contact:
             col = -1
         d_alpha = 1.0 if j == I_THETA or j == I_PHI else 0.0
@@ -314,18 +319,7 @@ def ring_jacobian(t, s, p, jac, work):
         for j in range(N_STATE_RING):
             jac[N_STATE + r, j] = 0.0
     for j in range(n):
-        if j == I_X:
-            col = DV_X
-        elif j == I_Y:
-            col = DV_Y
-        elif j == I_VX:
-            col = DV_VX
-        elif j == I_VY:
-            col = DV_VY
-        elif j == I_OMEGA or j == I_PHIDOT:
-            col = DV_ALPHA_DOT
-        else:
-            col = -1
+        col = _contact_column(j)
         dfx = work[DL_FX, col] if col >= 0 else 0.0
         dfy = work[DL_FY, col] if col >= 0 else 0.0
         jac[I_VXS, j] = -dfx * inv_m_s

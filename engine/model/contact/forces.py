@@ -10,7 +10,8 @@ Friction and its coupling follow one of two models, chosen per case by ``p[P_CON
     Friction always opposes spin, F_n may pull (negative), and the motor never feels friction.
 
 ``consistent`` (code 0, the default):
-    F_n = max(0, K_c p + C_c p') for p > 0; friction -mu F_n sgn_eps(v_s) t, opposing the
+    F_n = max(0, K_c p + C_c p') for p > 0; friction -mu F_n sgn_eps(v_s) t (with
+    ``friction = "stribeck"``, mu(v_s) of ``stribeck_mu`` in place of mu), opposing the
     slip speed v_s = R psi' + R_d (theta' + phi') of the disk's contact point, with
     sgn_eps(v) = v / sqrt(v^2 + v_eps^2); its torque -mu F_n sgn_eps(v_s) R_d enters both
     Q_theta and Q_phi, because the disk angle is theta + phi (virtual work).
@@ -37,7 +38,11 @@ from ..params import (
     P_MU,
     P_R_D_M,
     P_RING,
+    P_FRICTION,
+    P_MU_STATIC,
     P_V_EPS_M_S,
+    P_V_STRIBECK_M_S,
+    FRICTION_STRIBECK,
     RING_FLEXIBLE,
 )
 from ..state import I_OMEGA, I_PHIDOT, I_VX, I_VY, I_X, I_Y
@@ -136,6 +141,16 @@ def lift_off(p):
         hunt_crossley.lift_off(p, _HC, _HC_MEM)
 
 
+@hot
+def stribeck_mu(v_slip, p):
+    """The Stribeck friction coefficient at slip speed ``v_slip`` and its derivative along it:
+    mu(v) = mu + (mu_static - mu) exp(-(v / v_stribeck)^2), the static value at rest falling to
+    the kinetic ``mu`` above a few v_stribeck."""
+    u = v_slip / p[P_V_STRIBECK_M_S]
+    bump = (p[P_MU_STATIC] - p[P_MU]) * math.exp(-u * u)
+    return p[P_MU] + bump, -2.0 * u / p[P_V_STRIBECK_M_S] * bump
+
+
 # Inlined at Numba's level: with the laws' dispatch in it, LLVM no longer inlined it into the RHS
 # by itself, and the call cost the RHS in contact 25 % (24.3 -> 30.3 ns; make bench).
 @hot(inline="always")
@@ -169,6 +184,8 @@ def contact(s, p):
     if f_n < 0.0:
         f_n = 0.0  # a ring cannot pull the disk back on separation
     v_eps = p[P_V_EPS_M_S]
+    if p[P_FRICTION] == FRICTION_STRIBECK:
+        mu = stribeck_mu(v_slip, p)[0]
     f_t = mu * f_n * v_slip / math.sqrt(v_slip * v_slip + v_eps * v_eps)
     f_x = -f_n * nx + f_t * ny
     f_y = -f_n * ny - f_t * nx
@@ -232,12 +249,15 @@ def contact_partials(s, p, d):
         root = math.sqrt(v_slip * v_slip + v_eps * v_eps)
         sgn = v_slip / root
         dsgn = v_eps * v_eps / (root * root * root)
+        dmu = 0.0
+        if p[P_FRICTION] == FRICTION_STRIBECK:
+            mu, dmu = stribeck_mu(v_slip, p)
         f_t = mu * f_n * sgn
     for j in range(5):
         if paper:
             dft = mu * dfn[j]
         else:
-            dft = mu * (dfn[j] * sgn + f_n * dsgn * dvs[j])
+            dft = mu * (dfn[j] * sgn + f_n * dsgn * dvs[j]) + dmu * f_n * sgn * dvs[j]
         d[DL_FX, j] = -dfn[j] * nx - f_n * dnx[j] + dft * ny + f_t * dny[j]
         d[DL_FY, j] = -dfn[j] * ny - f_n * dny[j] - dft * nx - f_t * dnx[j]
         d[DL_Q_PHI, j] = -dft * r_d
