@@ -106,6 +106,17 @@ def _approach_speed(pen_rate, p, base, mem):
     return max(v0, p[base + HC_V_MIN_M_S])
 
 
+@hot
+def _power(pen, n):
+    """pen ** n, without the general power for a line contact (n = 1) or Hertz's (n = 1.5): pow
+    was half of this law's RHS cost."""
+    if n == 1.0:
+        return pen
+    if n == 1.5:
+        return pen * math.sqrt(pen)
+    return pen ** n
+
+
 @jit
 def prepare(p, base, mem):
     p[mem + ALPHA] = damping_alpha(p, base)
@@ -115,7 +126,7 @@ def prepare(p, base, mem):
 @hot
 def normal_force(pen, pen_rate, p, base, mem):
     damping = p[mem + ALPHA] / _approach_speed(pen_rate, p, base, mem)
-    return p[base + K_HC] * pen ** p[base + HC_EXPONENT] * (1.0 + damping * pen_rate)
+    return p[base + K_HC] * _power(pen, p[base + HC_EXPONENT]) * (1.0 + damping * pen_rate)
 
 
 @hot
@@ -123,7 +134,7 @@ def normal_force_partials(pen, pen_rate, p, base, mem):
     """(dF_n/dpen, dF_n/dpen_rate), v0 held (its dependence on p' is the one-step fallback's)."""
     n = p[base + HC_EXPONENT]
     damping = p[mem + ALPHA] / _approach_speed(pen_rate, p, base, mem)
-    spring = p[base + K_HC] * pen ** n
+    spring = p[base + K_HC] * _power(pen, n)
     d_pen = n * spring / pen * (1.0 + damping * pen_rate) if pen > 0.0 else 0.0
     return d_pen, spring * damping
 
