@@ -516,7 +516,8 @@ def explain_dry_whip(study: pd.DataFrame) -> list[str]:
               "kinematics R_d Omega / R of their relative orbit (within 5 %), and "
               f"{len(locked)} locked onto Black's frequency for their ring (within 20 %"
               + (f", {off[off <= 0.2].median():.1%} from it in the median" if len(locked) else "")
-              + f"), which is dry whip; {int((locked['slip'] > 0.1).sum())} of these slip by more than 10 %.", ""]
+              + f"), which is dry whip; {int((locked['slip'] > 0.1).sum())} of these "
+              + ("slips" if int((locked['slip'] > 0.1).sum()) == 1 else "slip") + " by more than 10 %.", ""]
     if len(near):
         best = near.iloc[int(np.argmin((near["whirl_hz"].abs() - MEASURED_WHIP_HZ).abs()))]
         lines += [f"{len(near)} of them whirl within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz; the closest, "
@@ -530,13 +531,13 @@ def explain_dry_whip(study: pd.DataFrame) -> list[str]:
                   "that would put the pair's frequency there do not give dry whip here.", ""]
     for _, r in star.iterrows():
         lines += [f"At k_s = {r['k_s']:.3g} N/m (m_s {r['m_s']:g} kg, K_c {r['K_c']:.0e} N/m), where Black puts the "
-                  f"whip at {MEASURED_WHIP_HZ:g} Hz, the model {r['regime'].replace('_', ' ')} at "
+                  f"whip at {MEASURED_WHIP_HZ:g} Hz, the model ends {r['regime'].replace('_', ' ')}, whirling at "
                   f"{r['whirl_hz']:.1f} Hz (slip {r['slip']:.2f})."]
     lines += ["", "Whether the rig's 23 Hz is a dry whip on a flexible ring is therefore "
               + ("supported: the model reproduces it for a plausible support" if len(near) and near["valid"].any()
                  else "not settled by this model: " + ("its cells near 23 Hz are outside the contact's validity"
                                                        if len(near) else "no cell reproduces it")) + ". The runs "
-              "start from rest, once each; backward whirl's onset is chaotic (see the onset section), so a "
+              "start from rest, once each; where backward whirl sets in is sensitive to the start, so a "
               "cell's outcome is one draw.", "",
               "| K_c (N/m) | m_s (kg) | k_s (N/m) | regime | whirl (Hz) | slip | Black (Hz) | rolling (Hz) | "
               "ring orbit (mm) | valid |", "|---|---|---|---|---|---|---|---|---|---|"]
