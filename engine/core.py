@@ -1,8 +1,10 @@
-"""The case loop: the rotor's RHS, the integrator's step and the online metrics, in one jitted kernel.
+"""The case loop: the model's RHS, the integrator's step and the online metrics, in one jitted kernel.
 
 ``run_case`` integrates one parameter vector and fills a metrics vector; ``run_block``
 does the same for a ``(n_cases, N_PARAMS)`` block in one compiled loop, which is what a
-sweep task calls.  Neither raises: each returns an integer status per case.
+sweep task calls.  Neither raises: each returns an integer status per case.  Both are compiled
+for the rotor with a fixed ring (or none), and again for a flexible ring (``run_case_ring``,
+``run_block_ring``: 12 states); ``simulate_case`` and ``simulate_block`` pick a case's.
 """
 from __future__ import annotations
 

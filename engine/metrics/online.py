@@ -62,7 +62,7 @@ METRICS = (
     ("n_jacobians", "-", "Jacobian evaluations (one per Rodas4 step attempted from a new state)"),
     ("implicit_steps", "-", "accepted steps taken by Rodas4 (all of them under integrator = rodas4, none under rkf45)"),
     ("implicit_time_s", "s", "simulated time covered by Rodas4 steps"),
-    ("n_switches", "-", "switches between RKF45 and Rodas4 (integrator = auto)"),
+    ("n_switches", "-", "switches between DOP853 and Rodas4 (integrator = auto)"),
     ("amp_max_m", "m", "largest R = |(x, y)| over the run"),
     ("amp_max_time_s", "s", "time of amp_max_m"),
     ("amp_max_speed_hz", "Hz", "spin speed theta'/2pi at amp_max_m"),
