@@ -42,6 +42,8 @@ def test_the_kernel_never_falls_back_to_another_law():
     status, _ = run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
     assert STATUS_NAMES[status] == STATUS_NAMES[NONFINITE]
     assert math.isnan(forces.normal_force(1e-5, 0.0, p))
+    p[P_CONTACT_LAW] = float(len(LAWS))  # a dispatch slot no law fills
+    assert len(LAWS) < forces.LAW_SLOTS and math.isnan(forces.normal_force(1e-5, 0.0, p))
 
 
 @pytest.mark.parametrize("key, value, rule", [("restitution", 1.5, "in (0, 1]"), ("restitution", 0.0, "in (0, 1]"),

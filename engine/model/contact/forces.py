@@ -46,8 +46,8 @@ from ..params import (
     RING_FLEXIBLE,
 )
 from ..state import I_OMEGA, I_PHIDOT, I_VX, I_VY, I_X, I_Y
-from . import hunt_crossley, kelvin_voigt
-from .registry import HUNT_CROSSLEY, KELVIN_VOIGT
+from . import vacant
+from .registry import LAWS
 
 
 class Contact(NamedTuple):
@@ -63,18 +63,31 @@ class Contact(NamedTuple):
     power: float  #: power friction takes out of the rotor (W; the ``paper`` law can make it < 0)
 
 
-_KV, _KV_MEM = LAW_BASES[KELVIN_VOIGT], LAW_MEMORY[KELVIN_VOIGT]
-_HC, _HC_MEM = LAW_BASES[HUNT_CROSSLEY], LAW_MEMORY[HUNT_CROSSLEY]
+#: The dispatch's slots: registered law c sits in slot c, with its first field and memory index;
+#: the slots no law fills hold ``vacant``.  Numba cannot call through a tuple of functions, so
+#: each kernel below branches over the slots, written out, and registering a law is its line in
+#: ``registry.LAWS`` alone, up to ``LAW_SLOTS`` laws.
+LAW_SLOTS = 4
+if len(LAWS) > LAW_SLOTS:
+    raise ImportError(f"{len(LAWS)} contact laws are registered and the dispatch in {__name__} has {LAW_SLOTS} "
+                      f"slots: add slots (LAW_SLOTS, the _LAW/_BASE/_MEM names, a branch in each kernel)")
+_LAW0, _LAW1, _LAW2, _LAW3 = LAWS + (vacant,) * (LAW_SLOTS - len(LAWS))
+_BASE0, _BASE1, _BASE2, _BASE3 = LAW_BASES + (0,) * (LAW_SLOTS - len(LAWS))
+_MEM0, _MEM1, _MEM2, _MEM3 = LAW_MEMORY + (0,) * (LAW_SLOTS - len(LAWS))
 
 
 @hot
 def normal_force(pen, pen_rate, p):
     """F_n (N) of the case's law at penetration ``pen`` > 0 and its rate, before any clip."""
     law = p[P_CONTACT_LAW]
-    if law == KELVIN_VOIGT:
-        return kelvin_voigt.normal_force(pen, pen_rate, p, _KV, _KV_MEM)
-    if law == HUNT_CROSSLEY:
-        return hunt_crossley.normal_force(pen, pen_rate, p, _HC, _HC_MEM)
+    if law == 0:
+        return _LAW0.normal_force(pen, pen_rate, p, _BASE0, _MEM0)
+    elif law == 1:
+        return _LAW1.normal_force(pen, pen_rate, p, _BASE1, _MEM1)
+    elif law == 2:
+        return _LAW2.normal_force(pen, pen_rate, p, _BASE2, _MEM2)
+    elif law == 3:
+        return _LAW3.normal_force(pen, pen_rate, p, _BASE3, _MEM3)
     return math.nan
 
 
@@ -82,10 +95,14 @@ def normal_force(pen, pen_rate, p):
 def normal_force_partials(pen, pen_rate, p):
     """(dF_n/dpen, dF_n/dpen_rate) of the case's law."""
     law = p[P_CONTACT_LAW]
-    if law == KELVIN_VOIGT:
-        return kelvin_voigt.normal_force_partials(pen, pen_rate, p, _KV, _KV_MEM)
-    if law == HUNT_CROSSLEY:
-        return hunt_crossley.normal_force_partials(pen, pen_rate, p, _HC, _HC_MEM)
+    if law == 0:
+        return _LAW0.normal_force_partials(pen, pen_rate, p, _BASE0, _MEM0)
+    elif law == 1:
+        return _LAW1.normal_force_partials(pen, pen_rate, p, _BASE1, _MEM1)
+    elif law == 2:
+        return _LAW2.normal_force_partials(pen, pen_rate, p, _BASE2, _MEM2)
+    elif law == 3:
+        return _LAW3.normal_force_partials(pen, pen_rate, p, _BASE3, _MEM3)
     return math.nan, math.nan
 
 
@@ -93,10 +110,14 @@ def normal_force_partials(pen, pen_rate, p):
 def contact_time(m, v, p):
     """Length (s) of a head-on contact of mass ``m`` at approach speed ``v`` under the case's law."""
     law = p[P_CONTACT_LAW]
-    if law == KELVIN_VOIGT:
-        return kelvin_voigt.contact_time(m, v, p, _KV)
-    if law == HUNT_CROSSLEY:
-        return hunt_crossley.contact_time(m, v, p, _HC)
+    if law == 0:
+        return _LAW0.contact_time(m, v, p, _BASE0)
+    elif law == 1:
+        return _LAW1.contact_time(m, v, p, _BASE1)
+    elif law == 2:
+        return _LAW2.contact_time(m, v, p, _BASE2)
+    elif law == 3:
+        return _LAW3.contact_time(m, v, p, _BASE3)
     return math.nan
 
 
@@ -105,10 +126,42 @@ def prepare(p):
     """Set the case's law's memory as a case starts (constants it derives from its fields, and no
     contact yet)."""
     law = p[P_CONTACT_LAW]
-    if law == KELVIN_VOIGT:
-        kelvin_voigt.prepare(p, _KV, _KV_MEM)
-    elif law == HUNT_CROSSLEY:
-        hunt_crossley.prepare(p, _HC, _HC_MEM)
+    if law == 0:
+        _LAW0.prepare(p, _BASE0, _MEM0)
+    elif law == 1:
+        _LAW1.prepare(p, _BASE1, _MEM1)
+    elif law == 2:
+        _LAW2.prepare(p, _BASE2, _MEM2)
+    elif law == 3:
+        _LAW3.prepare(p, _BASE3, _MEM3)
+
+
+@hot
+def touch_down(pen_rate, p):
+    """Tell the case's law that a contact began at approach speed ``pen_rate`` (its memory)."""
+    law = p[P_CONTACT_LAW]
+    if law == 0:
+        _LAW0.touch_down(pen_rate, p, _BASE0, _MEM0)
+    elif law == 1:
+        _LAW1.touch_down(pen_rate, p, _BASE1, _MEM1)
+    elif law == 2:
+        _LAW2.touch_down(pen_rate, p, _BASE2, _MEM2)
+    elif law == 3:
+        _LAW3.touch_down(pen_rate, p, _BASE3, _MEM3)
+
+
+@hot
+def lift_off(p):
+    """Tell the case's law that the contact ended."""
+    law = p[P_CONTACT_LAW]
+    if law == 0:
+        _LAW0.lift_off(p, _BASE0, _MEM0)
+    elif law == 1:
+        _LAW1.lift_off(p, _BASE1, _MEM1)
+    elif law == 2:
+        _LAW2.lift_off(p, _BASE2, _MEM2)
+    elif law == 3:
+        _LAW3.lift_off(p, _BASE3, _MEM3)
 
 
 @hot
@@ -119,26 +172,6 @@ def contact_mass(p):
     if p[P_RING] == RING_FLEXIBLE:
         return m1 * p[P_M_S] / (m1 + p[P_M_S])
     return m1
-
-
-@hot
-def touch_down(pen_rate, p):
-    """Tell the case's law that a contact began at approach speed ``pen_rate`` (its memory)."""
-    law = p[P_CONTACT_LAW]
-    if law == KELVIN_VOIGT:
-        kelvin_voigt.touch_down(pen_rate, p, _KV, _KV_MEM)
-    elif law == HUNT_CROSSLEY:
-        hunt_crossley.touch_down(pen_rate, p, _HC, _HC_MEM)
-
-
-@hot
-def lift_off(p):
-    """Tell the case's law that the contact ended."""
-    law = p[P_CONTACT_LAW]
-    if law == KELVIN_VOIGT:
-        kelvin_voigt.lift_off(p, _KV, _KV_MEM)
-    elif law == HUNT_CROSSLEY:
-        hunt_crossley.lift_off(p, _HC, _HC_MEM)
 
 
 @hot

@@ -1,7 +1,7 @@
 """The registered normal-force laws, in code order: the ``contact_law`` parameter's values.
 
-To add a law, write its module in this package (see the package's docstring) and add it here;
-``forces`` dispatches on the code, and a test fails for a registered law it does not dispatch.
+To add a law, write its module in this package (see the package's docstring) and add it here:
+``forces`` dispatches each code to its slot (``forces.LAW_SLOTS`` of them).
 """
 from __future__ import annotations
 
