@@ -126,3 +126,13 @@ def test_ring_takes_names_and_the_old_codes(value, ok):
     else:
         with pytest.raises(ValueError, match="ring"):
             resolve_params({"ring": value})
+
+
+def test_the_closed_form_contact_states_are_not_claimed_for_a_flexible_ring():
+    from engine.metrics.predict import predictions
+
+    P = np.array([param_vector(resolve_params({"ring": ring})) for ring in ("fixed", "flexible")])
+    pred = predictions(P)
+    for name in ("pred_roll_radius_m", "pred_roll_fn_n", "pred_fwd_rub_radius_m", "pred_fwd_rub_mu_max"):
+        assert np.isfinite(pred[name][0]) and np.isnan(pred[name][1]), name
+    assert pred["pred_free_amp_m"][0] == pred["pred_free_amp_m"][1]  # the free orbit does not touch it

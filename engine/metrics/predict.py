@@ -40,7 +40,7 @@ from ..model.params import (
     P_RING,
     P_SPEED_HZ,
 )
-from ..model.params import LAW_BASES, P_CONTACT_LAW
+from ..model.params import LAW_BASES, P_CONTACT_LAW, RING_FIXED
 from ..model.contact.registry import LAWS
 from .online import M_WHIRL_RATIO, M_WIN_AMP_MEAN_M, M_WIN_FN_MEAN_N
 
@@ -234,14 +234,16 @@ def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, ro
 
 def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     """The ``pred_*`` columns of a parameter block; NaN where a prediction does not apply
-    (a run-up has no one speed; without the ring there is no rolling)."""
+    (a run-up has no one speed; without the ring there is no rolling; a flexible ring moves, and
+    the contact states here are those of a fixed one)."""
     P = np.atleast_2d(P)
     constant = P[:, P_DRIVE] == DRIVE_CONSTANT_SPEED
     omega = np.where(constant, 2.0 * math.pi * P[:, P_SPEED_HZ], np.nan)
     lo, hi = reach_band(P)
     roll = rolling_state(P, omega)
     rub = forward_rub_state(P, omega)
-    ring = P[:, P_RING] != 0.0
+    # The contact states are those of a fixed ring; a flexible one moves, and has no closed form here.
+    ring = P[:, P_RING] == RING_FIXED
     nan = np.nan
     return {
         "pred_reach_lo_hz": lo,
