@@ -18,9 +18,7 @@ from __future__ import annotations
 
 from ..layout import check_indices
 from .contact.registry import LAW_CODES, LAWS
-from .field import Field
-
-__all__ = ["Field"]  # re-exported: the settings' fields are declared with it too
+from .field import Field as Field  # re-exported: the settings' fields are declared with it too
 
 
 #: The motor-rotor inertia J_m is not in the paper.  This value is calibrated so that
