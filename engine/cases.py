@@ -14,6 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
+from .model.contact.forces import prepare
 from .model.field import bound_check
 from .model.params import (
     BOUNDS,
@@ -131,8 +132,6 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
 def param_vector(params: Mapping[str, float]) -> np.ndarray:
     """Vector of a resolved parameter dict (``resolve_params``), in field order, with the contact
     law's memory slots after the fields, as a case starts."""
-    from .model.contact.forces import prepare
-
     p = np.array([params[name] for name in NAMES] + [MEMORY_START] * N_MEMORY, dtype=np.float64)
     prepare(p)
     return p

@@ -15,8 +15,8 @@ from collections.abc import Mapping, Sequence
 def check_indices(namespace: Mapping[str, object], prefix: str, names: Sequence[str], offset: int = 0) -> None:
     """Raise ``ImportError`` unless ``namespace[prefix + NAME]`` is ``offset + i`` for the i-th name.
 
-    Also refuses a ``prefix`` constant that names no field, so a field removed from the list
-    cannot leave its constant behind.
+    A constant left behind by a removed field is not caught here; pyflakes (the tests' ruff run)
+    reports it once nothing uses it.
     """
     expected = {prefix + name.upper(): offset + i for i, name in enumerate(names)}
     wrong = [f"{key} = {namespace.get(key)!r}, should be {index}" for key, index in expected.items()

@@ -22,6 +22,13 @@ MODELS = ("consistent", "paper")
 PAPER_PEAKS = {0.01: 1.16, 0.1: 1.53, 1.0: 3.10}
 RECORD_DT = 2.5e-4  # s: the full spectrum must reach the rolling whirl (hundreds of Hz)
 OMEGA_C_MODEL_HZ = math.sqrt(DEFAULTS["k_b"] / (DEFAULTS["m_d"] + DEFAULTS["m_e"])) / (2 * math.pi)
+#: The experiment's rotor: its 9.3 g unbalance (paper, section 4.3), and its conditions at 12 Hz, dry
+#: (Case "exp_12hz"), which the dry-whip study runs with a flexible ring.
+EXPERIMENT_M_E = 0.0093
+EXPERIMENT_M1 = DEFAULTS["m_d"] + EXPERIMENT_M_E
+EXPERIMENT_12HZ = dict(m_e=EXPERIMENT_M_E, speed_hz=12.0, mu=0.3, gap_mm=0.9)
+#: The rig's backward whirl at 12 Hz, dry: 23 Hz, with slip (paper, section 4.3).
+MEASURED_WHIP_HZ = 23.0
 
 
 @dataclass
@@ -51,12 +58,12 @@ def paper_cases(reduced: bool = False) -> list[Case]:
                           dict(speed_hz=2.29, mu=mu, gap_mm=0.9), fig7_t, direction))
     cases += [
         Case("exp_7hz", "Sec. 4.3, 5", "experiment: m_e 9.3 g, gap 0.9 mm, 7 Hz, greased (mu = 0.01)",
-             dict(m_e=0.0093, speed_hz=7.0, mu=0.01, gap_mm=0.9), 4.0 * short, "forward", 12.5),
+             dict(m_e=EXPERIMENT_M_E, speed_hz=7.0, mu=0.01, gap_mm=0.9), 4.0 * short, "forward", 12.5),
         Case("exp_7hz_contact", "Sec. 4.3, 5", "the same, started touching the ring in forward whirl",
-             dict(m_e=0.0093, speed_hz=7.0, mu=0.01, gap_mm=0.9, x0_mm=0.95, vy0_m_s=0.95e-3 * 2 * math.pi * 7.0),
+             dict(m_e=EXPERIMENT_M_E, speed_hz=7.0, mu=0.01, gap_mm=0.9, x0_mm=0.95, vy0_m_s=0.95e-3 * 2 * math.pi * 7.0),
              4.0 * short, "forward", 12.5),
         Case("exp_12hz", "Sec. 4.3, 5", "experiment: m_e 9.3 g, gap 0.9 mm, 12 Hz, dry (mu = 0.3)",
-             dict(m_e=0.0093, speed_hz=12.0, mu=0.3, gap_mm=0.9), 4.0 * short, "backward", 23.0),
+             dict(EXPERIMENT_12HZ), 4.0 * short, "backward", MEASURED_WHIP_HZ),
     ]
     return cases
 
@@ -425,9 +432,9 @@ def _explain_experiment(by_key: dict) -> list[str]:
     r7, _ = seven.results["consistent"]
     rt, tt = touching.results["consistent"]
     r12, t12 = twelve.results["consistent"]
-    m1 = 2.5 + 0.0093
+    m1 = EXPERIMENT_M1
     om = 2 * math.pi * 7.0
-    forced = 0.0093 * math.hypot(0.0282, 0.0282) * om**2 / abs(506.1 - m1 * om**2)
+    forced = EXPERIMENT_M_E * math.hypot(0.0282, 0.0282) * om**2 / abs(506.1 - m1 * om**2)
     fp, ap, fn, an = spectrum_lines(tt, 0.5 * rt["t_final_s"])
     f12 = spectrum_lines(t12, 0.5 * r12["t_final_s"])
     radius = 0.05 / abs(r12["whirl_ratio"]) if r12["whirl_ratio"] else math.nan
@@ -460,13 +467,7 @@ def _explain_experiment(by_key: dict) -> list[str]:
     ]
 
 
-#: The rig's backward whirl at 12 Hz, dry: 23 Hz, with slip (paper, section 4.3).
-MEASURED_WHIP_HZ = 23.0
-#: The experiment's conditions for the dry-whip study (Case "exp_12hz").
-EXPERIMENT_12HZ = dict(m_e=0.0093, speed_hz=12.0, mu=0.3, gap_mm=0.9)
-
-
-def black_frequency_hz(k_s, m_s, k_b=DEFAULTS["k_b"], m1=2.5 + 0.0093):
+def black_frequency_hz(k_s, m_s, k_b=DEFAULTS["k_b"], m1=EXPERIMENT_M1):
     """Black's dry-whip frequency: rotor and ring whirling together on one closed contact, the
     natural frequency sqrt((k_b + k_s) / (m1 + m_s)) of the pair (a rigid contact, orbit >> gap)."""
     return math.sqrt((k_b + k_s) / (m1 + m_s)) / (2 * math.pi)
@@ -481,7 +482,7 @@ def dry_whip_study(reduced: bool = False) -> pd.DataFrame:
     rows = []
     for k_c in k_c_values:
         for m_s in m_values:
-            k_star = (2 * math.pi * MEASURED_WHIP_HZ) ** 2 * (2.5 + 0.0093 + m_s) - DEFAULTS["k_b"]
+            k_star = (2 * math.pi * MEASURED_WHIP_HZ) ** 2 * (EXPERIMENT_M1 + m_s) - DEFAULTS["k_b"]
             grid = np.geomspace(1e4, 1e7, 4 if reduced else 10)
             for k_s in sorted([*grid, k_star]):
                 row = simulate(ring="flexible", k_s=float(k_s), m_s=m_s, K_c=k_c, t_end_s=2.0 if reduced else 4.0,

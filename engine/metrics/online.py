@@ -198,12 +198,12 @@ def _slip(v_s, omega, p):
 
 
 @hot
-def _ring_window(acc, y0, y1, dt_win, share):
+def _ring_window(acc, y0, y1, r1, dt_win, share):
     """The flexible ring's window sums over the part ``dt_win`` (``share`` of the step) that lies in
-    the window: its radius (trapezoid), and the angle its centre turns through (as the disk's
-    whirl, the step's turn taken short of half a revolution)."""
+    the window: its radius (trapezoid; ``r1`` at the step's end), and the angle its centre turns
+    through (as the disk's whirl, the step's turn taken short of half a revolution)."""
     x0, yy0, x1, yy1 = y0[I_XS], y0[I_YS], y1[I_XS], y1[I_YS]
-    acc[A_WIN_RING_R_DT] += 0.5 * (math.hypot(x0, yy0) + math.hypot(x1, yy1)) * dt_win
+    acc[A_WIN_RING_R_DT] += 0.5 * (math.hypot(x0, yy0) + r1) * dt_win
     acc[A_WIN_RING_PSI] += share * math.atan2(x0 * yy1 - yy0 * x1, x0 * x1 + yy0 * yy1)
 
 
@@ -367,7 +367,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
                 acc[A_SLIP_DT] += slip_step * contact_share * dt_win
                 acc[A_SLIP_TIME] += contact_share * dt_win
         if flexible:
-            _ring_window(acc, y0, y1, dt_win, share)
+            _ring_window(acc, y0, y1, r_ring, dt_win, share)
         if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
             out[M_WIN_PEN_MAX_M] = pen_peak
         elif in_contact and pen > out[M_WIN_PEN_MAX_M]:

@@ -67,12 +67,11 @@ from .state import (
 
 
 @hot(inline="always")
-def rotor_accelerations(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
-    """(x'', y'', theta'', phi'') of the rotor at disk-centre position (x, y) and velocity
-    (vx, vy), absolute (the shaft's restoring force is -k_b (x, y)), under the contact ``load``.
-
-    Inlined into each right-hand side, so the rotor's costs what it did before the ring existed.
-    """
+def _rotor_terms(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
+    """The closed-form solve's terms at disk-centre position (x, y) and velocity (vx, vy),
+    absolute (the shaft's restoring force is -k_b (x, y)), under the contact ``load``: the
+    unbalance's mass-matrix entries m2, m3, 1/m1, 1/pivot, alpha', the right-hand sides r1, r2,
+    r4 and alpha''.  The accelerations and the Jacobian both start from them."""
     alpha = theta + phi
     alpha_dot = omega + phi_dot
     sin_a = math.sin(alpha)
@@ -80,8 +79,7 @@ def rotor_accelerations(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
     m_e = p[P_M_E]
     ex = p[P_EX_M]
     ey = p[P_EY_M]
-    m1 = p[P_M_D] + m_e
-    inv_m1 = 1.0 / m1
+    inv_m1 = 1.0 / (p[P_M_D] + m_e)
     m_e_e2 = m_e * (ex * ex + ey * ey)
     # m2^2 + m3^2 = m_e^2 e^2 whatever alpha is, so the pivot below is a constant; with
     # reciprocals taken off the sin/cos path, no division waits on another.
@@ -94,6 +92,17 @@ def rotor_accelerations(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
     r2 = load.f_y - p[P_C_B] * vy - p[P_K_B] * y - ad2 * m2
     r4 = load.q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
     alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
+    return m2, m3, inv_m1, inv_pivot, alpha_dot, r1, r2, r4, alpha_dd
+
+
+@hot(inline="always")
+def rotor_accelerations(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
+    """(x'', y'', theta'', phi'') of the rotor at absolute disk state (x, y, ...) under the contact
+    ``load`` (``_rotor_terms``).
+
+    Inlined into each right-hand side, so the rotor's costs what it did before the ring existed.
+    """
+    m2, m3, inv_m1, _, _, r1, r2, r4, alpha_dd = _rotor_terms(x, y, theta, phi, vx, vy, omega, phi_dot, load, p)
     if p[P_DRIVE] == DRIVE_MOTOR:
         theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + load.q_theta - r4) / p[P_J_M]
     else:
@@ -216,26 +225,11 @@ def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_co
     (x, y, ...) under the contact ``load``, whose partials along the contact variables are in
     ``work`` (``contact_partials``); ``with_contact`` False leaves them out: the shaft's share alone,
     which is what the ring's own coordinates move."""
-    alpha = theta + phi
-    alpha_dot = omega + phi_dot
-    sin_a = math.sin(alpha)
-    cos_a = math.cos(alpha)
-    m_e = p[P_M_E]
-    ex = p[P_EX_M]
-    ey = p[P_EY_M]
-    m1 = p[P_M_D] + m_e
-    inv_m1 = 1.0 / m1
-    m_e_e2 = m_e * (ex * ex + ey * ey)
-    inv_pivot = 1.0 / (m_e_e2 + p[P_J] - m_e * m_e_e2 * inv_m1)
-    m2 = -m_e * (ex * sin_a + ey * cos_a)
-    m3 = m_e * (ex * cos_a - ey * sin_a)
+    m2, m3, inv_m1, inv_pivot, alpha_dot, r1, r2, _, alpha_dd = _rotor_terms(x, y, theta, phi, vx, vy, omega,
+                                                                              phi_dot, load, p)
     ad2 = alpha_dot * alpha_dot
     c_b = p[P_C_B]
     k_b = p[P_K_B]
-    r1 = load.f_x - c_b * vx - k_b * x + ad2 * m3
-    r2 = load.f_y - c_b * vy - k_b * y - ad2 * m2
-    r4 = load.q_phi - p[P_C_T] * phi_dot - p[P_K_T] * phi
-    alpha_dd = (r4 - (m2 * r1 + m3 * r2) * inv_m1) * inv_pivot
     motor = p[P_DRIVE] == DRIVE_MOTOR
     inv_j_m = 1.0 / p[P_J_M]
     torque_slope = motor_torque_slope(omega, p[P_TORQUE_SCALE]) if motor else 0.0
