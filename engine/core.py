@@ -15,7 +15,8 @@ import numba
 import numpy as np
 
 from ._jit import hot, jit, python_of, specialise
-from .integrator import dop853, rodas4
+from .integrator import bdf, dop853, rodas4
+from .integrator.bdf import B_ORDER, bdf_reject_factor, bind_bdf
 from .integrator.dop853 import bind_dop853
 from .integrator.interpolate import hermite
 from .integrator.rkf45 import (
@@ -27,7 +28,7 @@ from .integrator.rkf45 import (
     min_step,
     stage_arrays,
 )
-from .integrator.rodas4 import bind_rosenbrock, spectral_radius_estimate
+from .integrator.rodas4 import bind_rosenbrock
 from .integrator.status import DIVERGED, MAX_STEPS, NONFINITE, OK, STEP_TOO_SMALL
 from .integrator.settings import (
     S_ATOL_POS,
@@ -41,7 +42,7 @@ from .integrator.settings import (
     S_RTOL,
     S_T_END_S,
 )
-from .integrator.settings import INTEGRATOR_AUTO, INTEGRATOR_DOP853, INTEGRATOR_RODAS4
+from .integrator.settings import INTEGRATOR_AUTO, INTEGRATOR_BDF, INTEGRATOR_DOP853, INTEGRATOR_RODAS4
 from .metrics.online import (
     M_IMPLICIT_STEPS,
     M_IMPLICIT_TIME_S,
@@ -110,27 +111,33 @@ rodas4_step = _rotor_implicit.rodas4_step
 _rotor_dop853 = bind_dop853(rhs, "rotor", N_STATE)
 dop853_step = _rotor_dop853.dop853_step
 dop853_stiffness_product = _rotor_dop853.stiffness_product
+_rotor_bdf = bind_bdf(rhs, jacobian, _rotor_implicit, "rotor")
+bdf_start = _rotor_bdf.bdf_start
+bdf_attempt = _rotor_bdf.bdf_attempt
+bdf_accept = _rotor_bdf.bdf_accept
 
 _RODAS4_EXPONENT = -1.0 / (rodas4.ERROR_ESTIMATOR_ORDER + 1)
-#: ``auto`` runs DOP853 and switches to Rodas4 after ``STIFF_STEPS`` stiff-looking DOP853 steps
-#: without ``CALM_STEPS`` calm ones in between, and back once ``CALM_STEPS`` Rodas4 steps in a row
-#: would look calm to DOP853.  A step looks stiff when h |lambda| of the fastest mode it excites
-#: (``dop853.stiffness_product``; for Rodas4, |lambda|max of its Jacobian) passes ``STIFF_HLAMBDA``,
-#: the mark of Hairer's ``dop853.f`` (95 % of DOP853's real stability boundary, 6.39).  Its counts,
-#: 15 and 6, are Hairer's too.  Measured at 1.0 and 3.0 instead, auto switched hundreds of times in
-#: sustained rolling at v_eps 1e-2, where DOP853's step is held by accuracy, and was slower for it.
+#: ``auto`` runs DOP853 and tries BDF after ``STIFF_STEPS`` stiff-looking DOP853 steps without
+#: ``CALM_STEPS`` calm ones in between, or after ``CONTACT_STEPS`` DOP853 steps in a row in contact
+#: (sustained contact is where BDF pays even before DOP853 is held by stability: at v_eps 1e-3 and
+#: rtol 1e-7 DOP853's step sits at h |lambda| of about 5 and BDF's steps are 7x longer).  A step looks
+#: stiff when h |lambda| of the fastest mode it excites (``dop853.stiffness_product``) passes
+#: ``STIFF_HLAMBDA``, the mark of Hairer's ``dop853.f`` (95 % of DOP853's real stability boundary,
+#: 6.39); the counts 15 and 6 are Hairer's too.
 STIFF_STEPS = 15
 CALM_STEPS = 6
 STIFF_HLAMBDA = 6.1
-#: A Rodas4 step attempt costs about this many DOP853 attempts (the Jacobian, the LU and six solves on
-#: top of six RHS calls, against twelve RHS calls; 0.68 against 0.57 us per attempt measured in
-#: rolling contact at v_eps 1e-3).  After ``PROBE_STEPS`` Rodas4 steps, ``auto`` goes back to DOP853
-#: unless Rodas4's steps are this much longer than DOP853's were before the switch (LSODA's rule, in
-#: the cost of these two methods), and then waits twice as many stiff-looking steps before it tries
-#: again (reset by a switch that pays).
-COST_RATIO = 1.3
-PROBE_STEPS = 20
-MAX_STIFF_STEPS = 15 * 64
+CONTACT_STEPS = 100
+#: A BDF step attempt costs about this many DOP853 attempts (two or three RHS calls, a Jacobian every
+#: few steps and the history's upkeep against twelve RHS calls; 0.6-0.8 against 0.6 us per attempt
+#: measured in rolling contact).  Every ``PROBE_STEPS`` BDF steps ``auto`` compares the simulated time
+#: BDF advanced per attempt over them with DOP853's before the switch, and goes back to DOP853 unless
+#: BDF advanced this much more; it then waits twice as many steps before it tries again (reset by a
+#: probe that pays).  The first comparison comes after ``2 PROBE_STEPS`` steps: BDF starts at order 1
+#: and needs about as many to reach its order and step.
+COST_RATIO = 1.2
+PROBE_STEPS = 40
+MAX_WAIT_FACTOR = 64
 
 
 
@@ -230,8 +237,15 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     piv = np.empty(n // 2, dtype=np.int64)
     winv = np.empty((n // 2, n))
     stages = np.empty((rodas4.N_STAGES, n))
-    power_v = np.ones(n)
-    power_jv = np.empty(n)
+    # BDF's history and scratch.
+    bdf_d = np.empty((bdf.N_DIFFERENCES, n))
+    bdf_dw = np.empty((bdf.MAX_ORDER + 1, n))
+    bdf_r = np.empty((2, bdf.MAX_ORDER + 1, bdf.MAX_ORDER + 1))
+    bdf_s = np.zeros(bdf.N_BDF_STATE)
+    bdf_pred = np.empty(n)
+    bdf_psi = np.empty(n)
+    bdf_corr = np.empty(n)
+    bdf_w = np.empty(n)
     acc = np.empty(N_ACC)
     # theta grows without bound and is held through theta' and phi instead (see rkf45).
     atol = np.empty(n)
@@ -249,7 +263,8 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     max_steps = s[S_MAX_STEPS]
     fifth = s[S_FIFTH_ORDER] != 0.0
     auto = s[S_INTEGRATOR] == INTEGRATOR_AUTO
-    implicit = s[S_INTEGRATOR] == INTEGRATOR_RODAS4
+    use_bdf = s[S_INTEGRATOR] == INTEGRATOR_BDF or auto
+    implicit = s[S_INTEGRATOR] == INTEGRATOR_RODAS4 or s[S_INTEGRATOR] == INTEGRATOR_BDF
     eighth = auto or s[S_INTEGRATOR] == INTEGRATOR_DOP853  # the explicit method is DOP853, not RKF45
     ring = p[P_RING] != 0.0
     gap = p[P_GAP_M]
@@ -266,6 +281,8 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     else:
         h = initial_step(0.0, y, k1, p, rtol, atol, h_max, t_end, y_stage, y_err)
         n_rhs += 1
+    if implicit and use_bdf:
+        bdf_start(y, k1, h, bdf_d, bdf_s)
     n_rec = 0
     if rec_dt > 0.0 and rec_t.shape[0] > 0:
         rec_t[0] = 0.0
@@ -280,11 +297,16 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     n_switches = 0
     stiff_count = 0  # auto: stiff-looking steps, in the method's own test (see STIFF_STEPS)
     calm_count = 0
-    stiff_needed = STIFF_STEPS
-    explicit_h_mean = 0.0  # running means of the accepted step lengths of DOP853, and of Rodas4 since the switch
-    ros_h_mean = 0.0
-    ros_steps = 0
+    wait_factor = 1  # auto: how many times longer than STIFF_STEPS and CONTACT_STEPS it waits before trying BDF
+    contact_count = 0  # DOP853 steps in a row that ended in contact
+    explicit_rate = 0.0  # running mean of the simulated time DOP853 advanced per attempt
+    attempts_before = 0  # n_acc + n_rej at the previous accepted step
+    implicit_steps = 0  # BDF steps since the switch
+    probe_t = 0.0  # the time and attempt count at the start of BDF's current cost window
+    probe_attempts = 0
     new_state = True  # the Jacobian at y is not evaluated yet
+    exponent = ERROR_EXPONENT
+    n_iter = 0
     status = OK
     rejected = False
     last_nonfinite = False
@@ -306,7 +328,20 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
         if h < 1e-12 * abs(t) + 1e-300 and h < min_step(t):
             status = NONFINITE if last_nonfinite else STEP_TOO_SMALL
             break
-        if implicit:
+        if implicit and use_bdf:
+            norm, n_stage_rhs, n_new_jac, n_iter = bdf_attempt(
+                t, y, h, p, bdf_d, bdf_dw, bdf_r, bdf_s, jm, jwork, lu, piv, bdf_pred, bdf_psi, bdf_w,
+                bdf_corr, y_stage, err3, y_mid, y_new, y_err, rtol, atol)
+            n_rhs += n_stage_rhs
+            n_jac += n_new_jac
+            if norm >= 1.0:
+                n_rej += 1
+                rejected = True
+                last_nonfinite = False
+                # Newton's method failed even with a fresh Jacobian (inf): halve, as scipy's BDF does.
+                h *= 0.5 if math.isinf(norm) else bdf_reject_factor(norm, n_iter, bdf_s[B_ORDER])
+                continue
+        elif implicit:
             n_jac += 1 if new_state else 0
             n_stage_rhs = rodas4_step(t, y, h, p, k1, jm, jwork, lu, piv, winv, stages, y_stage, f_new, y_new, y_err,
                                       new_state)
@@ -329,7 +364,9 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
             n_rhs += 5
             exponent = ERROR_EXPONENT
-        if eighth and not implicit:
+        if implicit and use_bdf:
+            pass  # bdf_attempt's norm
+        elif eighth and not implicit:
             norm = dop853.error_norm(y, y_new, y_err, err3, h, rtol, atol)
         else:
             norm = error_norm(y, y_new, y_err, rtol, atol)
@@ -355,45 +392,55 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             _record(rec_y, n_rec, y_new, p)
             n_rec += 1
         h_step = t_new - t
-        h *= controller_factor(norm, rejected, exponent)
+        if implicit and use_bdf:
+            h *= bdf_accept(bdf_d, bdf_s, bdf_corr, y, y_new, y_stage, norm, n_iter, rtol, atol)
+        else:
+            h *= controller_factor(norm, rejected, exponent)
         if ring:
             _tell_the_law(y, y_new, gap, p)
         if implicit:
             n_implicit += 1
             implicit_time += h_step
         if auto:
+            attempts = n_acc + n_rej + 1
             switch = False
             if implicit:
-                ros_steps += 1
-                ros_h_mean += (h_step - ros_h_mean) / min(ros_steps, PROBE_STEPS)
-                if h * spectral_radius_estimate(jm, power_v, power_jv, n) < STIFF_HLAMBDA:
-                    calm_count += 1
-                    switch = calm_count >= CALM_STEPS
-                else:
-                    calm_count = 0
-                if ros_steps == PROBE_STEPS:
-                    if ros_h_mean < COST_RATIO * explicit_h_mean:
-                        switch = True  # stiff, but Rodas4 does not pay here
-                        stiff_needed = min(2 * stiff_needed, MAX_STIFF_STEPS)
+                implicit_steps += 1
+                if implicit_steps >= 2 * PROBE_STEPS and implicit_steps % PROBE_STEPS == 0:
+                    if (t_new - probe_t) < COST_RATIO * explicit_rate * (attempts - probe_attempts):
+                        switch = True  # BDF does not pay here
+                        wait_factor = min(2 * wait_factor, MAX_WAIT_FACTOR)
                     else:
-                        stiff_needed = STIFF_STEPS
+                        wait_factor = 1
+                if implicit_steps >= PROBE_STEPS and implicit_steps % PROBE_STEPS == 0:
+                    probe_t = t_new
+                    probe_attempts = attempts
             else:
-                explicit_h_mean = h_step if explicit_h_mean == 0.0 else explicit_h_mean + 0.1 * (h_step - explicit_h_mean)
+                rate = h_step / (attempts - attempts_before)
+                explicit_rate = rate if explicit_rate == 0.0 else explicit_rate + 0.05 * (rate - explicit_rate)
                 if dop853_stiffness_product(h_step, y_stage, y_new, K, f_new) > STIFF_HLAMBDA:
                     calm_count = 0
                     stiff_count += 1
-                    switch = stiff_count >= stiff_needed
+                    switch = stiff_count >= STIFF_STEPS * wait_factor
                 else:
                     calm_count += 1
                     if calm_count >= CALM_STEPS:
                         stiff_count = 0
+                if ring and y_new[I_X] * y_new[I_X] + y_new[I_Y] * y_new[I_Y] > gap * gap:
+                    contact_count += 1
+                    switch = switch or contact_count >= CONTACT_STEPS * wait_factor
+                else:
+                    contact_count = 0
+            attempts_before = attempts
             if switch:
                 implicit = not implicit
                 n_switches += 1
                 stiff_count = 0
                 calm_count = 0
-                ros_steps = 0
-                ros_h_mean = 0.0
+                contact_count = 0
+                implicit_steps = 0
+                if implicit:
+                    bdf_start(y_new, f_new, h, bdf_d, bdf_s)
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
@@ -486,6 +533,8 @@ def _bind_model(rhs_fn, jacobian_fn, work_shape, n_state, tag, positions, veloci
         "rodas4_step": implicit.rodas4_step, "dop853_step": eighth.dop853_step,
         "dop853_stiffness_product": eighth.stiffness_product,
     }
+    stiff = bind_bdf(rhs_fn, jacobian_fn, implicit, tag)
+    bindings.update(bdf_start=stiff.bdf_start, bdf_attempt=stiff.bdf_attempt, bdf_accept=stiff.bdf_accept)
     case = specialise(python_of(run_case), tag, bindings)
     block = specialise(python_of(run_block), tag, {**bindings, "run_case": case})
     return case, block

@@ -30,7 +30,6 @@ a 4x4 LU for the 8-state rotor instead of an 8x8 one.
 """
 from __future__ import annotations
 
-import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -117,7 +116,8 @@ def lu_factor(a, piv, m):
     return True
 
 
-def _lu_solve_tail(lu, piv, m, r):
+@hot
+def lu_solve_tail(lu, piv, m, r):
     """Solve (LU from ``lu_factor``) x = b in place for b the second half of ``r``."""
     for k in range(m):
         row = piv[k]
@@ -149,7 +149,7 @@ def _inverse_rows(lu, piv, jm, g, winv, col):
     for c in range(m):
         for i in range(m):
             col[m + i] = 1.0 if i == c else 0.0
-        _lu_solve_tail(lu, piv, m, col)
+        lu_solve_tail(lu, piv, m, col)
         for i in range(m):
             winv[i, VELOCITIES[c]] = col[m + i]
     for i in range(m):
@@ -282,7 +282,7 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, jwork):
     return y, y_low
 
 
-_HOT_TEMPLATES = (_lu_solve_tail, _inverse_rows, _solve_stage, rodas4_step)
+_HOT_TEMPLATES = (_inverse_rows, _solve_stage, rodas4_step)
 _TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
 
 
@@ -306,32 +306,6 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
         # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
         options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
         bound[template.__name__] = specialise(template, tag, bound, **options)
-    return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"])
-
-
-@hot
-def spectral_radius_estimate(jm, v, jv, n):
-    """Two power iterations on ``jm`` from ``v`` (kept between calls, so it converges over
-    steps); returns |J v| / |v|, an estimate of J's largest eigenvalue modulus."""
-    estimate = 0.0
-    for _ in range(2):
-        norm_v = 0.0
-        for i in range(n):
-            norm_v += v[i] * v[i]
-        norm_v = math.sqrt(norm_v)
-        if not norm_v > 0.0 or not math.isfinite(norm_v):
-            for i in range(n):
-                v[i] = 1.0
-            norm_v = math.sqrt(n)
-        norm_jv = 0.0
-        for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += jm[i, j] * v[j]
-            jv[i] = acc
-            norm_jv += acc * acc
-        norm_jv = math.sqrt(norm_jv)
-        estimate = norm_jv / norm_v
-        for i in range(n):
-            v[i] = jv[i] / norm_v
-    return estimate
+    return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"],
+                           n_state=int(n_state), positions=positions,
+                           velocities=velocities)

@@ -9,11 +9,12 @@ from ..layout import check_indices
 from ..model.params import Field
 
 #: The integrators a run can use (the ``integrator`` setting), by name -> code.
-INTEGRATORS = {"rkf45": 0, "auto": 1, "rodas4": 2, "dop853": 3}
+INTEGRATORS = {"rkf45": 0, "auto": 1, "rodas4": 2, "dop853": 3, "bdf": 4}
 INTEGRATOR_RKF45 = INTEGRATORS["rkf45"]
 INTEGRATOR_AUTO = INTEGRATORS["auto"]
 INTEGRATOR_RODAS4 = INTEGRATORS["rodas4"]
 INTEGRATOR_DOP853 = INTEGRATORS["dop853"]
+INTEGRATOR_BDF = INTEGRATORS["bdf"]
 
 SETTINGS: tuple[Field, ...] = (
     Field(

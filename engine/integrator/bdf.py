@@ -1,0 +1,327 @@
+"""A variable-order, variable-step BDF method (orders 1-5, Shampine's NDF form), written by hand for Numba.
+
+In sustained rolling contact the friction regularisation and the contact stiffness put eigenvalues
+of -1e4..-3e5 1/s into the Jacobian, while the rolling orbit itself is smooth.  An explicit
+method's step is then held by stability, and a one-step implicit method (``rodas4``) pays five
+RHS calls, a Jacobian and an LU for every step.  A backward differentiation formula needs two or
+three RHS calls a step (Newton's iterations on one implicit equation), keeps its Jacobian and LU
+for as long as Newton's method converges with them, and raises its order to 5 on a smooth orbit:
+LSODA's recipe, and what makes LSODA the fastest peer on rolling contact.
+
+The method is the one of ``scipy.integrate.BDF`` (BSD licence; Shampine & Reichelt, "The MATLAB
+ODE suite", SIAM J. Sci. Comput. 18, 1997; Byrne & Hindmarsh, ACM TOMS 1, 1975): the numerical
+differential formulas with Klopfenstein's kappa, the history held as backward differences
+``D`` (rescaled when the step changes), the order chosen each ``order + 1`` equal steps among
+order - 1, order and order + 1 by their error estimates, a simplified Newton iteration with the
+convergence-rate test, and the Jacobian re-evaluated only when Newton's method fails with an old
+one.  What differs: the linear solves use the ``[q, q']`` reduction of ``engine.integrator.rodas4``
+(one half-size LU), and the error norm is the engine's (``rkf45.error_norm``), so a tolerance means
+the same in every integrator.
+
+The method's state lives in the caller's arrays, so that the case loop can switch to it and away:
+``D`` (``N_DIFFERENCES`` x n) and ``bs`` (``N_BDF_STATE``: the order, the step ``D`` is scaled to,
+the count of equal steps, the ``g`` of the current LU and two flags).  ``bdf_start`` begins at
+order 1 from (y, f(y)); ``bdf_attempt`` tries a step of any h (rescaling ``D`` if h is not the step
+it was scaled to, which is how the case loop's touch-down guard and the end of the run cut a step);
+``bdf_accept`` updates the history and returns the factor for the next step.
+
+The templates are over globals ``rhs``, ``jac``, ``N_STATE`` and the reduced solve of the rodas4
+binding, bound by ``bind_bdf``.
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from .rkf45 import MAX_FACTOR, MIN_FACTOR, error_norm
+from .rodas4 import lu_factor, lu_solve_tail
+
+# The templates below call these globals; ``bind_bdf`` compiles a copy of each with them rebound.
+rhs = unbound("rhs")
+jac = unbound("jac")
+N_STATE = 0
+POSITIONS = (0,)
+VELOCITIES = (0,)
+
+MAX_ORDER = 5
+NEWTON_MAXITER = 4
+#: Klopfenstein-Shampine's kappa of the NDF of each order (order 0 unused; NDF5 = BDF5).
+KAPPA = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
+GAMMA = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, MAX_ORDER + 1))))
+ALPHA = (1.0 - KAPPA) * GAMMA
+#: The local error of order k is ERROR_CONST[k] times the (k+1)-th difference (Shampine & Reichelt).
+ERROR_CONST = KAPPA * GAMMA + 1.0 / np.arange(1, MAX_ORDER + 2)
+N_DIFFERENCES = MAX_ORDER + 3
+
+#: ``bs``: the method's scalar state.
+B_ORDER, B_H, B_EQUAL_STEPS, B_LU_G, B_JAC_CURRENT, B_HAVE_JAC, B_RATE, B_JAC_AGE = range(8)
+N_BDF_STATE = 8
+#: Newton's convergence rate assumed after a fresh Jacobian, before one is measured (LSODA's).
+FIRST_RATE = 0.7
+#: Newton's iteration stops once the estimated remaining correction is below NEWTON_TOL / (order + 2)
+#: of the local error test (LSODA's test, whose constant is 0.5; scipy's sqrt(rtol) of the error
+#: scale took 40 % more RHS calls in rolling contact, and 0.1-0.35 measured alike).
+NEWTON_TOL = 0.2
+#: The Jacobian is re-evaluated after this many accepted steps even when Newton's method still
+#: converges: in rolling contact it turns with the whirl (the contact normal), and with an older one
+#: the iteration converges slowly enough to spoil the error estimate and the order choice (never
+#: re-evaluating took 5-25x the steps at rtol <= 1e-6; ages 2-5 measured alike, 8 worse).
+JAC_MAX_AGE = 3
+
+
+def bdf_start(y, f, h, D, bs):
+    """Begin at order 1 from ``y`` with derivative ``f``, the history scaled to step ``h``; the
+    Jacobian is evaluated at the first attempt."""
+    for k in range(N_DIFFERENCES):
+        for i in range(N_STATE):
+            D[k, i] = 0.0
+    for i in range(N_STATE):
+        D[0, i] = y[i]
+        D[1, i] = h * f[i]
+    bs[B_ORDER] = 1.0
+    bs[B_H] = h
+    bs[B_EQUAL_STEPS] = 0.0
+    bs[B_LU_G] = 0.0
+    bs[B_JAC_CURRENT] = 0.0
+    bs[B_HAVE_JAC] = 0.0
+    bs[B_JAC_AGE] = 0.0
+    bs[B_RATE] = FIRST_RATE
+
+
+def _r_matrix(order, factor):
+    """scipy's compute_R(order, factor), in NumPy: the map of the differences to a step ``factor`` times longer."""
+    i = np.arange(1, order + 1)[:, None]
+    j = np.arange(1, order + 1)
+    m = np.zeros((order + 1, order + 1))
+    m[1:, 1:] = (i - 1 - factor * j) / i
+    m[0] = 1.0
+    return np.cumprod(m, axis=0)
+
+
+#: compute_R(order, 1) of each order, zero-padded: the factor-independent half of a rescaling.
+R_UNIT = np.zeros((MAX_ORDER + 1, MAX_ORDER + 1, MAX_ORDER + 1))
+for _order in range(1, MAX_ORDER + 1):
+    R_UNIT[_order, :_order + 1, :_order + 1] = _r_matrix(_order, 1.0)
+INVERSE = np.concatenate(([0.0], 1.0 / np.arange(1, MAX_ORDER + 1)))
+
+
+def rescale(D, Dw, R, order, factor):
+    """Rescale the differences ``D[:order + 1]`` to a step ``factor`` times the one they hold
+    (scipy's change_D: D <- (R(factor) R(1))^T D).  ``Dw`` (MAX_ORDER + 1, n) and ``R``
+    (2, MAX_ORDER + 1, MAX_ORDER + 1) are scratch."""
+    for j in range(order + 1):
+        R[0, 0, j] = 1.0
+    for i in range(1, order + 1):
+        for j in range(order + 1):
+            R[0, i, j] = R[0, i - 1, j] * ((i - 1) * INVERSE[i] - factor * j * INVERSE[i])
+    for i in range(order + 1):
+        for j in range(order + 1):
+            acc = 0.0
+            for k in range(order + 1):
+                acc += R[0, i, k] * R_UNIT[order, k, j]
+            R[1, j, i] = acc
+    for k in range(order + 1):
+        for i in range(N_STATE):
+            acc = 0.0
+            for q in range(order + 1):
+                acc += R[1, k, q] * D[q, i]
+            Dw[k, i] = acc
+    for k in range(order + 1):
+        for i in range(N_STATE):
+            D[k, i] = Dw[k, i]
+
+
+def _newton(t_new, p, g, y_pred, psi, w, n_weighted, d, f, dy, bs, jm, lu, piv, x, y_new, tol):
+    """Solve the NDF's implicit equation from the predictor by the simplified Newton iteration
+    (scipy's solve_bdf_system, with LSODA's convergence test: the rate measured over the previous
+    iterations and steps lets a good predictor converge in one iteration).  ``w``: the inverse
+    error scales (0 for a component out of the norm); ``lu``, ``piv``: the LU of the reduced matrix
+    (``rodas4``'s reduction, below); ``x``: scratch.  Returns (1 converged, 0 not, -1 not finite;
+    the iterations); ``d`` is y_new - y_pred."""
+    m = N_STATE // 2
+    for i in range(N_STATE):
+        d[i] = 0.0
+        y_new[i] = y_pred[i]
+    rate = bs[B_RATE]
+    dy_norm_old = -1.0
+    for k in range(NEWTON_MAXITER):
+        rhs(t_new, y_new, p, f)
+        for i in range(N_STATE):
+            f[i] -= g * (psi[i] + d[i])
+        # (g I - J) dy = f - g (psi + d) by the reduction of engine.integrator.rodas4:
+        # (g^2 I - g J_v - J_q) a = r_2 + (g I - J_v) r_1, b = g a - r_1; the scaled norm of dy on the way.
+        for i in range(m):
+            acc = f[VELOCITIES[i]] + g * f[POSITIONS[i]]
+            for j in range(m):
+                acc -= jm[VELOCITIES[i], VELOCITIES[j]] * f[POSITIONS[j]]
+            x[m + i] = acc
+        lu_solve_tail(lu, piv, m, x)
+        total = 0.0
+        for i in range(m):
+            a = x[m + i]
+            b = g * a - f[POSITIONS[i]]
+            dy[POSITIONS[i]] = a
+            dy[VELOCITIES[i]] = b
+            e_a = a * w[POSITIONS[i]]
+            e_b = b * w[VELOCITIES[i]]
+            total += e_a * e_a + e_b * e_b
+        dy_norm = math.sqrt(total / n_weighted)
+        if not math.isfinite(dy_norm):
+            return -1, k + 1
+        if dy_norm_old > 0.0:
+            measured = dy_norm / dy_norm_old
+            if measured >= 1.0 or measured ** (NEWTON_MAXITER - k) / (1.0 - measured) * dy_norm > tol:
+                bs[B_RATE] = max(rate, measured)
+                return 0, k + 1
+            rate = max(0.2 * rate, measured)
+        for i in range(N_STATE):
+            y_new[i] += dy[i]
+            d[i] += dy[i]
+        if dy_norm * min(1.0, 1.5 * rate) <= tol:
+            bs[B_RATE] = rate
+            return 1, k + 1
+        dy_norm_old = dy_norm
+    bs[B_RATE] = rate
+    return 0, NEWTON_MAXITER
+
+
+def bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, w, d, f, dy, x, y_new, y_err,
+                rtol, atol):
+    """Try one step of length ``h`` from (t, y) = the history's newest point.
+
+    Returns (error norm, RHS calls, Jacobians, Newton iterations).  The norm is ``inf`` where
+    Newton's method did not converge even with a fresh Jacobian (or W was singular): the caller
+    halves the step; NaN where the derivative was not finite.  On a norm < 1 the caller accepts with ``bdf_accept``; otherwise it retries
+    with ``bdf_reject_factor``.
+    """
+    m = N_STATE // 2
+    order = int(bs[B_ORDER])
+    if h != bs[B_H]:
+        rescale(D, Dw, R, order, h / bs[B_H])
+        bs[B_H] = h
+        bs[B_EQUAL_STEPS] = 0.0
+    a = ALPHA[order]
+    g = a / h  # I - (h/alpha) J = (h/alpha) (g I - J)
+    inv_a = 1.0 / a
+    n_weighted = 0
+    for i in range(N_STATE):
+        acc = 0.0
+        for k in range(order + 1):
+            acc += D[k, i]
+        y_pred[i] = acc
+        acc = 0.0
+        for k in range(1, order + 1):
+            acc += GAMMA[k] * D[k, i]
+        psi[i] = acc * inv_a
+        if math.isinf(atol[i]):
+            w[i] = 0.0
+        else:
+            w[i] = 1.0 / (atol[i] + rtol * abs(y_pred[i]))
+            n_weighted += 1
+    n_rhs = 0
+    n_jac = 0
+    while True:
+        if bs[B_HAVE_JAC] == 0.0 or bs[B_JAC_AGE] >= JAC_MAX_AGE:
+            jac(t + h, y_pred, p, jm, jwork)
+            n_jac += 1
+            bs[B_HAVE_JAC] = 1.0
+            bs[B_JAC_CURRENT] = 1.0
+            bs[B_JAC_AGE] = 0.0
+            bs[B_RATE] = FIRST_RATE
+            bs[B_LU_G] = 0.0
+        if bs[B_LU_G] != g:
+            for i in range(m):
+                for j in range(m):
+                    lu[i, j] = -g * jm[VELOCITIES[i], VELOCITIES[j]] - jm[VELOCITIES[i], POSITIONS[j]]
+                lu[i, i] += g * g
+            if not lu_factor(lu, piv, m):
+                bs[B_LU_G] = 0.0
+                return math.inf, n_rhs, n_jac, NEWTON_MAXITER
+            bs[B_LU_G] = g
+        converged, n_iter = _newton(t + h, p, g, y_pred, psi, w, max(n_weighted, 1), d, f, dy, bs, jm, lu, piv, x,
+                                    y_new, NEWTON_TOL / (ERROR_CONST[order] * (order + 2)))
+        n_rhs += n_iter
+        if converged > 0:
+            break
+        if converged < 0:
+            return math.nan, n_rhs, n_jac, n_iter
+        if bs[B_JAC_CURRENT] != 0.0:
+            return math.inf, n_rhs, n_jac, n_iter
+        bs[B_HAVE_JAC] = 0.0  # an old Jacobian: evaluate it afresh at the predictor and retry
+    c = ERROR_CONST[order]
+    for i in range(N_STATE):
+        y_err[i] = c * d[i]
+    return error_norm(y, y_new, y_err, rtol, atol), n_rhs, n_jac, n_iter
+
+
+@hot
+def _safety(n_iter):
+    """scipy's safety factor, lower after a Newton iteration that took many steps."""
+    return 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + n_iter)
+
+
+@hot
+def bdf_reject_factor(norm, n_iter, order):
+    """The step factor after a rejected attempt (error norm >= 1)."""
+    return max(MIN_FACTOR, _safety(n_iter) * norm ** (-1.0 / (order + 1)))
+
+
+def bdf_accept(D, bs, d, y, y_new, work, norm, n_iter, rtol, atol):
+    """Take the accepted step into the history; every ``order + 1`` equal steps choose the order
+    (the one of order - 1, order, order + 1 whose error estimate allows the longest step) and
+    return the factor for the next step (1 in between).  ``work`` is scratch of length n."""
+    order = int(bs[B_ORDER])
+    bs[B_EQUAL_STEPS] += 1.0
+    bs[B_JAC_CURRENT] = 0.0
+    bs[B_JAC_AGE] += 1.0
+    for i in range(N_STATE):
+        D[order + 2, i] = d[i] - D[order + 1, i]
+        D[order + 1, i] = d[i]
+    for k in range(order, -1, -1):
+        for i in range(N_STATE):
+            D[k, i] += D[k + 1, i]
+    if bs[B_EQUAL_STEPS] < order + 1:
+        return 1.0
+    factor_same = MAX_FACTOR if norm == 0.0 else norm ** (-1.0 / (order + 1))
+    factor_lower = 0.0
+    if order > 1:
+        for i in range(N_STATE):
+            work[i] = ERROR_CONST[order - 1] * D[order, i]
+        e = error_norm(y, y_new, work, rtol, atol)
+        factor_lower = MAX_FACTOR if e == 0.0 else e ** (-1.0 / order)
+    factor_higher = 0.0
+    if order < MAX_ORDER:
+        for i in range(N_STATE):
+            work[i] = ERROR_CONST[order + 1] * D[order + 2, i]
+        e = error_norm(y, y_new, work, rtol, atol)
+        factor_higher = MAX_FACTOR if e == 0.0 else e ** (-1.0 / (order + 2))
+    best = factor_same
+    if factor_lower > best:
+        best = factor_lower
+        bs[B_ORDER] = order - 1
+    if factor_higher > best:
+        best = factor_higher
+        bs[B_ORDER] = order + 1
+    return min(MAX_FACTOR, _safety(n_iter) * best)
+
+
+_TEMPLATES = (bdf_start, rescale, _newton, bdf_attempt, bdf_accept)
+_INLINE = (rescale, _newton)
+
+
+def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
+    """Compile the BDF kernels for one right-hand side and Jacobian; ``rosenbrock`` is the model's
+    ``rodas4.bind_rosenbrock`` binding, whose split of the state into coordinates and rates serves
+    here too."""
+    bound = {"rhs": rhs, "jac": jac, "N_STATE": rosenbrock.n_state, "POSITIONS": rosenbrock.positions,
+             "VELOCITIES": rosenbrock.velocities}
+    for template in _TEMPLATES:
+        # Nothing here allocates: compiled like engine._jit.hot, without reference counting.  The
+        # helpers are inlined at Numba's level: a call passes each of their many arrays as a struct.
+        options = {**HOT_OPTIONS, "inline": "always"} if template in _INLINE else HOT_OPTIONS
+        bound[template.__name__] = specialise(template, tag, bound, **options)
+    return SimpleNamespace(bdf_start=bound["bdf_start"], bdf_attempt=bound["bdf_attempt"],
+                           bdf_accept=bound["bdf_accept"], rescale=bound["rescale"])
