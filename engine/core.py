@@ -18,7 +18,7 @@ from ._jit import hot, jit, python_of, specialise
 from .integrator import bdf, dop853, rodas4
 from .integrator.bdf import B_ORDER, bdf_reject_factor, bind_bdf
 from .integrator.dop853 import bind_dop853
-from .integrator.interpolate import hermite
+from .integrator.interpolate import crossing_time, hermite
 from .integrator.rkf45 import (
     ERROR_EXPONENT,
     MIN_FACTOR,
@@ -52,6 +52,7 @@ from .metrics.online import (
     metrics_finalize,
     metrics_init,
     metrics_update,
+    stop_speed,
 )
 from .model.contact.forces import contact, contact_mass, contact_time, lift_off, prepare, touch_down
 from .model.params import (
@@ -271,6 +272,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     r_diverge = p[P_DIVERGE_RADIUS_M]
     m_contact = contact_mass(p)
     overshoot_fraction = s[S_IMPACT_STEP_FRACTION]
+    target = stop_speed(p, s)  # a run-up's target spin speed (rad/s), or 0
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
@@ -385,6 +387,18 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
         t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
         rhs(t_new, y_new, p, f_new)
         n_rhs += 1
+        if target > y[I_OMEGA] and y_new[I_OMEGA] >= target:
+            # A run-up ends where its spin speed reaches the target, inside this step, not at the end
+            # of the step that passes it (the window's end, and so its columns, would depend on the
+            # step size): the state there from the step's Hermite curve, its speed the target's.
+            t_cross = crossing_time(t, y[I_OMEGA], k1[I_OMEGA], t_new, y_new[I_OMEGA], f_new[I_OMEGA], target)
+            hermite(t, y, k1, t_new, y_new, f_new, t_cross, y_stage)
+            y_stage[I_OMEGA] = target
+            t_new = t_cross
+            for i in range(n):
+                y_new[i] = y_stage[i]
+            rhs(t_new, y_new, p, f_new)
+            n_rhs += 1
         done = metrics_update(acc, out, t, y, k1, t_new, y_new, f_new, y_mid, p, s)
         while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
             rec_t[n_rec] = n_rec * rec_dt

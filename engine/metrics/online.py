@@ -22,7 +22,7 @@ import math
 
 from .._jit import hot, jit
 from ..layout import check_indices
-from ..integrator.interpolate import hermite, hermite_weights
+from ..integrator.interpolate import crossing_time, hermite, hermite_weights
 from ..integrator.settings import (
     S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
@@ -257,7 +257,12 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     """
     dt = t1 - t0
     if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
-        acc[A_T_WIN] = t1  # a run-up's window opens at its speed
+        # A run-up's window opens where the spin speed passes its mark inside this step (on the
+        # step's Hermite curve), not at the step's end: the window would depend on the step size.
+        if y0[I_OMEGA] < acc[A_WIN_SPEED]:
+            acc[A_T_WIN] = crossing_time(t0, y0[I_OMEGA], f0[I_OMEGA], t1, y1[I_OMEGA], f1[I_OMEGA], acc[A_WIN_SPEED])
+        else:
+            acc[A_T_WIN] = t0
     dt_win = t1 - max(t0, acc[A_T_WIN])
     if dt_win < 0.0:
         dt_win = 0.0
@@ -349,8 +354,13 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             acc[A_WIN_STARTED] = 1.0
             acc[A_THETA_WIN] = y0[I_THETA] + (1.0 - share) * (y1[I_THETA] - y0[I_THETA])
         acc[A_WIN_TIME] += dt_win
-        acc[A_WIN_R_DT] += 0.5 * (r0 + r) * dt_win
-        acc[A_WIN_R2_DT] += 0.5 * (r0 * r0 + r * r) * dt_win
+        # Simpson's rule with the midpoint of the step's Hermite curve: a trapezoid's error grows
+        # with the step, and DOP853's and BDF's steps span a good part of a whirl.
+        x_mid = 0.5 * (x0 + x1) + 0.125 * dt * (y0[I_VX] - vx)
+        y_mid_ = 0.5 * (yy0 + yy1) + 0.125 * dt * (y0[I_VY] - vy)
+        r2_mid = x_mid * x_mid + y_mid_ * y_mid_
+        acc[A_WIN_R_DT] += (r0 + 4.0 * math.sqrt(r2_mid) + r) / 6.0 * dt_win
+        acc[A_WIN_R2_DT] += (r0 * r0 + 4.0 * r2_mid + r * r) / 6.0 * dt_win
         if t_peak >= acc[A_T_WIN] and r_peak > out[M_WIN_AMP_MAX_M]:
             out[M_WIN_AMP_MAX_M] = r_peak
         elif r > out[M_WIN_AMP_MAX_M]:
