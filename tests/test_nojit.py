@@ -9,6 +9,7 @@ import sys
 import pytest
 
 import engine
+from engine.integrator.settings import INTEGRATORS as ENGINE_INTEGRATORS
 
 ROOT = pathlib.Path(__file__).parents[1]
 # A disk thrown at the ring from near it: contact within milliseconds, so a short run covers the
@@ -16,7 +17,7 @@ ROOT = pathlib.Path(__file__).parents[1]
 CASE = dict(mu=0.2, x0_m=0.85e-3, vx0_m_s=0.05, t_end_s=0.03, window_start_fraction=0.0)
 LAWS = ({}, {"contact_law": "hunt_crossley", "hc_exponent": 1.5, "K_hc": 1e8, "restitution": 0.7},
         {"ring": "flexible", "k_s": 1e5})
-INTEGRATORS = ("rkf45", "dop853", "rodas4", "auto")
+INTEGRATORS = tuple(ENGINE_INTEGRATORS)  # every one the engine has
 KEYS = ("n_accepted", "n_rejected", "n_impacts", "amp_max_m", "pen_max_m", "fn_max_n", "win_fn_mean_n",
         "friction_energy_j")
 

@@ -173,7 +173,7 @@ def test_each_integrator_reports_its_own_steps():
     assert ro["n_accepted"] <= ro["n_jacobians"] <= ro["n_accepted"] + ro["n_rejected"]
 
 
-def test_auto_switches_to_rodas4_in_rolling_and_back_out_of_contact():
+def test_auto_switches_to_bdf_in_rolling_and_not_out_of_contact():
     _, auto, _ = _run(ROLLING, 2.0, "auto")
     assert auto["n_switches"] >= 1 and 0 < auto["implicit_time_s"] < 2.0
     # The case rolls in the second half; most of that is integrated implicitly.
@@ -243,8 +243,8 @@ def _smoke_labels(integrator, **settings):
     return regimes, np.vstack(columns)
 
 
-@pytest.mark.parametrize("auto_rtol", [1e-6, 1e-5])  # the default, and sweeps/friction.toml's
-def test_auto_gives_the_smoke_maps_regimes_and_columns(auto_rtol):
+@pytest.mark.parametrize("auto_tolerances", [(1e-6, 1e-9, 1e-6), (1e-7, 1e-12, 1e-9)])  # the defaults, friction.toml's
+def test_auto_gives_the_smoke_maps_regimes_and_columns(auto_tolerances):
     """auto (at rtol 1e-6 and 1e-5) against rkf45 (at the default 1e-6) on every smoke-map case, with
     rkf45 at rtol 1e-9 as the reference.  Every case: the same regime.  Cases that settle (rolling, no contact):
     auto's window columns no farther from the reference than rkf45's own, or within 1.5 % of it
@@ -252,11 +252,11 @@ def test_auto_gives_the_smoke_maps_regimes_and_columns(auto_rtol):
     torque, where rkf45 is 33 % off).  Impacting cases are chaotic: their trajectories part at any
     tolerance (docs/convergence.md), so there the test is on the median deviation over cases and
     columns, below 1 % (measured: auto 0.10 % / 0.14 %, rkf45 0.03 %).
-    At the smoke map's v_eps (1e-2) no phase is stiff to DOP853: auto runs it throughout, in fewer
-    steps."""
+    auto takes fewer steps than rkf45 (DOP853's are longer, and BDF's in sustained contact)."""
     regimes_rk, cols_rk = _smoke_labels("rkf45")
     regimes_ref, cols_ref = _smoke_labels("rkf45", rtol=1e-9, atol_pos=1e-12, atol_vel=1e-9)
-    regimes_auto, cols_auto = _smoke_labels("auto", rtol=auto_rtol)
+    rtol, atol_pos, atol_vel = auto_tolerances
+    regimes_auto, cols_auto = _smoke_labels("auto", rtol=rtol, atol_pos=atol_pos, atol_vel=atol_vel)
     k = len(SMOKE_COLUMNS)
     assert cols_auto[:, k].sum() < 0.6 * cols_rk[:, k].sum()
     assert regimes_auto == regimes_rk == regimes_ref
