@@ -270,7 +270,11 @@ WP_CASES = {
         {"mu": 0.175, "gap_mm": 0.5, "speed_hz": 4.441286}, 0.5, 2.0),
 }
 WP_RTOLS = (1e-5, 1e-6, 1e-7, 1e-8)
-WP_ENGINE = ("rkf45", "dop853", "auto", "rodas4")
+#: The engine's runs reach a decade further each way, so that each peer run has engine runs about as
+#: accurate (BDF's error is larger per rtol than the peers', DOP853's smaller): "at equal accuracy"
+#: takes, for each peer run, the engine's fastest run at least as accurate.
+WP_ENGINE_RTOLS = (1e-4, *WP_RTOLS, 1e-9)
+WP_ENGINE = ("rkf45", "dop853", "auto", "bdf", "rodas4")
 #: scipy with the RHS as Python source is slow (seconds a run): one tolerance only.
 WP_PYTHON_RTOL = 1e-6
 
@@ -337,9 +341,11 @@ def _scipy_final(p, t_end, method, rtol, python):
 
 
 def work_precision() -> None:
-    """Error at t_end against time, rtol 1e-5 to 1e-8 (atol = rtol 1e-3), side by side in one run."""
+    """Error at t_end against time, rtol 1e-5 to 1e-8 (the engine 1e-4 to 1e-9; atol = rtol 1e-3),
+    side by side in one run."""
     print("\n== work-precision: constant speed, gap 0.9 mm unless named, consistent friction ==")
-    print("error: largest |x|, |y| error at t_end against DOP853 at rtol 1e-12; atol = rtol * 1e-3; best of 3")
+    print("error: largest |x|, |y| error at t_end against DOP853 at rtol 1e-12; atol = rtol * 1e-3; best of 3;")
+    print("peers at rtol 1e-5..1e-8, the engine at 1e-4..1e-9 so that each peer run has engine runs as accurate")
     print("(scipy with the Python RHS: one run at rtol 1e-6).  scipy Radau/LSODA get the engine's analytic Jacobian.")
     peer = _numbalsoda()
     if peer is None:
@@ -357,7 +363,7 @@ def work_precision() -> None:
             ref = _scipy_final(p, t_end, "DOP853", 1e-12, False)[1]
         rows = []  # (solver, rtol, seconds, error)
         for integrator in WP_ENGINE:
-            for rtol in WP_RTOLS:
+            for rtol in WP_ENGINE_RTOLS:
                 seconds, y = _engine_final(p, t_end, rtol, integrator)
                 rows.append((f"engine {integrator}", rtol, seconds, y))
         if peer is not None:

@@ -122,3 +122,22 @@ def test_auto_moves_to_bdf_in_sustained_contact():
     _, m, _ = _run({"mu": 0.3}, 4.0, "auto", rtol=1e-6)
     assert m["n_switches"] >= 1
     assert m["implicit_time_s"] > 0.5 * m["win_contact_fraction"] * 2.0
+
+
+def test_a_run_up_window_does_not_depend_on_the_steps():
+    """A 100 % run-up to 4 omega_c (gap 2 mm: no contact): the window opens and the run ends at the
+    spin speed's crossings, so five integrator/tolerance pairs with steps from microseconds to
+    milliseconds give the same window (within 2e-6 s at its end, 1e-5 s at its start; measured
+    8e-7 s and 3e-6 s) and its mean radius within 1e-4 (measured 6e-5)."""
+    import engine
+
+    runs = [engine.simulate(drive="motor", torque_scale=1.0, mu=0.1, gap_mm=2.0, stop_speed_ratio=4.0, t_end_s=8.0,
+                            integrator=integrator, rtol=rtol)
+            for integrator, rtol in (("rkf45", 1e-9), ("rkf45", 1e-6), ("auto", 1e-5), ("auto", 1e-7), ("dop853", 1e-6))]
+    assert all(r["target_reached"] == 1.0 for r in runs)
+    ends = [r["t_final_s"] for r in runs]
+    starts = [r["win_start_s"] for r in runs]
+    means = np.array([r["win_amp_mean_m"] for r in runs])
+    assert max(ends) - min(ends) < 2e-6
+    assert max(starts) - min(starts) < 1e-5
+    assert np.abs(means / means[0] - 1.0).max() < 1e-4

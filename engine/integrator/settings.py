@@ -22,9 +22,9 @@ SETTINGS: tuple[Field, ...] = (
         float(INTEGRATOR_RKF45),
         "name",
         "rkf45 (the paper's explicit method throughout), dop853 (Dormand-Prince's explicit 8th-order "
-        "method throughout), rodas4 (the L-stable Rosenbrock method throughout) or auto (DOP853, "
-        "switching to Rodas4 while a stiffness test says the explicit step is held by stability and "
-        "Rodas4's steps pay for their cost, and back when not)",
+        "method throughout), rodas4 (the L-stable Rosenbrock method throughout), bdf (the variable-order "
+        "BDF/NDF method throughout) or auto (DOP853, switching to BDF where a stiffness test fires or the "
+        "contact lasts, for as long as BDF advances more time per attempt; see Numerics)",
     ),
     Field("rtol", 1e-6, "-", "relative tolerance"),
     Field("atol_pos", 1e-9, "m, rad", "absolute tolerance on x, y and phi"),
