@@ -385,8 +385,12 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             h *= controller_factor(norm, True, exponent)
             continue
         t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
-        rhs(t_new, y_new, p, f_new)
-        n_rhs += 1
+        if implicit and use_bdf:
+            for i in range(n):  # BDF's derivative at the new point: no RHS call needed
+                f_new[i] = y_stage[i]
+        else:
+            rhs(t_new, y_new, p, f_new)
+            n_rhs += 1
         if target > y[I_OMEGA] and y_new[I_OMEGA] >= target:
             # A run-up ends where its spin speed reaches the target, inside this step, not at the end
             # of the step that passes it (the window's end, and so its columns, would depend on the
@@ -455,6 +459,9 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                 implicit_steps = 0
                 if implicit:
                     bdf_start(y_new, f_new, h, bdf_d, bdf_s)
+                else:  # DOP853's first stage is the exact derivative
+                    rhs(t_new, y_new, p, f_new)
+                    n_rhs += 1
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
