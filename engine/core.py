@@ -231,7 +231,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     k1, k2, k3, k4, k5, k6 = stage_arrays(n)
     K = np.empty((dop853.N_STAGES, n))  # DOP853's stages
     err3 = np.empty(n)
-    # Rodas4's scratch: the Jacobian, the reduced LU, the six stages, the power-iteration vector.
+    # The implicit methods' scratch: the Jacobian, the reduced LU (and Rodas4's solve and six stages).
     jm = np.empty((n, n))
     jwork = np.empty(MODEL_JACOBIAN_WORK_SHAPE)
     lu = np.empty((n // 2, n // 2))

@@ -12,21 +12,23 @@ The method is the one of ``scipy.integrate.BDF`` (BSD licence; Shampine & Reiche
 ODE suite", SIAM J. Sci. Comput. 18, 1997; Byrne & Hindmarsh, ACM TOMS 1, 1975): the numerical
 differential formulas with Klopfenstein's kappa, the history held as backward differences
 ``D`` (rescaled when the step changes), the order chosen each ``order + 1`` equal steps among
-order - 1, order and order + 1 by their error estimates, a simplified Newton iteration with the
-convergence-rate test, and the Jacobian re-evaluated only when Newton's method fails with an old
-one.  What differs: the linear solves use the ``[q, q']`` reduction of ``engine.integrator.rodas4``
-(one half-size LU), and the error norm is the engine's (``rkf45.error_norm``), so a tolerance means
-the same in every integrator.
+order - 1, order and order + 1 by their error estimates, and a simplified Newton iteration whose
+Jacobian is kept over steps.  What differs: Newton's iteration stops by LSODA's test, not scipy's
+(``NEWTON_TOL``), the Jacobian is also re-evaluated every ``JAC_MAX_AGE`` steps, not only when
+Newton's method fails with an old one, the linear solves use the ``[q, q']`` reduction of
+``engine.integrator.rodas4`` (one half-size LU), and the error norm is the engine's
+(``rkf45.error_norm``), so a tolerance means the same in every integrator.
 
 The method's state lives in the caller's arrays, so that the case loop can switch to it and away:
 ``D`` (``N_DIFFERENCES`` x n) and ``bs`` (``N_BDF_STATE``: the order, the step ``D`` is scaled to,
-the count of equal steps, the ``g`` of the current LU and two flags).  ``bdf_start`` begins at
-order 1 from (y, f(y)); ``bdf_attempt`` tries a step of any h (rescaling ``D`` if h is not the step
-it was scaled to, which is how the case loop's touch-down guard and the end of the run cut a step);
-``bdf_accept`` updates the history and returns the factor for the next step.
+the count of equal steps, the ``g`` of the current LU, the Jacobian's flags and age, Newton's
+convergence rate).  ``bdf_start`` begins at order 1 from (y, f(y)); ``bdf_attempt`` tries a step of
+any h (rescaling ``D`` if h is not the step it was scaled to, which is how the case loop's
+touch-down guard and the end of the run cut a step); ``bdf_accept`` updates the history and returns
+the factor for the next step.
 
-The templates are over globals ``rhs``, ``jac``, ``N_STATE`` and the reduced solve of the rodas4
-binding, bound by ``bind_bdf``.
+The templates are over globals ``rhs``, ``jac``, ``N_STATE``, ``POSITIONS`` and ``VELOCITIES``,
+bound by ``bind_bdf``.
 """
 from __future__ import annotations
 
