@@ -243,7 +243,7 @@ def _smoke_labels(integrator, **settings):
     return regimes, np.vstack(columns)
 
 
-@pytest.mark.parametrize("auto_tolerances", [(1e-6, 1e-9, 1e-6), (1e-7, 1e-12, 1e-9)])  # the defaults, friction.toml's
+@pytest.mark.parametrize("auto_tolerances", [(1e-6, 1e-9, 1e-6), (1e-8, 1e-13, 1e-10)])  # the defaults, friction.toml's
 def test_auto_gives_the_smoke_maps_regimes_and_columns(auto_tolerances):
     """auto (at rtol 1e-6 and 1e-5) against rkf45 (at the default 1e-6) on every smoke-map case, with
     rkf45 at rtol 1e-9 as the reference.  Every case: the same regime.  Cases that settle (rolling, no contact):

@@ -350,9 +350,24 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
 
     if dt_win > 0.0:
         share = dt_win / dt
+        d_psi_win = d_psi
+        if share < 1.0:
+            # The step the window opens in: the whirl and spin angles at the opening from the step's
+            # Hermite curve, not a linear share of the step's angles (a long DOP853 step on a slow,
+            # elliptic orbit put 1e-5 of error into the whirl ratio that way).
+            h00, h10, h01, h11 = hermite_weights(1.0 - share)
+            x_w = h00 * x0 + h10 * dt * y0[I_VX] + h01 * x1 + h11 * dt * vx
+            y_w = h00 * yy0 + h10 * dt * y0[I_VY] + h01 * yy1 + h11 * dt * vy
+            cross_w = x_w * yy1 - y_w * x1
+            dot_w = x_w * x1 + y_w * yy1
+            d_psi_win = math.atan2(cross_w, dot_w) if cross_w != 0.0 or dot_w != 0.0 else 0.0
         if acc[A_WIN_STARTED] == 0.0:
             acc[A_WIN_STARTED] = 1.0
-            acc[A_THETA_WIN] = y0[I_THETA] + (1.0 - share) * (y1[I_THETA] - y0[I_THETA])
+            if share < 1.0:
+                acc[A_THETA_WIN] = (h00 * y0[I_THETA] + h10 * dt * y0[I_OMEGA] + h01 * y1[I_THETA]
+                                    + h11 * dt * y1[I_OMEGA])
+            else:
+                acc[A_THETA_WIN] = y0[I_THETA]
         acc[A_WIN_TIME] += dt_win
         # Simpson's rule with the midpoint of the step's Hermite curve: a trapezoid's error grows
         # with the step, and DOP853's and BDF's steps span a good part of a whirl.
@@ -365,7 +380,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             out[M_WIN_AMP_MAX_M] = r_peak
         elif r > out[M_WIN_AMP_MAX_M]:
             out[M_WIN_AMP_MAX_M] = r
-        acc[A_PSI_WIN] += share * d_psi
+        acc[A_PSI_WIN] += d_psi_win
         # psi' < 0 where x y' - y x' < 0, taken linear across the step.
         acc[A_BACKWARD_TIME] += _crossing_share(yy0 * y0[I_VX] - x0 * y0[I_VY], yy1 * vx - x1 * vy) * dt_win
         acc[A_WIN_CONTACT_TIME] += contact_share * dt_win
