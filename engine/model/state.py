@@ -5,7 +5,7 @@ their rates in the same order.  With a flexible ring (``ring = "flexible"``) the
 long: those 8, with x and y the disk centre's displacement *relative to the ring*, then the
 ring's own [x_s, y_s, x_s', y_s'].  So every kernel that looks at the contact or the orbit (the
 contact law, the touch-down guard, every metric) reads the first 8 as it does with a fixed ring,
-and sees the relative orbit; only the right-hand side knows the ring moves.  Rodas4 is told which
+and sees the relative orbit; only the right-hand side knows the ring moves.  Rodas4 and BDF are told which
 entries are coordinates and which their rates (``POSITIONS``, ``VELOCITIES``).  Kernels index the
 state by these constants, never by a literal.
 """
