@@ -3,10 +3,10 @@
 In sustained rolling contact the friction regularisation and the contact stiffness put eigenvalues
 of -1e4..-3e5 1/s into the Jacobian, while the rolling orbit itself is smooth.  An explicit
 method's step is then held by stability, and a one-step implicit method (``rodas4``) pays five
-RHS calls, a Jacobian and an LU for every step.  A backward differentiation formula needs two or
-three RHS calls a step (Newton's iterations on one implicit equation), keeps its Jacobian and LU
-for as long as Newton's method converges with them, and raises its order to 5 on a smooth orbit:
-LSODA's recipe, and what makes LSODA the fastest peer on rolling contact.
+RHS calls, a Jacobian and an LU for every step.  A backward differentiation formula needs about
+two RHS calls a step (Newton's iterations on one implicit equation), keeps its Jacobian and LU
+over several steps, and raises its order to 5 on a smooth orbit: LSODA's recipe, and what made
+LSODA the fastest peer on rolling contact.
 
 The method is the one of ``scipy.integrate.BDF`` (BSD licence; Shampine & Reichelt, "The MATLAB
 ODE suite", SIAM J. Sci. Comput. 18, 1997; Byrne & Hindmarsh, ACM TOMS 1, 1975): the numerical
