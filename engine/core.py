@@ -356,21 +356,18 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                 h *= MIN_FACTOR
                 continue
             n_rhs += n_stage_rhs
+            norm = error_norm(y, y_new, y_err, rtol, atol)
         elif eighth:
             for i in range(n):
                 K[0, i] = k1[i]
             dop853_step(t, y, h, p, K, y_stage, y_new, y_err, err3)
             n_rhs += dop853.N_STAGES - 1
             exponent = dop853.ERROR_EXPONENT
+            norm = dop853.error_norm(y, y_new, y_err, err3, h, rtol, atol)
         else:
             rkf45_step(t, y, h, p, k1, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth)
             n_rhs += 5
             exponent = ERROR_EXPONENT
-        if implicit and use_bdf:
-            pass  # bdf_attempt's norm
-        elif eighth and not implicit:
-            norm = dop853.error_norm(y, y_new, y_err, err3, h, rtol, atol)
-        else:
             norm = error_norm(y, y_new, y_err, rtol, atol)
         if not math.isfinite(norm):
             n_rej += 1

@@ -27,8 +27,8 @@ any h (rescaling ``D`` if h is not the step it was scaled to, which is how the c
 touch-down guard and the end of the run cut a step); ``bdf_accept`` updates the history and returns
 the factor for the next step.
 
-The templates are over globals ``rhs``, ``jac``, ``N_STATE``, ``POSITIONS`` and ``VELOCITIES``,
-bound by ``bind_bdf``.
+The templates are over globals ``rhs``, ``jac``, ``N_STATE``, ``POSITIONS``, ``VELOCITIES`` and
+the rodas4 binding's ``factor_reduced``, bound by ``bind_bdf``.
 """
 from __future__ import annotations
 
@@ -39,11 +39,12 @@ import numpy as np
 
 from .._jit import HOT_OPTIONS, hot, specialise, unbound
 from .rkf45 import MAX_FACTOR, MIN_FACTOR, error_norm
-from .rodas4 import lu_factor, lu_solve_tail
+from .rodas4 import lu_solve_tail
 
 # The templates below call these globals; ``bind_bdf`` compiles a copy of each with them rebound.
 rhs = unbound("rhs")
 jac = unbound("jac")
+factor_reduced = unbound("factor_reduced")
 N_STATE = 0
 POSITIONS = (0,)
 VELOCITIES = (0,)
@@ -197,10 +198,9 @@ def bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, w, d,
     Returns (error norm, RHS calls, Jacobians, Newton iterations); ``f`` then holds the derivative
     at ``y_new`` the formula gives, (alpha/h)(psi + d), which is f(y_new) to Newton's tolerance.  The norm is ``inf`` where
     Newton's method did not converge even with a fresh Jacobian (or W was singular): the caller
-    halves the step; NaN where the derivative was not finite.  On a norm < 1 the caller accepts with ``bdf_accept``; otherwise it retries
-    with ``bdf_reject_factor``.
+    halves the step; NaN where the derivative was not finite.  On a norm < 1 the caller accepts with
+    ``bdf_accept``; otherwise it retries with ``bdf_reject_factor``.
     """
-    m = N_STATE // 2
     order = int(bs[B_ORDER])
     if h != bs[B_H]:
         rescale(D, Dw, R, order, h / bs[B_H])
@@ -236,11 +236,7 @@ def bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, w, d,
             bs[B_RATE] = FIRST_RATE
             bs[B_LU_G] = 0.0
         if bs[B_LU_G] != g:
-            for i in range(m):
-                for j in range(m):
-                    lu[i, j] = -g * jm[VELOCITIES[i], VELOCITIES[j]] - jm[VELOCITIES[i], POSITIONS[j]]
-                lu[i, i] += g * g
-            if not lu_factor(lu, piv, m):
+            if not factor_reduced(jm, g, lu, piv):
                 bs[B_LU_G] = 0.0
                 return math.inf, n_rhs, n_jac, NEWTON_MAXITER
             bs[B_LU_G] = g
@@ -318,10 +314,10 @@ _INLINE = (rescale, _newton)
 
 def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
     """Compile the BDF kernels for one right-hand side and Jacobian; ``rosenbrock`` is the model's
-    ``rodas4.bind_rosenbrock`` binding, whose split of the state into coordinates and rates serves
-    here too."""
+    ``rodas4.bind_rosenbrock`` binding, whose split of the state into coordinates and rates and
+    whose factorisation of the reduced Newton matrix serve here too."""
     bound = {"rhs": rhs, "jac": jac, "N_STATE": rosenbrock.n_state, "POSITIONS": rosenbrock.positions,
-             "VELOCITIES": rosenbrock.velocities}
+             "VELOCITIES": rosenbrock.velocities, "factor_reduced": rosenbrock.factor_reduced}
     for template in _TEMPLATES:
         # Nothing here allocates: compiled like engine._jit.hot, without reference counting.  The
         # helpers are inlined at Numba's level: a call passes each of their many arrays as a struct.

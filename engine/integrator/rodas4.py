@@ -137,6 +137,17 @@ def lu_solve_tail(lu, piv, m, r):
         r[m + i] = acc / lu[i, i]
 
 
+def factor_reduced(jm, g, lu, piv):
+    """LU-factor the reduced matrix g^2 I - g J_v - J_q of W = g I - J (module docstring) into
+    ``lu``, ``piv``; False if it is singular or not finite.  Shared with ``engine.integrator.bdf``."""
+    m = N_STATE // 2
+    for i in range(m):
+        for j in range(m):
+            lu[i, j] = -g * jm[VELOCITIES[i], VELOCITIES[j]] - jm[VELOCITIES[i], POSITIONS[j]]
+        lu[i, i] += g * g
+    return lu_factor(lu, piv, m)
+
+
 def _inverse_rows(lu, piv, jm, g, winv, col):
     """``winv`` (shape (n/2, n)) = the map r -> a of the reduced solve: a = S^-1 (r_2 + (g I - J_v) r_1).
 
@@ -199,16 +210,10 @@ def rodas4_step(t, y, h, p, f0, jm, jwork, lu, piv, winv, U, y_stage, r, y_new, 
         finite): the caller treats that as a rejected step.
     """
     n = N_STATE
-    m = n // 2
     if new_jacobian:
         jac(t, y, p, jm, jwork)
     g = 1.0 / (h * GAMMA)
-    g2 = g * g
-    for i in range(m):
-        for j in range(m):
-            lu[i, j] = -g * jm[VELOCITIES[i], VELOCITIES[j]] - jm[VELOCITIES[i], POSITIONS[j]]
-        lu[i, i] += g2
-    if not lu_factor(lu, piv, m):
+    if not factor_reduced(jm, g, lu, piv):
         return -1
     _inverse_rows(lu, piv, jm, g, winv, r)
     inv_h = 1.0 / h
@@ -282,7 +287,7 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, jwork):
     return y, y_low
 
 
-_HOT_TEMPLATES = (_inverse_rows, _solve_stage, rodas4_step)
+_HOT_TEMPLATES = (factor_reduced, _inverse_rows, _solve_stage, rodas4_step)
 _TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
 
 
@@ -305,7 +310,9 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
     for template in _TEMPLATES:
         # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
         options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
+        if template is factor_reduced:  # inlined into the steps that call it, as when it was written out there
+            options = {**options, "inline": "always"}
         bound[template.__name__] = specialise(template, tag, bound, **options)
     return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"],
-                           n_state=int(n_state), positions=positions,
+                           factor_reduced=bound["factor_reduced"], n_state=int(n_state), positions=positions,
                            velocities=velocities)
