@@ -271,20 +271,36 @@ WP_CASES = {
 }
 WP_RTOLS = (1e-5, 1e-6, 1e-7, 1e-8)
 #: The engine's runs reach a decade further each way, so that each peer run has engine runs about as
-#: accurate (BDF's error is larger per rtol than the peers', DOP853's smaller): "at equal accuracy"
-#: takes, for each peer run, the engine's fastest run at least as accurate.
-WP_ENGINE_RTOLS = (1e-4, *WP_RTOLS, 1e-9)
+#: accurate (BDF's error is larger per rtol than the peers', DOP853's smaller), three to a decade:
+#: "at equal accuracy" takes, for each peer run, the engine's fastest run at least as accurate, and
+#: with a decade between runs that run could be up to a decade more accurate than the peer's (a
+#: DOP853 run at rtol 1e-7 was 200x more accurate than numbalsoda's at 1e-6, at 1.3x the time of
+#: the engine's run at 1e-6, which was 2x less accurate).
+WP_ENGINE_RTOLS = tuple(10.0 ** (-k / 3.0) for k in range(12, 28))
 WP_ENGINE = ("rkf45", "dop853", "auto", "bdf", "rodas4")
 #: scipy with the RHS as Python source is slow (seconds a run): one tolerance only.
 WP_PYTHON_RTOL = 1e-6
 
 
-def _best_of(fn, repeats=3):
+#: A run is repeated at least 3 times and until the repeats add up to this many seconds: the
+#: impacting case's runs take 0.2-0.4 ms, and the best of 3 of them moved by up to 17 % between two
+#: runs of the bench on this machine.
+MIN_TIMED_S = 0.1
+
+
+def _best_of(fn, repeats=3, max_repeats=200):
+    """The least wall time of ``fn()`` over at least ``repeats`` calls (more for a short run, see
+    ``MIN_TIMED_S``), and its last result."""
     best = math.inf
-    for _ in range(repeats):
+    total = 0.0
+    count = 0
+    while count < repeats or (total < MIN_TIMED_S and count < max_repeats):
         t0 = time.perf_counter()
         result = fn()
-        best = min(best, time.perf_counter() - t0)
+        elapsed = time.perf_counter() - t0
+        best = min(best, elapsed)
+        total += elapsed
+        count += 1
     return best, result
 
 
@@ -344,8 +360,10 @@ def work_precision() -> None:
     """Error at t_end against time, rtol 1e-5 to 1e-8 (the engine 1e-4 to 1e-9; atol = rtol 1e-3),
     side by side in one run."""
     print("\n== work-precision: constant speed, gap 0.9 mm unless named, consistent friction ==")
-    print("error: largest |x|, |y| error at t_end against DOP853 at rtol 1e-12; atol = rtol * 1e-3; best of 3;")
-    print("peers at rtol 1e-5..1e-8, the engine at 1e-4..1e-9 so that each peer run has engine runs as accurate")
+    print("error: largest |x|, |y| error at t_end against DOP853 at rtol 1e-12; atol = rtol * 1e-3; best of 3 or more")
+    print(f"(numbalsoda and the engine: repeated until {MIN_TIMED_S} s);")
+    print("peers at rtol 1e-5..1e-8, the engine at 1e-4..1e-9 (three to a decade) so that each peer run has engine")
+    print("runs about as accurate")
     print("(scipy with the Python RHS: one run at rtol 1e-6).  scipy Radau/LSODA get the engine's analytic Jacobian.")
     peer = _numbalsoda()
     if peer is None:
@@ -383,7 +401,7 @@ def work_precision() -> None:
         print(f"{'solver':<22}{'rtol':>8}{'ms':>11}{'error m':>10}")
         table = [(name, rtol, seconds, float(np.max(np.abs(y - ref)))) for name, rtol, seconds, y in rows]
         for name, rtol, seconds, err in table:
-            print(f"{name:<22}{rtol:>8.0e}{seconds * 1e3:>11.2f}{err:>10.1e}")
+            print(f"{name:<22}{rtol:>8.1e}{seconds * 1e3:>11.2f}{err:>10.1e}")
         for integrator in WP_ENGINE:
             print(equal_accuracy_summary(table, f"engine {integrator}"))
 
