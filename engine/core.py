@@ -54,8 +54,18 @@ from .metrics.online import (
     metrics_update,
     stop_speed,
 )
-from .model.contact.forces import contact, contact_mass, contact_time, lift_off, prepare, touch_down
+from .model.contact.forces import (
+    contact,
+    contact_mass,
+    contact_time,
+    lift_off,
+    normal_force,
+    normal_force_partials,
+    prepare,
+    touch_down,
+)
 from .model.params import (
+    CONTACT_PAPER,
     DRIVE_CONSTANT_SPEED,
     N_FIELDS,
     N_MEMORY,
@@ -68,6 +78,7 @@ from .model.params import (
     P_SPEED_HZ,
     P_PHI0_RAD,
     P_PHIDOT0_RAD_S,
+    P_CONTACT_MODEL,
     P_THETA0_RAD,
     P_VX0_M_S,
     P_VY0_M_S,
@@ -139,6 +150,18 @@ CONTACT_STEPS = 100
 COST_RATIO = 1.2
 PROBE_STEPS = 40
 MAX_WAIT_FACTOR = 64
+#: DOP853 lands on a touch-down instead of stepping across it (the contact force jumps there, by the
+#: damping force c v at the approach speed v): while the disk approaches the ring, a step ends no
+#: later than the touch-down predicted from the radius, its rate and its acceleration, and once the
+#: predicted touch-down is less than ``LANDED_FRACTION`` of the contact time away, the next step
+#: starts from the derivative on the ring's side of the touch-down.  Stepping across it took 7-8
+#: rejected attempts an impact (an impacting case at rtol 1e-6: 142 of 365 attempts rejected, 58 of
+#: them on steps that crossed into contact, 8 in a row on the step that starts at the touch-down
+#: from the derivative outside, whose error falls only linearly with the step).
+LANDED_FRACTION = 1e-9
+#: The approach speed of the contact time ``LANDED_FRACTION`` is a fraction of (it depends on the
+#: speed under Hunt-Crossley; the metrics' Simpson threshold takes the same).
+LANDING_APPROACH_SPEED_M_S = 0.01
 
 
 
@@ -172,6 +195,53 @@ def _record(rec_y, k, y, p):
     if rec_y.shape[1] == n + N_MEMORY:
         for i in range(N_MEMORY):
             rec_y[k, n + i] = p[N_FIELDS + i]
+
+
+@hot
+def _radial_acceleration(y, f, r, rate):
+    """R'' of the disk's radius ``r`` (rate ``rate``) at state ``y`` with derivative ``f``."""
+    return (y[I_VX] * y[I_VX] + y[I_VY] * y[I_VY] + y[I_X] * f[I_VX] + y[I_Y] * f[I_VY]) / r - rate * rate / r
+
+
+@hot
+def _touch_down_in(y, f, r, rate, gap):
+    """The time until the radius, now ``r`` < ``gap`` and growing at ``rate``, reaches ``gap`` on its
+    Taylor parabola (the radial acceleration from the state ``y`` and its derivative ``f``); inf if
+    the parabola does not reach it."""
+    radial_acceleration = _radial_acceleration(y, f, r, rate)
+    distance = gap - r
+    disc = rate * rate + 2.0 * radial_acceleration * distance
+    if disc < 0.0:
+        return math.inf
+    denominator = rate + math.sqrt(disc)
+    return 2.0 * distance / denominator if denominator > 0.0 else math.inf
+
+
+@hot
+def _force_zero_in(y, f, r, rate, gap, p):
+    """The time until the normal force of a contact (``r`` > ``gap``), now > 0, falls to zero on its
+    tangent (the force's rate from the penetration's rate and acceleration); inf if it is not falling.
+    Under the consistent model the force is clipped at zero there (the ring cannot pull): the
+    contact's end, a kink in the derivative."""
+    pen = r - gap
+    force = normal_force(pen, rate, p)
+    if not force > 0.0:
+        return math.inf
+    d_pen, d_rate = normal_force_partials(pen, rate, p)
+    force_rate = d_pen * rate + d_rate * _radial_acceleration(y, f, r, rate)
+    return force / -force_rate if force_rate < 0.0 else math.inf
+
+
+@hot
+def _derivative_in_contact(t, y, r, gap, p, f, y_scratch):
+    """``f`` = the derivative at ``y`` (radius ``r`` just short of ``gap``) on the ring's side of the
+    touch-down: at ``y`` moved out radially to a few ulp past the gap, well below any tolerance."""
+    for i in range(y.shape[0]):
+        y_scratch[i] = y[i]
+    scale = gap / r * (1.0 + 8.0 * np.finfo(np.float64).eps)
+    y_scratch[I_X] = y[I_X] * scale
+    y_scratch[I_Y] = y[I_Y] * scale
+    rhs(t, y_scratch, p, f)
 
 
 @hot
@@ -272,6 +342,13 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     r_diverge = p[P_DIVERGE_RADIUS_M]
     m_contact = contact_mass(p)
     overshoot_fraction = s[S_IMPACT_STEP_FRACTION]
+    # DOP853's touch-down landing (LANDED_FRACTION), for the rotor against a fixed ring: the flexible
+    # ring's contact is on the relative orbit.
+    land = n == N_STATE
+    landed_time = LANDED_FRACTION * contact_time(m_contact, LANDING_APPROACH_SPEED_M_S, p)
+    # Under the printed model the force is not clipped and jumps at the lift-off instead: no kink to land on.
+    lift_off_lands = p[P_CONTACT_MODEL] != CONTACT_PAPER
+    k1_landed = False  # k1 is already the derivative on the ring's side of a touch-down
     target = stop_speed(p, s)  # a run-up's target spin speed (rad/s), or 0
 
     initial_state(p, y)
@@ -323,6 +400,19 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                 pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
                 if r < gap and pen_rate > 0.0:
                     h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m_contact, pen_rate, p))
+                if land and eighth and not implicit and r < gap:
+                    t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
+                    if t_touch < landed_time or t_touch < 100.0 * min_step(t):
+                        if not k1_landed:  # on the touch-down: the step starts in contact
+                            _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
+                            n_rhs += 1
+                            k1_landed = True
+                    elif t_touch < h:
+                        h = t_touch
+                elif land and eighth and not implicit and r > gap and lift_off_lands:
+                    t_zero = _force_zero_in(y, k1, r, pen_rate, gap, p)
+                    if t_zero < h and not (t_zero < landed_time or t_zero < 100.0 * min_step(t)):
+                        h = t_zero
         if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
             status = NONFINITE
             break
@@ -465,6 +555,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             k1[i] = f_new[i]
         n_acc += 1
         new_state = True
+        k1_landed = False
         rejected = False
         last_nonfinite = False
         if y[I_X] * y[I_X] + y[I_Y] * y[I_Y] > r_diverge * r_diverge:
