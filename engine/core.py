@@ -142,7 +142,8 @@ STIFF_HLAMBDA = 6.1
 CONTACT_STEPS = 100
 #: A BDF step attempt costs about this many DOP853 attempts (two or three RHS calls, a Jacobian every
 #: few steps and the history's upkeep against twelve RHS calls; 0.6-0.8 against 0.6 us per attempt
-#: measured in rolling contact).  Every ``PROBE_STEPS`` BDF steps ``auto`` compares the simulated time
+#: measured in rolling contact; 0.42-0.46 us once its rescaling ran on whole vectors, and 0.8 then made
+#: the flagship map no faster).  Every ``PROBE_STEPS`` BDF steps ``auto`` compares the simulated time
 #: BDF advanced per attempt over them with DOP853's before the switch, and goes back to DOP853 unless
 #: BDF advanced this much more; it then waits twice as many steps before it tries again (reset by a
 #: probe that pays).  The first comparison comes after ``2 PROBE_STEPS`` steps: BDF starts at order 1
@@ -150,14 +151,17 @@ CONTACT_STEPS = 100
 COST_RATIO = 1.2
 PROBE_STEPS = 40
 MAX_WAIT_FACTOR = 64
-#: DOP853 lands on a touch-down instead of stepping across it (the contact force jumps there, by the
-#: damping force c v at the approach speed v): while the disk approaches the ring, a step ends no
-#: later than the touch-down predicted from the radius, its rate and its acceleration, and once the
-#: predicted touch-down is less than ``LANDED_FRACTION`` of the contact time away, the next step
-#: starts from the derivative on the ring's side of the touch-down.  Stepping across it took 7-8
-#: rejected attempts an impact (an impacting case at rtol 1e-6: 142 of 365 attempts rejected, 58 of
-#: them on steps that crossed into contact, 8 in a row on the step that starts at the touch-down
-#: from the derivative outside, whose error falls only linearly with the step).
+#: DOP853 lands on a touch-down and on a lift-off instead of stepping across them.  The contact force
+#: jumps at a touch-down (by the damping force c v at the approach speed v) and, under the consistent
+#: model, has a kink where it falls to zero and is clipped there (the ring cannot pull).  While the
+#: disk approaches the ring, a step ends no later than the touch-down predicted from the radius, its
+#: rate and its acceleration; once that is less than ``LANDED_FRACTION`` of the contact time away,
+#: the next step starts from the derivative on the ring's side.  In contact, a step ends no later than
+#: where the force's tangent reaches zero.  Stepping across them (the impacting case of the bench, 8
+#: impacts in 1 s at rtol 1e-6) rejected 142 of 365 attempts, 107 of them on steps across a touch-down
+#: or a lift-off (8 in a row on a step that started at the touch-down from the derivative outside,
+#: whose error falls only linearly with the step), and left an error of 7.2e-8 m at 1 s; landing, 52
+#: of 292 and 1.1e-9 m.  ``rkf45`` keeps stepping across them: it is the paper's method, as it was.
 LANDED_FRACTION = 1e-9
 #: The approach speed of the contact time ``LANDED_FRACTION`` is a fraction of (it depends on the
 #: speed under Hunt-Crossley; the metrics' Simpson threshold takes the same).

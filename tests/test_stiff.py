@@ -190,17 +190,37 @@ def test_rolling_takes_fewer_steps_with_rodas4_at_no_less_accuracy():
     assert np.abs(y_ro[:2] - ref[:2]).max() <= np.abs(y_rk[:2] - ref[:2]).max()
 
 
+@pytest.mark.parametrize("contact_model", ["consistent", "paper"])
 @pytest.mark.parametrize("integrator", ["rodas4", "auto", "dop853"])
-def test_impacts_stay_resolved(integrator):
+def test_impacts_stay_resolved(integrator, contact_model):
     """The touch-down guard works in every method: the impact count matches a tight reference."""
-    _, ref, _ = _run(IMPACTING, 1.0, "rkf45", rtol=1e-10)
-    status, m, _ = _run(IMPACTING, 1.0, integrator)
+    given = {**IMPACTING, "contact_model": contact_model}
+    _, ref, _ = _run(given, 1.0, "rkf45", rtol=1e-10)
+    status, m, _ = _run(given, 1.0, integrator)
     assert status == 0
     assert m["n_impacts"] == ref["n_impacts"] > 3
     # The largest penetration is found inside the step, on its Hermite curve (engine.metrics.online),
     # so it holds however long the steps are (DOP853's in contact are several times RKF45's); 1 %:
     # the impacts' speeds themselves move with the integration (measured 0.15 % for DOP853).
     assert m["pen_max_m"] == pytest.approx(ref["pen_max_m"], rel=1e-2)
+
+
+def test_dop853_lands_on_touch_downs_and_lift_offs():
+    """DOP853 ends a step on each touch-down and where the normal force falls to zero
+    (``engine.core.LANDED_FRACTION``) instead of stepping across the jump and the kink: few rejected
+    attempts an impact, and an error at t_end that keeps falling with rtol."""
+    _, ref, y_ref = _run(IMPACTING, 1.0, "dop853", rtol=1e-12)
+    errors = []
+    for rtol in (1e-6, 1e-8):
+        status, m, y = _run(IMPACTING, 1.0, "dop853", rtol=rtol)
+        assert status == 0 and m["n_impacts"] == ref["n_impacts"] > 5
+        # Stepping across them took 18 rejected attempts an impact (142 for 8 impacts at rtol 1e-6, 107
+        # of them on steps that crossed a touch-down or a lift-off); landing, 52 and 53.
+        assert m["n_rejected"] < 9 * m["n_impacts"]
+        errors.append(np.abs(y[:2] - y_ref[:2]).max())
+    # Stepping across them, the error was 7.2e-8 m at rtol 1e-6 and 1.7e-10 m at 1e-8 (measured
+    # 1.1e-9 and 1.1e-11 landing; the reference agrees with numbalsoda's DOP853 at rtol 1e-13 to 1e-13 m).
+    assert errors[0] < 1e-8 and errors[1] < 1e-10
 
 
 def test_integrator_setting_takes_names_and_refuses_others():
