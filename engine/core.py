@@ -346,8 +346,8 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     r_diverge = p[P_DIVERGE_RADIUS_M]
     m_contact = contact_mass(p)
     overshoot_fraction = s[S_IMPACT_STEP_FRACTION]
-    # DOP853's touch-down landing (LANDED_FRACTION), for the rotor against a fixed ring: the flexible
-    # ring's contact is on the relative orbit.
+    # DOP853's landing on touch-downs and lift-offs (LANDED_FRACTION), for the rotor against a fixed
+    # ring: the flexible ring's contact is on the relative orbit.
     land = n == N_STATE
     landed_time = LANDED_FRACTION * contact_time(m_contact, LANDING_APPROACH_SPEED_M_S, p)
     # Under the printed model the force is not clipped and jumps at the lift-off instead: no kink to land on.
@@ -404,19 +404,20 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                 pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
                 if r < gap and pen_rate > 0.0:
                     h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m_contact, pen_rate, p))
-                if land and eighth and not implicit and r < gap:
-                    t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
-                    if t_touch < landed_time or t_touch < 100.0 * min_step(t):
-                        if not k1_landed:  # on the touch-down: the step starts in contact
-                            _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
-                            n_rhs += 1
-                            k1_landed = True
-                    elif t_touch < h:
-                        h = t_touch
-                elif land and eighth and not implicit and r > gap and lift_off_lands:
-                    t_zero = _force_zero_in(y, k1, r, pen_rate, gap, p)
-                    if t_zero < h and not (t_zero < landed_time or t_zero < 100.0 * min_step(t)):
-                        h = t_zero
+                if land and eighth and not implicit:  # DOP853 lands on the contact's events
+                    if r < gap:
+                        t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
+                        if t_touch < landed_time or t_touch < 100.0 * min_step(t):
+                            if not k1_landed:  # on the touch-down: the step starts in contact
+                                _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
+                                n_rhs += 1
+                                k1_landed = True
+                        elif t_touch < h:
+                            h = t_touch
+                    elif r > gap and lift_off_lands:
+                        t_zero = _force_zero_in(y, k1, r, pen_rate, gap, p)
+                        if t_zero < h and not (t_zero < landed_time or t_zero < 100.0 * min_step(t)):
+                            h = t_zero
         if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
             status = NONFINITE
             break
