@@ -408,7 +408,8 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                     if r < gap:
                         t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
                         if t_touch < landed_time or t_touch < 100.0 * min_step(t):
-                            if not k1_landed:  # on the touch-down: the step starts in contact
+                            if not k1_landed:  # on the touch-down: the step starts in contact,
+                                touch_down(pen_rate, p)  # with the law told its approach speed now
                                 _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
                                 n_rhs += 1
                                 k1_landed = True

@@ -223,6 +223,17 @@ def test_dop853_lands_on_touch_downs_and_lift_offs():
     assert errors[0] < 1e-8 and errors[1] < 1e-10
 
 
+def test_landing_tells_the_law_of_the_touch_down_first():
+    """A law with memory (Hunt-Crossley's approach speed) is told of a landed touch-down before the
+    step from it: told only after it, that step ran on the speed of the impact before (the velocity
+    error after the first impact was 1.7e-8 m/s at rtol 1e-8; told first, 2.8e-12)."""
+    given = {"mu": 0.05, "contact_law": "hunt_crossley"}
+    _, _, ref = _run(given, 0.315, "dop853", rtol=1e-13)
+    _, m, y = _run(given, 0.315, "dop853", rtol=1e-8)
+    assert m["n_impacts"] == 1
+    assert np.abs(y[4:6] - ref[4:6]).max() < 1e-10
+
+
 def test_integrator_setting_takes_names_and_refuses_others():
     assert resolve_settings({"integrator": "auto"})["integrator"] == 1.0
     assert resolve_settings({})["integrator"] == 0.0
