@@ -118,7 +118,8 @@ def rescale(D, Dw, R, order, factor):
 
     R(1) is upper triangular, so its product skips the zeros below the diagonal; the state index
     is the innermost loop of the update, so that it runs on whole vectors (each element is still
-    summed over the differences in their order).  Both measured 3x faster than the plain loops."""
+    summed over the differences in their order, so the bits are the plain loops').  With the
+    predictor's loops turned the same way, a BDF step in sustained rolling took 12-14 % less time."""
     for j in range(order + 1):
         R[0, 0, j] = 1.0
     for i in range(1, order + 1):
