@@ -237,6 +237,13 @@ def _force_zero_in(y, f, r, rate, gap, p):
 
 
 @hot
+def _event_reached(t_event, t, landed_time):
+    """Whether an event ``t_event`` after t is nearer than a landing needs to come
+    (``landed_time``) or than a step can reach (100 times the 10-ulp floor)."""
+    return t_event < landed_time or t_event < 100.0 * min_step(t)
+
+
+@hot
 def _derivative_in_contact(t, y, r, gap, p, f, y_scratch):
     """``f`` = the derivative at ``y`` (radius ``r`` just short of ``gap``) on the ring's side of the
     touch-down: at ``y`` moved out radially to a few ulp past the gap, well below any tolerance."""
@@ -407,7 +414,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                 if land and eighth and not implicit:  # DOP853 lands on the contact's events
                     if r < gap:
                         t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
-                        if t_touch < landed_time or t_touch < 100.0 * min_step(t):
+                        if _event_reached(t_touch, t, landed_time):
                             if not k1_landed:  # on the touch-down: the step starts in contact,
                                 touch_down(pen_rate, p)  # with the law told its approach speed now
                                 _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
@@ -417,7 +424,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                             h = t_touch
                     elif r > gap and lift_off_lands:
                         t_zero = _force_zero_in(y, k1, r, pen_rate, gap, p)
-                        if t_zero < h and not (t_zero < landed_time or t_zero < 100.0 * min_step(t)):
+                        if t_zero < h and not _event_reached(t_zero, t, landed_time):
                             h = t_zero
         if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
             status = NONFINITE
