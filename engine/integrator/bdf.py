@@ -28,7 +28,7 @@ touch-down guard and the end of the run cut a step); ``bdf_accept`` updates the 
 the factor for the next step.
 
 The templates are over globals ``rhs``, ``jac``, ``N_STATE``, ``POSITIONS``, ``VELOCITIES`` and
-the rodas4 binding's ``factor_reduced``, bound by ``bind_bdf``.
+the rodas4 binding's ``factor_reduced`` and ``lu_solve_tail``, bound by ``bind_bdf``.
 """
 from __future__ import annotations
 
@@ -39,12 +39,12 @@ import numpy as np
 
 from .._jit import HOT_OPTIONS, hot, specialise, unbound
 from .rkf45 import MAX_FACTOR, MIN_FACTOR, error_norm
-from .rodas4 import lu_solve_tail
 
 # The templates below call these globals; ``bind_bdf`` compiles a copy of each with them rebound.
 rhs = unbound("rhs")
 jac = unbound("jac")
 factor_reduced = unbound("factor_reduced")
+lu_solve_tail = unbound("lu_solve_tail")
 N_STATE = 0
 POSITIONS = (0,)
 VELOCITIES = (0,)
@@ -167,7 +167,7 @@ def _newton(t_new, p, g, y_pred, psi, w, n_weighted, d, f, dy, bs, jm, lu, piv, 
             for j in range(m):
                 acc -= jm[VELOCITIES[i], VELOCITIES[j]] * f[POSITIONS[j]]
             x[m + i] = acc
-        lu_solve_tail(lu, piv, m, x)
+        lu_solve_tail(lu, piv, x)
         total = 0.0
         for i in range(m):
             a = x[m + i]
@@ -327,7 +327,8 @@ def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
     ``rodas4.bind_rosenbrock`` binding, whose split of the state into coordinates and rates and
     whose factorisation of the reduced Newton matrix serve here too."""
     bound = {"rhs": rhs, "jac": jac, "N_STATE": rosenbrock.n_state, "POSITIONS": rosenbrock.positions,
-             "VELOCITIES": rosenbrock.velocities, "factor_reduced": rosenbrock.factor_reduced}
+             "VELOCITIES": rosenbrock.velocities, "factor_reduced": rosenbrock.factor_reduced,
+             "lu_solve_tail": rosenbrock.lu_solve_tail}
     for template in _TEMPLATES:
         # Nothing here allocates: compiled like engine._jit.hot, without reference counting.  The
         # helpers are inlined at Numba's level: a call passes each of their many arrays as a struct.

@@ -34,7 +34,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from .._jit import HOT_OPTIONS, specialise, unbound
 
 # The templates below call these globals; the bind function compiles a copy of each with them
 # rebound to one model's right-hand side and state length (engine._jit.specialise).
@@ -89,9 +89,13 @@ def stability_function(z: complex) -> complex:
     return 1.0 + sum(A[5, j] * u[j] for j in range(5)) + u[5]
 
 
-@hot
-def lu_factor(a, piv, m):
-    """LU with partial pivoting of the leading m x m block of ``a``, in place; False if singular."""
+def lu_factor(a, piv):
+    """LU with partial pivoting of the leading n/2 x n/2 block of ``a``, in place; False if singular.
+
+    This and ``lu_solve_tail`` are templates over ``N_STATE``, so that their loops have constant
+    bounds and unroll: with the size an argument, the 4x4 solve of a BDF step's Newton iteration
+    took 14 % of a step in sustained rolling contact and the factorisation 5 % (perf profile)."""
+    m = N_STATE // 2
     for k in range(m):
         big = abs(a[k, k])
         row = k
@@ -116,9 +120,9 @@ def lu_factor(a, piv, m):
     return True
 
 
-@hot
-def lu_solve_tail(lu, piv, m, r):
+def lu_solve_tail(lu, piv, r):
     """Solve (LU from ``lu_factor``) x = b in place for b the second half of ``r``."""
+    m = N_STATE // 2
     for k in range(m):
         row = piv[k]
         if row != k:
@@ -145,7 +149,7 @@ def factor_reduced(jm, g, lu, piv):
         for j in range(m):
             lu[i, j] = -g * jm[VELOCITIES[i], VELOCITIES[j]] - jm[VELOCITIES[i], POSITIONS[j]]
         lu[i, i] += g * g
-    return lu_factor(lu, piv, m)
+    return lu_factor(lu, piv)
 
 
 def _inverse_rows(lu, piv, jm, g, winv, col):
@@ -160,7 +164,7 @@ def _inverse_rows(lu, piv, jm, g, winv, col):
     for c in range(m):
         for i in range(m):
             col[m + i] = 1.0 if i == c else 0.0
-        lu_solve_tail(lu, piv, m, col)
+        lu_solve_tail(lu, piv, col)
         for i in range(m):
             winv[i, VELOCITIES[c]] = col[m + i]
     for i in range(m):
@@ -287,7 +291,9 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, jwork):
     return y, y_low
 
 
-_HOT_TEMPLATES = (factor_reduced, _inverse_rows, _solve_stage, rodas4_step)
+_HOT_TEMPLATES = (lu_factor, lu_solve_tail, factor_reduced, _inverse_rows, _solve_stage, rodas4_step)
+#: Inlined into the kernels that call them (a call passes each of their arrays as a struct).
+_INLINE = (lu_factor, lu_solve_tail, factor_reduced)
 _TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
 
 
@@ -310,9 +316,10 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
     for template in _TEMPLATES:
         # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
         options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
-        if template is factor_reduced:  # inlined into the steps that call it, as when it was written out there
+        if template in _INLINE:
             options = {**options, "inline": "always"}
         bound[template.__name__] = specialise(template, tag, bound, **options)
     return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"],
-                           factor_reduced=bound["factor_reduced"], n_state=int(n_state), positions=positions,
+                           factor_reduced=bound["factor_reduced"], lu_solve_tail=bound["lu_solve_tail"],
+                           n_state=int(n_state), positions=positions,
                            velocities=velocities)
