@@ -350,6 +350,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     eighth = auto or s[S_INTEGRATOR] == INTEGRATOR_DOP853  # the explicit method is DOP853, not RKF45
     ring = p[P_RING] != 0.0
     gap = p[P_GAP_M]
+    gap_guard_sq = gap * gap * (1.0 + 8.0 * np.finfo(np.float64).eps)
     r_diverge = p[P_DIVERGE_RADIUS_M]
     m_contact = contact_mass(p)
     overshoot_fraction = s[S_IMPACT_STEP_FRACTION]
@@ -405,27 +406,32 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             status = MAX_STEPS
             break
         h = min(h, h_max, t_end - t)
-        if ring:
-            r = math.sqrt(y[I_X] * y[I_X] + y[I_Y] * y[I_Y])
-            if r > 0.0:
-                pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
-                if r < gap and pen_rate > 0.0:
-                    h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m_contact, pen_rate, p))
-                if land and eighth and not implicit:  # DOP853 lands on the contact's events
-                    if r < gap:
-                        t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
-                        if _event_reached(t_touch, t, landed_time):
-                            if not k1_landed:  # on the touch-down: the step starts in contact,
-                                touch_down(pen_rate, p)  # with the law told its approach speed now
-                                _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
-                                n_rhs += 1
-                                k1_landed = True
-                        elif t_touch < h:
-                            h = t_touch
-                    elif r > gap and lift_off_lands:
-                        t_zero = _force_zero_in(y, k1, r, pen_rate, gap, p)
-                        if t_zero < h and not _event_reached(t_zero, t, landed_time):
-                            h = t_zero
+        # The radius and its rate only where a guard can act: approaching the ring from inside, or
+        # where DOP853 lands (the square root and the division waited on each other every step of a
+        # BDF run in rolling contact, 2 % of it).  The bound on r^2 is a few ulp wide of gap^2, so
+        # no step whose r < gap is left out.
+        r_sq = y[I_X] * y[I_X] + y[I_Y] * y[I_Y]
+        if ring and r_sq > 0.0 and ((land and eighth and not implicit) or (
+                r_sq < gap_guard_sq and y[I_X] * y[I_VX] + y[I_Y] * y[I_VY] > 0.0)):
+            r = math.sqrt(r_sq)
+            pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
+            if r < gap and pen_rate > 0.0:
+                h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m_contact, pen_rate, p))
+            if land and eighth and not implicit:  # DOP853 lands on the contact's events
+                if r < gap:
+                    t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
+                    if _event_reached(t_touch, t, landed_time):
+                        if not k1_landed:  # on the touch-down: the step starts in contact,
+                            touch_down(pen_rate, p)  # with the law told its approach speed now
+                            _derivative_in_contact(t, y, r, gap, p, k1, y_stage)
+                            n_rhs += 1
+                            k1_landed = True
+                    elif t_touch < h:
+                        h = t_touch
+                elif r > gap and lift_off_lands:
+                    t_zero = _force_zero_in(y, k1, r, pen_rate, gap, p)
+                    if t_zero < h and not _event_reached(t_zero, t, landed_time):
+                        h = t_zero
         if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
             status = NONFINITE
             break
