@@ -8,7 +8,7 @@ import engine
 from jacobians import central_differences
 from engine._jit import jit
 from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
-from engine.core import run_case
+from engine.core import _rotor_implicit, run_case
 from engine.integrator import rodas4
 from engine.integrator.rkf45 import STABILITY_BOUNDARY
 from engine.integrator.settings import INTEGRATORS, SETTING_NAMES
@@ -141,6 +141,37 @@ def test_a_stiff_mode_is_damped_in_one_step():
     # R(z) = O(1/z) for Rodas4 (R(inf) = 0): at h|lambda| ~ 1e6 what survives is ~1e-5 of the start.
     # An explicit step of this length would multiply it by about z^6 / 720, 1e33.
     assert abs(y1[0]) < 1e-4
+
+
+@pytest.mark.parametrize("n_state", [8, 12])
+def test_the_reduced_newton_matrix_is_factored_and_solved(n_state):
+    """The 4x4 (rotor) and 6x6 (flexible ring) LU of g^2 I - g J_v - J_q that Rodas4 and BDF solve
+    with: compiled for its size, pivoting, U's diagonal held as reciprocals.  A wrong pivot swap,
+    a reciprocal misapplied or a loop bound off by one leaves a residual far above rounding."""
+    bound = _rotor_implicit if n_state == 8 else rodas4.bind_rosenbrock(
+        _duffing, _duffing_jacobian, "test_lu12", 12)
+    m = n_state // 2
+    q, v = list(bound.positions), list(bound.velocities)
+    rng = np.random.default_rng(11)
+    pivoted = 0
+    for _ in range(300):
+        jm = rng.normal(size=(n_state, n_state)) * 10.0 ** rng.uniform(-3, 5)
+        g = 10.0 ** rng.uniform(-1, 3)
+        lu, piv = np.empty((m, m)), np.empty(m, dtype=np.int64)
+        assert bound.factor_reduced(jm, g, lu, piv)
+        pivoted += bool(np.any(piv != np.arange(m)))
+        r = rng.normal(size=n_state)
+        b = r[m:].copy()
+        bound.lu_solve_tail(lu, piv, r)
+        reduced = g * g * np.eye(m) - g * jm[np.ix_(v, v)] - jm[np.ix_(v, q)]
+        # Partial pivoting is backward stable: the residual is rounding times |S| |x|, whatever
+        # the condition number (the random matrices reach 1e8).
+        residual = np.linalg.norm(reduced @ r[m:] - b)
+        assert residual <= 1e-12 * np.linalg.norm(reduced) * np.linalg.norm(r[m:])
+    assert pivoted > 100  # the row swaps ran
+    singular = np.zeros((n_state, n_state))
+    singular[np.ix_(v, q)] = 4.0 * np.eye(m)  # J_q = g^2 I at g = 2: S = 0
+    assert not bound.factor_reduced(singular, 2.0, np.empty((m, m)), np.empty(m, dtype=np.int64))
 
 
 def test_an_odd_state_is_refused():
