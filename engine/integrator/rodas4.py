@@ -89,15 +89,20 @@ def stability_function(z: complex) -> complex:
     return 1.0 + sum(A[5, j] * u[j] for j in range(5)) + u[5]
 
 
-def lu_factor(a, piv):
+def lu_factor(a, perm):
     """LU with partial pivoting of the leading n/2 x n/2 block of ``a``, in place; False if singular.
-    The diagonal holds U's reciprocals: the back substitution multiplies, where four divisions in a
-    row, each waiting on the one before, took another 5 % of a BDF step.
+    ``perm`` gets the rows' permutation as a whole (row i of the factors is row perm[i] of ``a``), not
+    the sequence of swaps, and the diagonal holds U's reciprocals, so that ``lu_solve_tail`` gathers
+    its right-hand side instead of swapping it in place (stores at run-time indices that the loads
+    after them waited on: 19 % of a BDF attempt) and multiplies instead of dividing (four divisions
+    in a row, each waiting on the one before, another 5 % of a BDF step).
 
     This and ``lu_solve_tail`` are templates over ``N_STATE``, so that their loops have constant
     bounds and unroll: with the size an argument, the 4x4 solve of a BDF step's Newton iteration
     took 14 % of a step in sustained rolling contact and the factorisation 5 % (perf profile)."""
     m = N_STATE // 2
+    for k in range(m):
+        perm[k] = k
     for k in range(m):
         big = abs(a[k, k])
         row = k
@@ -107,12 +112,14 @@ def lu_factor(a, piv):
                 row = i
         if not big > 0.0:  # zero or NaN: no pivot
             return False
-        piv[k] = row
         if row != k:
             for j in range(m):
                 tmp = a[k, j]
                 a[k, j] = a[row, j]
                 a[row, j] = tmp
+            swapped = perm[k]
+            perm[k] = perm[row]
+            perm[row] = swapped
         inv = 1.0 / a[k, k]
         for i in range(k + 1, m):
             a[i, k] *= inv
@@ -123,22 +130,17 @@ def lu_factor(a, piv):
     return True
 
 
-def lu_solve_tail(lu, piv, r):
-    """Solve (LU from ``lu_factor``) x = b in place for b the second half of ``r``."""
+def lu_solve_tail(lu, perm, r):
+    """Solve (LU from ``lu_factor``) x = b in place for b the second half of ``r``; its first half
+    is scratch (the forward substitution's result)."""
     m = N_STATE // 2
-    for k in range(m):
-        row = piv[k]
-        if row != k:
-            tmp = r[m + k]
-            r[m + k] = r[m + row]
-            r[m + row] = tmp
-    for i in range(1, m):
-        acc = r[m + i]
+    for i in range(m):
+        acc = r[m + perm[i]]
         for j in range(i):
-            acc -= lu[i, j] * r[m + j]
-        r[m + i] = acc
+            acc -= lu[i, j] * r[j]
+        r[i] = acc
     for i in range(m - 1, -1, -1):
-        acc = r[m + i]
+        acc = r[i]
         for j in range(i + 1, m):
             acc -= lu[i, j] * r[m + j]
         r[m + i] = acc * lu[i, i]
