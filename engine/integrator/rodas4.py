@@ -93,9 +93,9 @@ def lu_factor(a, perm):
     """LU with partial pivoting of the leading n/2 x n/2 block of ``a``, in place; False if singular.
     ``perm`` gets the rows' permutation as a whole (row i of the factors is row perm[i] of ``a``), not
     the sequence of swaps, and the diagonal holds U's reciprocals, so that ``lu_solve_tail`` gathers
-    its right-hand side instead of swapping it in place (stores at run-time indices that the loads
-    after them waited on: 19 % of a BDF attempt) and multiplies instead of dividing (four divisions
-    in a row, each waiting on the one before, another 5 % of a BDF step).
+    its right-hand side instead of swapping it in place at run-time indices (1 % of a BDF attempt in
+    sustained rolling) and multiplies instead of dividing (four divisions in a row, each waiting on
+    the one before: 5 %).
 
     This and ``lu_solve_tail`` are templates over ``N_STATE``, so that their loops have constant
     bounds and unroll: with the size an argument, the 4x4 solve of a BDF step's Newton iteration
