@@ -55,6 +55,7 @@ from .metrics.online import (
     stop_speed,
 )
 from .model.contact.forces import (
+    TYPICAL_APPROACH_SPEED_M_S,
     contact,
     contact_mass,
     contact_time,
@@ -162,10 +163,8 @@ MAX_WAIT_FACTOR = 64
 #: or a lift-off (8 in a row on a step that started at the touch-down from the derivative outside,
 #: whose error falls only linearly with the step), and left an error of 7.2e-8 m at 1 s; landing, 52
 #: of 292 and 1.1e-9 m.  ``rkf45`` keeps stepping across them: it is the paper's method, as it was.
+#: (The contact time at ``TYPICAL_APPROACH_SPEED_M_S`` for a law whose contact time depends on the speed.)
 LANDED_FRACTION = 1e-9
-#: The approach speed of the contact time ``LANDED_FRACTION`` is a fraction of (it depends on the
-#: speed under Hunt-Crossley; the metrics' Simpson threshold takes the same).
-LANDING_APPROACH_SPEED_M_S = 0.01
 
 
 
@@ -357,7 +356,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     # DOP853's landing on touch-downs and lift-offs (LANDED_FRACTION), for the rotor against a fixed
     # ring: the flexible ring's contact is on the relative orbit.
     land = n == N_STATE
-    landed_time = LANDED_FRACTION * contact_time(m_contact, LANDING_APPROACH_SPEED_M_S, p)
+    landed_time = LANDED_FRACTION * contact_time(m_contact, TYPICAL_APPROACH_SPEED_M_S, p)
     # Under the printed model the force is not clipped and jumps at the lift-off instead: no kink to land on.
     lift_off_lands = p[P_CONTACT_MODEL] != CONTACT_PAPER
     k1_landed = False  # k1 is already the derivative on the ring's side of a touch-down

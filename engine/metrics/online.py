@@ -34,7 +34,7 @@ from ..integrator.settings import (
     S_T_END_S,
     S_WINDOW_START_FRACTION,
 )
-from ..model.contact.forces import contact, contact_mass, contact_time
+from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_mass, contact_time
 from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING, RING_FLEXIBLE
 from ..model.rhs import drive_torque_from_contact
 from ..model.state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_XS, I_Y, I_YS
@@ -49,10 +49,8 @@ SETTLE_PAIRS = 2
 #: integrated by Simpson's rule with its Hermite midpoint; a shorter one by the trapezoid, whose error
 #: on an impact's half wave, (pi h / T)^2 / 12, is then below 3e-4 (RKF45's steps in rolling contact
 #: are about 0.005 T, DOP853's in an impact about 0.2 T).
+#: (The contact time at ``TYPICAL_APPROACH_SPEED_M_S`` for a law whose contact time depends on the speed.)
 SIMPSON_STEP_FRACTION = 0.02
-#: The approach speed whose contact time sets that threshold, for a law whose contact time depends on
-#: it (Hertzian): the disk's orbit speed near the gap at the critical speed, about 1 mm x 14 rad/s.
-SIMPSON_APPROACH_SPEED_M_S = 0.01
 
 METRICS = (
     ("t_final_s", "s", "time reached"),
@@ -168,7 +166,7 @@ def metrics_init(acc, out, y, p, s):
     acc[A_PREV_FN] = load.f_n if acc[A_IN_CONTACT] != 0.0 else 0.0
     acc[A_PREV_TORQUE] = drive_torque_from_contact(y, p, load.q_theta, load.q_phi)
     acc[A_PREV_SLIP] = _slip(load.v_slip, y[I_OMEGA], p)
-    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * contact_time(contact_mass(p), SIMPSON_APPROACH_SPEED_M_S, p)
+    acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * contact_time(contact_mass(p), TYPICAL_APPROACH_SPEED_M_S, p)
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
     r = math.hypot(y[I_X], y[I_Y])
     out[M_AMP_MAX_M] = r

@@ -106,6 +106,13 @@ def normal_force_partials(pen, pen_rate, p):
     return math.nan, math.nan
 
 
+#: A typical approach speed, for the contact time of a law whose contact time depends on it
+#: (Hertzian) where a step threshold needs one before any impact is known: the disk's orbit speed
+#: near the gap at the critical speed, about 1 mm x 14 rad/s.  The metrics' Simpson threshold and
+#: DOP853's landing tolerance are fractions of the contact time at this speed.
+TYPICAL_APPROACH_SPEED_M_S = 0.01
+
+
 @hot
 def contact_time(m, v, p):
     """Length (s) of a head-on contact of mass ``m`` at approach speed ``v`` under the case's law."""
