@@ -332,6 +332,8 @@ def _started_at(given, t_start):
 
 
 def _engine_final(p, t_end, rtol, integrator):
+    """The least seconds of ``run_case`` at atol = rtol 1e-3 (see ``_best_of``), (x, y)(t_end) and
+    the run's attempted steps (accepted and rejected)."""
     s = settings_vector(resolve_settings({"rtol": rtol, "atol_pos": rtol * 1e-3, "atol_vel": rtol * 1e-3,
                                           "t_end_s": t_end, "integrator": integrator}))
     out = np.zeros(N_METRICS)
@@ -341,7 +343,8 @@ def _engine_final(p, t_end, rtol, integrator):
         run_case(p, s, out, t_end, rec_t, rec_y)
         return rec_y[1, :2].copy()
 
-    return _best_of(run)
+    seconds, y = _best_of(run)
+    return seconds, y, out[METRIC_NAMES.index("n_accepted")] + out[METRIC_NAMES.index("n_rejected")]
 
 
 def _scipy_final(p, t_end, method, rtol, python):
@@ -380,10 +383,12 @@ def work_precision() -> None:
         else:
             ref = _scipy_final(p, t_end, "DOP853", 1e-12, False)[1]
         rows = []  # (solver, rtol, seconds, error)
+        attempt_cost = {}  # (integrator, rtol) -> seconds per attempted step
         for integrator in WP_ENGINE:
             for rtol in WP_ENGINE_RTOLS:
-                seconds, y = _engine_final(p, t_end, rtol, integrator)
+                seconds, y, attempts = _engine_final(p, t_end, rtol, integrator)
                 rows.append((f"engine {integrator}", rtol, seconds, y))
+                attempt_cost[integrator, rtol] = seconds / attempts
         if peer is not None:
             for name, method in (("numbalsoda LSODA", lsoda), ("numbalsoda DOP853", dop853)):
                 for rtol in WP_RTOLS:
@@ -404,6 +409,10 @@ def work_precision() -> None:
             print(f"{name:<22}{rtol:>8.1e}{seconds * 1e3:>11.2f}{err:>10.1e}")
         for integrator in WP_ENGINE:
             print(equal_accuracy_summary(table, f"engine {integrator}"))
+        loose, tight = WP_ENGINE_RTOLS[0], WP_ENGINE_RTOLS[-1]
+        print(f"us per attempted step (accepted or rejected) at rtol {loose:.0e} / {tight:.0e}: " + ", ".join(
+            f"{name} {attempt_cost[name, loose] * 1e6:.2f} / {attempt_cost[name, tight] * 1e6:.2f}"
+            for name in WP_ENGINE))
 
 
 def equal_accuracy_summary(table, engine) -> str:
