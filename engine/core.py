@@ -163,7 +163,8 @@ MAX_WAIT_FACTOR = 64
 #: or a lift-off (8 in a row on a step that started at the touch-down from the derivative outside,
 #: whose error falls only linearly with the step), and left an error of 7.2e-8 m at 1 s; landing, 52
 #: of 292 and 1.1e-9 m.  ``rkf45`` keeps stepping across them: it is the paper's method, as it was.
-#: (The contact time at ``TYPICAL_APPROACH_SPEED_M_S`` for a law whose contact time depends on the speed.)
+#: The contact time is the one at ``TYPICAL_APPROACH_SPEED_M_S`` for a law whose contact time depends
+#: on the speed.
 LANDED_FRACTION = 1e-9
 
 

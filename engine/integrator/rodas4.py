@@ -91,6 +91,7 @@ def stability_function(z: complex) -> complex:
 
 def lu_factor(a, perm):
     """LU with partial pivoting of the leading n/2 x n/2 block of ``a``, in place; False if singular.
+
     ``perm`` gets the rows' permutation as a whole (row i of the factors is row perm[i] of ``a``), not
     the sequence of swaps, and the diagonal holds U's reciprocals, so that ``lu_solve_tail`` gathers
     its right-hand side instead of swapping it in place at run-time indices (1 % of a BDF attempt in

@@ -48,8 +48,8 @@ SETTLE_PAIRS = 2
 #: A step in or next to contact longer than this fraction of the contact time pi sqrt(m1/K_c) is
 #: integrated by Simpson's rule with its Hermite midpoint; a shorter one by the trapezoid, whose error
 #: on an impact's half wave, (pi h / T)^2 / 12, is then below 3e-4 (RKF45's steps in rolling contact
-#: are about 0.005 T, DOP853's in an impact about 0.2 T).
-#: (The contact time at ``TYPICAL_APPROACH_SPEED_M_S`` for a law whose contact time depends on the speed.)
+#: are about 0.005 T, DOP853's in an impact about 0.2 T).  For a law whose contact time depends on
+#: the approach speed, the contact time at ``TYPICAL_APPROACH_SPEED_M_S``.
 SIMPSON_STEP_FRACTION = 0.02
 
 METRICS = (
