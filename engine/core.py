@@ -411,13 +411,14 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
         # BDF run in rolling contact, 2 % of it).  The bound on r^2 is a few ulp wide of gap^2, so
         # no step whose r < gap is left out.
         r_sq = y[I_X] * y[I_X] + y[I_Y] * y[I_Y]
-        if ring and r_sq > 0.0 and ((land and eighth and not implicit) or (
-                r_sq < gap_guard_sq and y[I_X] * y[I_VX] + y[I_Y] * y[I_VY] > 0.0)):
+        r_times_rate = y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]
+        landing = land and eighth and not implicit  # DOP853 lands on the contact's events
+        if ring and r_sq > 0.0 and (landing or (r_sq < gap_guard_sq and r_times_rate > 0.0)):
             r = math.sqrt(r_sq)
-            pen_rate = (y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]) / r
+            pen_rate = r_times_rate / r
             if r < gap and pen_rate > 0.0:
                 h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(m_contact, pen_rate, p))
-            if land and eighth and not implicit:  # DOP853 lands on the contact's events
+            if landing:
                 if r < gap:
                     t_touch = _touch_down_in(y, k1, r, pen_rate, gap)
                     if _event_reached(t_touch, t, landed_time):

@@ -204,8 +204,8 @@ def bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, w, d,
     Returns (error norm, RHS calls, Jacobians, Newton iterations); ``f`` then holds the derivative
     at ``y_new`` the formula gives, (alpha/h)(psi + d), which is f(y_new) to Newton's tolerance.
     The norm is ``inf`` where Newton's method did not converge even with a fresh Jacobian (or W was
-    singular): the caller halves the step; NaN where the derivative was not finite.  On a norm < 1 the caller accepts with
-    ``bdf_accept``; otherwise it retries with ``bdf_reject_factor``.
+    singular): the caller halves the step; NaN where the derivative was not finite.  On a norm < 1
+    the caller accepts with ``bdf_accept``; otherwise it retries with ``bdf_reject_factor``.
     """
     order = int(bs[B_ORDER])
     if h != bs[B_H]:
