@@ -79,7 +79,8 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_status(args) -> int:
-    """``status`` / ``verify``: what a results folder holds; exit 0 complete, 1 partial or damaged."""
+    """``status`` / ``verify``: what a results folder holds; exit 0 complete, 1 partial, running or
+    damaged, 2 not a folder this engine wrote."""
     from .io.folder import FolderError, inspect_folder
 
     try:
@@ -87,8 +88,29 @@ def cmd_status(args) -> int:
     except FolderError as exc:
         return _refused(exc)
     print("\n".join(report.lines()))
-    finished = report.complete or (report.n_expected is None and "finished_utc" in report.manifest)
+    finished = report.complete or (report.n_expected is None and "finished_utc" in report.manifest
+                                   and not report.damaged)
     return 0 if finished and not report.problems else 1
+
+
+def cmd_repair(args) -> int:
+    """``repair``: rebuild a damaged folder's list of parts (and, with --config, its manifest)."""
+    from .io.config import load_config, resolve_config_path
+    from .io.folder import repair_folder
+    from .sweep.run import folder_header
+
+    try:
+        header = folder_header(load_config(resolve_config_path(args.config))) if args.config else None
+        report = repair_folder(args.folder, header)
+    except _refusals() as exc:
+        return _refused(exc)
+    print(report.summary())
+    if report.left:
+        for name, why in report.left:
+            print(f"left alone: {name}: {why}")
+        return 1
+    print(f"rerun the command that wrote {report.path} to finish or check it (`rubmap status {report.path}`)")
+    return 0
 
 
 def _parse_assignments(items) -> dict:
@@ -165,10 +187,6 @@ def cmd_run(args) -> int:
 def cmd_plot(args) -> int:
     from pathlib import Path
 
-    import pandas as pd
-
-    from . import figures, plots
-
     from .io.folder import FolderError, inspect_folder
 
     sweep = Path(args.sweep)
@@ -183,28 +201,34 @@ def cmd_plot(args) -> int:
         return _refused(f"{sweep} holds no cases yet (rerun its `python -m engine {kind}` command)")
     if report.problems or not report.complete:
         print("note: " + "; ".join(report.lines()[1:]), file=sys.stderr)
-    if not args.x:
-        written = figures.standard_figures(sweep, svg=args.svg, valid_only=args.valid_only)
-    else:
-        df = pd.read_parquet(sweep)
-        if args.grid:
-            df = df[df["grid"] == args.grid]
-        for column in (args.x, args.y, args.facet, args.metric):
-            if column and column not in df.columns:
-                print(f"error: no column {column!r} in {sweep}", file=sys.stderr)
-                return EXIT_BAD_INPUT
-        kind = {"metric": args.metric, "valid_only": args.valid_only} if args.metric else {}
-        draw = plots.metric_map if args.metric else plots.regime_map
-        try:
-            fig = plots.faceted(draw, df, args.x, args.y, args.facet, **kind) if args.facet else draw(df, args.x, args.y, **kind)
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        name = "_".join(filter(None, ["map", args.grid, args.metric or "regimes", args.x, args.y, args.facet]))
-        written = figures.save_figure(fig, sweep / "_figures" / name, args.svg)
+    try:
+        written = _draw(args, sweep)
+    except (FolderError, ValueError) as exc:  # a figure that cannot be written; a map that cannot be drawn
+        return _refused(exc)
     for path in written:
         print(path)
     return 0
+
+
+def _draw(args, sweep) -> list:
+    """The figures ``plot`` asks for, written: the standard set, or the one map of --x and --y."""
+    import pandas as pd
+
+    from . import figures, plots
+
+    if not args.x:
+        return figures.standard_figures(sweep, svg=args.svg, valid_only=args.valid_only)
+    df = pd.read_parquet(sweep)
+    if args.grid:
+        df = df[df["grid"] == args.grid]
+    for column in (args.x, args.y, args.facet, args.metric):
+        if column and column not in df.columns:
+            raise ValueError(f"no column {column!r} in {sweep}")
+    kind = {"metric": args.metric, "valid_only": args.valid_only} if args.metric else {}
+    draw = plots.metric_map if args.metric else plots.regime_map
+    fig = plots.faceted(draw, df, args.x, args.y, args.facet, **kind) if args.facet else draw(df, args.x, args.y, **kind)
+    name = "_".join(filter(None, ["map", args.grid, args.metric or "regimes", args.x, args.y, args.facet]))
+    return figures.save_figure(fig, sweep / "_figures" / name, args.svg)
 
 
 def cmd_boundary(args) -> int:
@@ -369,6 +393,16 @@ def build_parser() -> argparse.ArgumentParser:
                            "intact; 1: partial, running or damaged; 2: not a folder this engine wrote.")
         p.add_argument("folder", help="a results folder, e.g. results/friction")
         p.set_defaults(func=cmd_status)
+
+    p = sub.add_parser("repair", help="rebuild a damaged folder's list of parts from the parts that prove themselves",
+                       description="Rebuild _parts.jsonl (cut, corrupt or emptied) from the parts whose own metadata "
+                                   "names the folder's command, config and engine and whose pages all check; any "
+                                   "other file is left alone and named. With --config, a lost or cut manifest is "
+                                   "written anew from the config the folder was run with. Holds the folder's lock. "
+                                   "Exit 0: repaired; 1: files left that are not provably the engine's; 2: refused.")
+    p.add_argument("folder", help="a results folder, e.g. results/friction")
+    p.add_argument("--config", help="the config the folder was run with (needed where the manifest is lost)")
+    p.set_defaults(func=cmd_repair)
 
     sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
                    add_help=False)

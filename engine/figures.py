@@ -14,25 +14,31 @@ import pandas as pd
 from . import plots
 from .api import simulate
 from .io.config import parse_config
-from .io.folder import read_manifest
+from .io.folder import read_manifest, write_outputs
 
 METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n")
 #: Deviations from the closed forms (docs/closed_forms.md), mapped where a grid has any.
 DEVIATIONS_TO_MAP = ("dev_roll_whirl_ratio", "dev_roll_fn", "dev_free_amp")
 
 
-def save_figure(fig, path: Path, svg: bool) -> list[Path]:
-    """Write ``fig`` as ``path``.png (and .svg), close it, and return the files written."""
+def save_figure(fig, path: Path, svg: bool, dpi: int = 130) -> list[Path]:
+    """Write ``fig`` as ``path``.png (and .svg), close it, and return the files written.
+
+    The figure is drawn in memory and written by ``engine.io.folder.write_outputs``, so a
+    ``_figures`` folder or a figure file that someone replaced by a link is refused, never
+    written through.
+    """
+    import io
+
     import matplotlib.pyplot as plt
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    written = [path.with_suffix(".png")]
-    fig.savefig(written[0], dpi=130)
-    if svg:
-        written.append(path.with_suffix(".svg"))
-        fig.savefig(written[-1])
+    files = {}
+    for suffix in (".png", ".svg") if svg else (".png",):
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=suffix[1:], dpi=dpi)
+        files[Path(path).with_suffix(suffix).name] = buffer.getvalue()
     plt.close(fig)
-    return written
+    return write_outputs(Path(path).parent, files)
 
 
 def _map_axes(grid_df: pd.DataFrame, drive: str) -> tuple[str, str, str | None]:

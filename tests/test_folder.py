@@ -370,7 +370,9 @@ def test_a_truncated_manifest_is_named_and_force_starts_over(tmp_path, capsys):
     assert run_cli("sweep", config, "--out", out, "--quiet") == 2
     err = capsys.readouterr().err
     assert "_manifest.json: truncated or not JSON" in err and "--force" in err and "Traceback" not in err
-    assert run_cli("status", out) == 2
+    assert f"rubmap repair {out} --config {config}" in err
+    assert run_cli("status", out) == 1  # damaged: the engine's own folder, not another's
+    assert "damaged: _manifest.json: truncated" in capsys.readouterr().out
     assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
     assert F.inspect_folder(out).complete
 
@@ -385,7 +387,8 @@ def test_status_says_partial_until_the_sweep_is_whole(tmp_path, capsys):
     assert len(pd.read_parquet(out)) == 2  # pandas reads what is there ...
     assert run_cli("status", out) == 1
     text = capsys.readouterr().out
-    assert "partial: 2 of 4 cases in 1 files" in text and "part-00000.parquet: missing" in text
+    assert "partial: 2 of 4 cases in 1 whole files" in text and "part-00000.parquet: missing" in text
+    assert f"pandas.read_parquet('{out}') reads 1 file(s) here, all whole listed parts (2 cases)" in text
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0  # ... and a rerun completes it
     assert run_cli("status", out) == 0
 
@@ -409,23 +412,23 @@ def test_a_line_cut_short_in_the_part_list_is_dropped(tmp_path):
 def test_a_full_disk_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
     config = write(tmp_path, SMALL.replace("block_size = 2", "block_size = 1"))
     out = tmp_path / "out"
-    real = F._write_new
+    real = F.Dir.write_new
     writes = []
 
-    def filling(path, data):
-        if path.name.startswith(".part-"):
+    def filling(self, name, data):
+        if name.startswith(".part-"):
             if len(writes) == 2:
                 raise OSError(errno.ENOSPC, "No space left on device")
-            writes.append(path)
-        real(path, data)
+            writes.append(name)
+        real(self, name, data)
 
-    monkeypatch.setattr(F, "_write_new", filling)
+    monkeypatch.setattr(F.Dir, "write_new", filling)
     assert run_cli("sweep", config, "--out", out, "--quiet", "--workers", "1") == 2
     err = error_line(capsys.readouterr().err)
     assert "the disk is full" in err
     assert not list(out.glob(".*.tmp")) and not (out / F.LOCK).exists()
     assert F.inspect_folder(out).n_rows == 2  # the parts written stay valid
-    monkeypatch.setattr(F, "_write_new", real)
+    monkeypatch.setattr(F.Dir, "write_new", real)
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0
     assert F.inspect_folder(out).complete
 

@@ -67,7 +67,8 @@ def test_smoke_sweep_output(tmp_path):
     import json
 
     meta = json.loads(pq.read_metadata(next((tmp_path / "smoke").glob("part-*.parquet"))).metadata[b"rubmap"])
-    assert meta["fingerprint"] == config.fingerprint and meta["config_text"] == config.text
+    assert meta["fingerprint"] == config.fingerprint and meta["config_sha256"] == config.text_sha256
+    assert "config_text" not in meta  # the text is in the manifest, once
     assert meta["engine"] == engine_identity() == manifest["engine"]
     assert meta["written_utc"] and meta["sweep_cases"] == config.n_cases
 

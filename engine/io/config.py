@@ -182,6 +182,11 @@ class SweepConfig:
     def n_cases(self) -> int:
         return sum(g.n_cases for g in self.grids)
 
+    @property
+    def text_sha256(self) -> str:
+        """The SHA-256 of the config's text: the manifest holds the text, each part this hash."""
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
 
 def _fail(path, key, message):
     raise ConfigError(f"{path}: {key}: {message}")

@@ -2,22 +2,30 @@
 
 A run's folder holds only what the engine wrote::
 
-    _manifest.json    who owns the folder: the command (``kind``), the config (text and
-                      fingerprint), the engine (version, source fingerprint, schema), counts
+    _manifest.json    who owns the folder: the command (``kind``), the config (text, its
+                      SHA-256 and fingerprint), the engine (version, source fingerprint,
+                      schema), counts
     _parts.jsonl      the manifest's list of committed files, one JSON line each: name, unit
                       (block, chain or round), rows, bytes, SHA-256; appended before the file
                       is renamed into place, so every data file present is listed
     _lock             while a run holds the folder: its host, PID, command and start
     part-00000.parquet ...
-    _figures/         figures (``python -m engine plot``)
+    _figures/         figures (``rubmap plot``)
 
-The rules, each tested (``tests/test_folder.py``):
+The rules, each tested (``tests/test_folder.py``, ``tests/test_damage.py``):
 
 * The path is resolved to an absolute one on the client, before any work is sent out, and
   every data file is written by the process that holds the lock (on a cluster the workers
   return Arrow tables), so no file lands where the user did not ask.
+* The folder is opened once, and every file in it is reached through that descriptor with
+  ``O_NOFOLLOW``: a bookkeeping file, a part or ``_figures`` that is a symbolic link (or
+  anything but a regular file or folder) is refused and named, never followed, so whoever
+  can write into a results folder cannot make a run write, truncate or delete elsewhere.
 * A folder holding anything else (a file not in the list, another tool's ``part-*``) is
   refused, with the name of one such file; ``--force`` cannot override that.
+* A damaged list (a corrupt line, a cut last line, emptied) is named as the cause; each part
+  carries its engine, config and unit in its own metadata, so ``repair`` (or ``--force``)
+  rebuilds the list from the parts that prove themselves and leaves any other file alone.
 * A folder of another command, config or engine is refused; ``--force`` then removes only
   the files its list names, the list and the manifest, and starts over.
 * Temporary files of killed writes (``.<name>.<16 hex>.tmp``) are removed, in the data
@@ -37,6 +45,7 @@ import os
 import re
 import secrets
 import socket
+import stat
 import sys
 import threading
 import time
@@ -47,18 +56,32 @@ MANIFEST = "_manifest.json"
 LEDGER = "_parts.jsonl"
 LOCK = "_lock"
 FIGURES = "_figures"
+BOOKKEEPING = (MANIFEST, LEDGER, LOCK)
 #: Sub-folders that hold data files of some kind of run (the boundary search's cases).
 DATA_DIRS = ("_cases",)
 _OWN_NAME = r"(?:part-\d{5,}\.parquet|crossings\.parquet|_manifest\.json)"
 TEMP_PATTERN = re.compile(rf"\.{_OWN_NAME}\.[0-9a-f]{{16}}\.tmp")
+_UNIT_IN_NAME = re.compile(r"part-(\d{5,})\.parquet")
+#: The key of a part's own metadata (JSON): its command, unit, config and engine.
+METADATA_KEY = b"rubmap"
 #: Kernel file systems: nothing of ours belongs there (but /dev/shm is a RAM disk for anyone).
 FORBIDDEN_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
 ALLOWED_ROOTS = (Path("/dev/shm"),)
 MANIFEST_FORMAT = 2
+#: A manifest holds one bounded config text; one larger than this is not the engine's.
+MANIFEST_MAX_BYTES = 16 << 20
+
+# No link is followed, no FIFO can block an open, and no descriptor leaks into a child.
+_SAFE = os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+_DIR = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC
 
 
 class FolderError(RuntimeError):
     """The output folder cannot be used as asked: the message says why and what to do."""
+
+
+class DamagedFolder(FolderError):
+    """The engine's own folder, damaged: its manifest or its list of parts cannot be read whole."""
 
 
 def utc_now() -> str:
@@ -91,67 +114,225 @@ def engine_identity() -> dict:
 def identity_mismatch(recorded: dict | None, current: dict | None = None) -> str | None:
     """Why results recorded as ``recorded`` are another engine's; None if they are this one's."""
     current = current or engine_identity()
-    recorded = recorded or {}
+    recorded = recorded if isinstance(recorded, dict) else {}
     for key, what in (("version", "version"), ("fingerprint", "source fingerprint"), ("schema", "output schema")):
         if recorded.get(key) != current[key]:
             return f"another engine ({what} {recorded.get(key)} there, {current[key]} here)"
     return None
 
 
-# --------------------------------------------------------------------------- small file tools
+# --------------------------------------------------------------------------- one folder, by descriptor
 
 
-def _write_new(path: Path, data: bytes) -> None:
-    """Create ``path`` (it must not exist) with mode 0666 less the umask, write, fsync."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view):]
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+_KINDS = {stat.S_IFREG: "file", stat.S_IFDIR: "folder", stat.S_IFLNK: "symbolic link", stat.S_IFIFO: "FIFO",
+          stat.S_IFSOCK: "socket", stat.S_IFCHR: "character device", stat.S_IFBLK: "block device"}
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+def _kind(mode: int) -> str:
+    return _KINDS.get(stat.S_IFMT(mode), "special file")
 
 
-def temp_path(target: Path) -> Path:
-    return target.parent / f".{target.name}.{secrets.token_hex(8)}.tmp"
+class Dir:
+    """A folder opened once; every file in it is reached through the descriptor, and a name
+    that is a symbolic link (or not the kind of entry expected) is refused, never followed.
+
+    Holding the descriptor also means that a folder renamed or replaced by a link while a
+    run holds it does not move the run's writes elsewhere.
+    """
+
+    def __init__(self, path: Path, fd: int):
+        self.path = Path(path)
+        self.fd = fd
+
+    # -- opening
+    @classmethod
+    def open(cls, path, create: bool = False) -> "Dir":
+        """The folder ``path`` (absolute and resolved: ``check_output_path``), made if ``create``."""
+        path = Path(path)
+        if create:
+            path.mkdir(parents=True, exist_ok=True)
+        try:
+            return cls(path, os.open(path, _DIR))
+        except OSError as exc:
+            if exc.errno in (errno.ELOOP, errno.ENOTDIR):
+                raise FolderError(_not_ours(path, "a folder", "a symbolic link or not a folder")) from None
+            raise
+
+    def sub(self, name: str, create: bool = False) -> "Dir":
+        """The sub-folder ``name``, made if ``create``; a link or a file there is refused."""
+        if create:
+            try:
+                os.mkdir(name, 0o777, dir_fd=self.fd)
+            except FileExistsError:
+                pass
+        try:
+            return Dir(self.path / name, os.open(name, _DIR, dir_fd=self.fd))
+        except OSError as exc:
+            if exc.errno in (errno.ELOOP, errno.ENOTDIR):
+                raise FolderError(self.refusal(name, "a folder")) from None
+            raise
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- what is there
+    def lstat(self, name: str):
+        """The entry's own status (a link's, not its target's); None if there is none."""
+        try:
+            return os.stat(name, dir_fd=self.fd, follow_symlinks=False)
+        except FileNotFoundError:
+            return None
+
+    def kind(self, name: str) -> str | None:
+        st = self.lstat(name)
+        return None if st is None else _kind(st.st_mode)
+
+    def entries(self) -> list[tuple[str, str]]:
+        """(name, kind) of every entry, sorted; kinds as ``kind`` (an entry gone meanwhile is left out)."""
+        found = []
+        with os.scandir(self.fd) as scan:
+            for e in scan:
+                if e.is_symlink():
+                    found.append((e.name, "symbolic link"))
+                elif e.is_dir(follow_symlinks=False):
+                    found.append((e.name, "folder"))
+                elif e.is_file(follow_symlinks=False):
+                    found.append((e.name, "file"))
+                else:
+                    st = self.lstat(e.name)
+                    if st is not None:
+                        found.append((e.name, _kind(st.st_mode)))
+        return sorted(found)
+
+    def describe(self, name: str) -> str:
+        """What the entry ``name`` is, for a message: "a symbolic link (to '/etc/passwd')", "a FIFO"."""
+        what = self.kind(name)
+        if what is None:
+            return "gone"
+        if what == "symbolic link":
+            try:
+                return f"a symbolic link (to {os.readlink(name, dir_fd=self.fd)!r})"
+            except OSError:
+                return "a symbolic link"
+        return f"a {what}"
+
+    def refusal(self, name: str, expected: str = "a file") -> str:
+        """Why the entry ``name`` is not one this engine would touch, for an error message."""
+        return _not_ours(self.path / name, expected, self.describe(name))
+
+    # -- files
+    def open_file(self, name: str, flags: int, create: bool = False) -> int:
+        """A descriptor of the regular file ``name``; ``FolderError`` for anything else there."""
+        mode_flags = flags | _SAFE | (os.O_CREAT if create else 0)
+        try:
+            fd = os.open(name, mode_flags, 0o666, dir_fd=self.fd)
+        except OSError as exc:
+            if exc.errno in (errno.ELOOP, errno.EISDIR, errno.ENXIO, errno.EOPNOTSUPP):
+                raise FolderError(self.refusal(name)) from None
+            raise
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise FolderError(self.refusal(name))
+        os.set_blocking(fd, True)
+        return fd
+
+    def read(self, name: str, limit: int | None = None) -> bytes | None:
+        """The bytes of the regular file ``name``, None if there is none; ``FolderError`` if it is
+        something else, or longer than ``limit``."""
+        try:
+            fd = self.open_file(name, os.O_RDONLY)
+        except FileNotFoundError:
+            return None
+        try:
+            size = os.fstat(fd).st_size
+            if limit is not None and size > limit:
+                raise FolderError(f"{self.path / name}: {size:,} bytes, more than the {limit:,} this engine writes")
+            chunks = []
+            while chunk := os.read(fd, 1 << 20):
+                chunks.append(chunk)
+            return b"".join(chunks)
+        finally:
+            os.close(fd)
+
+    def sha256(self, name: str) -> str:
+        fd = self.open_file(name, os.O_RDONLY)
+        digest = hashlib.sha256()
+        try:
+            while chunk := os.read(fd, 1 << 20):
+                digest.update(chunk)
+        finally:
+            os.close(fd)
+        return digest.hexdigest()
+
+    def write_new(self, name: str, data: bytes) -> None:
+        """Create ``name`` (it must not exist: ``O_EXCL`` refuses a link there too), write, fsync."""
+        fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _SAFE, 0o666, dir_fd=self.fd)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    def replace(self, data: bytes, name: str) -> None:
+        """Write ``data`` under a temporary name, then rename it over ``name`` (which must be a
+        regular file, or absent: a link there is refused, not replaced)."""
+        if self.kind(name) not in (None, "file"):
+            raise FolderError(self.refusal(name))
+        tmp = temp_name(name)
+        try:
+            self.write_new(tmp, data)
+            os.replace(tmp, name, src_dir_fd=self.fd, dst_dir_fd=self.fd)
+        except BaseException:
+            self.unlink_temp(tmp)
+            raise
+        self.fsync()
+
+    def unlink(self, name: str) -> None:
+        """Remove the regular file ``name`` (the engine's own); a link or folder is refused."""
+        what = self.kind(name)
+        if what is None:
+            return
+        if what != "file":
+            raise FolderError(self.refusal(name))
+        os.unlink(name, dir_fd=self.fd)
+
+    def unlink_temp(self, name: str) -> None:
+        try:
+            self.unlink(name)
+        except (OSError, FolderError):
+            pass
+
+    def fsync(self) -> None:
+        os.fsync(self.fd)
 
 
-def replace_atomic(data: bytes, target: Path) -> None:
-    """Write ``data`` under a temporary name beside ``target``, then rename it over ``target``."""
-    tmp = temp_path(target)
-    try:
-        _write_new(tmp, data)
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    _fsync_dir(target.parent)
+def _not_ours(path: Path, expected: str, what: str = "a symbolic link") -> str:
+    return (f"{path} is {what}, not {expected} this engine wrote: refusing to follow or touch it (whoever made "
+            f"it could point a run at any file). Remove it if it is yours, or give another --out")
 
 
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()
+def temp_name(name: str) -> str:
+    return f".{name}.{secrets.token_hex(8)}.tmp"
 
 
 def table_bytes(table) -> bytes:
-    """A table as the bytes of a Parquet file."""
+    """A table as the bytes of a Parquet file, with a CRC on every page, so that a part can prove
+    its own data whole even where its list entry is lost (``repair``)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink)
+    pq.write_table(table, sink, write_page_checksum=True)
     return sink.getvalue().to_pybytes()
 
 
@@ -162,6 +343,22 @@ def io_message(exc: OSError) -> str:
     elif exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
         text += " (no permission to write there: give another --out)"
     return text
+
+
+def write_outputs(folder, files: dict[str, bytes]) -> list[Path]:
+    """Write each of ``files`` (name -> bytes) into ``folder``, whole or not at all, and return
+    their paths.  ``folder`` is made if missing; a folder named ``_figures`` is the engine's own
+    inside a results folder, so it is never followed through a link (nor is any file in it)."""
+    folder = Path(folder)
+    if folder.name == FIGURES:
+        with Dir.open(check_output_path(folder.parent, "figures"), create=True) as parent:
+            target = parent.sub(FIGURES, create=True)
+    else:
+        target = Dir.open(check_output_path(folder, "output"), create=True)
+    with target:
+        for name, data in files.items():
+            target.replace(data, name)
+    return [target.path / name for name in files]
 
 
 # --------------------------------------------------------------------------- the path
@@ -213,33 +410,34 @@ class FolderLock:
     by a killed run is stale by construction: the next run takes it over and says so.
     """
 
-    def __init__(self, folder: Path, command: str, log):
-        self.path = folder / LOCK
+    def __init__(self, folder: Dir, command: str, log):
+        self.dir = folder
         self.command = command
         self.log = log
         self.fd: int | None = None
 
+    @property
+    def path(self) -> Path:
+        return self.dir.path / LOCK
+
     def acquire(self) -> None:
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            fd = self.dir.open_file(LOCK, os.O_RDWR, create=True)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 holder = self._read(fd)
                 os.close(fd)
                 raise FolderError(
-                    f"{self.path.parent} is in use by another run ({_describe_holder(holder)}): wait for it to "
+                    f"{self.dir.path} is in use by another run ({_describe_holder(holder)}): wait for it to "
                     f"finish, or give another --out") from None
-            try:
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
+            now = self.dir.lstat(LOCK)
+            if now is not None and now.st_ino == os.fstat(fd).st_ino:
                 break
             os.close(fd)  # the holder removed the file as we opened it: try the new one
         previous = self._read(fd)
         if previous:
-            self.log(f"note: took over the lock left in {self.path.parent} by {_describe_holder(previous)}: "
+            self.log(f"note: took over the lock left in {self.dir.path} by {_describe_holder(previous)}: "
                      f"that process is gone")
         info = {"host": socket.gethostname(), "pid": os.getpid(), "command": self.command,
                 "started_utc": utc_now()}
@@ -252,23 +450,30 @@ class FolderLock:
     def _read(fd: int) -> dict:
         try:
             raw = os.pread(fd, 4096, 0)
-            return json.loads(raw) if raw.strip() else {}
+            holder = json.loads(raw) if raw.strip() else {}
+            return holder if isinstance(holder, dict) else {"pid": "?", "host": "?"}
         except (OSError, ValueError):
             return {"pid": "?", "host": "?"}
 
     def release(self) -> None:
         if self.fd is not None:
-            self.path.unlink(missing_ok=True)
+            try:
+                self.dir.unlink(LOCK)
+            except (OSError, FolderError):
+                pass  # someone replaced it: not ours to remove; the flock goes with the descriptor
             os.close(self.fd)
             self.fd = None
 
 
-def lock_holder(folder: Path) -> dict | None:
-    """Who holds ``folder``'s lock now, or None."""
-    path = Path(folder) / LOCK
+def lock_holder(folder) -> dict | None:
+    """Who holds the folder's lock now (``folder`` a path or a ``Dir``), or None (also for a
+    ``_lock`` that is not a file)."""
+    if not isinstance(folder, Dir):
+        with Dir.open(Path(folder).resolve()) as opened:
+            return lock_holder(opened)
     try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
+        fd = folder.open_file(LOCK, os.O_RDONLY)
+    except (OSError, FolderError):
         return None
     try:
         try:
@@ -285,35 +490,72 @@ def lock_holder(folder: Path) -> dict | None:
 
 
 def read_manifest(folder) -> dict | None:
-    """The manifest of ``folder``; None if there is none.  ``FolderError`` if it is unreadable."""
-    path = Path(folder) / MANIFEST
+    """The manifest of ``folder`` (a path or a ``Dir``); None if there is none.
+
+    Raises
+    ------
+    DamagedFolder
+        If it is cut short, not JSON or not a manifest.
+    FolderError
+        If it is not a regular file (a link is never followed).
+    """
+    if not isinstance(folder, Dir):
+        with Dir.open(folder) as opened:
+            return read_manifest(opened)
+    path = folder.path / MANIFEST
     try:
-        text = path.read_text()
-    except FileNotFoundError:
+        raw = folder.read(MANIFEST, MANIFEST_MAX_BYTES)
+    except OSError as exc:
+        raise FolderError(f"{path}: unreadable ({exc.strerror or exc})") from None
+    if raw is None:
         return None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FolderError(f"{path}: unreadable ({exc})") from None
     try:
-        manifest = json.loads(text)
+        manifest = json.loads(raw)
     except ValueError as exc:
-        raise FolderError(f"{path}: truncated or not JSON ({exc}); the folder's owner cannot be told") from None
+        raise DamagedFolder(f"{path}: truncated or not JSON ({exc}); the folder's owner cannot be told") from None
     if not isinstance(manifest, dict):
-        raise FolderError(f"{path}: not a manifest (a JSON object was expected)")
+        raise DamagedFolder(f"{path}: not a manifest (a JSON object was expected)")
     return manifest
 
 
-def read_ledger(folder) -> tuple[dict[str, dict], int]:
-    """The committed files of ``folder`` (name -> its newest entry) and the byte length of the
-    list's whole lines.  A last line cut short by a kill is not an entry: the file it would
-    have listed was never renamed into place."""
-    path = Path(folder) / LEDGER
+@dataclass
+class Ledger:
+    """The list of parts as read: its entries (name -> newest entry), the byte length of its whole
+    lines, and what is wrong with it (corrupt lines, a cut last line)."""
+
+    entries: dict
+    whole: int
+    damage: list
+    present: bool = True
+
+    @property
+    def cut(self) -> bool:
+        """Its last line has no line end: a kill during an append leaves that, and so does damage."""
+        return any(d.startswith(_CUT) for d in self.damage)
+
+    @property
+    def corrupt(self) -> list:
+        return [d for d in self.damage if not d.startswith(_CUT)]
+
+
+_CUT = "its last line is cut short"
+_ENTRY_FIELDS = {"unit": int, "rows": int, "bytes": int, "sha256": str}
+
+
+def read_ledger(folder: Dir) -> Ledger:
+    """The committed files of ``folder`` and what is wrong with the list.  A corrupt line is no
+    entry; a last line cut short (by a kill between the append and the rename, or by damage)
+    is none either.  Neither raises: the caller says what it means for the folder."""
     try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        return {}, 0
+        raw = folder.read(LEDGER)
     except OSError as exc:
-        raise FolderError(f"{path}: unreadable ({exc})") from None
+        raise FolderError(f"{folder.path / LEDGER}: unreadable ({exc.strerror or exc})") from None
+    if raw is None:
+        return Ledger({}, 0, [], present=False)
     whole = raw[: raw.rfind(b"\n") + 1]
+    damage = []
+    if len(whole) < len(raw):
+        damage.append(f"{_CUT} ({len(raw) - len(whole)} bytes with no line end)")
     entries: dict[str, dict] = {}
     for number, line in enumerate(whole.splitlines(), 1):
         try:
@@ -321,10 +563,14 @@ def read_ledger(folder) -> tuple[dict[str, dict], int]:
             name = entry["file"]
             if not isinstance(name, str) or not _is_data_name(name):
                 raise ValueError(f"not a data file name: {name!r}")
+            for key, kind in _ENTRY_FIELDS.items():
+                if not isinstance(entry.get(key), kind) or isinstance(entry.get(key), bool):
+                    raise ValueError(f"no {key}")
         except (ValueError, KeyError, TypeError) as exc:
-            raise FolderError(f"{path}: line {number} is corrupt ({exc})") from None
+            damage.append(f"line {number} is corrupt ({exc})")
+            continue
         entries[name] = entry
-    return entries, len(whole)
+    return Ledger(entries, len(whole), damage)
 
 
 def _is_data_name(name: str) -> bool:
@@ -334,39 +580,189 @@ def _is_data_name(name: str) -> bool:
     return len(parts) <= 2 and re.fullmatch(_OWN_NAME, parts[-1]) is not None and parts[-1] != MANIFEST
 
 
-def foreign_files(folder: Path, entries: dict) -> list[str]:
-    """Every file in ``folder`` that is neither the engine's bookkeeping, a listed data file,
-    an engine temporary file nor inside ``_figures/``."""
+def unit_of(name: str) -> int:
+    """The unit a data file's name says it holds: N of ``part-0000N.parquet``, 0 of crossings."""
+    match = _UNIT_IN_NAME.fullmatch(name.rsplit("/", 1)[-1])
+    return int(match.group(1)) if match else 0
+
+
+@dataclass
+class Survey:
+    """What a folder holds besides its listed files: files it must refuse (``foreign``, with why),
+    and data files of the engine's own names that its list does not name (``unlisted``)."""
+
+    foreign: list  # (name, why)
+    unlisted: list  # names
+
+
+def survey(folder: Dir, entries: dict) -> Survey:
+    """Every entry of ``folder`` that is neither its bookkeeping (as a regular file), a listed data
+    file, an engine temporary file nor ``_figures/`` (as a real folder)."""
     listed = set(entries)
-    foreign = []
-    for item in sorted(folder.iterdir()):
-        name = item.name
-        if name in (MANIFEST, LEDGER, LOCK) or TEMP_PATTERN.fullmatch(name):
+    foreign, unlisted = [], []
+    for name, kind in folder.entries():
+        if name in BOOKKEEPING:
+            if kind != "file":
+                foreign.append((name, folder.describe(name)))
             continue
-        if name == FIGURES and item.is_dir():
+        if TEMP_PATTERN.fullmatch(name) and kind == "file":
             continue
-        if name in DATA_DIRS and item.is_dir() and not item.is_symlink():
-            for sub in sorted(item.iterdir()):
-                if f"{name}/{sub.name}" not in listed and not TEMP_PATTERN.fullmatch(sub.name):
-                    foreign.append(f"{name}/{sub.name}")
+        if name == FIGURES and kind == "folder":
             continue
-        if name not in listed or not item.is_file() or item.is_symlink():
-            foreign.append(name)
-    return foreign
+        if name in DATA_DIRS and kind == "folder":
+            with folder.sub(name) as sub:
+                for sub_name, sub_kind in sub.entries():
+                    full = f"{name}/{sub_name}"
+                    if TEMP_PATTERN.fullmatch(sub_name) and sub_kind == "file":
+                        continue
+                    _sort_entry(full, sub_kind, listed, foreign, unlisted, sub, sub_name)
+            continue
+        _sort_entry(name, kind, listed, foreign, unlisted, folder, name)
+    return Survey(foreign, unlisted)
 
 
-def check_entry(folder: Path, entry: dict, verify: bool = True) -> str | None:
-    """What is wrong with a listed file (missing, other size, other checksum), or None."""
-    path = folder / entry["file"]
-    try:
-        size = path.stat().st_size
-    except FileNotFoundError:
+def _sort_entry(full, kind, listed, foreign, unlisted, folder: Dir, name):
+    if kind != "file":
+        foreign.append((full, folder.describe(name)))
+    elif full in listed:
+        pass
+    elif _is_data_name(full):
+        unlisted.append(full)
+    else:
+        foreign.append((full, "a file of another name than the engine's"))
+
+
+def _split(folder: Dir, name: str) -> tuple[Dir | None, str | None]:
+    """(the sub-folder holding data file ``name``, or None for ``folder`` itself; its base name).
+    (None, None) where the sub-folder is not there as a folder."""
+    if "/" not in name:
+        return None, name
+    sub, base = name.split("/", 1)
+    if folder.kind(sub) != "folder":
+        return None, None
+    return folder.sub(sub), base
+
+
+def check_entry(folder: Dir, entry: dict, verify: bool = True) -> str | None:
+    """What is wrong with a listed file (missing, not a file, other size, other checksum), or None."""
+    sub, base = _split(folder, entry["file"])
+    if base is None:
         return "missing"
-    if size != entry.get("bytes"):
-        return f"{size} bytes where its entry says {entry.get('bytes')}"
-    if verify and file_sha256(path) != entry.get("sha256"):
-        return "its SHA-256 differs from its entry: corrupted since it was written"
-    return None
+    where = sub or folder
+    try:
+        st = where.lstat(base)
+        if st is None:
+            return "missing"
+        if not stat.S_ISREG(st.st_mode):
+            return f"a {_kind(st.st_mode)}, not the file listed"
+        if st.st_size != entry.get("bytes"):
+            return f"{st.st_size} bytes where its entry says {entry.get('bytes')}"
+        if verify and where.sha256(base) != entry.get("sha256"):
+            return "its SHA-256 differs from its entry: corrupted since it was written"
+        return None
+    finally:
+        if sub is not None:
+            sub.close()
+
+
+# --------------------------------------------------------------------------- a part proves itself
+
+
+def part_metadata(table) -> dict | None:
+    """The JSON under ``METADATA_KEY`` in a table's schema; None where there is none."""
+    raw = (table.schema.metadata or {}).get(METADATA_KEY)
+    if raw is None:
+        return None
+    try:
+        meta = json.loads(raw)
+    except ValueError:
+        return None
+    return meta if isinstance(meta, dict) else None
+
+
+def content_sha256(table) -> str:
+    """A hash of a table's column names and values, the same for a table and its Parquet file read
+    back: what a part's metadata records of its own rows, since a page's CRC leaves its header
+    (and so the values it decodes to) unchecked."""
+    import numpy as np
+    import pyarrow as pa
+
+    digest = hashlib.sha256()
+    for name, column in zip(table.column_names, table.columns):
+        if pa.types.is_dictionary(column.type):
+            column = column.cast(column.type.value_type)
+        digest.update(f"{name}\0{column.type}\0".encode())
+        values = column.to_numpy(zero_copy_only=False) if column.null_count == 0 else None
+        if values is not None and values.dtype != object:
+            digest.update(np.ascontiguousarray(values).tobytes())
+        else:
+            digest.update(json.dumps(column.to_pylist(), default=str).encode())
+    return digest.hexdigest()
+
+
+def sealed(table):
+    """``table`` with the hash of its rows (``content_sha256``) added to its own metadata."""
+    meta = part_metadata(table)
+    if meta is None:
+        return table
+    meta["content_sha256"] = content_sha256(table)
+    return table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: json.dumps(meta).encode()})
+
+
+def entry_for(name: str, data: bytes, table) -> dict:
+    """A part's list entry, from its bytes and its own metadata: the same entry whether it is
+    written now (``commit``) or rebuilt later from the file alone (``repair``)."""
+    meta = part_metadata(table) or {}
+    entry = {"file": name, "unit": int(meta.get("unit", unit_of(name))), "rows": table.num_rows,
+             "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    for key in ("digest", "status_counts"):
+        if key in meta:
+            entry[key] = meta[key]
+    entry["written_utc"] = meta.get("written_utc") or utc_now()
+    return entry
+
+
+def prove_part(folder: Dir, name: str, manifest: dict) -> tuple[dict | None, str]:
+    """(its list entry, "") if the unlisted data file ``name`` proves itself this folder's part,
+    else (None, why not).
+
+    A part proves itself when it is a regular file, reads whole (every page's CRC checks), its
+    rows hash to what its own metadata recorded when it was written, and that metadata names the
+    folder's command, config (fingerprint and text SHA-256) and engine, and the unit and row
+    count its name and table say.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sub, base = _split(folder, name)
+    try:
+        data = (sub or folder).read(base)
+    except FolderError:
+        return None, "not a regular file"
+    finally:
+        if sub is not None:
+            sub.close()
+    try:
+        table = pq.read_table(pa.BufferReader(data), page_checksum_verification=True)
+        meta = part_metadata(table)
+        rows_hash = content_sha256(table) if meta is not None else None
+    except Exception as exc:  # noqa: BLE001 - pyarrow raises several kinds for a damaged file
+        return None, f"does not read whole as Parquet ({type(exc).__name__})"
+    if meta is None:
+        return None, "has no rubmap metadata"
+    wanted = {"command": manifest.get("kind"), "fingerprint": manifest.get("fingerprint"),
+              "config_sha256": manifest.get("config_sha256")}
+    for key, value in wanted.items():
+        if meta.get(key) != value:
+            return None, f"its metadata says {key} {meta.get(key)!r}, the folder {value!r}"
+    reason = identity_mismatch(meta.get("engine"), manifest.get("engine"))
+    if reason:
+        return None, f"written by {reason}"
+    if meta.get("unit") != unit_of(name) or meta.get("n_cases") != table.num_rows:
+        return None, f"its metadata's unit {meta.get('unit')!r} or row count does not fit its name and table"
+    if meta.get("content_sha256") != rows_hash:
+        return None, "has rows that differ from the ones it was written with (their hash in its metadata)"
+    return entry_for(name, data, table), ""
 
 
 # --------------------------------------------------------------------------- holding a folder
@@ -383,7 +779,8 @@ class OutputFolder:
     kind : str
         The command that owns it: ``sweep``, ``boundary`` or ``hysteresis``.
     header : dict
-        What the manifest says of the run: name, config path, text and fingerprint, counts.
+        What the manifest says of the run: name, config path, text, its SHA-256 and
+        fingerprint, counts.
     force : bool
         Replace the results of another command, config or engine (only what they list).
     command : str
@@ -401,8 +798,10 @@ class OutputFolder:
 
     def __post_init__(self):
         self.log = self.log or (lambda line: print(line, file=sys.stderr))
-        self._lock = FolderLock(self.path, self.command or self.kind, self.log)
         self._ledger_lock = threading.Lock()
+        self.dir: Dir | None = None
+        self._lock: FolderLock | None = None
+        self._subs: dict[str, Dir] = {}
 
     # -- claiming
     def __enter__(self):
@@ -414,10 +813,15 @@ class OutputFolder:
 
     def open(self) -> None:
         try:
-            self.path.mkdir(parents=True, exist_ok=True)
+            self.dir = Dir.open(self.path, create=True)
+            self._lock = FolderLock(self.dir, self.command or self.kind, self.log)
             self._lock.acquire()
         except OSError as exc:
+            self.close()
             raise FolderError(f"cannot use {self.path}: {io_message(exc)}") from None
+        except BaseException:
+            self.close()
+            raise
         try:
             self._claim()
         except OSError as exc:
@@ -428,44 +832,65 @@ class OutputFolder:
             raise
 
     def close(self) -> None:
-        self._lock.release()
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+        for sub in self._subs.values():
+            sub.close()
+        self._subs.clear()
+        if self.dir is not None:
+            self.dir.close()
+            self.dir = None
 
     def _claim(self) -> None:
         problem = None
         try:
-            manifest = read_manifest(self.path)
-        except FolderError as exc:
+            manifest = read_manifest(self.dir)
+        except DamagedFolder as exc:
             manifest, problem = None, str(exc)
-        try:
-            entries, whole = read_ledger(self.path)
-        except FolderError as exc:  # then every data file looks foreign, and is refused below
-            entries, whole, problem = {}, 0, problem or str(exc)
         if manifest is not None and manifest.get("format") != MANIFEST_FORMAT:
             raise FolderError(
-                f"{self.path} holds results of rubmap {manifest.get('engine_version', '< 0.2')}, written before "
-                f"output folders listed their parts, so this engine cannot tell its files from others' and "
-                f"will not delete them: move the folder away, or give another --out")
-        foreign = foreign_files(self.path, entries)
-        if foreign:
-            raise FolderError(
-                f"{self.path} holds {foreign[0]!r}, which is not this engine's output ({len(foreign)} such file(s)). "
-                f"Refusing to use a folder that holds other files, even with --force: move them away, or give "
-                f"another --out")
+                f"{self.path} holds results of rubmap {_version_of(manifest)}, written before output folders listed "
+                f"their parts, so this engine cannot tell its files from others' and will not delete them: move the "
+                f"folder away, or give another --out")
+        ledger = read_ledger(self.dir)
+        found = survey(self.dir, ledger.entries)
+        _refuse_foreign(self.path, found.foreign)
+        if found.unlisted or ledger.corrupt:
+            # Proved against the folder's owner, or, where its manifest is lost, against this run.
+            owner = manifest or {"kind": self.kind, **self.header, "engine": engine_identity()}
+            plan = plan_rebuild(self.dir, owner, ledger, found)
+            _refuse_foreign(self.path, plan.refused, proved=True)
+            if not self.force or manifest is None:
+                raise DamagedFolder(_damage_message(self.path, ledger, found, manifest is None, problem))
+            write_rebuilt(self.dir, plan)
+            self.log(f"--force: {plan.summary()}")
+            ledger = read_ledger(self.dir)
         if problem is None:
-            if manifest is None and entries:
+            if manifest is None and ledger.entries:
                 problem = f"{self.path / LEDGER} lists results, but the manifest is missing"
             elif manifest is not None:
                 problem = self._mismatch(manifest)
+        if problem and not self.force and manifest is None and self.dir.kind(MANIFEST) == "file":
+            raise DamagedFolder(
+                f"{problem}. `rubmap repair {self.path} --config {self.header.get('config_path', 'CONFIG')}` writes "
+                f"it anew from the config and keeps the parts that prove themselves; --force starts over")
         if problem and not self.force:
             raise FolderError(
                 f"{self.path} holds {problem}. Refusing to mix or replace them: rerun with --force to replace "
                 f"them (only the files its manifest lists are removed), or give another --out")
+        entries, whole = ledger.entries, ledger.whole
         if self.force and (manifest is not None or entries or problem):
             self._clear(entries)
             manifest, entries, whole = None, {}, 0
         self._clean_temps()
-        if whole != _size(self.path / LEDGER):
-            os.truncate(self.path / LEDGER, whole)  # a line cut short by a kill: ours, and no entry
+        if ledger.cut and self.dir.kind(LEDGER) == "file":
+            # A line cut short by a kill between the append and the rename: ours, and no entry.
+            fd = self.dir.open_file(LEDGER, os.O_WRONLY)
+            try:
+                os.ftruncate(fd, whole)
+            finally:
+                os.close(fd)
         if manifest is None:
             manifest = {"format": MANIFEST_FORMAT, "kind": self.kind, **self.header, "engine": engine_identity(),
                         "started_utc": utc_now()}
@@ -486,20 +911,38 @@ class OutputFolder:
     def _clear(self, entries: dict) -> None:
         """``--force``: remove what the list names, the list and the manifest; nothing else."""
         for name in entries:
-            (self.path / name).unlink(missing_ok=True)
+            sub, base = _split(self.dir, name)
+            try:
+                if base is not None:
+                    (sub or self.dir).unlink(base)
+            finally:
+                if sub is not None:
+                    sub.close()
         for name in (LEDGER, MANIFEST):
-            (self.path / name).unlink(missing_ok=True)
+            self.dir.unlink(name)
+        self.dir.fsync()
         self.log(f"--force: removed {len(entries)} listed file(s) and the manifest of {self.path}")
 
     def _clean_temps(self) -> None:
-        for folder in (self.path, *(self.path / d for d in DATA_DIRS)):
-            if folder.is_dir():
-                for item in folder.iterdir():
-                    if TEMP_PATTERN.fullmatch(item.name) and item.is_file():
-                        item.unlink()
+        folders = [self.dir] + [self.dir.sub(d) for d in DATA_DIRS if self.dir.kind(d) == "folder"]
+        for folder in folders:
+            for name, kind in folder.entries():
+                if TEMP_PATTERN.fullmatch(name) and kind == "file":
+                    folder.unlink(name)
+            if folder is not self.dir:
+                folder.close()
 
     def _write_manifest(self, manifest: dict) -> None:
-        replace_atomic(json.dumps(manifest, indent=2).encode(), self.path / MANIFEST)
+        self.dir.replace(json.dumps(manifest, indent=2).encode(), MANIFEST)
+
+    def _data_dir(self, name: str) -> tuple[Dir, str]:
+        """(the folder that holds data file ``name``, its base name), sub-folders made and kept open."""
+        if "/" not in name:
+            return self.dir, name
+        sub, base = name.split("/", 1)
+        if sub not in self._subs:
+            self._subs[sub] = self.dir.sub(sub, create=True)
+        return self._subs[sub], base
 
     # -- what is there
     def committed(self, valid=None) -> dict[str, dict]:
@@ -508,22 +951,33 @@ class OutputFolder:
         engine's own) so that it is recomputed."""
         good = {}
         for name, entry in self.entries.items():
-            problem = check_entry(self.path, entry)
+            problem = check_entry(self.dir, entry)
             if problem == "missing":
                 continue
             if problem is None and valid is not None and not valid(entry):
                 problem = "not one of this run's units"
             if problem:
                 self.log(f"note: {self.path / name}: {problem}; it is recomputed")
-                (self.path / name).unlink()
+                where, base = self._data_dir(name)
+                where.unlink(base)
                 continue
             good[name] = entry
         return good
 
+    def read_table(self, name: str, columns=None):
+        """A committed data file as an Arrow table, read through the folder's descriptor."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        where, base = self._data_dir(name)
+        return pq.read_table(pa.BufferReader(where.read(base)), columns=columns)
+
     # -- writing
-    def commit(self, table, name: str, unit: int, **extra) -> dict:
+    def commit(self, table, name: str) -> dict:
         """Write ``table`` as data file ``name`` (``part-00003.parquet``): into a temporary file,
-        listed with its checksum, then renamed into place.  Thread-safe.
+        listed with its checksum, then renamed into place.  Its unit, digest and status counts
+        come from the table's own metadata (``engine.io.parquet.part_metadata``), so that the
+        entry can be rebuilt from the file alone.  Thread-safe.
 
         Raises
         ------
@@ -531,31 +985,33 @@ class OutputFolder:
             If the write fails (a full disk): the files committed before stay valid.
         """
         try:
-            return self._commit(table, name, unit, extra)
+            return self._commit(table, name)
         except OSError as exc:
             raise FolderError(f"writing {self.path}: {io_message(exc)}") from None
 
-    def _commit(self, table, name: str, unit: int, extra: dict) -> dict:
+    def _commit(self, table, name: str) -> dict:
+        table = sealed(table)
         data = table_bytes(table)
-        target = self.path / name
-        entry = {"file": name, "unit": int(unit), "rows": table.num_rows, "bytes": len(data),
-                 "sha256": hashlib.sha256(data).hexdigest(), **extra, "written_utc": utc_now()}
-        target.parent.mkdir(exist_ok=True)
-        tmp = temp_path(target)
+        entry = entry_for(name, data, table)
+        with self._ledger_lock:
+            where, base = self._data_dir(name)
+        tmp = temp_name(base)
         try:
-            _write_new(tmp, data)
+            where.write_new(tmp, data)
             with self._ledger_lock:
+                if where.kind(base) not in (None, "file"):
+                    raise FolderError(where.refusal(base))
                 self._append(entry)
-                os.replace(tmp, target)
+                os.replace(tmp, base, src_dir_fd=where.fd, dst_dir_fd=where.fd)
                 self.entries[name] = entry
         except BaseException:
-            tmp.unlink(missing_ok=True)
+            where.unlink_temp(tmp)
             raise
-        _fsync_dir(target.parent)
+        where.fsync()
         return entry
 
     def _append(self, entry: dict) -> None:
-        fd = os.open(self.path / LEDGER, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        fd = self.dir.open_file(LEDGER, os.O_WRONLY | os.O_APPEND, create=True)
         try:
             os.write(fd, (json.dumps(entry, separators=(",", ":")) + "\n").encode())
             os.fsync(fd)
@@ -580,11 +1036,157 @@ class OutputFolder:
             raise FolderError(f"writing {self.path}: {io_message(exc)}") from None
 
 
-def _size(path: Path) -> int:
+def _version_of(manifest: dict) -> str:
+    engine = manifest.get("engine")
+    return (engine.get("version") if isinstance(engine, dict) else None) or manifest.get("engine_version", "< 0.2")
+
+
+# --------------------------------------------------------------------------- repair
+
+
+@dataclass
+class Rebuild:
+    """A list rebuilt from what is there, before it is written: the old list's entries whose files
+    still stand, the unlisted data files that prove themselves, and those that do not."""
+
+    path: Path
+    kept: dict
+    proved: dict
+    refused: list  # (name, why): data files that do not prove themselves, left alone
+    dropped: list  # names the old list had whose files are gone
+    manifest_rebuilt: bool = False
+    foreign: list = field(default_factory=list)  # (name, why): other entries, left alone
+
+    @property
+    def left(self) -> list:
+        """What the user must still move away before a run can use the folder."""
+        return [*self.foreign, *self.refused]
+
+    def summary(self) -> str:
+        n = len(self.kept)
+        text = (f"rebuilt the list of {self.path}: {n} entr{'y' if n == 1 else 'ies'} kept, "
+                f"{len(self.proved)} part(s) listed again from their own metadata")
+        if self.dropped:
+            text += f", {len(self.dropped)} entr{'y' if len(self.dropped) == 1 else 'ies'} of missing files dropped"
+        if self.manifest_rebuilt:
+            text += ", the manifest written anew from the config"
+        if self.left:
+            name, why = self.left[0]
+            text += (f"; {len(self.left)} file(s) left alone, not provably this engine's ({name}: {why}): move "
+                     f"them away before rerunning")
+        return text
+
+
+def plan_rebuild(folder: Dir, manifest: dict, ledger: Ledger, found: Survey) -> Rebuild:
+    """Prove every unlisted data file against ``manifest`` (``prove_part``); nothing is written."""
+    kept, dropped = {}, []
+    for name, entry in ledger.entries.items():
+        if check_entry(folder, entry, verify=False) == "missing":
+            dropped.append(name)
+        else:
+            kept[name] = entry
+    proved, refused = {}, []
+    for name in found.unlisted:
+        entry, why = prove_part(folder, name, manifest)
+        if entry is None:
+            refused.append((name, why))
+        else:
+            proved[name] = entry
+    return Rebuild(folder.path, kept, proved, refused, dropped)
+
+
+def write_rebuilt(folder: Dir, plan: Rebuild) -> None:
+    lines = [json.dumps(e, separators=(",", ":")) + "\n" for e in (*plan.kept.values(), *plan.proved.values())]
+    folder.replace("".join(lines).encode(), LEDGER)
+
+
+def _refuse_foreign(path: Path, foreign: list, proved: bool = False) -> None:
+    """``FolderError`` naming the first of ``foreign`` ((name, what it is, or, where ``proved``,
+    why it does not prove itself)), if there is any."""
+    if not foreign:
+        return
+    name, why = foreign[0]
+    raise FolderError(
+        f"{path} holds {name!r}, which is not this engine's output ({'it ' if proved else ''}{why}; "
+        f"{len(foreign)} such file(s)). Refusing to use a folder that "
+        f"holds other files, even with --force: move them away, or give another --out")
+
+
+def _damage_message(path: Path, ledger: Ledger, found: Survey, no_manifest: bool, problem) -> str:
+    damage = "; ".join(ledger.damage) or ("it is missing" if not ledger.present else "it is empty"
+                                          if not ledger.whole else "it does not name them")
+    text = f"{path / LEDGER}, the list of this folder's parts, is damaged ({damage})"
+    if found.unlisted:
+        more = ", ..." if len(found.unlisted) > 1 else ""
+        text += f": {len(found.unlisted)} part(s) there are not in it ({found.unlisted[0]!r}{more})"
+    if no_manifest:
+        return (text + f", and {problem or 'the manifest is missing'}. `rubmap repair {path} --config CONFIG` "
+                       f"rebuilds both from the config and the parts that prove themselves")
+    return (text + f". `rubmap repair {path}` rebuilds the list from the parts that prove themselves (their own "
+                   f"metadata names this folder's config and engine) and keeps them; --force rebuilds it and then "
+                   f"starts over")
+
+
+def repair_folder(path, header: tuple[str, dict] | None = None, log=None) -> Rebuild:
+    """``rubmap repair``: rebuild a damaged folder's list of parts (and, given the config's
+    ``(kind, header)``, its manifest) from what can be proven, holding the folder's lock.
+
+    Raises
+    ------
+    FolderError
+        If the folder is held by a run, holds files that are not the engine's, or its manifest
+        is damaged and no config was given to rebuild it from.
+    """
+    log = log or (lambda line: print(line, file=sys.stderr))
+    path = check_output_path(path, "repair")
+    if not path.is_dir():
+        raise FolderError(f"{path}: no such folder")
+    with Dir.open(path) as folder:
+        lock = FolderLock(folder, "repair", log)
+        lock.acquire()
+        try:
+            return _repair(folder, header)
+        finally:
+            lock.release()
+
+
+def _repair(folder: Dir, header) -> Rebuild:
     try:
-        return path.stat().st_size
-    except FileNotFoundError:
-        return 0
+        manifest, damage = read_manifest(folder), None
+    except DamagedFolder as exc:
+        manifest, damage = None, str(exc)
+    fresh = None
+    if header is not None:
+        kind, fields = header
+        fresh = {"format": MANIFEST_FORMAT, "kind": kind, **fields, "engine": engine_identity(),
+                 "started_utc": utc_now()}
+        if manifest is not None:
+            for key in ("kind", "fingerprint", "config_sha256"):
+                if manifest.get(key) != fresh.get(key):
+                    raise FolderError(f"{folder.path / MANIFEST}: its {key} {manifest.get(key)!r} is not the config's "
+                                      f"{fresh.get(key)!r}: give the config this folder was run with")
+            fresh = None
+    if manifest is None and fresh is None:
+        why = damage or f"{folder.path / MANIFEST} is missing"
+        raise DamagedFolder(f"{why}: give the config it was run with (`rubmap repair {folder.path} --config "
+                            f"CONFIG`) to write the manifest anew; the parts are proved against it")
+    owner = manifest or fresh
+    if owner.get("format") != MANIFEST_FORMAT:
+        raise FolderError(f"{folder.path} holds results of rubmap {_version_of(owner)}, written before output "
+                          f"folders listed their parts: this engine cannot repair it")
+    ledger = read_ledger(folder)
+    found = survey(folder, ledger.entries)
+    plan = plan_rebuild(folder, owner, ledger, found)
+    plan.foreign = found.foreign
+    if fresh is not None:
+        if not plan.proved and not plan.kept:
+            raise FolderError(f"{folder.path}: no part proves itself a part of this config's `{fresh['kind']}` run: "
+                              f"give the config it was run with; nothing was changed")
+        fresh.pop("finished_utc", None)
+        folder.replace(json.dumps(fresh, indent=2).encode(), MANIFEST)
+        plan.manifest_rebuilt = True
+    write_rebuilt(folder, plan)
+    return plan
 
 
 # --------------------------------------------------------------------------- status and verify
@@ -598,6 +1200,8 @@ class FolderReport:
     problems: list[str]  # corrupt, missing or foreign files
     holder: dict | None
     verified: bool
+    damage: list[str] = field(default_factory=list)  # the manifest's or the list's own
+    readable: list[str] = field(default_factory=list)  # what pandas.read_parquet(path) reads
 
     @property
     def n_rows(self) -> int:
@@ -606,13 +1210,18 @@ class FolderReport:
     @property
     def n_expected(self) -> int | None:
         n = self.manifest.get("n_cases")
-        return int(n) if n else None
+        return int(n) if isinstance(n, int) and n else None
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.damage)
 
     @property
     def whole(self) -> bool:
         """Every case is there, the run finished, and no run holds the folder."""
         n = self.n_expected
-        return n is not None and self.n_rows == n and "finished_utc" in self.manifest and self.holder is None
+        return (not self.damaged and n is not None and self.n_rows == n and "finished_utc" in self.manifest
+                and self.holder is None)
 
     @property
     def complete(self) -> bool:
@@ -621,57 +1230,122 @@ class FolderReport:
 
     def lines(self) -> list[str]:
         m = self.manifest
-        engine = m.get("engine", {})
+        engine = m.get("engine") if isinstance(m.get("engine"), dict) else {}
         out = [f"{self.path}: {m.get('kind')} {m.get('name')!r} from {m.get('config_path')} "
-               f"(config {m.get('fingerprint')}, engine {engine.get('version')} / {engine.get('fingerprint')})"]
+               f"(config {m.get('fingerprint')}, engine {engine.get('version')} / {engine.get('fingerprint')})"
+               if m else f"{self.path}: a folder with this engine's bookkeeping, its manifest unreadable"]
         n = self.n_expected
         files = sum(1 for e in self.entries.values() if _counts_as_case_file(e["file"]))
         if self.holder:
             out.append(f"running: held by {_describe_holder(self.holder)}")
-        if n is None:
+        if self.damaged:
+            out.append(f"damaged: {'; '.join(self.damage)}. `rubmap repair {self.path}` rebuilds the list from the "
+                       f"parts that prove themselves" + ("" if m else " (give --config CONFIG to rebuild the manifest)"))
+        elif n is None:
             state = "finished" if "finished_utc" in m else "unfinished"
             out.append(f"{state}: {self.n_rows} cases in {files} files")
         elif self.whole:
             out.append(f"complete: {self.n_rows} of {n} cases in {files} files, finished {m['finished_utc']}")
         else:
-            out.append(f"partial: {self.n_rows} of {n} cases in {files} files; pandas reads only these. "
-                       f"Rerun the same command to finish")
+            out.append(f"partial: {self.n_rows} of {n} cases in {files} whole files. Rerun the same command to "
+                       f"finish")
+        out.append(self._pandas_line())
         if self.verified:
             bad = len(self.problems)
             out.append(f"checksums: {len(self.entries)} files verified, {bad} problem(s)")
         out += [f"problem: {p}" for p in self.problems]
         return out
 
+    def _pandas_line(self) -> str:
+        whole = {e["file"] for e in self.entries.values()}
+        odd = [name for name in self.readable if name not in whole]
+        text = f"pandas.read_parquet({str(self.path)!r}) reads {len(self.readable)} file(s) here"
+        if not self.readable:
+            return text + ": no rows"
+        if not odd:
+            return text + f", all whole listed parts ({self.n_rows} cases)"
+        return (text + f", of which {len(odd)} not whole listed part(s) ({odd[0]}{', ...' if len(odd) > 1 else ''}):"
+                       f" it may fail or mix in rows that are not this run's; repair or rerun first")
+
 
 def _counts_as_case_file(name: str) -> bool:
     return name.rsplit("/", 1)[-1].startswith("part-")
 
 
+def _pandas_reads(folder: Dir) -> list[str]:
+    """The files ``pandas.read_parquet`` reads in a folder: pyarrow's dataset discovery takes every
+    file, in any sub-folder, whose name does not start with ``_`` or ``.``."""
+    found = []
+
+    def walk(where: Dir, prefix: str):
+        for name, kind in where.entries():
+            if name.startswith(("_", ".")):
+                continue
+            if kind == "folder":
+                with where.sub(name) as sub:
+                    walk(sub, f"{prefix}{name}/")
+            elif kind == "file":
+                found.append(prefix + name)
+
+    try:
+        walk(folder, "")
+    except (OSError, FolderError):
+        pass
+    return found
+
+
 def inspect_folder(folder, verify: bool = True) -> FolderReport:
-    """What a results folder holds, without changing it: ``python -m engine status | verify``.
+    """What a results folder holds, without changing it: ``rubmap status | verify``.
+
+    A folder the engine wrote whose manifest or list is damaged is reported (``damaged``), not
+    refused.
 
     Raises
     ------
     FolderError
-        If ``folder`` is not a folder the engine wrote (no manifest), or its manifest or
-        list is unreadable.
+        If ``folder`` is not a folder the engine wrote (neither manifest nor list there).
     """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise FolderError(f"{folder}: no such folder")
-    manifest = read_manifest(folder)
-    if manifest is None:
-        raise FolderError(f"{folder}: no {MANIFEST}, so not a folder this engine wrote")
-    entries, _ = read_ledger(folder)
+    path = Path(folder)
+    if not path.is_dir():
+        raise FolderError(f"{path}: no such folder")
+    with Dir.open(path.resolve()) as opened:
+        return _inspect(opened, path, verify)
+
+
+def _inspect(opened: Dir, path: Path, verify: bool) -> FolderReport:
+    damage = []
+    kinds = {name: opened.kind(name) for name in (MANIFEST, LEDGER)}
+    if "file" not in kinds.values():
+        raise FolderError(f"{path}: no {MANIFEST}, so not a folder this engine wrote")
+    for name, kind in kinds.items():
+        if kind not in (None, "file"):
+            damage.append(f"{name} is {opened.describe(name)}, not a file this engine wrote: it is not followed")
+    manifest = {}
+    if kinds[MANIFEST] == "file":
+        try:
+            manifest = read_manifest(opened) or {}
+        except DamagedFolder as exc:
+            damage.append(f"{MANIFEST}: {str(exc).split(': ', 1)[-1]}")
+    elif kinds[MANIFEST] is None:
+        damage.append(f"{MANIFEST} is missing")
+    ledger = read_ledger(opened) if kinds[LEDGER] == "file" else Ledger({}, 0, [], present=False)
+    found = survey(opened, ledger.entries)
+    if found.unlisted and kinds[LEDGER] == "file":  # a run may have listed and renamed a part since
+        ledger = read_ledger(opened)
+        found.unlisted = [name for name in found.unlisted if name not in ledger.entries]
+    damage += [f"{LEDGER}: {d}" for d in ledger.corrupt]
+    if found.unlisted:
+        damage.append(f"{LEDGER} does not list {len(found.unlisted)} data file(s) of the engine's names "
+                      f"({found.unlisted[0]}{', ...' if len(found.unlisted) > 1 else ''})")
     problems, whole = [], {}
-    for name, entry in entries.items():
-        problem = check_entry(folder, entry, verify)
+    for name, entry in ledger.entries.items():
+        problem = check_entry(opened, entry, verify)
         if problem:
             problems.append(f"{name}: {problem}")
         else:
             whole[name] = entry
-    problems += [f"{name}: not this engine's output" for name in foreign_files(folder, entries)]
-    reason = identity_mismatch(manifest.get("engine"))
+    problems += [f"{name}: not this engine's output ({why})" for name, why in found.foreign]
+    reason = identity_mismatch(manifest.get("engine")) if manifest else None
     if reason:
         problems.append(f"written by {reason}: a rerun here refuses to resume")
-    return FolderReport(folder, manifest, whole, problems, lock_holder(folder), verify)
+    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, _pandas_reads(opened))

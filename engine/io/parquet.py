@@ -26,8 +26,8 @@ from ..metrics.classify import (
 from ..metrics.online import METRIC_NAMES
 from ..metrics.predict import PREDICTED_NAMES, predicted_columns
 from ..model.params import ENUMS, NAMES
+from .folder import METADATA_KEY, engine_identity, utc_now
 
-METADATA_KEY = b"rubmap"
 
 #: The engine sources that decide a row (values, labels, ids, schema), relative to ``engine/``;
 #: ``engine.io.folder.engine_identity`` hashes them, so editing any makes results another engine's.
@@ -132,12 +132,23 @@ def schema_fingerprint() -> str:
     return hashlib.sha256(str(schema).encode()).hexdigest()[:16]
 
 
+def part_metadata(config, command: str, unit: int, n_rows: int, **extra) -> dict:
+    """What a part says of itself (JSON under ``METADATA_KEY``): the command and unit it belongs
+    to, its row count, the config (fingerprint and the SHA-256 of its text, which the manifest
+    holds once) and the engine.  A part copied out alone still says where it came from, and a
+    folder's list can be rebuilt from its parts (``engine.io.folder.prove_part``)."""
+    return {"command": command, "unit": int(unit), "n_cases": int(n_rows), "sweep": config.name,
+            "fingerprint": config.fingerprint, "config_sha256": config.text_sha256, "engine": engine_identity(),
+            **extra, "written_utc": utc_now()}
+
+
 def header(config, n_cases: int, n_units: int) -> dict:
     """What a manifest says of the run: the config, and how many cases and units it has."""
     return {
         "name": config.name,
         "config_path": config.path,
         "config_text": config.text,
+        "config_sha256": config.text_sha256,
         "fingerprint": config.fingerprint,
         "n_cases": n_cases,
         "n_units": n_units,

@@ -23,12 +23,12 @@ import numpy as np
 from ..core import simulate_block
 from ..integrator.status import STATUS_NAMES
 from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
-from ..io.folder import OutputFolder, engine_identity
-from ..io.parquet import METADATA_KEY, block_table, header, part_name
+from ..io.folder import METADATA_KEY, OutputFolder
+from ..io.parquet import block_table, part_metadata, part_name
 from ..metrics.classify import classify, derived_columns
 from ..metrics.online import N_METRICS
 from .grid import Plan, case_id
-from .run import connect, default_workers, output_dir, refuse_other_tables, warm_up
+from .run import connect, default_workers, folder_header, output_dir, refuse_other_tables, warm_up
 CASES_DIR = "_cases"
 CROSSINGS = "crossings.parquet"
 
@@ -153,13 +153,11 @@ class BoundarySearch:
 
     # -- the output folder and the cache of cases computed before
     def _load_cache(self) -> None:
-        import pyarrow.parquet as pq
-
         rounds = self.folder.committed(lambda e: e["file"] == CROSSINGS or e["file"] == _round_name(e["unit"]))
         for name, entry in sorted(rounds.items()):
             if name == CROSSINGS:
                 continue
-            table = pq.read_table(self.out / name, columns=["_case_id", "regime", "whirl_direction", "contact_regime",
+            table = self.folder.read_table(name, columns=["_case_id", "regime", "whirl_direction", "contact_regime",
                                                             "backward_censored", "_status"]).to_pydict()
             self.round = max(self.round, int(entry["unit"]) + 1)
             labels = {k: table[k] for k in ("regime", "whirl_direction", "contact_regime", "backward_censored")}
@@ -183,13 +181,12 @@ class BoundarySearch:
             OUT, status, runtime = self._run(P)
             labels = {**classify(P, OUT, status, self.config.classify),
                       "backward_censored": derived_columns(P, OUT)["backward_censored"]}
-            metadata = {"fingerprint": self.config.fingerprint, "block": self.round, "kind": "boundary-round",
-                        "n_cases": len(todo), "engine": engine_identity()}
+            metadata = part_metadata(self.config, "boundary", self.round, len(todo))
             table = block_table(P, OUT, status, runtime, [ids[t] for t in todo], self.round, self.grid.name,
                                 [self.grid.name], self.config.classify, metadata,
                                 initial=[rows[t][1] for t in todo], initial_names=list(self.config.initial),
                                 replica=[t % k for t in todo])
-            self.folder.commit(table, _round_name(self.round), self.round)
+            self.folder.commit(table, _round_name(self.round))
             for j, t in enumerate(todo):
                 self.known[ids[t]] = (predicate_value(self.spec.predicate, labels, int(status[j]), j), labels["regime"][j])
             self.n_computed += len(todo)
@@ -232,7 +229,7 @@ class BoundarySearch:
         own_client = False
         if self.scheduler is not None:
             self.client, own_client = connect(self.scheduler)
-        self.folder = OutputFolder(self.out, "boundary", header(self.config, 0, 0), self.force,
+        self.folder = OutputFolder(self.out, "boundary", folder_header(self.config)[1], self.force,
                                    command=f"boundary {self.config.path}",
                                    log=lambda line: print(line, file=self.stream))
         try:
@@ -270,8 +267,8 @@ class BoundarySearch:
         frame = pd.DataFrame(rows, columns=columns)
         table = pa.Table.from_pandas(frame, preserve_index=False)
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: json.dumps(
-            {"fingerprint": self.config.fingerprint, "kind": "crossings", "engine": engine_identity()}).encode()})
-        self.folder.commit(table, CROSSINGS, 0)
+            part_metadata(self.config, "boundary", 0, len(frame))).encode()})
+        self.folder.commit(table, CROSSINGS)
         self.folder.finish(n_cases=sum(counts) * self.replicas, n_crossings=len(rows),
                            dense_equivalent_cases=self.n_outer * self.spec.dense_equivalent * self.replicas)
         return frame, {"cases": sum(counts) * self.replicas, "computed": self.n_computed, "wall_s": wall,

@@ -25,14 +25,14 @@ from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
 from ..integrator.status import OK, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import OutputFolder, engine_identity
-from ..io.parquet import METADATA_KEY, block_table, header, part_name
+from ..io.folder import METADATA_KEY, OutputFolder
+from ..io.parquet import block_table, part_metadata, part_name
 from ..metrics.online import N_METRICS
 from ..model.params import NAMES, P_RING, RING_FLEXIBLE
 from ..model.state import N_STATE
 from .grid import Plan, case_id
 from .progress import Progress
-from .run import default_workers, on_summary, output_dir, refuse_other_tables, warm_up
+from .run import default_workers, folder_header, on_summary, output_dir, refuse_other_tables, warm_up
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
 _STATE_INDEX = (0, 1, 2, 3, 4, 5, 7)  # the state components the CARRIED parameters start
@@ -87,8 +87,7 @@ def run_chain(config: SweepConfig, chain: int, speeds):
     P, OUT = np.array(rows), np.array(outs)
     status_arr = np.array(statuses, dtype=np.int64)
     counts = status_counts(status_arr)
-    meta = {"fingerprint": config.fingerprint, "block": chain, "kind": "hysteresis-chain", "n_cases": len(steps),
-            "engine": engine_identity(), "status_counts": counts}
+    meta = part_metadata(config, "hysteresis", chain, len(steps), status_counts=counts)
     table = block_table(P, OUT, status_arr, np.array(runtimes), ids, chain, config.grids[0].name,
                         [config.grids[0].name], config.classify, meta, initial=initial,
                         initial_names=[*config.initial, "carried"])
@@ -101,7 +100,7 @@ def run_chain(config: SweepConfig, chain: int, speeds):
 
 def _run_and_commit(config, chain, speeds, folder):
     table, summary = run_chain(config, chain, speeds)
-    folder.commit(table, part_name(chain), chain, status_counts=summary["status_counts"])
+    folder.commit(table, part_name(chain))
     return summary
 
 
@@ -122,7 +121,7 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     n_steps = 2 * len(speeds)
     Plan(config).digests()  # every case of the first step checked before anything is written
     out_dir = output_dir(config, out)
-    folder = OutputFolder(out_dir, "hysteresis", header(config, grid.n_cases * n_steps, grid.n_cases), force,
+    folder = OutputFolder(out_dir, "hysteresis", folder_header(config)[1], force,
                           command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream))
     with folder:
         done = {e["unit"] for e in folder.committed(

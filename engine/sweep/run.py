@@ -27,9 +27,8 @@ from ..io.folder import (
     check_entry,
     check_output_path,
     engine_identity,
-    utc_now,
 )
-from ..io.parquet import block_table, empty_table, header, part_name
+from ..io.parquet import block_table, empty_table, header, part_metadata, part_name
 from ..metrics.online import N_METRICS
 from ..model.state import N_STATE
 from .grid import Plan, block_digest
@@ -156,11 +155,8 @@ def compute_block(config: SweepConfig, block):
             runtime[i] = time.perf_counter() - t0
     counts = status_counts(status)
     engine = engine_identity()
-    # Each part describes itself as the manifest does the dataset, so a part copied out alone
-    # still says which sweep, config and engine it came from.
-    metadata = {"fingerprint": config.fingerprint, "block": block.index, "digest": digest, "engine": engine,
-                "sweep": config.name, "grid": grid_name, "n_cases": n, "sweep_cases": plan.n_cases,
-                "status_counts": counts, "config_text": config.text, "written_utc": utc_now()}
+    metadata = part_metadata(config, "sweep", block.index, n, digest=digest, grid=grid_name,
+                             sweep_cases=plan.n_cases, status_counts=counts)
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
                         initial=labels["initial"], initial_names=list(config.initial), replica=labels["replica"])
     summary = {"block": block.index, "n": n, "failed": n - counts.get("ok", 0), "kernel_s": float(runtime.sum()),
@@ -175,8 +171,7 @@ def commit_block(folder: OutputFolder, table, summary: dict, digest: str) -> dic
                              f"{engine_identity()}): install the same rubmap on every worker")
     if summary["digest"] != digest or table.num_rows != summary["n"]:
         raise RuntimeError(f"block {summary['block']} came back with other cases than planned")
-    folder.commit(table, part_name(summary["block"]), summary["block"], digest=digest,
-                  status_counts=summary["status_counts"])
+    folder.commit(table, part_name(summary["block"]))
     return summary
 
 
@@ -224,6 +219,23 @@ def _run_distributed(config, pending, digests, folder, client, progress, results
         progress.update(summary["n"], summary["failed"])
 
 
+def command_of(config: SweepConfig) -> str:
+    """The command a config is for: a [boundary] or [hysteresis] table makes it that command's."""
+    return "boundary" if config.boundary is not None else "hysteresis" if config.hysteresis is not None else "sweep"
+
+
+def folder_header(config: SweepConfig) -> tuple[str, dict]:
+    """(the command, what its manifest says of the run): the same for a run and for ``repair``."""
+    command = command_of(config)
+    if command == "sweep":
+        plan = Plan(config)
+        return command, header(config, plan.n_cases, len(plan.blocks))
+    if command == "hysteresis":
+        grid = config.grids[0]
+        return command, header(config, grid.n_cases * 2 * len(config.hysteresis), grid.n_cases)
+    return command, header(config, 0, 0)
+
+
 def refuse_other_tables(config: SweepConfig, command: str) -> None:
     """A config with a table meant for another command is not silently run as this one."""
     for table, owner in (("boundary", "boundary"), ("hysteresis", "hysteresis")):
@@ -263,7 +275,7 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
     digests = plan.digests()  # raises ConfigError before anything is written
     client, own_client = connect(scheduler) if scheduler is not None else (None, False)
     try:
-        folder = OutputFolder(out_dir, "sweep", header(config, plan.n_cases, len(plan.blocks)), force,
+        folder = OutputFolder(out_dir, "sweep", folder_header(config)[1], force,
                               command=f"sweep {config.path}", log=lambda line: print(line, file=stream))
         with folder:
             by_index = {b.index: b for b in plan.blocks}
@@ -302,7 +314,7 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
     # listed and on disk at its listed size.
     entries = {e["unit"]: e for e in folder.entries.values()}
     missing = [b.index for b in plan.blocks
-               if b.index not in entries or check_entry(folder.path, entries[b.index], verify=False)]
+               if b.index not in entries or check_entry(folder.dir, entries[b.index], verify=False)]
     if missing:
         raise RuntimeError(f"{folder.path}: {len(missing)} of {len(plan.blocks)} blocks have no part on disk "
                            f"(first: block {missing[0]}); rerun to compute them")

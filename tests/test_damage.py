@@ -1,0 +1,362 @@
+"""No way out of the folder, and a way back into a damaged one.
+
+Links: whoever can write into a results folder must not be able to make the next run write,
+truncate, append to or delete a file elsewhere, through a bookkeeping file, a part, the
+``_figures`` folder or a figure.  Damage: a cut, corrupt or emptied list of parts is named as
+the cause, and ``repair`` (or ``--force``) rebuilds it from the parts that prove themselves.
+Every test drives the real commands and checks the files afterwards.
+"""
+import json
+import os
+import textwrap
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from engine import cli
+from engine.io import folder as F
+
+SMALL = """
+name = "small"
+block_size = 2
+[solver]
+t_end_s = 0.3
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.0, 0.1, 0.2, 0.3]
+speed_hz = [2.29, 5.0]
+"""  # 8 cases, 4 parts
+
+
+def write(tmp_path, text=SMALL, name="small.toml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def run_cli(*argv):
+    return cli.main([str(a) for a in argv])
+
+
+def listing(folder: Path) -> dict:
+    """Every entry below ``folder`` (links as links) with its bytes or its target."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        key = str(p.relative_to(folder))
+        out[key] = ("link", os.readlink(p)) if p.is_symlink() else p.read_bytes() if p.is_file() else "dir"
+    return out
+
+
+def error_line(err: str) -> str:
+    assert "Traceback" not in err, err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1, err
+    return errors[0]
+
+
+def frame(folder) -> pd.DataFrame:
+    return pd.read_parquet(folder).drop(columns=["_runtime_s"]).sort_values("_case_id").reset_index(drop=True)
+
+
+@pytest.fixture
+def swept(tmp_path):
+    """A finished 8-case sweep in ``out``, its config and its frame."""
+    config = write(tmp_path)
+    out = tmp_path / "out"
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0
+    return out, config, frame(out)
+
+
+# --------------------------------------------------------------------------- links are never followed
+
+
+@pytest.mark.parametrize("name", [F.LOCK, F.LEDGER, F.MANIFEST])
+@pytest.mark.parametrize("dangling", [False, True])
+def test_a_bookkeeping_file_that_is_a_link_is_refused_and_its_target_untouched(tmp_path, capsys, swept, name,
+                                                                                  dangling):
+    out, config, _ = swept
+    victim = tmp_path / "elsewhere" / "important.txt"
+    victim.parent.mkdir()
+    if not dangling:
+        victim.write_text("precious\n")
+    (out / name).unlink(missing_ok=True)
+    os.symlink(victim, out / name)
+    before = listing(out)
+    for extra in ([], ["--force"]):
+        assert run_cli("sweep", config, "--out", out, "--quiet", *extra) == 2
+        line = error_line(capsys.readouterr().err)
+        assert name in line and "symbolic link" in line and str(victim) in line, line
+    for command in ("status", "verify"):
+        assert run_cli(command, out) == 1  # the engine's folder, tampered with: said, not followed
+        assert f"{name}" in capsys.readouterr().out
+    assert run_cli("repair", out) == 2
+    assert name in error_line(capsys.readouterr().err)
+    assert listing(out) == before
+    assert victim.exists() != dangling  # a dangling link's target was not created ...
+    if not dangling:
+        assert victim.read_text() == "precious\n"  # ... nor a real one truncated, overwritten or appended to
+    assert sorted(p.name for p in victim.parent.iterdir()) == ([] if dangling else ["important.txt"])
+
+
+@pytest.mark.parametrize("name", [F.LOCK, F.LEDGER, F.MANIFEST])
+def test_a_bookkeeping_name_that_is_a_folder_or_fifo_is_refused(tmp_path, capsys, swept, name):
+    out, config, _ = swept
+    for kind in ("folder", "FIFO"):
+        (out / name).unlink(missing_ok=True)
+        os.mkdir(out / name) if kind == "folder" else os.mkfifo(out / name)
+        assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 2  # refused, and no hang on the FIFO
+        line = error_line(capsys.readouterr().err)
+        assert name in line and kind in line, line
+        os.rmdir(out / name) if kind == "folder" else os.unlink(out / name)
+
+
+def test_a_figures_folder_or_figure_that_is_a_link_is_not_written_through(tmp_path, capsys, swept):
+    out, _, _ = swept
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    os.symlink(elsewhere, out / F.FIGURES)
+    assert run_cli("plot", out) == 2
+    assert "_figures" in error_line(capsys.readouterr().err)
+    assert list(elsewhere.iterdir()) == []
+    (out / F.FIGURES).unlink()
+    (out / F.FIGURES).mkdir()
+    victim = elsewhere / "notes.txt"
+    victim.write_text("precious\n")
+    os.symlink(victim, out / F.FIGURES / "map_cs_regimes_mu_speed_hz.png")
+    assert run_cli("plot", out, "--x", "mu", "--y", "speed_hz", "--grid", "cs") == 2
+    assert "symbolic link" in error_line(capsys.readouterr().err)
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_part_replaced_by_a_link_is_refused_not_deleted(tmp_path, capsys, swept):
+    out, config, _ = swept
+    victim = tmp_path / "victim.parquet"
+    victim.write_bytes(b"not ours")
+    (out / "part-00001.parquet").unlink()
+    os.symlink(victim, out / "part-00001.parquet")
+    for extra in ([], ["--force"]):
+        assert run_cli("sweep", config, "--out", out, "--quiet", *extra) == 2
+        line = error_line(capsys.readouterr().err)
+        assert "part-00001.parquet" in line and "symbolic link" in line
+    assert (out / "part-00001.parquet").is_symlink() and victim.read_bytes() == b"not ours"
+
+
+def test_a_folder_swapped_for_a_link_during_a_run_keeps_the_writes_in_the_original(tmp_path):
+    """The run holds its folder by descriptor: moving it away and planting a link in its place
+    does not send the remaining parts, the list or the manifest through the link."""
+    from engine.io.config import load_config
+    from engine.sweep import run as R
+
+    config = load_config(write(tmp_path))
+    out = tmp_path / "out"
+    moved = tmp_path / "moved"
+    target = tmp_path / "target"
+    target.mkdir()
+    real_commit = R.commit_block
+    calls = []
+
+    def swap_after_first(folder, table, summary, digest):
+        entry = real_commit(folder, table, summary, digest)
+        if not calls:
+            os.rename(out, moved)
+            os.symlink(target, out)
+        calls.append(entry)
+        return entry
+
+    R.commit_block = swap_after_first
+    try:
+        R.run_sweep(config, out=out, workers=1, progress=False)
+    finally:
+        R.commit_block = real_commit
+    assert list(target.iterdir()) == []
+    assert F.inspect_folder(moved).complete
+
+
+# --------------------------------------------------------------------------- a damaged list
+
+
+def _lines(out):
+    return (out / F.LEDGER).read_bytes().splitlines(keepends=True)
+
+
+DAMAGE = {
+    "cut-last-line": lambda lines: b"".join(lines[:-1]) + lines[-1][:30],
+    "corrupt-middle-line": lambda lines: b"".join(lines[:1] + [b'{"file": "part-0\n'] + lines[2:]),
+    "emptied": lambda lines: b"",
+    "deleted": None,
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGE))
+def test_a_damaged_list_is_named_and_repair_keeps_every_part_that_proves_itself(tmp_path, capsys, swept, damage):
+    out, config, reference = swept
+    entries_before = {json.loads(line)["file"]: json.loads(line) for line in _lines(out)}
+    if DAMAGE[damage] is None:
+        (out / F.LEDGER).unlink()
+    else:
+        (out / F.LEDGER).write_bytes(DAMAGE[damage](_lines(out)))
+    parts_before = {p.name: p.read_bytes() for p in out.glob("part-*")}
+
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 2
+    line = error_line(capsys.readouterr().err)
+    assert f"{F.LEDGER}, the list of this folder's parts, is damaged" in line, line
+    assert f"rubmap repair {out}" in line and "not this engine's output" not in line
+    for command in ("status", "verify"):
+        assert run_cli(command, out) == 1  # damaged, the engine's own: not 2
+        text = capsys.readouterr().out
+        assert "damaged: " in text and f"rubmap repair {out}" in text, text
+        assert f"reads {len(parts_before)} file(s) here" in text  # what pandas reads, said as it is
+
+    assert run_cli("repair", out) == 0
+    said = capsys.readouterr().out
+    assert "part(s) listed again from their own metadata" in said
+    rebuilt = {json.loads(line)["file"]: json.loads(line) for line in _lines(out)}
+    assert rebuilt == entries_before  # each entry rebuilt exactly as it was written
+    assert {p.name: p.read_bytes() for p in out.glob("part-*")} == parts_before  # nothing rewritten or removed
+    assert run_cli("verify", out) == 0
+    again = run_cli("sweep", config, "--out", out, "--quiet")
+    assert again == 0 and "0 computed" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(frame(out), reference)
+
+
+def test_force_on_a_damaged_list_rebuilds_it_then_starts_over(tmp_path, capsys, swept):
+    out, config, reference = swept
+    (out / F.LEDGER).write_bytes(b"")
+    assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
+    err = capsys.readouterr().err
+    assert "--force: rebuilt the list" in err and "--force: removed 4 listed file(s)" in err
+    assert "8 computed" in capsys.readouterr().out or F.inspect_folder(out).complete
+    pd.testing.assert_frame_equal(frame(out), reference)
+
+
+def test_repair_leaves_alone_what_does_not_prove_itself_and_says_so(tmp_path, capsys, swept):
+    out, config, _ = swept
+    (out / F.LEDGER).write_bytes(b"")
+    data = (out / "part-00002.parquet").read_bytes()
+    flipped = bytearray(data)
+    flipped[len(data) // 3] ^= 0x10  # among the pages: a CRC, or the hash of the rows, no longer checks
+    (out / "part-00002.parquet").write_bytes(bytes(flipped))
+    (out / "part-00007.parquet").write_bytes(b"another tool's")
+    before = {p.name: p.read_bytes() for p in out.glob("part-*")}
+    assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 2
+    line = error_line(capsys.readouterr().err)
+    assert "not this engine's output" in line and "part-0000" in line
+    assert run_cli("repair", out) == 1
+    said = capsys.readouterr().out
+    assert "3 part(s) listed again" in said
+    assert "left alone: part-00002.parquet: " in said
+    assert "left alone: part-00007.parquet" in said
+    assert {p.name: p.read_bytes() for p in out.glob("part-*")} == before  # nothing deleted
+    assert sorted(json.loads(line)["file"] for line in _lines(out)) == ["part-00000.parquet", "part-00001.parquet",
+                                                                         "part-00003.parquet"]
+
+
+def test_a_part_of_another_config_or_engine_does_not_prove_itself(tmp_path, capsys, swept):
+    out, config, _ = swept
+    other = tmp_path / "other"
+    assert run_cli("sweep", write(tmp_path, SMALL.replace("mu = [0.0, 0.1, 0.2, 0.3]", "mu = [0.0, 0.1, 0.2, 0.4]"),
+                                  "other.toml"), "--out", other, "--quiet") == 0
+    kept = [line for line in _lines(out) if json.loads(line)["file"] != "part-00003.parquet"]
+    (out / F.LEDGER).write_bytes(b"".join(kept))  # part 3's entry lost ...
+    (out / "part-00003.parquet").write_bytes((other / "part-00003.parquet").read_bytes())  # ... and it replaced
+    assert run_cli("repair", out) == 1
+    said = capsys.readouterr().out
+    assert "left alone: part-00003.parquet: its metadata says fingerprint" in said
+
+
+def test_a_lost_manifest_is_written_anew_from_the_config(tmp_path, capsys, swept):
+    out, config, reference = swept
+    manifest = json.loads((out / F.MANIFEST).read_text())
+    (out / F.MANIFEST).write_text((out / F.MANIFEST).read_text()[:50])
+    (out / F.LEDGER).write_bytes(b"")
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 2
+    assert f"rubmap repair {out} --config CONFIG" in error_line(capsys.readouterr().err)
+    assert run_cli("repair", out) == 2
+    assert "--config" in error_line(capsys.readouterr().err)
+    wrong = write(tmp_path, SMALL.replace("t_end_s = 0.3", "t_end_s = 0.4"), "wrong.toml")
+    assert run_cli("repair", out, "--config", wrong) == 2
+    assert "no part proves itself" in error_line(capsys.readouterr().err)
+    assert run_cli("repair", out, "--config", config) == 0
+    rebuilt = json.loads((out / F.MANIFEST).read_text())
+    for key in ("kind", "config_text", "config_sha256", "fingerprint", "n_cases", "engine", "columns"):
+        assert rebuilt[key] == manifest[key], key
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 0
+    assert "0 computed" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(frame(out), reference)
+    assert run_cli("verify", out) == 0
+
+
+def test_repair_refuses_a_folder_a_run_holds(tmp_path, capsys, swept):
+    out, _, _ = swept
+    with F.OutputFolder(out, "sweep", json.loads((out / F.MANIFEST).read_text())):
+        assert run_cli("repair", out) == 2
+        assert "in use by another run" in error_line(capsys.readouterr().err)
+
+
+def test_status_of_a_folder_that_is_not_the_engines_is_exit_2(tmp_path, capsys):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "part-00000.parquet").write_bytes(b"x")
+    assert run_cli("status", tmp_path / "x") == 2
+    assert "not a folder this engine wrote" in error_line(capsys.readouterr().err)
+
+
+def test_a_part_holds_the_config_hash_not_its_text(tmp_path, swept):
+    import pyarrow.parquet as pq
+
+    out, config, _ = swept
+    manifest = json.loads((out / F.MANIFEST).read_text())
+    meta = json.loads(pq.read_metadata(out / "part-00000.parquet").metadata[F.METADATA_KEY])
+    assert "config_text" not in meta and manifest["config_text"] == config.read_text()
+    import hashlib
+
+    assert meta["config_sha256"] == hashlib.sha256(config.read_bytes()).hexdigest() == manifest["config_sha256"]
+    assert meta["command"] == "sweep" and meta["unit"] == 0 and meta["n_cases"] == 2
+
+
+def test_no_bit_flip_makes_a_part_prove_other_rows(tmp_path, swept):
+    """Wherever a bit flips in a part, it either fails to prove itself or proves the rows it was
+    written with: the page CRCs leave the page headers unchecked, the rows' hash does not."""
+    import random
+
+    import pyarrow.parquet as pq
+
+    out, _, _ = swept
+    manifest = json.loads((out / F.MANIFEST).read_text())
+    pristine = (out / "part-00001.parquet").read_bytes()
+    rows = pq.read_table(out / "part-00001.parquet").to_pandas()
+    rng = random.Random(11)
+    outcomes = {"refused": 0, "same rows": 0}
+    for _ in range(300):
+        data = bytearray(pristine)
+        bit = rng.randrange(8 * len(data))
+        data[bit // 8] ^= 1 << (bit % 8)
+        (out / "part-00001.parquet").write_bytes(bytes(data))
+        with F.Dir.open(out) as folder:
+            entry, why = F.prove_part(folder, "part-00001.parquet", manifest)
+        if entry is None:
+            outcomes["refused"] += 1
+        else:
+            pd.testing.assert_frame_equal(pq.read_table(out / "part-00001.parquet").to_pandas(), rows)
+            outcomes["same rows"] += 1
+    assert outcomes["refused"] > 150, outcomes  # most flips land in the pages or the footer and are caught
+
+
+@pytest.mark.parametrize("command", ["boundary", "hysteresis"])
+def test_repair_rebuilds_the_lists_of_the_other_commands_too(tmp_path, capsys, command):
+    from bad_configs import BOUNDARY, HYSTERESIS
+
+    config = write(tmp_path, BOUNDARY if command == "boundary" else HYSTERESIS, f"{command}.toml")
+    out = tmp_path / "out"
+    assert run_cli(command, config, "--out", out, "--quiet") == 0
+    entries = {json.loads(line)["file"]: json.loads(line) for line in _lines(out)}
+    assert len(entries) >= (2 if command == "boundary" else 1)  # boundary: rounds in _cases/ and crossings
+    (out / F.LEDGER).write_bytes(b"")
+    capsys.readouterr()
+    assert run_cli(command, config, "--out", out, "--quiet") == 2
+    assert "is damaged (it is empty)" in error_line(capsys.readouterr().err)
+    assert run_cli("repair", out) == 0
+    assert {json.loads(line)["file"]: json.loads(line) for line in _lines(out)} == entries
+    assert run_cli("verify", out) == 0
