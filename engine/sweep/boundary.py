@@ -28,7 +28,15 @@ from ..io.parquet import block_table, part_metadata, part_name
 from ..metrics.classify import classify, derived_columns
 from ..metrics.online import N_METRICS
 from .grid import Plan, case_id
-from .run import connect, default_workers, folder_header, output_dir, refuse_other_tables, warm_up
+from .run import (
+    as_completed_checked,
+    connect,
+    default_workers,
+    folder_header,
+    output_dir,
+    refuse_other_tables,
+    warm_up,
+)
 CASES_DIR = "_cases"
 CROSSINGS = "crossings.parquet"
 
@@ -203,6 +211,8 @@ class BoundarySearch:
         chunks = np.array_split(np.arange(n), min(n, 4 * self.workers))
         if self.client is not None:
             futures = [self.client.submit(_run_chunk, P[c], self.settings, pure=False) for c in chunks]
+            for _ in as_completed_checked(self.client, futures, set()):
+                pass  # each worker that joins is checked before its results are used
             results = self.client.gather(futures)
         else:
             import dask

@@ -27,6 +27,7 @@ from ..io.folder import (
     check_entry,
     check_output_path,
     engine_identity,
+    identity_mismatch,
 )
 from ..io.parquet import block_table, empty_table, header, part_metadata, part_name
 from ..metrics.online import N_METRICS
@@ -89,19 +90,27 @@ def output_dir(config: SweepConfig, out: str | Path | None) -> Path:
     return check_output_path(Path("results") / config.name, f"{config.path}: name")
 
 
+#: TLS needs these of dask's config on the client (distributed.comm.tls.*), as on the cluster.
+TLS_SETTINGS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert", "distributed.comm.tls.client.key")
+
+
 def connect(scheduler):
     """A ``distributed.Client`` for ``scheduler`` (an address or a client) and whether we own it.
+    Every worker's engine is checked (``check_workers``) before this returns.
 
     Raises
     ------
     SchedulerError
-        For a malformed address or a scheduler that does not answer, before anything is written.
+        For a malformed address, a scheduler that does not answer, a ``tls://`` address without
+        the client's certificates, or a worker that runs another engine: before anything is
+        written.
     """
     from distributed import Client
     from distributed.comm.addressing import parse_address, parse_host_port
     from distributed.comm.registry import backends
 
     if isinstance(scheduler, Client):
+        check_workers(scheduler, set())
         return scheduler, False
     where = f"--scheduler {scheduler!r}"
     try:
@@ -111,15 +120,78 @@ def connect(scheduler):
             raise ValueError(f"unknown scheme {scheme!r}, known: {', '.join(sorted(backends))}")
     except (ValueError, TypeError) as exc:
         raise SchedulerError(f"{where}: not a scheduler address like tcp://127.0.0.1:8786 ({exc})") from None
-    if scheme == "tcp":  # answer fast, and without a half-made Client to tear down
+    if scheme == "tls":
+        from distributed.security import Security
+
+        if Security().get_connection_args("client").get("ssl_context") is None:
+            raise SchedulerError(
+                f"{where}: a tls:// scheduler needs this client's certificates, and dask's config has none: set "
+                f"{', '.join(TLS_SETTINGS)} (in ~/.config/dask/distributed.yaml, or as DASK_DISTRIBUTED__COMM__TLS__"
+                f"CA_FILE, ..._CLIENT__CERT and ..._CLIENT__KEY), from the same CA as the cluster's")
+    if scheme in ("tcp", "tls"):  # answer fast, and without a half-made Client to tear down
         try:
             socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
         except OSError as exc:
             raise SchedulerError(f"{where}: no scheduler answers there ({exc.strerror or exc})") from None
     try:
-        return Client(scheduler, timeout=CONNECT_TIMEOUT_S), True
-    except (OSError, ValueError, TimeoutError) as exc:
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, ValueError, TimeoutError, TypeError) as exc:
         raise SchedulerError(f"{where}: cannot connect ({exc})") from None
+    try:
+        check_workers(client, set())
+    except BaseException:
+        client.close()
+        raise
+    return client, True
+
+
+def check_workers(client, checked: set, joined: bool = False) -> None:
+    """Check the engine of every worker of ``client`` not in ``checked`` (addresses), and add
+    them to it: a worker that runs another engine, or none, is refused by name before any of
+    its blocks is taken.
+
+    Raises
+    ------
+    SchedulerError
+        Naming the worker and how its engine differs.
+    """
+    workers = [w for w in client.scheduler_info(n_workers=-1)["workers"] if w not in checked]
+    if not workers:
+        return
+    when = "joined during the run and " if joined else ""
+    kept = " (the parts written so far are kept, and a rerun resumes)" if joined else ""
+    try:
+        identities = client.run(engine_identity, workers=workers, on_error="return")
+    except OSError as exc:  # a worker gone between the list and the call: the next check sees the rest
+        raise SchedulerError(f"cannot ask the workers which engine they run ({exc})") from None
+    for worker, identity in sorted(identities.items()):
+        if isinstance(identity, BaseException):
+            raise SchedulerError(f"worker {worker} {when}cannot run rubmap ({type(identity).__name__}: {identity}): "
+                                 f"install the same rubmap on every worker{kept}")
+        reason = identity_mismatch(identity)
+        if reason:
+            raise SchedulerError(f"worker {worker} {when}runs {reason}: install the same rubmap on every "
+                                 f"worker{kept}")
+        checked.add(worker)
+
+
+#: How often a distributed run looks for workers that joined since the last check.
+WORKER_CHECK_S = 1.0
+
+
+def as_completed_checked(client, futures, checked: set):
+    """The ``futures`` as they complete, checking the engine of any worker that joins meanwhile
+    (``check_workers``) at least every ``WORKER_CHECK_S`` seconds."""
+    from distributed import wait
+
+    pending = set(futures)
+    while pending:
+        check_workers(client, checked, joined=True)
+        try:
+            done, pending = wait(pending, timeout=WORKER_CHECK_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # nothing finished: look for new workers again
+            continue
+        yield from done
 
 
 def compute_block(config: SweepConfig, block):
@@ -209,10 +281,8 @@ def _run_threads(config, pending, digests, folder, workers, progress, results):
 
 
 def _run_distributed(config, pending, digests, folder, client, progress, results):
-    from distributed import as_completed
-
     futures = [client.submit(compute_block, config, b, pure=False) for b in pending]
-    for future in as_completed(futures):
+    for future in as_completed_checked(client, futures, set()):
         table, summary = future.result()
         future.release()
         results.append(commit_block(folder, table, summary, digests[summary["block"]]))
