@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from .cases import param_vector, resolve_params, resolve_settings, settings_vector
+from .cases import param_vector, refuse_ignored, resolve_params, resolve_settings, settings_vector
 from .core import DERIVED_CHANNELS, derived_channels, record_width, simulate_case, state_length
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
@@ -75,6 +75,7 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     if thresholds is not None:
         check_thresholds(thresholds)
     resolved = resolve_params(params)
+    refuse_ignored(params, resolved)
     p = param_vector(resolved)
     s = settings_vector(resolve_settings(settings))
     for target in ("stop_speed_ratio", "stop_speed_hz"):

@@ -14,21 +14,30 @@ from collections.abc import Mapping
 import numpy as np
 
 from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
+from .metrics.online import SETTLE_PAIRS
 from .model.contact.forces import prepare
 from .model.field import bound_check
+from .model.contact.registry import LAWS
 from .model.params import (
     BOUNDS,
     CONTACT_MODELS,
+    CONTACT_PAPER,
     DEFAULTS,
     DRIVE_CONSTANT_SPEED,
+    DRIVE_MOTOR,
     ENUMS,
+    FRICTION_COULOMB,
     FRICTIONS,
     MEMORY_START,
     N_MEMORY,
     NAMES,
+    RING_FIXED,
+    RING_NONE,
 )
 
 DAMPING_RATIOS = ("zeta_b", "zeta_t")
+#: Settled means this many consecutive settle windows agree.
+SETTLE_WINDOWS = SETTLE_PAIRS + 1
 
 #: Each bounded parameter's rule (``Field.bound``) and its predicate; the damping ratios too.
 _BOUNDS = {**BOUNDS, **{ratio: ">= 0" for ratio in DAMPING_RATIOS}}
@@ -49,6 +58,63 @@ def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
     if name.endswith("_mm_s") and name[:-5] + "_m_s" in known:
         return name[:-5] + "_m_s", 1e-3
     raise ValueError(f"unknown parameter {name!r}{_suggest(name, list(known) + list(DAMPING_RATIOS))}")
+
+
+#: The choices that decide which other parameters a case reads (``ignored_parameters``).
+STRUCTURAL = ("drive", "ring", "contact_model", "contact_law", "friction")
+_FLEXIBLE_RING_FIELDS = ("m_s", "k_s", "c_s")
+_SLIP_FRICTION_FIELDS = ("friction", "mu_static", "v_stribeck_m_s", "v_eps_m_s")
+_STRIBECK_FIELDS = ("mu_static", "v_stribeck_m_s")
+_CONTACT_FIELDS = ("mu", "contact_model", "contact_law", *_SLIP_FRICTION_FIELDS,
+                   *(field.name for law in LAWS for field in law.FIELDS), *(key for law in LAWS for key in law.ENUMS))
+
+
+def _choice(name: str, code: float) -> str:
+    names = {c: n for n, c in ENUMS[name].items()}
+    return f"{name} = {names.get(int(code), code)!r}"
+
+
+def ignored_parameters(values: Mapping[str, float]) -> dict[str, str]:
+    """The parameters a case with these choices (``STRUCTURAL``, as codes; the rest defaulted)
+    never reads, each with the choice that makes it so ("drive = 'motor'").
+
+    One rule for every entry point: ``engine.simulate``, ``rubmap run``, a config's axes, fixed
+    parameters and boundary axis.  Such a parameter changes nothing but the case id.
+    """
+    choice = {name: float(values.get(name, DEFAULTS[name])) for name in STRUCTURAL}
+    ignored: dict[str, str] = {}
+
+    def ignore(names, why):
+        for name in names:
+            ignored.setdefault(name, why)
+
+    if choice["drive"] == DRIVE_MOTOR:
+        ignore(("speed_hz",), _choice("drive", choice["drive"]))
+    else:
+        ignore(("torque_scale", "J_m"), _choice("drive", choice["drive"]))
+    if choice["ring"] == RING_NONE:
+        ignore((*_CONTACT_FIELDS, *_FLEXIBLE_RING_FIELDS), _choice("ring", RING_NONE) + " (no contact at all)")
+    elif choice["ring"] == RING_FIXED:
+        ignore(_FLEXIBLE_RING_FIELDS, _choice("ring", RING_FIXED))
+    for code, law in enumerate(LAWS):
+        if code != choice["contact_law"]:
+            ignore((*(f.name for f in law.FIELDS), *law.ENUMS), _choice("contact_law", choice["contact_law"]))
+    if choice["contact_model"] == CONTACT_PAPER:
+        ignore(_SLIP_FRICTION_FIELDS, _choice("contact_model", CONTACT_PAPER) + " (friction against the spin at any "
+               "slip)")
+    elif choice["friction"] == FRICTION_COULOMB:
+        ignore(_STRIBECK_FIELDS, _choice("friction", FRICTION_COULOMB))
+    return ignored
+
+
+def refuse_ignored(given: Mapping[str, object], params: Mapping[str, float]) -> None:
+    """``ValueError`` for a parameter given that the case (``params``, resolved) never reads."""
+    ignored = ignored_parameters(params)
+    for raw in given:
+        name = canonical_name(raw)[0]
+        if name in ignored:
+            raise ValueError(f"parameter {raw!r} is ignored under {ignored[name]}, so it would change nothing but the "
+                             f"case id: leave it out (or choose what reads it)")
 
 
 def _number(name: str, value) -> float:
@@ -114,6 +180,9 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         raise ValueError(
             f"parameter 'diverge_radius_m' ({params['diverge_radius_m']!r}) must exceed the gap ({params['gap_m']!r})"
         )
+    problem = LAWS[int(params["contact_law"])].check(params) if params["ring"] != RING_NONE else None
+    if problem:
+        raise ValueError(problem)
     start_radius = math.hypot(params["x0_m"], params["y0_m"])
     if not start_radius < params["diverge_radius_m"]:
         raise ValueError(f"the initial position (x0_m, y0_m) lies {start_radius!r} m from the centre, not inside "
@@ -182,6 +251,13 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
     if settings["settle_window_s"] > 0.0 and (settings["stop_speed_ratio"] > 0.0 or settings["stop_speed_hz"] > 0.0):
         raise ValueError("setting 'settle_window_s' judges a steady state; a run-up to 'stop_speed_ratio' has none: "
                          "give one of them")
+    if settings["settle_window_s"] > 0.0 and SETTLE_WINDOWS * settings["settle_window_s"] > settings["t_end_s"]:
+        raise ValueError(f"setting 'settle_window_s' = {settings['settle_window_s']!r} s: settling needs "
+                         f"{SETTLE_WINDOWS} windows in a row to agree, and t_end_s = {settings['t_end_s']!r} s holds "
+                         f"fewer, so every case would be not_settled: shorten the window or run longer")
+    if "settle_tolerance" in given and settings["settle_window_s"] == 0.0:
+        raise ValueError("setting 'settle_tolerance' needs a settle window (settle_window_s > 0): without one "
+                         "nothing is judged, and the tolerance would be ignored")
     if settings["settle_stop"] == 1.0 and settings["settle_window_s"] == 0.0:
         raise ValueError("setting 'settle_stop' needs 'settle_window_s' > 0 to judge when the motion has settled")
     return settings

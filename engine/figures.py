@@ -216,7 +216,8 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     """
     import pyarrow.dataset as ds
 
-    from .integrator.settings import SETTING_NAMES
+    from .cases import ignored_parameters, resolve_params
+    from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
     from .model.params import ENUMS, NAMES
 
     if len(case_id) < 6:
@@ -229,10 +230,12 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
         raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")
     row = hits.iloc[0]
     params = {name: (str(row[name]) if name in ENUMS else float(row[name])) for name in NAMES}
+    ignored = ignored_parameters(resolve_params(params))  # a row holds every column, read or not
+    params = {name: value for name, value in params.items() if name not in ignored}
     manifest = read_manifest(Path(sweep_dir))
     config = parse_config(manifest["config_text"], manifest.get("config_path", "<manifest>"))
     grid = next(g for g in config.grids if g.name == str(row["grid"]))
-    settings = {k: grid.solver[k] for k in SETTING_NAMES}
+    settings = {k: grid.solver[k] for k in SETTING_NAMES if grid.solver[k] != SETTING_DEFAULTS[k]}  # as the grid set
     return params, {**settings, "_case_id": row["_case_id"], "_classify": config.classify}
 
 

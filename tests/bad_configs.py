@@ -74,6 +74,7 @@ class Bad:
     key: str  # what the error must name
     commands: tuple = ALL
     as_folder: bool = False  # the "config" is a folder
+    as_fifo: bool = False  # the "config" is a named pipe (reading it would block)
 
 
 def edit(base: str, old: str, new: str) -> str:
@@ -97,6 +98,16 @@ def grid_axes(line: str) -> str:
 
 def no_initial() -> str:
     return edit(BASE, 'initial = ["rest", "push"]\n', "")
+
+
+def ensemble(line: str, base: str = BASE) -> str:
+    """``base`` with an [ensemble] of 3 replicas and ``line`` (its perturbation)."""
+    return base + f"[ensemble]\nreplicas = 3\n{line}\n"
+
+
+def hunt_crossley(base: str = BASE) -> str:
+    """``base`` under Hunt and Crossley's law (the Kelvin-Voigt C_c of its grid removed)."""
+    return table("fixed", 'contact_law = "hunt_crossley"', edit(base, "[grid.fixed]\nC_c = 0.1\n", ""))
 
 
 CORPUS = [
@@ -357,6 +368,58 @@ CORPUS = [
         "solver.settle_stop"),
     Bad("hysteresis-huge", edit(HYSTERESIS, "[2.29, 3.0]", "{ start = 1.0, stop = 8.0, num = 100000000 }"),
         "hysteresis.speed_hz"),
+    # -- size and kind of the file (issue 20)
+    Bad("config-over-a-megabyte", top('description = "' + "x" * 1_100_000 + '"'), "larger than 1,048,576 bytes"),
+    Bad("description-too-long", top('description = "' + "d" * 5000 + '"'), "description"),
+    Bad("output-too-long", top('output = "' + "a/" * 2500 + '"'), "output"),
+    Bad("key-too-long", table("fixed", "k" * 5000 + " = 1.0"), "characters, more than 4,096"),
+    Bad("config-fifo", "", "not a regular file", as_fifo=True),
+    # -- hysteresis: what a chain cannot carry, refused before anything is written
+    Bad("hysteresis-flexible-ring", table("grid.axes", "", HYSTERESIS).replace("[[grid]]", '[fixed]\nring = "flexible"\n'
+        "[[grid]]"), "ring"),
+    Bad("hysteresis-ring-axis", edit(HYSTERESIS, "mu = [0.02]", 'mu = [0.02]\nring = ["fixed", "flexible"]'),
+        "grid[0].axes.ring"),
+    # -- [ensemble]: every replica starts as an [initial] state must
+    Bad("ensemble-perturb-1e300", ensemble("perturb_mm = 1e300"), "ensemble.perturb_mm", ("sweep",)),
+    Bad("ensemble-perturb-100mm", ensemble("perturb_mm = 100.0"), "ensemble.perturb_mm", ("sweep",)),
+    Bad("ensemble-perturb-beyond-gap", ensemble("perturb_mm = 5.0"), "ensemble.perturb_mm", ("sweep",)),
+    Bad("ensemble-perturb-m-beyond-gap", ensemble("perturb_m = 0.002"), "ensemble.perturb_m", ("sweep",)),
+    Bad("ensemble-start-beyond-diverge", ensemble("perturb_mm = 1.0", edit(edit(BASE, "gap_mm = 0.9", "gap_mm = 2.0"),
+        "radius_mm = 0.5", "radius_mm = 49.9")), "ensemble.perturb_mm", ("sweep",)),
+    Bad("ensemble-perturb-zero", ensemble("perturb_mm = 0.0"), "ensemble.perturb_mm", ("sweep",)),
+    # -- a parameter the chosen law, friction or ring never reads
+    Bad("axis-K_hc-under-kelvin-voigt", grid_axes("K_hc = [1e6, 1e7]"), "grid[0].axes.K_hc"),
+    Bad("axis-C_c-under-hunt-crossley", table("grid.axes", "C_c = [0.1, 0.2]", hunt_crossley(no_initial())),
+        "grid[0].axes.C_c"),
+    Bad("grid-fixed-C_c-under-hunt-crossley", table("fixed", 'contact_law = "hunt_crossley"'), "grid[0].fixed.C_c"),
+    Bad("axis-mu-static-under-coulomb", grid_axes("mu_static = [0.2, 0.3]"), "grid[0].axes.mu_static"),
+    Bad("grid-fixed-mu-static-under-coulomb", table("grid.fixed", "mu_static = 0.3"), "grid[0].fixed.mu_static"),
+    Bad("axis-v-eps-under-paper", table("fixed", 'contact_model = "paper"', grid_axes("v_eps_m_s = [0.01, 0.001]")),
+        "grid[0].axes.v_eps_m_s"),
+    Bad("axis-k-s-fixed-ring", grid_axes("k_s = [1e5, 1e6]"), "grid[0].axes.k_s"),
+    Bad("fixed-k-s-fixed-ring", table("fixed", "k_s = 1e5"), "fixed.k_s"),
+    Bad("axis-mu-ring-none", table("fixed", 'ring = "none"'), "grid[0].axes.mu"),
+    Bad("axis-K_hc-beside-kelvin-voigt", grid_axes('contact_law = ["kelvin_voigt", "hunt_crossley"]\nK_hc = [1e6, 1e7]'),
+        "grid[0].axes.K_hc"),
+    Bad("boundary-along-K_hc-under-kelvin-voigt", edit(BOUNDARY, 'axis = "mu"', 'axis = "K_hc"'), "boundary.axis"),
+    Bad("boundary-along-k-s-fixed-ring", edit(BOUNDARY, 'axis = "mu"', 'axis = "k_s"'), "boundary.axis"),
+    Bad("boundary-that-never-crosses", edit(edit(edit(edit(BOUNDARY, 'axis = "mu"', 'axis = "gap_mm"'), "start = 0.0",
+        "start = 0.5"), "stop = 0.3", "stop = 2.0"), "tolerance = 0.02", "tolerance = 0.1").replace(
+        "[[grid]]", '[fixed]\nring = "none"\n[[grid]]'), "boundary"),
+    # -- settling that cannot work
+    Bad("settle-window-beyond-t-end", table("solver", "settle_window_s = 0.5"), "solver.settle_window_s"),
+    Bad("settle-window-too-long-for-three", table("solver", "settle_window_s = 0.1"), "solver.settle_window_s"),
+    Bad("settle-tolerance-without-window", table("solver", "settle_tolerance = 0.05"), "solver.settle_tolerance"),
+    Bad("grid-settle-tolerance-without-window", table("grid.solver", "settle_tolerance = 0.05"),
+        "grid[0].solver.settle_tolerance"),
+    # -- values beyond what the model represents
+    Bad("fixed-theta0-1e300", table("fixed", "theta0_rad = 1e300"), "fixed.theta0_rad"),
+    Bad("fixed-restitution-1e-300", hunt_crossley(table("fixed", "restitution = 1e-300")), "fixed.restitution"),
+    Bad("fixed-restitution-below-hunt-crossley", hunt_crossley(table("fixed", "restitution = 0.3")), "fixed.restitution"),
+    Bad("fixed-restitution-below-lankarani", hunt_crossley(table("fixed", 'hc_damping = "lankarani_nikravesh"\n'
+        "restitution = 0.6")), "fixed.restitution"),
+    Bad("fixed-mu-1e308", table("fixed", "mu = 1e308"), "fixed.mu"),
+    Bad("axis-mu-above-10", edit(BASE, "mu = [0.0, 0.1]", "mu = [0.0, 11.0]"), "grid[0].axes.mu"),
     # -- a config meant for another command
     Bad("sweep-of-a-boundary-config", BOUNDARY, "python -m engine boundary", ("sweep", "hysteresis")),
     Bad("sweep-of-a-hysteresis-config", HYSTERESIS, "python -m engine hysteresis", ("sweep", "boundary")),

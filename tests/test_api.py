@@ -41,8 +41,25 @@ def test_bad_parameters_name_the_parameter_and_the_value(kwargs, words):
         assert word in str(info.value)
 
 
-def test_speed_may_be_anything_in_motor_mode():
-    row = engine.simulate(drive="motor", speed_hz=0.0, t_end_s=0.05)
+@pytest.mark.parametrize("given, why", [
+    (dict(drive="motor", speed_hz=3.0), "drive = 'motor'"),
+    (dict(torque_scale=0.1), "drive = 'constant_speed'"),
+    (dict(J_m=1e-3), "drive = 'constant_speed'"),
+    (dict(K_hc=1e7), "contact_law = 'kelvin_voigt'"),
+    (dict(contact_law="hunt_crossley", C_c=0.2), "contact_law = 'hunt_crossley'"),
+    (dict(mu_static=0.3), "friction = 'coulomb'"),
+    (dict(contact_model="paper", v_eps_m_s=1e-3), "contact_model = 'paper'"),
+    (dict(k_s=1e5), "ring = 'fixed'"),
+    (dict(ring="none", mu=0.2), "ring = 'none'"),
+])
+def test_a_parameter_the_case_never_reads_is_refused(given, why):
+    """The same rule as a config's axes: it would change only the case id."""
+    with pytest.raises(ValueError, match=f"parameter '{list(given)[-1]}' is ignored under {why}"):
+        engine.simulate(t_end_s=0.05, **given)
+
+
+def test_a_motor_run_up_needs_no_speed():
+    row = engine.simulate(drive="motor", t_end_s=0.05)
     assert row["status"] == "ok"
 
 
@@ -184,3 +201,30 @@ def test_a_second_process_compiles_nothing(tmp_path):
     log = second.stdout + second.stderr
     assert "data loaded" in log
     assert "data saved" not in log, log[-2000:]
+
+
+@pytest.mark.parametrize("given, words", [
+    (dict(theta0_rad=1e300), "'theta0_rad' must be in [-1e4, 1e4]"),
+    (dict(contact_law="hunt_crossley", restitution=1e-300), "below what hc_damping = 'hunt_crossley' can give"),
+    (dict(mu=1e308), "'mu' must be in [0, 10]"),
+    (dict(settle_window_s=1.0, t_end_s=2.0), "settling needs 3 windows in a row"),
+    (dict(settle_tolerance=0.05), "'settle_tolerance' needs a settle window"),
+])
+def test_values_beyond_what_the_model_represents_are_refused(given, words):
+    """Each ran before and returned a row marked valid (or a terminal full of overflow warnings)."""
+    with pytest.raises(ValueError) as raised:
+        engine.simulate(**{"t_end_s": 0.05, **given})
+    assert words in str(raised.value)
+
+
+def test_extreme_but_valid_parameters_give_no_warnings(recwarn):
+    engine.simulate(t_end_s=0.05, mu=10.0, K_c=1e300)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)], [str(w.message) for w in recwarn]
+
+
+def test_the_run_command_refuses_what_a_config_refuses(capsys):
+    from engine import cli
+
+    assert cli.main(["run", "drive=motor", "speed_hz=3", "t_end_s=0.05"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: parameter 'speed_hz' is ignored under drive = 'motor'") and err.count("\n") == 1

@@ -1,5 +1,6 @@
 """Every bad config is refused the same way: exit 2, the file and the key named, no traceback,
 and nothing written (the default output folder lies in the test's working folder)."""
+import os
 import subprocess
 import sys
 
@@ -13,7 +14,7 @@ RUNS = [(bad, command) for bad in CORPUS for command in bad.commands]
 
 
 def test_the_corpus_is_large_and_each_entry_named_once():
-    assert len(CORPUS) >= 150
+    assert len(CORPUS) >= 250  # the README says "about 250"
     assert len({bad.id for bad in CORPUS}) == len(CORPUS)
 
 
@@ -21,6 +22,8 @@ def place(tmp_path, bad: Bad):
     path = tmp_path / "corpus.toml"
     if bad.as_folder:
         path.mkdir()
+    elif bad.as_fifo:
+        os.mkfifo(path)
     elif isinstance(bad.content, bytes):
         path.write_bytes(bad.content)
     else:

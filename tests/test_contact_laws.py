@@ -192,3 +192,37 @@ def test_stribeck_friction_falls_from_the_static_to_the_kinetic_coefficient():
     assert forces.contact(state(0.003), same) == forces.contact(state(0.003), coulomb)
     with pytest.raises(ValueError, match="friction"):
         resolve_params({"friction": "stribeck", "contact_model": "paper"})
+
+
+def _rebound_of_alpha(alpha, n=1.0):
+    """The restitution of a free head-on impact m x'' = -K x^n (1 + alpha x'/v0), integrated by scipy
+    alone (units with m = K = v0 = 1: the ratio depends on alpha only)."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, y):
+        x, v = y
+        return [v, -(max(x, 0.0) ** n) * (1.0 + alpha * v)]
+
+    def lift_off(t, y):
+        return y[0]
+
+    lift_off.terminal, lift_off.direction = True, -1
+    sol = solve_ivp(rhs, (0.0, 100.0), [1e-12, 1.0], events=lift_off, rtol=1e-11, atol=1e-14)
+    return -sol.y_events[0][0][1]
+
+
+@pytest.mark.parametrize("form, alpha_at_zero", [("hunt_crossley", 1.5), ("lankarani_nikravesh", 0.75)])
+def test_a_restitution_below_what_its_damping_form_can_give_is_refused(form, alpha_at_zero):
+    """Hunt-Crossley's alpha = 3(1-e)/2 is at most 3/2, Lankarani-Nikravesh's 3(1-e^2)/4 at most 3/4:
+    no impact under them ends below the restitution of that alpha (0.488 and 0.663, integrated here
+    by scipy), so asking for less would silently run another restitution."""
+    floor = float(_rebound_of_alpha(alpha_at_zero))
+    assert floor == pytest.approx({"hunt_crossley": 0.4877, "lankarani_nikravesh": 0.6630}[form], abs=2e-4)
+    assert hunt_crossley.least_restitution(hunt_crossley.DAMPING_FORMS[form]) == pytest.approx(floor, rel=1e-6)
+    base = {"contact_law": "hunt_crossley", "hc_damping": form}
+    with pytest.raises(ValueError, match=f"'restitution' = {floor * 0.99!r} is below what hc_damping = '{form}'"):
+        resolve_params({**base, "restitution": floor * 0.99})
+    resolve_params({**base, "restitution": floor * 1.01})  # within what the form gives
+    with pytest.raises(ValueError, match="below what hc_damping = 'exact' can give"):
+        resolve_params({**base, "hc_damping": "exact", "restitution": 1e-300})  # beyond exact_alpha's bracket
+    resolve_params({**base, "hc_damping": "exact", "restitution": 1e-3})

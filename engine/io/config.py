@@ -32,6 +32,7 @@ and the value, before anything runs.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import tomllib
@@ -41,10 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cases import canonical_name, resolve_params, resolve_settings
+from ..cases import STRUCTURAL, canonical_name, ignored_parameters, resolve_params, resolve_settings
 from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS, check_thresholds
-from ..model.params import DRIVES, ENUMS
+from ..model.params import DEFAULTS, DRIVES, ENUMS, RING_FLEXIBLE, RING_NONE
 
 TOP_KEYS = {"name", "description", "block_size", "output", "max_cases", "fixed", "solver", "classify", "grid",
             "initial", "ensemble", "boundary", "hysteresis"}
@@ -60,17 +61,16 @@ RANGE_KEYS = {"start", "stop", "num", "scale"}
 BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate", "level"}
 PREDICATES = ("backward", "contact", "regime", "p_backward")
 
-#: Parameters that a drive mode never reads: an axis over one of them is a mistake.
-IGNORED_BY_DRIVE = {
-    "motor": {"speed_hz"},
-    "constant_speed": {"torque_scale", "J_m"},
-}
 DEFAULT_BLOCK_SIZE = 128
 #: More cases than this need ``max_cases`` raised in the config: a typo like num = 1000000
 #: would otherwise start a run of weeks (or hang expanding it).
 DEFAULT_MAX_CASES = 10_000_000
 #: A name becomes a folder (``results/<name>``) or part of a file name (grids, initial states).
 NAME_MAX = 100
+#: The largest config file: real ones are a few kB; its text is kept, once, in every manifest.
+CONFIG_MAX_BYTES = 1 << 20
+#: The longest string value (a description, an output path, a name): a whole page of text.
+STRING_MAX = 4096
 #: A boundary bracket narrower than this share of the search range, or of the values' own
 #: size, is below what halving in float64 can resolve in a sane number of rounds.
 BOUNDARY_TOLERANCE_FLOOR = 1e-9
@@ -123,6 +123,7 @@ class Ensemble:
 
     replicas: int
     perturb_m: float
+    key: str = "perturb_mm"  # as written: perturb_mm or perturb_m
 
 
 @dataclass(frozen=True)
@@ -372,7 +373,7 @@ def _ensemble(path, raw) -> Ensemble:
     value = raw[given[0]]
     if not _is_number(value) or not value > 0:
         _fail(path, f"ensemble.{given[0]}", f"must be a finite number > 0, got {_show(value)}")
-    return Ensemble(replicas, float(value) * (1e-3 if given[0] == "perturb_mm" else 1.0))
+    return Ensemble(replicas, float(value) * (1e-3 if given[0] == "perturb_mm" else 1.0), given[0])
 
 
 def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
@@ -431,9 +432,6 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
             _fail(path, akey, f"the same parameter as axis {fields_seen[fname]!r}")
         if fname in fixed_fields:
             _fail(path, akey, f"also given as fixed parameter {fixed_fields[fname]!r}; give it once")
-        if fname in IGNORED_BY_DRIVE[drive]:
-            _fail(path, akey, f"the {drive!r} drive ignores {key!r}, so this axis would repeat the same case; "
-                  f"got {_show(spec)}")
         fields_seen[fname] = key
         axes.append(Axis(key=key, field=fname, values=_axis_values(path, akey, spec, limit, fname)))
     if ensemble is not None and ensemble.replicas > 1:  # last, so the replicas of a cell lie side by side
@@ -446,7 +444,85 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         if axis.field not in ("initial", REPLICA):
             for v in axis.values:
                 _check_params(path, f"{where}.axes.{axis.key}", {**merged_fixed, axis.key: v}, drive)
+    ignored_somewhere, ignored_everywhere = grid_ignored(drive, merged_fixed, axes)
+    for axis in axes:
+        if axis.field in ignored_somewhere:
+            _fail(path, f"{where}.axes.{axis.key}", f"{ignored_somewhere[axis.field]} ignores {axis.key!r}, so this axis "
+                  f"would repeat the same case (give a [[grid]] of its own to what reads it); got {_show(axes_raw[axis.key])}")
+    for key in gfixed:
+        fname = canonical_name(key)[0]
+        if fname in ignored_everywhere:
+            _fail(path, f"{where}.fixed.{key}", f"{ignored_everywhere[fname]} ignores {key!r} in every case of this grid, "
+                                                f"so it would change nothing: leave it out")
     return Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
+
+
+def _field_values(name: str, grid: Grid, boundary: BoundarySpec | None = None) -> list[float]:
+    """Every value (SI) a grid's cases give parameter ``name``: its axis, its fixed value, or the default."""
+    for axis in grid.axes:
+        if axis.field == name:
+            return [float(v) * canonical_name(axis.key)[1] for v in axis.values]
+    if boundary is not None and boundary.field == name:
+        factor = canonical_name(boundary.key)[1]
+        return [boundary.start * factor, boundary.stop * factor]
+    for key, value in grid.fixed.items():
+        if canonical_name(key)[0] == name:
+            return [float(value) * canonical_name(key)[1]]
+    return [DEFAULTS[name]]
+
+
+def _check_ensemble(path, ensemble: Ensemble, grids, boundary, initial) -> None:
+    """Every replica's start obeys the rules an initial state's does: a perturbation of at most the
+    gap (so no replica starts deep in the ring), and every start inside the divergence radius."""
+    key = f"ensemble.{ensemble.key}"
+    for grid in grids:
+        gap = min(_field_values("gap_m", grid, boundary))
+        if ensemble.perturb_m > gap:
+            _fail(path, key, f"a perturbation of {ensemble.perturb_m * 1e3:g} mm is more than the radial gap "
+                             f"({gap * 1e3:g} mm in grid {grid.name!r}): replicas would start inside the ring; give at "
+                             f"most the gap")
+        starts = [s for a in grid.axes if a.field == "initial" for s in a.values] or [REST]
+        radius = max(initial[s].radius_m if s != REST else math.hypot(max(map(abs, _field_values("x0_m", grid))),
+                                                                       max(map(abs, _field_values("y0_m", grid))))
+                     for s in starts)
+        diverge = min(_field_values("diverge_radius_m", grid, boundary))
+        if not radius + ensemble.perturb_m < diverge:
+            _fail(path, key, f"a start {radius * 1e3:g} mm from the centre, moved by up to {ensemble.perturb_m * 1e3:g} "
+                             f"mm, reaches diverge_radius_m ({diverge * 1e3:g} mm in grid {grid.name!r}): a replica "
+                             f"would end before it starts")
+
+
+def _code(name: str, value) -> float:
+    return float(ENUMS[name][value]) if isinstance(value, str) else float(value)
+
+
+def grid_ignored(drive: str, fixed: dict, axes) -> tuple[dict, dict]:
+    """The parameters some case of a grid never reads, and those none of its cases reads (each
+    with the choice that makes it so: ``engine.cases.ignored_parameters``), over every
+    combination of its structural choices (drive, ring, contact model and law, friction)."""
+    choices = {name: [DEFAULTS[name]] for name in STRUCTURAL}
+    choices["drive"] = [float(DRIVES[drive])]
+    for key, value in fixed.items():
+        name = canonical_name(key)[0]
+        if name in choices:
+            choices[name] = [_code(name, value)]
+    for axis in axes:
+        if axis.field in choices:
+            choices[axis.field] = [_code(axis.field, v) for v in axis.values]
+    somewhere: dict[str, str] = {}
+    everywhere: dict[str, str] | None = None
+    for combination in itertools.product(*choices.values()):
+        ignored = ignored_parameters(dict(zip(choices, combination)))
+        for name, why in ignored.items():
+            somewhere.setdefault(name, why)
+        everywhere = dict(ignored) if everywhere is None else {k: v for k, v in everywhere.items() if k in ignored}
+    return somewhere, everywhere or {}
+
+
+def _rings_of(grid) -> set:
+    rings = {_code("ring", v) for a in grid.axes if a.field == "ring" for v in a.values}
+    fixed = [v for k, v in grid.fixed.items() if canonical_name(k)[0] == "ring"]
+    return rings or {_code("ring", fixed[0]) if fixed else DEFAULTS["ring"]}
 
 
 def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
@@ -463,8 +539,12 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
         _fail(path, "boundary.axis", str(exc))
     if fname in ENUMS or fname == "ring":
         _fail(path, "boundary.axis", f"{key!r} takes a few set values, not a range to bisect")
-    if fname in IGNORED_BY_DRIVE[grid.drive]:
-        _fail(path, "boundary.axis", f"the grid's {grid.drive!r} drive ignores {key!r}: the predicate could not change")
+    ignored, _ = grid_ignored(grid.drive, grid.fixed, grid.axes)
+    if fname in ignored:
+        _fail(path, "boundary.axis", f"{ignored[fname]} ignores {key!r}: the predicate could not change along it")
+    if _rings_of(grid) == {float(RING_NONE)}:
+        _fail(path, "boundary", "ring = 'none' has no contact at all, so no predicate can change: the search could "
+                                "never cross")
     taken = {a.field for a in grid.axes} | {canonical_name(k)[0] for k in grid.fixed}
     if fname in taken:
         _fail(path, "boundary.axis", f"{key!r} is also a grid axis or fixed parameter; give it once")
@@ -510,6 +590,11 @@ def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:
         _fail(path, "grid", "speed_hz is the hysteresis axis; remove it from the grid")
     if grid.solver["settle_stop"]:
         _fail(path, "solver.settle_stop", "a hysteresis step hands its end state on at t_end_s, so it cannot stop early")
+    if float(RING_FLEXIBLE) in _rings_of(grid):
+        where = next((f"grid[0].axes.{a.key}" for a in grid.axes if a.field == "ring"), "ring")
+        _fail(path, where, "a hysteresis chain starts each case from the previous one's end state, and a flexible "
+                           "ring's own state has no initial-state parameters to carry it: got ring = \"flexible\"; "
+                           "use \"fixed\"")
     speeds = sorted(float(v) for v in _axis_values(path, "hysteresis.speed_hz", raw["speed_hz"], limit, "speed_hz"))
     if len(speeds) < 2 or speeds[0] <= 0:
         _fail(path, "hysteresis.speed_hz", f"needs at least two speeds > 0, got {speeds!r}")
@@ -531,7 +616,7 @@ def load_config(path: str | Path) -> SweepConfig:
     """
     path = Path(path)
     try:
-        data = path.read_bytes()
+        data = _read_bounded(path)
     except IsADirectoryError:
         raise ConfigError(f"{path}: a folder, not a config file") from None
     except FileNotFoundError:
@@ -545,6 +630,43 @@ def load_config(path: str | Path) -> SweepConfig:
     return parse_config(text, path)
 
 
+def _read_bounded(path: Path) -> bytes:
+    """The bytes of a config file, refusing anything but a regular file (a FIFO or a device would
+    block or never end) and more than ``CONFIG_MAX_BYTES``."""
+    import os
+    import stat
+
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(f"{path}: not a regular file: a config is a TOML text file")
+        data = os.read(fd, CONFIG_MAX_BYTES + 1)
+        while len(data) <= CONFIG_MAX_BYTES and (more := os.read(fd, CONFIG_MAX_BYTES + 1 - len(data))):
+            data += more
+    finally:
+        os.close(fd)
+    if len(data) > CONFIG_MAX_BYTES:
+        raise ConfigError(f"{path}: larger than {CONFIG_MAX_BYTES:,} bytes: a config is a few kB of TOML (give long "
+                          f"axes as ranges)")
+    return data
+
+
+def _check_strings(path, raw, where="") -> None:
+    """Every string value (and table key) at most ``STRING_MAX`` characters, naming the key."""
+    items = raw.items() if isinstance(raw, dict) else enumerate(raw)
+    for key, value in items:
+        here = f"{where}.{key}" if where and isinstance(raw, dict) else f"{where}[{key}]" if where else str(key)
+        if isinstance(key, str) and len(key) > STRING_MAX:
+            _fail(path, _show(key), f"a key of {len(key):,} characters, more than {STRING_MAX:,}")
+        if isinstance(value, str) and len(value) > STRING_MAX:
+            _fail(path, here, f"{len(value):,} characters, more than {STRING_MAX:,}")
+        if isinstance(value, (dict, list)):
+            _check_strings(path, value, here)
+
+
 def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     """Validate a config given as text; ``path`` names it in error messages."""
     try:
@@ -553,6 +675,9 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
         raise ConfigError(f"{path}: not valid TOML: nested too deeply") from None
+    if len(text.encode()) > CONFIG_MAX_BYTES:
+        raise ConfigError(f"{path}: larger than {CONFIG_MAX_BYTES:,} bytes: a config is a few kB of TOML")
+    _check_strings(path, raw)
     _check_keys(path, "", raw, TOP_KEYS)
     name = check_name(path, "name", raw.get("name"))
     description = raw.get("description", "")
@@ -587,6 +712,12 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
             _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
                                 f"config if you mean it")
         grids.append(grid)
+    for key in fixed:  # shared by the grids: refused only where no grid reads it
+        name = canonical_name(key)[0]
+        whys = [grid_ignored(g.drive, g.fixed, g.axes)[1].get(name) for g in grids]
+        if all(whys):
+            _fail(path, f"fixed.{key}", f"{whys[0]} ignores {key!r} in every case of every grid, so it would change "
+                                        f"nothing: leave it out")
     boundary = _boundary(path, raw["boundary"], grids, ensemble) if "boundary" in raw else None
     hysteresis = _hysteresis(path, raw["hysteresis"], grids, limit) if "hysteresis" in raw else None
     if boundary is not None and hysteresis is not None:
@@ -594,6 +725,8 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     if ensemble is not None and (hysteresis is not None or (boundary is not None and boundary.predicate != "p_backward")):
         _fail(path, "ensemble", "replicas are for sweeps, and for a boundary search with predicate = \"p_backward\": "
                                 "a hysteresis run or another boundary takes one start per point")
+    if ensemble is not None:
+        _check_ensemble(path, ensemble, grids, boundary, initial)
     canonical = json.dumps(raw, sort_keys=True, default=str)
     fingerprint = hashlib.sha256(canonical.encode()).hexdigest()[:16]
     return SweepConfig(

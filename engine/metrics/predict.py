@@ -282,7 +282,11 @@ def deviations(pred: dict, OUT: np.ndarray, status: np.ndarray, regime) -> dict[
 
 
 def predicted_columns(P: np.ndarray, OUT: np.ndarray, status, regime) -> dict[str, np.ndarray]:
-    """Every ``pred_*`` and ``dev_*`` column of a block, in ``PREDICTED`` order."""
-    pred = predictions(P)
-    columns = {**pred, **deviations(pred, OUT, status, regime)}
+    """Every ``pred_*`` and ``dev_*`` column of a block, in ``PREDICTED`` order.
+
+    Where extreme (but valid) parameters overflow a closed form's arithmetic, its value comes
+    out NaN or inf as IEEE arithmetic gives it, without a warning on the user's terminal."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        pred = predictions(P)
+        columns = {**pred, **deviations(pred, OUT, status, regime)}
     return {name: columns[name] for name in PREDICTED_NAMES}

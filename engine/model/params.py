@@ -39,7 +39,8 @@ CORE_FIELDS: tuple[Field, ...] = (
     Field("ey_m", 0.0282, "m", "unbalance position along the disk y_d axis"),
     Field("J", 3.125e-3, "kg m^2", "disk polar inertia (solid disk, m_d R_d^2 / 2)", "> 0"),
     Field("J_m", J_M_CALIBRATED, "kg m^2", "motor-rotor inertia (not in the paper; calibrated)", "> 0"),
-    Field("mu", 0.1, "-", "Coulomb friction coefficient between disk and ring", ">= 0"),
+    Field("mu", 0.1, "-", "Coulomb friction coefficient between disk and ring (at most 10: no dry contact's is "
+          "larger)", "in [0, 10]"),
     Field("speed_hz", 2.29, "Hz", "spin speed in constant_speed mode (the paper's omega_c)"),
     Field("torque_scale", 1.0, "-", "scale s of the motor torque polynomial (1.0 = 100 %)", ">= 0"),
     Field("drive", 1.0, "code", "0 = motor (run-up from rest), 1 = constant_speed"),
@@ -55,14 +56,15 @@ CORE_FIELDS: tuple[Field, ...] = (
     Field("v_eps_m_s", 0.01, "m/s", "slip speed that regularises sign(v_s) in the consistent model", "> 0"),
     Field("friction", 0.0, "code", "the friction coefficient under contact_model = consistent: 0 = coulomb (mu at "
           "any slip speed), 1 = stribeck (mu_static at rest, falling to mu above v_stribeck_m_s)"),
-    Field("mu_static", 0.15, "-", "stribeck: the friction coefficient at zero slip", ">= 0"),
+    Field("mu_static", 0.15, "-", "stribeck: the friction coefficient at zero slip (at most 10)", "in [0, 10]"),
     Field("v_stribeck_m_s", 0.01, "m/s", "stribeck: the slip speed over which mu_static falls to mu", "> 0"),
     Field("diverge_radius_m", 0.05, "m", "R beyond this ends the case as diverged", "> 0"),
     Field("x0_m", 0.0, "m", "initial disk-centre x"),
     Field("y0_m", 0.0, "m", "initial disk-centre y"),
     Field("vx0_m_s", 0.0, "m/s", "initial disk-centre x velocity"),
     Field("vy0_m_s", 0.0, "m/s", "initial disk-centre y velocity"),
-    Field("theta0_rad", 0.0, "rad", "initial motor angle (the unbalance's phase)"),
+    Field("theta0_rad", 0.0, "rad", "initial motor angle (the unbalance's phase; within 1e4 rad, where float64 "
+          "still resolves the turning angle to 2e-12 rad)", "in [-1e4, 1e4]"),
     Field("phi0_rad", 0.0, "rad", "initial shaft torsion"),
     Field("phidot0_rad_s", 0.0, "rad/s", "initial torsion rate"),
 )

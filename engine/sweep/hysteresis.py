@@ -28,7 +28,7 @@ from ..io.config import ConfigError, SweepConfig
 from ..io.folder import METADATA_KEY, OutputFolder
 from ..io.parquet import block_table, part_metadata, part_name
 from ..metrics.online import N_METRICS
-from ..model.params import NAMES, P_RING, RING_FLEXIBLE
+from ..model.params import NAMES
 from ..model.state import N_STATE
 from .grid import Plan, case_id
 from .progress import Progress
@@ -62,11 +62,7 @@ def run_chain(config: SweepConfig, chain: int, speeds):
         if carried is not None:
             given.pop("initial", None)
             given.update(carried)
-        p, name = plan.resolve_case(given)
-        if p[P_RING] == RING_FLEXIBLE:
-            raise ConfigError(f"{config.path}: ring: a hysteresis chain starts each case from the previous one's end "
-                              f"state, and a flexible ring's own state has no initial-state parameters to carry it: "
-                              f"got ring = \"flexible\"; use \"fixed\"")
+        p, name = plan.resolve_case(given)  # a flexible ring is refused by the config: its state is not carried
         out = np.zeros(N_METRICS)
         t0 = time.perf_counter()
         status, n_rec = run_case(p, s, out, t_end, rec_t, rec_y)  # samples t = 0 and t = t_end

@@ -19,6 +19,8 @@ holds:
   ``touch_down(pen_rate, p, base, mem)`` / ``lift_off(p, base, mem)``, called by the case loop
   after a step that starts or ends a contact, to update the memory;
 * ``ENUMS``: its parameters given by name, ``{field: {name: code}}``;
+* ``check(params)``: why the case's resolved parameters (a dict) are beyond what the law can
+  represent, or None; ``engine.cases.resolve_params`` refuses the case with that message;
 * ``linear_coefficients(P, base)``: per row of a parameter block, the stiffness and damping
   (K, C) of the law where it is the linear F_n = K p + C p', NaN where it is not; the
   closed-form predictions (``engine.metrics.predict``) are for that linear law.

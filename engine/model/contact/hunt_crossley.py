@@ -58,8 +58,8 @@ def exact_alpha(e):
     if e >= 1.0:
         return 0.0
     lo, hi = 0.0, 1.0 / e if e > 0.0 else 1e300
-    if hi > 1e6:
-        hi = 1e6  # e below 1e-6: G is positive long before
+    if hi > EXACT_ALPHA_MAX:
+        hi = EXACT_ALPHA_MAX  # e below 1e-6: G is positive long before
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         if math.log1p(mid) - math.log1p(-mid * e) - mid * (1.0 + e) < 0.0:
@@ -80,6 +80,10 @@ def damping_alpha(p, base):
     if form == DAMPING_EXACT:
         return exact_alpha(e)
     return math.nan
+
+
+#: The largest alpha ``exact_alpha`` brackets: below e = 1e-6 the root lies beyond it.
+EXACT_ALPHA_MAX = 1e6
 
 
 def restitution(alpha: float) -> float:
@@ -166,3 +170,22 @@ def linear_coefficients(P, base):
     """K_hc where n = 1; the damping K alpha p / v0 is not a linear one: NaN."""
     linear = P[:, base + HC_EXPONENT] == 1.0
     return np.where(linear, P[:, base + K_HC], np.nan), np.full(len(P), np.nan)
+
+
+def least_restitution(form: int) -> float:
+    """The smallest restitution a damping form can give a head-on impact: at e -> 0 for the two
+    approximate forms (alpha 3/2 and 3/4), and where ``exact_alpha``'s bracket ends for ``exact``."""
+    largest_alpha = {DAMPING_HUNT_CROSSLEY: 1.5, DAMPING_LANKARANI_NIKRAVESH: 0.75, DAMPING_EXACT: EXACT_ALPHA_MAX}
+    return restitution(largest_alpha[int(form)])
+
+
+def check(params) -> str | None:
+    """Why this law cannot represent the case's fields (a resolved parameter dict), or None: a
+    restitution below what the chosen damping form can give would run as another restitution."""
+    e, form = params["restitution"], params["hc_damping"]
+    floor = least_restitution(form)
+    if e < floor:
+        names = {code: name for name, code in DAMPING_FORMS.items()}
+        return (f"parameter 'restitution' = {e!r} is below what hc_damping = {names[int(form)]!r} can give (no "
+                f"impact under it ends below {floor:.3g}, whatever e is): raise it, or use hc_damping = 'exact'")
+    return None

@@ -23,6 +23,11 @@ K_C, C_C = range(len(FIELDS))
 check_indices(globals(), "", [f.name for f in FIELDS])
 
 
+def check(params) -> str | None:
+    """Why this law cannot represent the case's fields, or None: any K_c > 0, C_c >= 0 will do."""
+    return None
+
+
 @hot
 def prepare(p, base, mem):
     pass
