@@ -11,59 +11,34 @@ import signal
 import socket
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from engine import cli
 from engine.io import folder as F
 from engine.io.config import load_config
 from engine.sweep.run import run_sweep
+
+from folders import SMALL, error_line, frame, run_cli, write
 
 ROOT = Path(__file__).resolve().parents[1]
 ENGINE = ROOT / "engine"
 RECIPE_PORT = "8786"
 
-SMALL = """
-name = "small"
-block_size = 2
-[solver]
-t_end_s = 0.3
-[[grid]]
-name = "cs"
-drive = "constant_speed"
-[grid.axes]
-mu = [0.0, 0.3]
-speed_hz = [2.29, 5.0]
-"""
 
 SLOW = SMALL.replace("t_end_s = 0.3", "t_end_s = 20.0").replace("block_size = 2", "block_size = 1").replace(
     "mu = [0.0, 0.3]", "mu = { start = 0.2, stop = 0.3, num = 10 }").replace(
     "speed_hz = [2.29, 5.0]", "speed_hz = [2.29, 2.5, 3.0, 3.5, 4.0, 4.5]")  # 60 blocks: about 15 s on two workers
 
 
-def write(tmp_path, text=SMALL, name="small.toml"):
-    path = tmp_path / name
-    path.write_text(textwrap.dedent(text))
-    return path
 
 
-def run_cli(*argv):
-    return cli.main([str(a) for a in argv])
 
 
-def error_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    errors = [line for line in err.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1, err
-    return errors[0]
 
 
-def frame(folder) -> pd.DataFrame:
-    return pd.read_parquet(folder).drop(columns=["_runtime_s"]).sort_values("_case_id").reset_index(drop=True)
 
 
 def free_port() -> int:

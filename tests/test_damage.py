@@ -8,37 +8,23 @@ Every test drives the real commands and checks the files afterwards.
 """
 import json
 import os
-import textwrap
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from engine import cli
 from engine.io import folder as F
 
-SMALL = """
-name = "small"
-block_size = 2
-[solver]
-t_end_s = 0.3
-[[grid]]
-name = "cs"
-drive = "constant_speed"
-[grid.axes]
-mu = [0.0, 0.1, 0.2, 0.3]
-speed_hz = [2.29, 5.0]
-"""  # 8 cases, 4 parts
+from folders import SMALL, error_line, frame, run_cli
+from folders import write as write_config
+
+EIGHT = SMALL.replace("mu = [0.0, 0.3]", "mu = [0.0, 0.1, 0.2, 0.3]")  # 8 cases, 4 parts
 
 
-def write(tmp_path, text=SMALL, name="small.toml"):
-    path = tmp_path / name
-    path.write_text(textwrap.dedent(text))
-    return path
+def write(tmp_path, text=EIGHT, name="small.toml"):
+    return write_config(tmp_path, text, name)
 
 
-def run_cli(*argv):
-    return cli.main([str(a) for a in argv])
 
 
 def listing(folder: Path) -> dict:
@@ -50,15 +36,8 @@ def listing(folder: Path) -> dict:
     return out
 
 
-def error_line(err: str) -> str:
-    assert "Traceback" not in err, err
-    errors = [line for line in err.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1, err
-    return errors[0]
 
 
-def frame(folder) -> pd.DataFrame:
-    return pd.read_parquet(folder).drop(columns=["_runtime_s"]).sort_values("_case_id").reset_index(drop=True)
 
 
 @pytest.fixture
@@ -257,7 +236,7 @@ def test_repair_leaves_alone_what_does_not_prove_itself_and_says_so(tmp_path, ca
 def test_a_part_of_another_config_or_engine_does_not_prove_itself(tmp_path, capsys, swept):
     out, config, _ = swept
     other = tmp_path / "other"
-    assert run_cli("sweep", write(tmp_path, SMALL.replace("mu = [0.0, 0.1, 0.2, 0.3]", "mu = [0.0, 0.1, 0.2, 0.4]"),
+    assert run_cli("sweep", write(tmp_path, EIGHT.replace("mu = [0.0, 0.1, 0.2, 0.3]", "mu = [0.0, 0.1, 0.2, 0.4]"),
                                   "other.toml"), "--out", other, "--quiet") == 0
     kept = [line for line in _lines(out) if json.loads(line)["file"] != "part-00003.parquet"]
     (out / F.LEDGER).write_bytes(b"".join(kept))  # part 3's entry lost ...
@@ -276,7 +255,7 @@ def test_a_lost_manifest_is_written_anew_from_the_config(tmp_path, capsys, swept
     assert f"rubmap repair {out} --config CONFIG" in error_line(capsys.readouterr().err)
     assert run_cli("repair", out) == 2
     assert "--config" in error_line(capsys.readouterr().err)
-    wrong = write(tmp_path, SMALL.replace("t_end_s = 0.3", "t_end_s = 0.4"), "wrong.toml")
+    wrong = write(tmp_path, EIGHT.replace("t_end_s = 0.3", "t_end_s = 0.4"), "wrong.toml")
     assert run_cli("repair", out, "--config", wrong) == 2
     assert "no part proves itself" in error_line(capsys.readouterr().err)
     assert run_cli("repair", out, "--config", config) == 0

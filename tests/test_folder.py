@@ -12,7 +12,6 @@ import signal
 import socket
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -20,38 +19,21 @@ import pandas as pd
 import pytest
 
 import engine
-from engine import cli
 from engine._jit import source_fingerprint
 from engine.io import folder as F
 from engine.io.config import load_config
 from engine.io.parquet import RESULT_SOURCES
 from engine.sweep.run import run_sweep
 
+from folders import SMALL, error_line, frame, run_cli, write
+
 from bad_configs import BOUNDARY, HYSTERESIS as HYST  # valid configs for the other two commands
 
 ENGINE = Path(engine.__file__).parent
 
-SMALL = """
-name = "small"
-block_size = 2
-[solver]
-t_end_s = 0.3
-[[grid]]
-name = "cs"
-drive = "constant_speed"
-[grid.axes]
-mu = [0.0, 0.3]
-speed_hz = [2.29, 5.0]
-"""
-
-def write(tmp_path, text=SMALL, name="small.toml"):
-    path = tmp_path / name
-    path.write_text(textwrap.dedent(text))
-    return path
 
 
-def run_cli(*argv):
-    return cli.main([str(a) for a in argv])
+
 
 
 def listing(folder: Path) -> dict:
@@ -59,16 +41,8 @@ def listing(folder: Path) -> dict:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def error_line(err: str) -> str:
-    """The one error line a refused command prints (after its announcement line, if any)."""
-    assert "Traceback" not in err, err
-    errors = [line for line in err.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1 and err.rstrip().endswith(errors[0]), err
-    return errors[0]
 
 
-def frame(folder) -> pd.DataFrame:
-    return pd.read_parquet(folder).drop(columns=["_runtime_s"]).sort_values("_case_id").reset_index(drop=True)
 
 
 # --------------------------------------------------------------------------- files it does not own
