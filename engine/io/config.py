@@ -331,6 +331,7 @@ def _check_classify(path, raw) -> dict:
 
 def _initial_states(path, raw) -> dict:
     initial = {REST: InitialState(REST)}
+    starts = {InitialState(""): REST}
     for iname, spec in _table(path, "initial", raw).items():
         where = f"initial.{iname}"
         check_name(path, where, iname)
@@ -357,9 +358,10 @@ def _initial_states(path, raw) -> dict:
             _fail(path, where, f"give exactly one of whirl_ratio, whirl_hz or rolling = true, got {speeds or 'none'}")
         state = InitialState(iname, radius, numbers.get("angle_deg", 0.0), numbers.get("whirl_ratio"),
                              numbers.get("whirl_hz"), bool(spec.get("rolling", False)))
-        twin = next((s.name for s in initial.values() if replace(s, name=iname) == state), None)
+        twin = starts.get(replace(state, name=""))  # by value, so that many states are no quadratic search
         if twin is not None:
             _fail(path, where, f"the same start as {twin!r}: every case would be there twice")
+        starts[replace(state, name="")] = iname
         initial[iname] = state
     return initial
 
