@@ -81,7 +81,7 @@ def cmd_sweep(args) -> int:
 def cmd_status(args) -> int:
     """``status`` / ``verify``: what a results folder holds; exit 0 complete, 1 partial, running or
     damaged, 2 not a folder this engine wrote."""
-    from .io.folder import FolderError, inspect_folder
+    from .io.report import FolderError, inspect_folder
 
     try:
         report = inspect_folder(args.folder, verify=args.command == "verify")
@@ -96,7 +96,7 @@ def cmd_status(args) -> int:
 def cmd_repair(args) -> int:
     """``repair``: rebuild a damaged folder's list of parts (and, with --config, its manifest)."""
     from .io.config import load_config, resolve_config_path
-    from .io.folder import repair_folder
+    from .io.report import repair_folder
     from .sweep.run import folder_header
 
     try:
@@ -187,7 +187,7 @@ def cmd_run(args) -> int:
 def cmd_plot(args) -> int:
     from pathlib import Path
 
-    from .io.folder import FolderError, inspect_folder
+    from .io.report import FolderError, inspect_folder
 
     sweep = Path(args.sweep)
     try:
@@ -288,7 +288,7 @@ def _check_over(over):
     """``--over``: a finished sweep folder, checked before the search runs."""
     if over is None:
         return None
-    from .io.folder import FolderError, inspect_folder
+    from .io.report import FolderError, inspect_folder
 
     report = inspect_folder(over, verify=False)
     if report.manifest.get("kind") != "sweep":

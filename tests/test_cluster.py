@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 
 from engine.io import folder as F
+from engine.io.report import inspect_folder
 from engine.io.config import load_config
 from engine.sweep.run import run_sweep
 
@@ -209,7 +210,7 @@ def test_cluster_parts_land_in_the_clients_folder(tmp_path, cluster):
     out = user / "results" / "small"  # the default, relative to the client's folder
     assert str(out) in proc.stdout and "4 computed" in proc.stdout
     assert set(os.listdir(home)) == before  # nothing landed where the workers run
-    report = F.inspect_folder(out)
+    report = inspect_folder(out)
     assert report.complete and not report.problems, report.lines()
     local = tmp_path / "local"
     run_sweep(load_config(config), out=local, workers=2, progress=False)
@@ -262,7 +263,7 @@ def test_a_worker_of_another_engine_that_joins_during_the_run_is_refused(tmp_pat
     assert run.returncode == 2, err
     line = error_line(err)
     assert "joined during the run and runs another engine" in line and "a rerun resumes" in line, line
-    report = F.inspect_folder(out)
+    report = inspect_folder(out)
     assert not report.problems and not report.damaged  # the parts written so far are whole and listed
     assert 0 < report.n_rows < 60
 

@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 from engine.io import folder as F
+from engine.io.report import inspect_folder
 
 from folders import SMALL, error_line, frame, run_cli
 from folders import write as write_config
@@ -151,7 +152,7 @@ def test_a_folder_swapped_for_a_link_during_a_run_keeps_the_writes_in_the_origin
     finally:
         R.commit_block = real_commit
     assert list(target.iterdir()) == []
-    assert F.inspect_folder(moved).complete
+    assert inspect_folder(moved).complete
 
 
 # --------------------------------------------------------------------------- a damaged list
@@ -207,7 +208,7 @@ def test_force_on_a_damaged_list_rebuilds_it_then_starts_over(tmp_path, capsys, 
     assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
     err = capsys.readouterr().err
     assert "--force: rebuilt the list" in err and "--force: removed 4 listed file(s)" in err
-    assert "8 computed" in capsys.readouterr().out or F.inspect_folder(out).complete
+    assert "8 computed" in capsys.readouterr().out or inspect_folder(out).complete
     pd.testing.assert_frame_equal(frame(out), reference)
 
 

@@ -21,6 +21,7 @@ import pytest
 import engine
 from engine._jit import source_fingerprint
 from engine.io import folder as F
+from engine.io.report import inspect_folder
 from engine.io.config import load_config
 from engine.io.parquet import RESULT_SOURCES
 from engine.sweep.run import run_sweep
@@ -158,7 +159,7 @@ def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path):
             assert second.returncode == 2, second.stderr
             assert f"pid {first.pid} on {socket.gethostname()}" in second.stderr and "in use" in second.stderr
             assert "Traceback" not in second.stderr
-        report = F.inspect_folder(out, verify=False)
+        report = inspect_folder(out, verify=False)
         assert report.holder["pid"] == first.pid and "running: held by" in "\n".join(report.lines())
     finally:
         first.send_signal(signal.SIGKILL)
@@ -168,7 +169,7 @@ def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path):
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert f"took over the lock left in {out} by pid {first.pid}" in resumed.stderr
-    assert not (out / F.LOCK).exists() and F.inspect_folder(out).complete
+    assert not (out / F.LOCK).exists() and inspect_folder(out).complete
 
 
 def test_the_lock_is_exclusive_within_one_process_too(tmp_path):
@@ -225,7 +226,7 @@ def test_every_bit_flip_inside_a_part_is_caught_and_recomputed(tmp_path, capsys)
         bit = rng.randrange(8 * 4, 8 * (len(data) - 2000))
         data[bit // 8] ^= 1 << (bit % 8)
         part.write_bytes(bytes(data))
-        report = F.inspect_folder(out)
+        report = inspect_folder(out)
         assert not report.complete and any("SHA-256" in p for p in report.problems), report.lines()
     assert run_cli("verify", out) == 1
     assert "part-00001.parquet: its SHA-256 differs" in capsys.readouterr().out
@@ -248,7 +249,7 @@ def test_a_truncated_manifest_is_named_and_force_starts_over(tmp_path, capsys):
     assert run_cli("status", out) == 1  # damaged: the engine's own folder, not another's
     assert "damaged: _manifest.json: truncated" in capsys.readouterr().out
     assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
-    assert F.inspect_folder(out).complete
+    assert inspect_folder(out).complete
 
 
 def test_status_says_partial_until_the_sweep_is_whole(tmp_path, capsys):
@@ -276,7 +277,7 @@ def test_a_line_cut_short_in_the_part_list_is_dropped(tmp_path):
     ledger.write_bytes(b"".join(lines[:-1]) + lines[-1][:30])  # killed while appending the last entry
     (out / json.loads(lines[-1])["file"]).unlink()  # so its rename never happened
     again = run_sweep(config, out=out, workers=1, progress=False)
-    assert again.n_computed == 2 and F.inspect_folder(out).complete
+    assert again.n_computed == 2 and inspect_folder(out).complete
     assert all(json.loads(line) for line in ledger.read_text().splitlines())
 
 
@@ -301,10 +302,10 @@ def test_a_full_disk_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeyp
     err = error_line(capsys.readouterr().err)
     assert "the disk is full" in err
     assert not list(out.glob(".*.tmp")) and not (out / F.LOCK).exists()
-    assert F.inspect_folder(out).n_rows == 2  # the parts written stay valid
+    assert inspect_folder(out).n_rows == 2  # the parts written stay valid
     monkeypatch.setattr(F.Dir, "write_new", real)
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0
-    assert F.inspect_folder(out).complete
+    assert inspect_folder(out).complete
 
 
 def test_a_folder_that_cannot_be_created_is_one_line(tmp_path, capsys, monkeypatch):

@@ -18,14 +18,15 @@ The rules, each tested (``tests/test_folder.py``, ``tests/test_damage.py``):
   every data file is written by the process that holds the lock (on a cluster the workers
   return Arrow tables), so no file lands where the user did not ask.
 * The folder is opened once, and every file in it is reached through that descriptor with
-  ``O_NOFOLLOW``: a bookkeeping file, a part or ``_figures`` that is a symbolic link (or
+  ``O_NOFOLLOW`` (``engine.io.safedir``): a bookkeeping file, a part or ``_figures`` that is a symbolic link (or
   anything but a regular file or folder) is refused and named, never followed, so whoever
   can write into a results folder cannot make a run write, truncate or delete elsewhere.
 * A folder holding anything else (a file not in the list, another tool's ``part-*``) is
   refused, with the name of one such file; ``--force`` cannot override that.
 * A damaged list (a corrupt line, a cut last line, emptied) is named as the cause; each part
   carries its engine, config and unit in its own metadata, so ``repair`` (or ``--force``)
-  rebuilds the list from the parts that prove themselves and leaves any other file alone.
+  rebuilds the list from the parts that prove themselves and leaves any other file alone
+  (``status``, ``verify`` and ``repair`` are ``engine.io.report``'s).
 * A folder of another command, config or engine is refused; ``--force`` then removes only
   the files its list names, the list and the manifest, and starts over.
 * Temporary files of killed writes (``.<name>.<16 hex>.tmp``) are removed, in the data
@@ -43,7 +44,6 @@ import hashlib
 import json
 import os
 import re
-import secrets
 import socket
 import stat
 import sys
@@ -51,6 +51,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .safedir import Dir, FolderError, check_output_path, temp_name
 
 MANIFEST = "_manifest.json"
 LEDGER = "_parts.jsonl"
@@ -64,20 +66,9 @@ TEMP_PATTERN = re.compile(rf"\.{_OWN_NAME}\.[0-9a-f]{{16}}\.tmp")
 _UNIT_IN_NAME = re.compile(r"part-(\d{5,})\.parquet")
 #: The key of a part's own metadata (JSON): its command, unit, config and engine.
 METADATA_KEY = b"rubmap"
-#: Kernel file systems: nothing of ours belongs there (but /dev/shm is a RAM disk for anyone).
-FORBIDDEN_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
-ALLOWED_ROOTS = (Path("/dev/shm"),)
 MANIFEST_FORMAT = 2
 #: A manifest holds one bounded config text; one larger than this is not the engine's.
 MANIFEST_MAX_BYTES = 16 << 20
-
-# No link is followed, no FIFO can block an open, and no descriptor leaks into a child.
-_SAFE = os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
-_DIR = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC
-
-
-class FolderError(RuntimeError):
-    """The output folder cannot be used as asked: the message says why and what to do."""
 
 
 class DamagedFolder(FolderError):
@@ -121,210 +112,6 @@ def identity_mismatch(recorded: dict | None, current: dict | None = None) -> str
     return None
 
 
-# --------------------------------------------------------------------------- one folder, by descriptor
-
-
-_KINDS = {stat.S_IFREG: "file", stat.S_IFDIR: "folder", stat.S_IFLNK: "symbolic link", stat.S_IFIFO: "FIFO",
-          stat.S_IFSOCK: "socket", stat.S_IFCHR: "character device", stat.S_IFBLK: "block device"}
-
-
-def _kind(mode: int) -> str:
-    return _KINDS.get(stat.S_IFMT(mode), "special file")
-
-
-class Dir:
-    """A folder opened once; every file in it is reached through the descriptor, and a name
-    that is a symbolic link (or not the kind of entry expected) is refused, never followed.
-
-    Holding the descriptor also means that a folder renamed or replaced by a link while a
-    run holds it does not move the run's writes elsewhere.
-    """
-
-    def __init__(self, path: Path, fd: int):
-        self.path = Path(path)
-        self.fd = fd
-
-    # -- opening
-    @classmethod
-    def open(cls, path, create: bool = False) -> "Dir":
-        """The folder ``path`` (absolute and resolved: ``check_output_path``), made if ``create``."""
-        path = Path(path)
-        if create:
-            path.mkdir(parents=True, exist_ok=True)
-        try:
-            return cls(path, os.open(path, _DIR))
-        except OSError as exc:
-            if exc.errno in (errno.ELOOP, errno.ENOTDIR):
-                raise FolderError(_not_ours(path, "a folder", "a symbolic link or not a folder")) from None
-            raise
-
-    def sub(self, name: str, create: bool = False) -> "Dir":
-        """The sub-folder ``name``, made if ``create``; a link or a file there is refused."""
-        if create:
-            try:
-                os.mkdir(name, 0o777, dir_fd=self.fd)
-            except FileExistsError:
-                pass
-        try:
-            return Dir(self.path / name, os.open(name, _DIR, dir_fd=self.fd))
-        except OSError as exc:
-            if exc.errno in (errno.ELOOP, errno.ENOTDIR):
-                raise FolderError(self.refusal(name, "a folder")) from None
-            raise
-
-    def close(self) -> None:
-        if self.fd is not None:
-            os.close(self.fd)
-            self.fd = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    # -- what is there
-    def lstat(self, name: str):
-        """The entry's own status (a link's, not its target's); None if there is none."""
-        try:
-            return os.stat(name, dir_fd=self.fd, follow_symlinks=False)
-        except FileNotFoundError:
-            return None
-
-    def kind(self, name: str) -> str | None:
-        st = self.lstat(name)
-        return None if st is None else _kind(st.st_mode)
-
-    def entries(self) -> list[tuple[str, str]]:
-        """(name, kind) of every entry, sorted; kinds as ``kind`` (an entry gone meanwhile is left out)."""
-        found = []
-        with os.scandir(self.fd) as scan:
-            for e in scan:
-                if e.is_symlink():
-                    found.append((e.name, "symbolic link"))
-                elif e.is_dir(follow_symlinks=False):
-                    found.append((e.name, "folder"))
-                elif e.is_file(follow_symlinks=False):
-                    found.append((e.name, "file"))
-                else:
-                    st = self.lstat(e.name)
-                    if st is not None:
-                        found.append((e.name, _kind(st.st_mode)))
-        return sorted(found)
-
-    def describe(self, name: str) -> str:
-        """What the entry ``name`` is, for a message: "a symbolic link (to '/etc/passwd')", "a FIFO"."""
-        what = self.kind(name)
-        if what is None:
-            return "gone"
-        if what == "symbolic link":
-            try:
-                return f"a symbolic link (to {os.readlink(name, dir_fd=self.fd)!r})"
-            except OSError:
-                return "a symbolic link"
-        return f"a {what}"
-
-    def refusal(self, name: str, expected: str = "a file") -> str:
-        """Why the entry ``name`` is not one this engine would touch, for an error message."""
-        return _not_ours(self.path / name, expected, self.describe(name))
-
-    # -- files
-    def open_file(self, name: str, flags: int, create: bool = False) -> int:
-        """A descriptor of the regular file ``name``; ``FolderError`` for anything else there."""
-        mode_flags = flags | _SAFE | (os.O_CREAT if create else 0)
-        try:
-            fd = os.open(name, mode_flags, 0o666, dir_fd=self.fd)
-        except OSError as exc:
-            if exc.errno in (errno.ELOOP, errno.EISDIR, errno.ENXIO, errno.EOPNOTSUPP):
-                raise FolderError(self.refusal(name)) from None
-            raise
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            os.close(fd)
-            raise FolderError(self.refusal(name))
-        os.set_blocking(fd, True)
-        return fd
-
-    def read(self, name: str, limit: int | None = None) -> bytes | None:
-        """The bytes of the regular file ``name``, None if there is none; ``FolderError`` if it is
-        something else, or longer than ``limit``."""
-        try:
-            fd = self.open_file(name, os.O_RDONLY)
-        except FileNotFoundError:
-            return None
-        try:
-            size = os.fstat(fd).st_size
-            if limit is not None and size > limit:
-                raise FolderError(f"{self.path / name}: {size:,} bytes, more than the {limit:,} this engine writes")
-            chunks = []
-            while chunk := os.read(fd, 1 << 20):
-                chunks.append(chunk)
-            return b"".join(chunks)
-        finally:
-            os.close(fd)
-
-    def sha256(self, name: str) -> str:
-        fd = self.open_file(name, os.O_RDONLY)
-        digest = hashlib.sha256()
-        try:
-            while chunk := os.read(fd, 1 << 20):
-                digest.update(chunk)
-        finally:
-            os.close(fd)
-        return digest.hexdigest()
-
-    def write_new(self, name: str, data: bytes) -> None:
-        """Create ``name`` (it must not exist: ``O_EXCL`` refuses a link there too), write, fsync."""
-        fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _SAFE, 0o666, dir_fd=self.fd)
-        try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-    def replace(self, data: bytes, name: str) -> None:
-        """Write ``data`` under a temporary name, then rename it over ``name`` (which must be a
-        regular file, or absent: a link there is refused, not replaced)."""
-        if self.kind(name) not in (None, "file"):
-            raise FolderError(self.refusal(name))
-        tmp = temp_name(name)
-        try:
-            self.write_new(tmp, data)
-            os.replace(tmp, name, src_dir_fd=self.fd, dst_dir_fd=self.fd)
-        except BaseException:
-            self.unlink_temp(tmp)
-            raise
-        self.fsync()
-
-    def unlink(self, name: str) -> None:
-        """Remove the regular file ``name`` (the engine's own); a link or folder is refused."""
-        what = self.kind(name)
-        if what is None:
-            return
-        if what != "file":
-            raise FolderError(self.refusal(name))
-        os.unlink(name, dir_fd=self.fd)
-
-    def unlink_temp(self, name: str) -> None:
-        try:
-            self.unlink(name)
-        except (OSError, FolderError):
-            pass
-
-    def fsync(self) -> None:
-        os.fsync(self.fd)
-
-
-def _not_ours(path: Path, expected: str, what: str = "a symbolic link") -> str:
-    return (f"{path} is {what}, not {expected} this engine wrote: refusing to follow or touch it (whoever made "
-            f"it could point a run at any file). Remove it if it is yours, or give another --out")
-
-
-def temp_name(name: str) -> str:
-    return f".{name}.{secrets.token_hex(8)}.tmp"
-
-
 def table_bytes(table) -> bytes:
     """A table as the bytes of a Parquet file, with a CRC on every page, so that a part can prove
     its own data whole even where its list entry is lost (``repair``)."""
@@ -359,40 +146,6 @@ def write_outputs(folder, files: dict[str, bytes]) -> list[Path]:
         for name, data in files.items():
             target.replace(data, name)
     return [target.path / name for name in files]
-
-
-# --------------------------------------------------------------------------- the path
-
-
-def check_output_path(path, label: str) -> Path:
-    """The absolute folder ``path`` names, or ``FolderError`` if no results can live there.
-
-    ``label`` says where the path came from (``"--out"``, ``"<config>: output"``).
-    Relative paths are resolved against this process's working folder, here on the
-    client, so that a cluster's workers never see them.
-    """
-    text = str(path)
-    if not text or "\0" in text:
-        raise FolderError(f"{label}: not a usable folder path: {text!r}")
-    try:
-        resolved = Path(text).expanduser().resolve()
-    except (OSError, RuntimeError) as exc:  # a symlink loop
-        raise FolderError(f"{label}: cannot resolve {text!r}: {exc}") from None
-    allowed = any(resolved == root or root in resolved.parents for root in ALLOWED_ROOTS)
-    for root in FORBIDDEN_ROOTS:
-        if not allowed and (resolved == root or root in resolved.parents):
-            raise FolderError(f"{label}: {text!r} lies in {root}, a kernel file system, not a place for results")
-    for component in resolved.parts:
-        if len(os.fsencode(component)) > 255:
-            raise FolderError(f"{label}: a folder name in {text!r} is longer than 255 bytes")
-    if resolved.exists() and not resolved.is_dir():
-        raise FolderError(f"{label}: {text!r} is a file, not a folder")
-    for parent in resolved.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise FolderError(f"{label}: {text!r} lies under {str(parent)!r}, which is a file")
-            break
-    return resolved
 
 
 # --------------------------------------------------------------------------- the lock
@@ -654,7 +407,7 @@ def check_entry(folder: Dir, entry: dict, verify: bool = True) -> str | None:
         if st is None:
             return "missing"
         if not stat.S_ISREG(st.st_mode):
-            return f"a {_kind(st.st_mode)}, not the file listed"
+            return f"{where.describe(base)}, not the file listed"
         if st.st_size != entry.get("bytes"):
             return f"{st.st_size} bytes where its entry says {entry.get('bytes')}"
         if verify and where.sha256(base) != entry.get("sha256"):
@@ -1127,225 +880,3 @@ def _damage_message(path: Path, ledger: Ledger, found: Survey, no_manifest: bool
                    f"starts over")
 
 
-def repair_folder(path, header: tuple[str, dict] | None = None, log=None) -> Rebuild:
-    """``rubmap repair``: rebuild a damaged folder's list of parts (and, given the config's
-    ``(kind, header)``, its manifest) from what can be proven, holding the folder's lock.
-
-    Raises
-    ------
-    FolderError
-        If the folder is held by a run, holds files that are not the engine's, or its manifest
-        is damaged and no config was given to rebuild it from.
-    """
-    log = log or (lambda line: print(line, file=sys.stderr))
-    path = check_output_path(path, "repair")
-    if not path.is_dir():
-        raise FolderError(f"{path}: no such folder")
-    with Dir.open(path) as folder:
-        lock = FolderLock(folder, "repair", log)
-        lock.acquire()
-        try:
-            return _repair(folder, header)
-        finally:
-            lock.release()
-
-
-def _repair(folder: Dir, header) -> Rebuild:
-    try:
-        manifest, damage = read_manifest(folder), None
-    except DamagedFolder as exc:
-        manifest, damage = None, str(exc)
-    fresh = None
-    if header is not None:
-        kind, fields = header
-        fresh = {"format": MANIFEST_FORMAT, "kind": kind, **fields, "engine": engine_identity(),
-                 "started_utc": utc_now()}
-        if manifest is not None:
-            for key in ("kind", "fingerprint", "config_sha256"):
-                if manifest.get(key) != fresh.get(key):
-                    raise FolderError(f"{folder.path / MANIFEST}: its {key} {manifest.get(key)!r} is not the config's "
-                                      f"{fresh.get(key)!r}: give the config this folder was run with")
-            fresh = None
-    if manifest is None and fresh is None:
-        why = damage or f"{folder.path / MANIFEST} is missing"
-        raise DamagedFolder(f"{why}: give the config it was run with (`rubmap repair {folder.path} --config "
-                            f"CONFIG`) to write the manifest anew; the parts are proved against it")
-    owner = manifest or fresh
-    if owner.get("format") != MANIFEST_FORMAT:
-        raise FolderError(f"{folder.path} holds results of rubmap {_version_of(owner)}, written before output "
-                          f"folders listed their parts: this engine cannot repair it")
-    ledger = read_ledger(folder)
-    found = survey(folder, ledger.entries)
-    plan = plan_rebuild(folder, owner, ledger, found)
-    plan.foreign = found.foreign
-    if fresh is not None:
-        if not plan.proved and not plan.kept:
-            raise FolderError(f"{folder.path}: no part proves itself a part of this config's `{fresh['kind']}` run: "
-                              f"give the config it was run with; nothing was changed")
-        fresh.pop("finished_utc", None)
-        folder.replace(json.dumps(fresh, indent=2).encode(), MANIFEST)
-        plan.manifest_rebuilt = True
-    write_rebuilt(folder, plan)
-    return plan
-
-
-# --------------------------------------------------------------------------- status and verify
-
-
-@dataclass
-class FolderReport:
-    path: Path
-    manifest: dict
-    entries: dict
-    problems: list[str]  # corrupt, missing or foreign files
-    holder: dict | None
-    verified: bool
-    damage: list[str] = field(default_factory=list)  # the manifest's or the list's own
-    readable: list[str] = field(default_factory=list)  # what pandas.read_parquet(path) reads
-
-    @property
-    def n_rows(self) -> int:
-        return sum(e["rows"] for e in self.entries.values() if _counts_as_case_file(e["file"]))
-
-    @property
-    def n_expected(self) -> int | None:
-        n = self.manifest.get("n_cases")
-        return int(n) if isinstance(n, int) and n else None
-
-    @property
-    def damaged(self) -> bool:
-        return bool(self.damage)
-
-    @property
-    def whole(self) -> bool:
-        """Every case is there, the run finished, and no run holds the folder."""
-        n = self.n_expected
-        return (not self.damaged and n is not None and self.n_rows == n and "finished_utc" in self.manifest
-                and self.holder is None)
-
-    @property
-    def complete(self) -> bool:
-        """Whole, and nothing wrong with any file."""
-        return self.whole and not self.problems
-
-    def lines(self) -> list[str]:
-        m = self.manifest
-        engine = m.get("engine") if isinstance(m.get("engine"), dict) else {}
-        out = [f"{self.path}: {m.get('kind')} {m.get('name')!r} from {m.get('config_path')} "
-               f"(config {m.get('fingerprint')}, engine {engine.get('version')} / {engine.get('fingerprint')})"
-               if m else f"{self.path}: a folder with this engine's bookkeeping, its manifest unreadable"]
-        n = self.n_expected
-        files = sum(1 for e in self.entries.values() if _counts_as_case_file(e["file"]))
-        if self.holder:
-            out.append(f"running: held by {_describe_holder(self.holder)}")
-        if self.damaged:
-            out.append(f"damaged: {'; '.join(self.damage)}. `rubmap repair {self.path}` rebuilds the list from the "
-                       f"parts that prove themselves" + ("" if m else " (give --config CONFIG to rebuild the manifest)"))
-        elif n is None:
-            state = "finished" if "finished_utc" in m else "unfinished"
-            out.append(f"{state}: {self.n_rows} cases in {files} files")
-        elif self.whole:
-            out.append(f"complete: {self.n_rows} of {n} cases in {files} files, finished {m['finished_utc']}")
-        else:
-            out.append(f"partial: {self.n_rows} of {n} cases in {files} whole files. Rerun the same command to "
-                       f"finish")
-        out.append(self._pandas_line())
-        if self.verified:
-            bad = len(self.problems)
-            out.append(f"checksums: {len(self.entries)} files verified, {bad} problem(s)")
-        out += [f"problem: {p}" for p in self.problems]
-        return out
-
-    def _pandas_line(self) -> str:
-        whole = {e["file"] for e in self.entries.values()}
-        odd = [name for name in self.readable if name not in whole]
-        text = f"pandas.read_parquet({str(self.path)!r}) reads {len(self.readable)} file(s) here"
-        if not self.readable:
-            return text + ": no rows"
-        if not odd:
-            return text + f", all whole listed parts ({self.n_rows} cases)"
-        return (text + f", of which {len(odd)} not whole listed part(s) ({odd[0]}{', ...' if len(odd) > 1 else ''}):"
-                       f" it may fail or mix in rows that are not this run's; repair or rerun first")
-
-
-def _counts_as_case_file(name: str) -> bool:
-    return name.rsplit("/", 1)[-1].startswith("part-")
-
-
-def _pandas_reads(folder: Dir) -> list[str]:
-    """The files ``pandas.read_parquet`` reads in a folder: pyarrow's dataset discovery takes every
-    file, in any sub-folder, whose name does not start with ``_`` or ``.``."""
-    found = []
-
-    def walk(where: Dir, prefix: str):
-        for name, kind in where.entries():
-            if name.startswith(("_", ".")):
-                continue
-            if kind == "folder":
-                with where.sub(name) as sub:
-                    walk(sub, f"{prefix}{name}/")
-            elif kind == "file":
-                found.append(prefix + name)
-
-    try:
-        walk(folder, "")
-    except (OSError, FolderError):
-        pass
-    return found
-
-
-def inspect_folder(folder, verify: bool = True) -> FolderReport:
-    """What a results folder holds, without changing it: ``rubmap status | verify``.
-
-    A folder the engine wrote whose manifest or list is damaged is reported (``damaged``), not
-    refused.
-
-    Raises
-    ------
-    FolderError
-        If ``folder`` is not a folder the engine wrote (neither manifest nor list there).
-    """
-    path = Path(folder)
-    if not path.is_dir():
-        raise FolderError(f"{path}: no such folder")
-    with Dir.open(path.resolve()) as opened:
-        return _inspect(opened, path, verify)
-
-
-def _inspect(opened: Dir, path: Path, verify: bool) -> FolderReport:
-    damage = []
-    kinds = {name: opened.kind(name) for name in (MANIFEST, LEDGER)}
-    if "file" not in kinds.values():
-        raise FolderError(f"{path}: no {MANIFEST}, so not a folder this engine wrote")
-    for name, kind in kinds.items():
-        if kind not in (None, "file"):
-            damage.append(f"{name} is {opened.describe(name)}, not a file this engine wrote: it is not followed")
-    manifest = {}
-    if kinds[MANIFEST] == "file":
-        try:
-            manifest = read_manifest(opened) or {}
-        except DamagedFolder as exc:
-            damage.append(f"{MANIFEST}: {str(exc).split(': ', 1)[-1]}")
-    elif kinds[MANIFEST] is None:
-        damage.append(f"{MANIFEST} is missing")
-    ledger = read_ledger(opened) if kinds[LEDGER] == "file" else Ledger({}, 0, [], present=False)
-    found = survey(opened, ledger.entries)
-    if found.unlisted and kinds[LEDGER] == "file":  # a run may have listed and renamed a part since
-        ledger = read_ledger(opened)
-        found.unlisted = [name for name in found.unlisted if name not in ledger.entries]
-    damage += [f"{LEDGER}: {d}" for d in ledger.corrupt]
-    if found.unlisted:
-        damage.append(f"{LEDGER} does not list {len(found.unlisted)} data file(s) of the engine's names "
-                      f"({found.unlisted[0]}{', ...' if len(found.unlisted) > 1 else ''})")
-    problems, whole = [], {}
-    for name, entry in ledger.entries.items():
-        problem = check_entry(opened, entry, verify)
-        if problem:
-            problems.append(f"{name}: {problem}")
-        else:
-            whole[name] = entry
-    problems += [f"{name}: not this engine's output ({why})" for name, why in found.foreign]
-    reason = identity_mismatch(manifest.get("engine")) if manifest else None
-    if reason:
-        problems.append(f"written by {reason}: a rerun here refuses to resume")
-    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, _pandas_reads(opened))

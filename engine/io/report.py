@@ -1,0 +1,255 @@
+"""What a results folder holds, read without changing it (``rubmap status | verify``), and the way
+back into a damaged one (``rubmap repair``)."""
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .folder import (
+    LEDGER,
+    MANIFEST,
+    MANIFEST_FORMAT,
+    DamagedFolder,
+    FolderLock,
+    Ledger,
+    Rebuild,
+    _describe_holder,
+    _version_of,
+    check_entry,
+    engine_identity,
+    identity_mismatch,
+    lock_holder,
+    plan_rebuild,
+    read_ledger,
+    read_manifest,
+    survey,
+    utc_now,
+    write_rebuilt,
+)
+from .safedir import Dir, FolderError, check_output_path
+
+
+def repair_folder(path, header: tuple[str, dict] | None = None, log=None) -> Rebuild:
+    """``rubmap repair``: rebuild a damaged folder's list of parts (and, given the config's
+    ``(kind, header)``, its manifest) from what can be proven, holding the folder's lock.
+
+    Raises
+    ------
+    FolderError
+        If the folder is held by a run, holds files that are not the engine's, or its manifest
+        is damaged and no config was given to rebuild it from.
+    """
+    log = log or (lambda line: print(line, file=sys.stderr))
+    path = check_output_path(path, "repair")
+    if not path.is_dir():
+        raise FolderError(f"{path}: no such folder")
+    with Dir.open(path) as folder:
+        lock = FolderLock(folder, "repair", log)
+        lock.acquire()
+        try:
+            return _repair(folder, header)
+        finally:
+            lock.release()
+
+
+def _repair(folder: Dir, header) -> Rebuild:
+    try:
+        manifest, damage = read_manifest(folder), None
+    except DamagedFolder as exc:
+        manifest, damage = None, str(exc)
+    fresh = None
+    if header is not None:
+        kind, fields = header
+        fresh = {"format": MANIFEST_FORMAT, "kind": kind, **fields, "engine": engine_identity(),
+                 "started_utc": utc_now()}
+        if manifest is not None:
+            for key in ("kind", "fingerprint", "config_sha256"):
+                if manifest.get(key) != fresh.get(key):
+                    raise FolderError(f"{folder.path / MANIFEST}: its {key} {manifest.get(key)!r} is not the config's "
+                                      f"{fresh.get(key)!r}: give the config this folder was run with")
+            fresh = None
+    if manifest is None and fresh is None:
+        why = damage or f"{folder.path / MANIFEST} is missing"
+        raise DamagedFolder(f"{why}: give the config it was run with (`rubmap repair {folder.path} --config "
+                            f"CONFIG`) to write the manifest anew; the parts are proved against it")
+    owner = manifest or fresh
+    if owner.get("format") != MANIFEST_FORMAT:
+        raise FolderError(f"{folder.path} holds results of rubmap {_version_of(owner)}, written before output "
+                          f"folders listed their parts: this engine cannot repair it")
+    ledger = read_ledger(folder)
+    found = survey(folder, ledger.entries)
+    plan = plan_rebuild(folder, owner, ledger, found)
+    plan.foreign = found.foreign
+    if fresh is not None:
+        if not plan.proved and not plan.kept:
+            raise FolderError(f"{folder.path}: no part proves itself a part of this config's `{fresh['kind']}` run: "
+                              f"give the config it was run with; nothing was changed")
+        fresh.pop("finished_utc", None)
+        folder.replace(json.dumps(fresh, indent=2).encode(), MANIFEST)
+        plan.manifest_rebuilt = True
+    write_rebuilt(folder, plan)
+    return plan
+
+
+# --------------------------------------------------------------------------- status and verify
+
+
+@dataclass
+class FolderReport:
+    path: Path
+    manifest: dict
+    entries: dict
+    problems: list[str]  # corrupt, missing or foreign files
+    holder: dict | None
+    verified: bool
+    damage: list[str] = field(default_factory=list)  # the manifest's or the list's own
+    readable: list[str] = field(default_factory=list)  # what pandas.read_parquet(path) reads
+
+    @property
+    def n_rows(self) -> int:
+        return sum(e["rows"] for e in self.entries.values() if _counts_as_case_file(e["file"]))
+
+    @property
+    def n_expected(self) -> int | None:
+        n = self.manifest.get("n_cases")
+        return int(n) if isinstance(n, int) and n else None
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.damage)
+
+    @property
+    def whole(self) -> bool:
+        """Every case is there, the run finished, and no run holds the folder."""
+        n = self.n_expected
+        return (not self.damaged and n is not None and self.n_rows == n and "finished_utc" in self.manifest
+                and self.holder is None)
+
+    @property
+    def complete(self) -> bool:
+        """Whole, and nothing wrong with any file."""
+        return self.whole and not self.problems
+
+    def lines(self) -> list[str]:
+        m = self.manifest
+        engine = m.get("engine") if isinstance(m.get("engine"), dict) else {}
+        out = [f"{self.path}: {m.get('kind')} {m.get('name')!r} from {m.get('config_path')} "
+               f"(config {m.get('fingerprint')}, engine {engine.get('version')} / {engine.get('fingerprint')})"
+               if m else f"{self.path}: a folder with this engine's bookkeeping, its manifest unreadable"]
+        n = self.n_expected
+        files = sum(1 for e in self.entries.values() if _counts_as_case_file(e["file"]))
+        if self.holder:
+            out.append(f"running: held by {_describe_holder(self.holder)}")
+        if self.damaged:
+            out.append(f"damaged: {'; '.join(self.damage)}. `rubmap repair {self.path}` rebuilds the list from the "
+                       f"parts that prove themselves" + ("" if m else " (give --config CONFIG to rebuild the manifest)"))
+        elif n is None:
+            state = "finished" if "finished_utc" in m else "unfinished"
+            out.append(f"{state}: {self.n_rows} cases in {files} files")
+        elif self.whole:
+            out.append(f"complete: {self.n_rows} of {n} cases in {files} files, finished {m['finished_utc']}")
+        else:
+            out.append(f"partial: {self.n_rows} of {n} cases in {files} whole files. Rerun the same command to "
+                       f"finish")
+        out.append(self._pandas_line())
+        if self.verified:
+            bad = len(self.problems)
+            out.append(f"checksums: {len(self.entries)} files verified, {bad} problem(s)")
+        out += [f"problem: {p}" for p in self.problems]
+        return out
+
+    def _pandas_line(self) -> str:
+        whole = {e["file"] for e in self.entries.values()}
+        odd = [name for name in self.readable if name not in whole]
+        text = f"pandas.read_parquet({str(self.path)!r}) reads {len(self.readable)} file(s) here"
+        if not self.readable:
+            return text + ": no rows"
+        if not odd:
+            return text + f", all whole listed parts ({self.n_rows} cases)"
+        return (text + f", of which {len(odd)} not whole listed part(s) ({odd[0]}{', ...' if len(odd) > 1 else ''}):"
+                       f" it may fail or mix in rows that are not this run's; repair or rerun first")
+
+
+def _counts_as_case_file(name: str) -> bool:
+    return name.rsplit("/", 1)[-1].startswith("part-")
+
+
+def _pandas_reads(folder: Dir) -> list[str]:
+    """The files ``pandas.read_parquet`` reads in a folder: pyarrow's dataset discovery takes every
+    file, in any sub-folder, whose name does not start with ``_`` or ``.``."""
+    found = []
+
+    def walk(where: Dir, prefix: str):
+        for name, kind in where.entries():
+            if name.startswith(("_", ".")):
+                continue
+            if kind == "folder":
+                with where.sub(name) as sub:
+                    walk(sub, f"{prefix}{name}/")
+            elif kind == "file":
+                found.append(prefix + name)
+
+    try:
+        walk(folder, "")
+    except (OSError, FolderError):
+        pass
+    return found
+
+
+def inspect_folder(folder, verify: bool = True) -> FolderReport:
+    """What a results folder holds, without changing it: ``rubmap status | verify``.
+
+    A folder the engine wrote whose manifest or list is damaged is reported (``damaged``), not
+    refused.
+
+    Raises
+    ------
+    FolderError
+        If ``folder`` is not a folder the engine wrote (neither manifest nor list there).
+    """
+    path = Path(folder)
+    if not path.is_dir():
+        raise FolderError(f"{path}: no such folder")
+    with Dir.open(path.resolve()) as opened:
+        return _inspect(opened, path, verify)
+
+
+def _inspect(opened: Dir, path: Path, verify: bool) -> FolderReport:
+    damage = []
+    kinds = {name: opened.kind(name) for name in (MANIFEST, LEDGER)}
+    if "file" not in kinds.values():
+        raise FolderError(f"{path}: no {MANIFEST}, so not a folder this engine wrote")
+    for name, kind in kinds.items():
+        if kind not in (None, "file"):
+            damage.append(f"{name} is {opened.describe(name)}, not a file this engine wrote: it is not followed")
+    manifest = {}
+    if kinds[MANIFEST] == "file":
+        try:
+            manifest = read_manifest(opened) or {}
+        except DamagedFolder as exc:
+            damage.append(f"{MANIFEST}: {str(exc).split(': ', 1)[-1]}")
+    elif kinds[MANIFEST] is None:
+        damage.append(f"{MANIFEST} is missing")
+    ledger = read_ledger(opened) if kinds[LEDGER] == "file" else Ledger({}, 0, [], present=False)
+    found = survey(opened, ledger.entries)
+    if found.unlisted and kinds[LEDGER] == "file":  # a run may have listed and renamed a part since
+        ledger = read_ledger(opened)
+        found.unlisted = [name for name in found.unlisted if name not in ledger.entries]
+    damage += [f"{LEDGER}: {d}" for d in ledger.corrupt]
+    if found.unlisted:
+        damage.append(f"{LEDGER} does not list {len(found.unlisted)} data file(s) of the engine's names "
+                      f"({found.unlisted[0]}{', ...' if len(found.unlisted) > 1 else ''})")
+    problems, whole = [], {}
+    for name, entry in ledger.entries.items():
+        problem = check_entry(opened, entry, verify)
+        if problem:
+            problems.append(f"{name}: {problem}")
+        else:
+            whole[name] = entry
+    problems += [f"{name}: not this engine's output ({why})" for name, why in found.foreign]
+    reason = identity_mismatch(manifest.get("engine")) if manifest else None
+    if reason:
+        problems.append(f"written by {reason}: a rerun here refuses to resume")
+    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, _pandas_reads(opened))
