@@ -135,6 +135,20 @@ def test_shipped_configs_are_valid():
     assert smoke.n_cases < 50
 
 
+def test_every_shipped_config_keeps_the_name_it_gives_and_its_default_folder():
+    """The name is the results folder: ``make sweep CONFIG=friction.toml`` writes results/friction."""
+    import re
+    from pathlib import Path
+
+    from engine.sweep.run import output_dir
+
+    for path in sorted(Path("sweeps").glob("*.toml")):
+        written = re.search(r'^name = "([^"]+)"', path.read_text(), re.M).group(1)
+        config = load_config(path)
+        assert config.name == written, path
+        assert output_dir(config, None) == (Path("results") / written).resolve()
+
+
 INITIAL = GOOD.replace('[[grid]]\nname = "cs"', '''[initial.rolling_back]
 radius_mm = 1.7
 rolling = true

@@ -715,8 +715,8 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
                                 f"config if you mean it")
         grids.append(grid)
     for key in fixed:  # shared by the grids: refused only where no grid reads it
-        name = canonical_name(key)[0]
-        whys = [grid_ignored(g.drive, g.fixed, g.axes)[1].get(name) for g in grids]
+        field_name = canonical_name(key)[0]
+        whys = [grid_ignored(g.drive, g.fixed, g.axes)[1].get(field_name) for g in grids]
         if all(whys):
             _fail(path, f"fixed.{key}", f"{whys[0]} ignores {key!r} in every case of every grid, so it would change "
                                         f"nothing: leave it out")
