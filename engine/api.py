@@ -6,7 +6,15 @@ import time
 
 import numpy as np
 
-from .cases import param_vector, refuse_ignored, resolve_params, resolve_settings, settings_vector
+from .cases import (
+    check_run_up_target,
+    critical_speed_hz,
+    param_vector,
+    refuse_ignored,
+    resolve_params,
+    resolve_settings,
+    settings_vector,
+)
 from .core import DERIVED_CHANNELS, derived_channels, record_width, simulate_case, state_length
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
@@ -77,10 +85,12 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     resolved = resolve_params(params)
     refuse_ignored(params, resolved)
     p = param_vector(resolved)
-    s = settings_vector(resolve_settings(settings))
+    run_settings = resolve_settings(settings)
+    s = settings_vector(run_settings)
     for target in ("stop_speed_ratio", "stop_speed_hz"):
         if resolved["drive"] == DRIVE_CONSTANT_SPEED and s[SETTING_NAMES.index(target)] > 0:
             raise ValueError(f"setting {target!r} is for motor run-ups; the constant_speed drive holds its speed")
+    check_run_up_target(run_settings, critical_speed_hz(resolved))
     if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
                                or not math.isfinite(record) or not record > 0):
         raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")

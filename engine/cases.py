@@ -17,6 +17,7 @@ from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
 from .metrics.online import SETTLE_PAIRS
 from .model.contact.forces import prepare
 from .model.field import bound_check
+from .model.motor import NO_LOAD_SPEED
 from .model.contact.registry import LAWS
 from .model.params import (
     BOUNDS,
@@ -261,6 +262,28 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
     if settings["settle_stop"] == 1.0 and settings["settle_window_s"] == 0.0:
         raise ValueError("setting 'settle_stop' needs 'settle_window_s' > 0 to judge when the motion has settled")
     return settings
+
+
+def run_up_target_hz(settings: Mapping[str, float], critical_hz: float) -> float:
+    """The spin speed (Hz) a run-up ends on: ``stop_speed_hz``, or ``stop_speed_ratio`` x the model's
+    critical speed ``critical_hz``; 0 for none."""
+    return settings["stop_speed_hz"] or settings["stop_speed_ratio"] * critical_hz
+
+
+def check_run_up_target(settings: Mapping[str, float], critical_hz: float) -> None:
+    """``ValueError`` for a speed target at or above the motor's no-load speed: the motor could never
+    reach it, and every run-up would end on its cap, judged on nothing but the motor's curve."""
+    target = run_up_target_hz(settings, critical_hz)
+    no_load_hz = NO_LOAD_SPEED / (2.0 * math.pi)
+    if target >= no_load_hz:
+        name = "stop_speed_hz" if settings["stop_speed_hz"] else "stop_speed_ratio"
+        raise ValueError(f"setting {name!r} asks for {target:.4g} Hz, at or above the motor's no-load speed "
+                         f"{no_load_hz:.4g} Hz, where its torque falls to zero: no run-up could reach it")
+
+
+def critical_speed_hz(params: Mapping[str, float]) -> float:
+    """The model's own critical speed sqrt(k_b / (m_d + m_e)) / 2pi of a resolved parameter dict."""
+    return math.sqrt(params["k_b"] / (params["m_d"] + params["m_e"])) / (2.0 * math.pi)
 
 
 def settings_vector(settings: Mapping[str, float]) -> np.ndarray:

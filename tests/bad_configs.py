@@ -420,6 +420,9 @@ CORPUS = [
         "restitution = 0.6")), "fixed.restitution"),
     Bad("fixed-mu-1e308", table("fixed", "mu = 1e308"), "fixed.mu"),
     Bad("axis-mu-above-10", edit(BASE, "mu = [0.0, 0.1]", "mu = [0.0, 11.0]"), "grid[0].axes.mu"),
+    Bad("runup-target-beyond-no-load", edit(edit(no_initial(), 'drive = "constant_speed"', 'drive = "motor"'),
+        "speed_hz = [2.29]\n", "").replace("[grid.solver]\nrtol = 1e-6", "[grid.solver]\nrtol = 1e-6\nstop_speed_hz = 30.0"),
+        "grid[0].solver.stop_speed_hz", ("sweep",)),
     # -- a config meant for another command
     Bad("sweep-of-a-boundary-config", BOUNDARY, "python -m engine boundary", ("sweep", "hysteresis")),
     Bad("sweep-of-a-hysteresis-config", HYSTERESIS, "python -m engine hysteresis", ("sweep", "boundary")),

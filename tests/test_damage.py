@@ -215,9 +215,13 @@ def test_force_on_a_damaged_list_rebuilds_it_then_starts_over(tmp_path, capsys, 
 def test_repair_leaves_alone_what_does_not_prove_itself_and_says_so(tmp_path, capsys, swept):
     out, config, _ = swept
     (out / F.LEDGER).write_bytes(b"")
+    import pyarrow.parquet as pq
+
     data = (out / "part-00002.parquet").read_bytes()
+    chunk = pq.read_metadata(out / "part-00002.parquet").row_group(0).column(pq.read_schema(
+        out / "part-00002.parquet").get_field_index("mu"))
     flipped = bytearray(data)
-    flipped[len(data) // 3] ^= 0x10  # among the pages: a CRC, or the hash of the rows, no longer checks
+    flipped[chunk.data_page_offset + chunk.total_compressed_size - 2] ^= 0x10  # the end of mu's data page
     (out / "part-00002.parquet").write_bytes(bytes(flipped))
     (out / "part-00007.parquet").write_bytes(b"another tool's")
     before = {p.name: p.read_bytes() for p in out.glob("part-*")}

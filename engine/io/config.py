@@ -42,7 +42,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cases import STRUCTURAL, canonical_name, ignored_parameters, resolve_params, resolve_settings
+from ..cases import (
+    STRUCTURAL,
+    canonical_name,
+    check_run_up_target,
+    ignored_parameters,
+    resolve_params,
+    resolve_settings,
+    run_up_target_hz,
+)
 from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS, check_thresholds
 from ..model.params import DEFAULTS, DRIVES, ENUMS, RING_FLEXIBLE, RING_NONE
@@ -446,6 +454,16 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         if axis.field not in ("initial", REPLICA):
             for v in axis.values:
                 _check_params(path, f"{where}.axes.{axis.key}", {**merged_fixed, axis.key: v}, drive)
+    if drive == "motor" and run_up_target_hz(resolved_solver, 1.0):
+        layer_of = {k: f"{where}.solver" if k in gsolver else "solver" for k in ("stop_speed_ratio", "stop_speed_hz")}
+        grid_now = Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
+        fastest = max(math.sqrt(k / (m_d + m_e)) / (2.0 * math.pi) for k in _field_values("k_b", grid_now)
+                      for m_d in _field_values("m_d", grid_now) for m_e in _field_values("m_e", grid_now))
+        try:
+            check_run_up_target(resolved_solver, fastest)
+        except ValueError as exc:
+            key = "stop_speed_hz" if resolved_solver["stop_speed_hz"] else "stop_speed_ratio"
+            _fail(path, f"{layer_of[key]}.{key}", str(exc))
     ignored_somewhere, ignored_everywhere = grid_ignored(drive, merged_fixed, axes)
     for axis in axes:
         if axis.field in ignored_somewhere:

@@ -19,6 +19,7 @@ from ..metrics.classify import (
     DERIVED,
     INVALID_REASONS,
     REGIMES,
+    RUNUP_OUTCOMES,
     WHIRL_DIRECTIONS,
     classify,
     derived_columns,
@@ -42,7 +43,7 @@ BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n
 _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
 _ENUM_COLUMNS = ENUMS
 LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES,
-          "invalid_reason": INVALID_REASONS}
+          "invalid_reason": INVALID_REASONS, "runup_outcome": RUNUP_OUTCOMES}
 
 
 def part_name(index: int) -> str:

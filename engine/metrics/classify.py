@@ -24,11 +24,20 @@ valid, invalid_reason
     ``penetration`` (``pen_exceeded``: whirl speed, force and amplitude then follow the
     contact stiffness), ``not_settled`` (``settle_window_s`` is set and the motion had not
     settled by the time the analysis window opened: the labels describe a transient),
-    ``short`` (a run-up that ran out of ``t_end_s`` before its ``stop_speed_ratio``: it may
-    not have passed its resonance) or ``failed`` (the solver gave up: no label at all); a
+    ``short`` (a run-up that ran out of ``t_end_s`` before its speed target while still
+    accelerating: it may not have passed its resonance; one that rub holds is ``held``, a
+    result) or ``failed`` (the solver gave up: no label at all); a
     later reason in that list overrides an earlier one.  Otherwise the
     reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
     its penetration exceeded the limit on the way.
+runup_outcome
+    ``none`` at constant speed; for a motor run-up ``reached`` (it ended on its speed target),
+    ``held`` (it ran out of ``t_end_s`` below the target with its speed neither rising nor
+    falling: over the last part of the run its trend is within ``held_trend_fraction`` of what
+    the motor alone would give it there, |``speed_trend_hz_s``| < fraction x
+    ``free_accel_hz_s``; rub holds the motor back, a Sommerfeld-type capture), ``short``
+    (below the target with its speed still changing: accelerating, or still being dragged
+    down), or ``no_target`` (a run-up without a speed target).
 """
 from __future__ import annotations
 
@@ -36,8 +45,10 @@ import math
 
 import numpy as np
 
+from .._jit import python_of
 from ..integrator.status import DIVERGED, OK
-from ..model.params import P_GAP_M, P_K_B, P_M_D, P_M_E
+from ..model.motor import motor_torque
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_EX_M, P_EY_M, P_GAP_M, P_J, P_J_M, P_K_B, P_M_D, P_M_E, P_TORQUE_SCALE
 from .online import (
     M_BACKWARD_ONSET_S,
     M_PEAK_SPEED_HZ,
@@ -51,6 +62,8 @@ from .online import (
     M_WHIRL_RATIO,
     M_WIN_CONTACT_FRACTION,
     M_WIN_PEN_MAX_M,
+    M_SPEED_FINAL_HZ,
+    M_SPEED_TREND_HZ_S,
 )
 
 THRESHOLDS = {
@@ -58,6 +71,8 @@ THRESHOLDS = {
     "full_rub_fraction": (0.95, "window contact share from which the contact is a full rub"),
     "rolling_slip_max": (0.10, "slip_ratio up to which a backward full rub counts as rolling"),
     "pen_flag_fraction": (0.5, "penetration / gap above which the contact model is flagged"),
+    "held_trend_fraction": (0.05, "a run-up below its target whose speed changes by less than this share of the "
+                            "motor's own acceleration (free_accel_hz_s) over the last part of its run is held"),
 }
 DEFAULT_THRESHOLDS = {k: v[0] for k, v in THRESHOLDS.items()}
 #: The values each threshold may take: a whirl ratio of 1 is synchronous whirl, a share or
@@ -68,6 +83,7 @@ THRESHOLD_RULES = {
     "full_rub_fraction": (lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
     "rolling_slip_max": (lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
     "pen_flag_fraction": (lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
+    "held_trend_fraction": (lambda v: 0.0 < v < 1.0, "in (0, 1)"),
 }
 
 #: A case that did not end ``ok`` has no whirl or contact label of its own: all three labels
@@ -76,6 +92,7 @@ UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
 INVALID_REASONS = ("none", "penetration", "not_settled", "short", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
+RUNUP_OUTCOMES = ("none", "reached", "held", "short", "no_target")
 REGIMES = (
     "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
     "diverged", "failed",
@@ -88,7 +105,21 @@ DERIVED = (
     ("pen_ratio", "-", "pen_max_m / gap_m"),
     ("backward_censored", "-", "true if backward whirl had not set in to stay by the end of the run "
      "(backward_onset_s is NaN): the onset time is right-censored at t_final_s"),
+    ("free_accel_hz_s", "Hz/s", "motor run-up: the spin acceleration the motor alone would give the rotor at its "
+     "final speed, T_m(theta') / (J_m + J + m_e e^2) / 2pi: what speed_trend_hz_s is judged against (NaN at "
+     "constant speed)"),
 )
+
+
+def free_acceleration_hz_s(P: np.ndarray, speed_hz: np.ndarray) -> np.ndarray:
+    """The spin acceleration (Hz/s) of the rotor driven by its motor alone at ``speed_hz``: Newton's
+    law for the rotor's spin, its unbalance as a point mass at e; NaN at constant speed."""
+    P = np.atleast_2d(P)
+    torque = np.array([python_of(motor_torque)(2.0 * math.pi * f, scale) if np.isfinite(f) else math.nan
+                       for f, scale in zip(speed_hz, P[:, P_TORQUE_SCALE])])
+    inertia = P[:, P_J_M] + P[:, P_J] + P[:, P_M_E] * (P[:, P_EX_M] ** 2 + P[:, P_EY_M] ** 2)
+    motor = (P[:, P_DRIVE] == DRIVE_MOTOR) & (inertia > 0.0)
+    return np.divide(torque, inertia * 2.0 * math.pi, out=np.full(len(P), math.nan), where=motor)
 
 
 def critical_speed_hz(P: np.ndarray) -> np.ndarray:
@@ -108,6 +139,7 @@ def derived_columns(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
         "amp_max_speed_ratio": OUT[:, M_AMP_MAX_SPEED_HZ] / f_c,
         "pen_ratio": OUT[:, M_PEN_MAX_M] / P[:, P_GAP_M],
         "backward_censored": np.isnan(OUT[:, M_BACKWARD_ONSET_S]),
+        "free_accel_hz_s": free_acceleration_hz_s(P, OUT[:, M_SPEED_FINAL_HZ]),
     }
 
 
@@ -188,9 +220,11 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     judged = ~np.isnan(OUT[:, M_SETTLED])
     unsettled = judged & ((OUT[:, M_SETTLED] == 0.0) | ~(OUT[:, M_T_SETTLED_S] <= OUT[:, M_WIN_START_S]))
     reason[(status == OK) & unsettled] = "not_settled"
-    reason[(status == OK) & (OUT[:, M_TARGET_REACHED] == 0.0)] = "short"
+    outcome = runup_outcome(P, OUT, th["held_trend_fraction"])
+    reason[(status == OK) & (outcome == "short")] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
     return {
+        "runup_outcome": outcome,
         "valid": reason == "none",
         "invalid_reason": reason,
         "whirl_direction": direction,
@@ -198,3 +232,25 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
         "regime": regime,
         "pen_exceeded": pen_exceeded,
     }
+
+
+def runup_outcome(P: np.ndarray, OUT: np.ndarray, held_trend_fraction: float) -> np.ndarray:
+    """``none``, ``reached``, ``held``, ``short`` or ``no_target`` for each case (see the module's
+    docstring): a run-up below its target is held where its speed's trend over the last part of the
+    run is below ``held_trend_fraction`` of the motor's own acceleration there."""
+    P = np.atleast_2d(P)
+    OUT = np.atleast_2d(OUT)
+    motor = P[:, P_DRIVE] == DRIVE_MOTOR
+    reached = OUT[:, M_TARGET_REACHED]
+    free = free_acceleration_hz_s(P, OUT[:, M_SPEED_FINAL_HZ])
+    trend = OUT[:, M_SPEED_TREND_HZ_S]
+    outcome = np.full(len(P), "none", dtype=object)
+    outcome[motor & np.isnan(reached)] = "no_target"
+    outcome[motor & (reached == 1.0)] = "reached"
+    below = motor & (reached == 0.0)
+    # Held: neither rising nor still being dragged down.  No trend (a run that ended before its
+    # last part) cannot show a capture: "short".
+    held = below & (np.abs(trend) < held_trend_fraction * free)
+    outcome[below] = "short"
+    outcome[held] = "held"
+    return outcome

@@ -37,7 +37,7 @@ from ..integrator.settings import (
 from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_mass, contact_time
 from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING, RING_FLEXIBLE
 from ..model.rhs import drive_torque_from_contact
-from ..model.state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_XS, I_Y, I_YS
+from ..model.state import I_OMEGA, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_XS, I_Y, I_YS
 
 TWO_PI = 2.0 * math.pi
 #: A forward turn larger than this ends a stretch of backward whirl (a bounce can reverse
@@ -51,6 +51,13 @@ SETTLE_PAIRS = 2
 #: are about 0.005 T, DOP853's in an impact about 0.2 T).  For a law whose contact time depends on
 #: the approach speed, the contact time at ``TYPICAL_APPROACH_SPEED_M_S``.
 SIMPSON_STEP_FRACTION = 0.02
+
+#: A motor run-up's spin speed counts as dragged back while it is more than this share below its
+#: running maximum (the unbalance's own ripple near resonance stays well inside it).
+CAPTURE_DROP_FRACTION = 0.01
+#: The spin speed's trend (``speed_trend_hz_s``) is its least-squares slope over this last share
+#: of ``t_end_s``: whether a run-up that ends on its cap is still accelerating.
+TREND_FRACTION = 0.2
 
 METRICS = (
     ("t_final_s", "s", "time reached"),
@@ -110,6 +117,14 @@ METRICS = (
     ("win_ring_amp_mean_m", "m", "flexible ring: its mean displacement in the window"),
     ("win_ring_whirl_freq_hz", "Hz", "flexible ring: the ring centre's mean whirl frequency in the window (negative: "
      "backward)"),
+    ("speed_max_hz", "Hz", "motor run-up: the largest spin speed of the disk (theta' + phi')/2pi reached (NaN at "
+     "constant speed)"),
+    ("speed_drop_max_hz", "Hz", "motor run-up: the largest drop of the disk's spin speed below its running maximum, "
+     "how far rub dragged the rotor back (NaN at constant speed)"),
+    ("speed_drop_time_s", "s", "motor run-up: time the disk's spin speed spent more than 1 % below its running "
+     "maximum (NaN at constant speed)"),
+    ("speed_trend_hz_s", "Hz/s", "motor run-up: least-squares slope of the disk's spin speed over the last 20 % of "
+     "t_end_s, whether a run-up on its cap still accelerates (NaN at constant speed, or if it ended before that part)"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -123,12 +138,12 @@ N_METRICS = len(METRICS)
     M_WHIRL_FREQ_HZ, M_BACKWARD_FRACTION, M_SLIP_RATIO, M_SPEED_FINAL_HZ, M_SPEED_MEAN_HZ,
     M_TORQUE_MEAN_NM, M_TORQUE_MAX_NM, M_BACKWARD_ONSET_S, M_BACKWARD_REVS, M_TARGET_REACHED,
     M_WIN_START_S, M_SETTLED, M_T_SETTLED_S, M_SETTLE_SAVED_S, M_RING_AMP_MAX_M, M_WIN_RING_AMP_MEAN_M,
-    M_WIN_RING_WHIRL_FREQ_HZ,
+    M_WIN_RING_WHIRL_FREQ_HZ, M_SPEED_MAX_HZ, M_SPEED_DROP_MAX_HZ, M_SPEED_DROP_TIME_S, M_SPEED_TREND_HZ_S,
 ) = range(N_METRICS)
 check_indices(globals(), "M_", METRIC_NAMES)
 
 # The running sums and state of the metrics, slots of ``acc``.
-N_ACC = 47
+N_ACC = 54
 (
     A_TIME, A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_CONTACT_TIME, A_WIN_CONTACT_TIME, A_FN_DT,
     A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME, A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT,
@@ -136,7 +151,8 @@ N_ACC = 47
     A_ONSET_PSI, A_PSI_LOW, A_T_WIN, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
     A_ST_C_DT, A_ST_PSI0, A_ST_THETA0, A_PREV_R, A_PREV_C, A_PREV_W, A_PREV_T0, A_PREV_OK,
     A_AGREE_N, A_AGREE_T, A_SETTLED_T, A_PREV_PEN, A_PREV_FN, A_PREV_TORQUE, A_PREV_SLIP,
-    A_SIMPSON_DT, A_WIN_RING_R_DT, A_WIN_RING_PSI,
+    A_SIMPSON_DT, A_WIN_RING_R_DT, A_WIN_RING_PSI, A_SPEED_MAX, A_TREND_T0, A_TR_S0, A_TR_S1, A_TR_S2,
+    A_TR_W0, A_TR_W1,
 ) = range(N_ACC)
 
 
@@ -177,15 +193,16 @@ def metrics_init(acc, out, y, p, s):
     acc[A_STOP_T] = math.inf
     acc[A_SETTLED_T] = -1.0
     acc[A_ST_THETA0] = y[I_THETA]
-    if acc[A_STOP_SPEED] > 0.0:  # the window opens at a speed, at a time not known in advance
-        acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED]
-        acc[A_T_WIN] = math.inf
-    else:
-        acc[A_WIN_SPEED] = -1.0
-        acc[A_T_WIN] = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
-        if s[S_WINDOW_START_FRACTION] <= 0.0:
-            acc[A_WIN_STARTED] = 1.0
-            acc[A_THETA_WIN] = y[I_THETA]
+    # The window opens at window_start_fraction of t_end_s; a run-up with a speed target opens it
+    # earlier where its spin speed passes that fraction of the target (at a time not known in
+    # advance), so a run-up that rub holds below the mark is judged on the last part of its run.
+    acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED] if acc[A_STOP_SPEED] > 0.0 else -1.0
+    acc[A_T_WIN] = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
+    if acc[A_T_WIN] <= 0.0:
+        acc[A_WIN_STARTED] = 1.0
+        acc[A_THETA_WIN] = y[I_THETA]
+    acc[A_SPEED_MAX] = y[I_OMEGA] + y[I_PHIDOT]
+    acc[A_TREND_T0] = (1.0 - TREND_FRACTION) * s[S_T_END_S]
 
 
 @hot
@@ -254,13 +271,17 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     middle, on their Hermite curve, where contact makes the quantities too curved for a trapezoid.
     """
     dt = t1 - t0
-    if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] == math.inf and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
+    if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] > t0 and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
         # A run-up's window opens where the spin speed passes its mark inside this step (on the
         # step's Hermite curve), not at the step's end: the window would depend on the step size.
         if y0[I_OMEGA] < acc[A_WIN_SPEED]:
-            acc[A_T_WIN] = crossing_time(t0, y0[I_OMEGA], f0[I_OMEGA], t1, y1[I_OMEGA], f1[I_OMEGA], acc[A_WIN_SPEED])
+            crossed = crossing_time(t0, y0[I_OMEGA], f0[I_OMEGA], t1, y1[I_OMEGA], f1[I_OMEGA], acc[A_WIN_SPEED])
         else:
-            acc[A_T_WIN] = t0
+            crossed = t0
+        acc[A_T_WIN] = min(acc[A_T_WIN], crossed)
+        acc[A_WIN_SPEED] = -1.0
+    if p[P_DRIVE] == DRIVE_MOTOR:  # the disk's spin: the motor's own speed rings torsionally against it
+        _runup_update(acc, out, t0, y0[I_OMEGA] + y0[I_PHIDOT], t1, y1[I_OMEGA] + y1[I_PHIDOT])
     dt_win = t1 - max(t0, acc[A_T_WIN])
     if dt_win < 0.0:
         dt_win = 0.0
@@ -413,6 +434,33 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
 
 
 @hot
+def _runup_update(acc, out, t0, omega0, t1, omega1):
+    """A motor run-up's capture and trend: the spin speed's drops below its running maximum, and
+    the least-squares sums of omega(t), linear across the step, over the trend's last part of the run
+    (times from its start, so the sums do not cancel)."""
+    mark0 = (1.0 - CAPTURE_DROP_FRACTION) * acc[A_SPEED_MAX]  # each end against the maximum up to it
+    if omega1 > acc[A_SPEED_MAX]:
+        acc[A_SPEED_MAX] = omega1
+    drop = acc[A_SPEED_MAX] - omega1
+    if drop > out[M_SPEED_DROP_MAX_HZ] * TWO_PI:
+        out[M_SPEED_DROP_MAX_HZ] = drop / TWO_PI
+    mark1 = (1.0 - CAPTURE_DROP_FRACTION) * acc[A_SPEED_MAX]
+    out[M_SPEED_DROP_TIME_S] += _crossing_share(mark0 - omega0, mark1 - omega1) * (t1 - t0)
+    a = max(t0, acc[A_TREND_T0])
+    if t1 <= a:
+        return
+    w_a = omega0 + (omega1 - omega0) * (a - t0) / (t1 - t0)
+    u_a, u_b = a - acc[A_TREND_T0], t1 - acc[A_TREND_T0]
+    h = u_b - u_a
+    u_m, w_m = 0.5 * (u_a + u_b), 0.5 * (w_a + omega1)
+    acc[A_TR_S0] += h
+    acc[A_TR_S1] += h * u_m
+    acc[A_TR_S2] += h * (u_a * u_a + u_a * u_b + u_b * u_b) / 3.0
+    acc[A_TR_W0] += h * w_m
+    acc[A_TR_W1] += h * (u_a * w_a + 4.0 * u_m * w_m + u_b * omega1) / 6.0  # Simpson: exact for u omega(u)
+
+
+@hot
 def _settle_update(acc, t1, y1, r, in_contact, dt, s):
     """Close a settle window when it is full, compare it with the one before, and track the run
     of agreeing windows; with ``settle_stop``, open the analysis window where the motion settled."""
@@ -515,6 +563,19 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_WIN_RING_WHIRL_FREQ_HZ] = nan
     if p[P_RING] != RING_FLEXIBLE:
         out[M_RING_AMP_MAX_M] = nan
+    if p[P_DRIVE] == DRIVE_MOTOR:
+        out[M_SPEED_MAX_HZ] = acc[A_SPEED_MAX] / TWO_PI
+        s0 = acc[A_TR_S0]
+        det = s0 * acc[A_TR_S2] - acc[A_TR_S1] * acc[A_TR_S1]
+        # A trend needs most of the trend's part of the run: a run-up that stopped on its target
+        # before then has none.
+        if s0 >= 0.5 * TREND_FRACTION * s[S_T_END_S] and det > 0.0:
+            out[M_SPEED_TREND_HZ_S] = (s0 * acc[A_TR_W1] - acc[A_TR_S1] * acc[A_TR_W0]) / det / TWO_PI
+        else:
+            out[M_SPEED_TREND_HZ_S] = nan
+    else:
+        for i in (M_SPEED_MAX_HZ, M_SPEED_DROP_MAX_HZ, M_SPEED_DROP_TIME_S, M_SPEED_TREND_HZ_S):
+            out[i] = nan
     revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
     out[M_BACKWARD_REVS] = revs
     out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan
