@@ -63,7 +63,7 @@ def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
 
 #: The choices that decide which other parameters a case reads (``ignored_parameters``).
 STRUCTURAL = ("drive", "ring", "contact_model", "contact_law", "friction")
-_FLEXIBLE_RING_FIELDS = ("m_s", "k_s", "c_s")
+_FLEXIBLE_RING_FIELDS = ("m_s", "k_s", "c_s", "ring_travel_m")
 _SLIP_FRICTION_FIELDS = ("friction", "mu_static", "v_stribeck_m_s", "v_eps_m_s")
 _STRIBECK_FIELDS = ("mu_static", "v_stribeck_m_s")
 _CONTACT_FIELDS = ("mu", "contact_model", "contact_law", *_SLIP_FRICTION_FIELDS,

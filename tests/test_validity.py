@@ -192,3 +192,48 @@ def test_a_speed_target_in_hz_is_the_same_target():
     assert hz["target_reached"] == 1.0 and abs(hz["t_final_s"] - ratio["t_final_s"]) < 1e-3
     with pytest.raises(ValueError, match="once"):
         engine.simulate(drive="motor", stop_speed_ratio=4.0, stop_speed_hz=9.0)
+
+
+def test_the_models_frequency_limit_is_the_rigs_next_bending_and_tilt_modes():
+    """From the rig's geometry, not the engine's k_b: an 8 x 620 mm steel shaft (E = 200 GPa gives
+    Table 1's k_b), clamped at the motor and pinned at the disk, and the 100 x 40 mm disk tilting
+    on it."""
+    import math
+
+    from engine.metrics.classify import model_frequency_limit_hz
+    from engine.cases import param_vector, resolve_params
+
+    E, d, L, rho = 200e9, 8e-3, 0.620, 7850.0
+    I, A = math.pi * d**4 / 64, math.pi * d**2 / 4
+    assert 3 * E * I / L**3 == pytest.approx(506.1, rel=1e-3)  # Table 1's k_b
+    bending = 3.92660231**2 / (2 * math.pi * L**2) * math.sqrt(E * I / (rho * A))
+    j_d = 2.5 * (3 * 0.05**2 + 0.04**2) / 12
+    tilt = math.sqrt(4 * E * I / L / j_d) / (2 * math.pi)
+    assert bending == pytest.approx(64.4, abs=0.1) and tilt == pytest.approx(58.8, abs=0.2)
+    p = param_vector(resolve_params({}))
+    assert model_frequency_limit_hz(p[None, :])[0] == pytest.approx(min(bending, tilt), rel=2e-3)
+    softer = param_vector(resolve_params({"shaft_mass_kg": 1.0, "J_d": 1e-1}))  # both modes lower
+    assert model_frequency_limit_hz(softer[None, :])[0] < 15.0
+
+
+def test_a_cell_whirling_beyond_the_models_frequencies_is_flagged_and_the_limit_can_be_set():
+    rolling = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=5.0, t_end_s=3.0, K_c=1e9)
+    assert rolling["regime"] == "backward_rolling" and abs(rolling["whirl_freq_hz"]) > 200
+    assert not rolling["in_model_range"] and rolling["valid"]  # a flag of its own, beside validity
+    free = engine.simulate(mu=0.2, gap_mm=2.0, speed_hz=1.0, t_end_s=1.0)
+    assert free["regime"] == "no_contact" and free["in_model_range"]
+    loose = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=5.0, t_end_s=3.0, K_c=1e9,
+                            thresholds={"model_max_hz": 1000.0})
+    assert loose["in_model_range"]
+
+
+def test_a_flexible_ring_beyond_its_supports_travel_is_invalid():
+    given = dict(ring="flexible", k_s=1e5, c_s=10.0, mu=0.3, gap_mm=0.9, speed_hz=5.0, t_end_s=2.0, K_c=1e8,
+                 integrator="auto", rtol=1e-8, atol_pos=1e-13, atol_vel=1e-10)
+    loose = engine.simulate(**given, ring_travel_m=1.0)
+    assert loose["ring_amp_max_m"] > 1e-3
+    tight = engine.simulate(**given, ring_travel_m=0.5 * loose["ring_amp_max_m"])
+    assert tight["invalid_reason"] == "ring_travel" and not tight["valid"]
+    assert loose["invalid_reason"] != "ring_travel"
+    with pytest.raises(ValueError, match="'ring_travel_m' is ignored under ring = 'fixed'"):
+        engine.simulate(ring_travel_m=0.01, t_end_s=0.1)

@@ -111,6 +111,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         cols[name] = _categorical(labels[name], categories)
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
     cols["valid"] = pa.array(labels["valid"])
+    cols["in_model_range"] = pa.array(labels["in_model_range"])
     cols["_status"] = _categorical([STATUS_NAMES[int(s)] for s in status], STATUS_NAMES)
     for name, column in BOOKKEEPING_METRICS.items():
         values = OUT[:, METRIC_NAMES.index(name)]
@@ -160,6 +161,6 @@ def header(config, n_cases: int, n_units: int) -> dict:
             "metrics": [m for m in METRIC_NAMES if m not in BOOKKEEPING_METRICS],
             "derived": [d[0] for d in DERIVED],
             "predicted": list(PREDICTED_NAMES),
-            "labels": [*LABELS, "pen_exceeded", "valid"],
+            "labels": [*LABELS, "pen_exceeded", "valid", "in_model_range"],
         },
     }

@@ -30,6 +30,15 @@ valid, invalid_reason
     later reason in that list overrides an earlier one.  Otherwise the
     reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
     its penetration exceeded the limit on the way.
+ring_travel
+    an ``invalid_reason``: a flexible ring moved further than its support's travel
+    (``ring_amp_max_m`` > ``ring_travel_m``) at some time of the run.
+in_model_range
+    a flag of its own, beside ``valid``: the window's whirl frequency, impact rate and ring
+    whirl all lie at or below the highest frequency the planar model represents
+    (``model_max_hz``, or the ``model_max_hz`` threshold where it is set).  The model has no
+    tilt, no gyroscopics and no higher shaft mode: a cell above it describes the equations,
+    not the rig.  False for a case that did not end ok.
 runup_outcome
     ``none`` at constant speed; for a motor run-up ``reached`` (it ended on its speed target),
     ``held`` (it ran out of ``t_end_s`` below the target with its speed neither rising nor
@@ -48,7 +57,23 @@ import numpy as np
 from .._jit import python_of
 from ..integrator.status import DIVERGED, OK
 from ..model.motor import motor_torque
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_EX_M, P_EY_M, P_GAP_M, P_J, P_J_M, P_K_B, P_M_D, P_M_E, P_TORQUE_SCALE
+from ..model.params import (
+    DRIVE_MOTOR,
+    P_DRIVE,
+    P_EX_M,
+    P_EY_M,
+    P_GAP_M,
+    P_J,
+    P_J_D,
+    P_J_M,
+    P_K_B,
+    P_M_D,
+    P_M_E,
+    P_RING_TRAVEL_M,
+    P_SHAFT_LENGTH_M,
+    P_SHAFT_MASS_KG,
+    P_TORQUE_SCALE,
+)
 from .online import (
     M_BACKWARD_ONSET_S,
     M_PEAK_SPEED_HZ,
@@ -64,6 +89,10 @@ from .online import (
     M_WIN_PEN_MAX_M,
     M_SPEED_FINAL_HZ,
     M_SPEED_TREND_HZ_S,
+    M_RING_AMP_MAX_M,
+    M_WHIRL_FREQ_HZ,
+    M_WIN_IMPACT_RATE_HZ,
+    M_WIN_RING_WHIRL_FREQ_HZ,
 )
 
 THRESHOLDS = {
@@ -73,6 +102,8 @@ THRESHOLDS = {
     "pen_flag_fraction": (0.5, "penetration / gap above which the contact model is flagged"),
     "held_trend_fraction": (0.05, "a run-up below its target whose speed changes by less than this share of the "
                             "motor's own acceleration (free_accel_hz_s) over the last part of its run is held"),
+    "model_max_hz": (0.0, "the highest whirl or impact frequency the planar model represents, Hz; 0: the "
+                     "model_max_hz column, computed from the shaft and the disk"),
 }
 DEFAULT_THRESHOLDS = {k: v[0] for k, v in THRESHOLDS.items()}
 #: The values each threshold may take: a whirl ratio of 1 is synchronous whirl, a share or
@@ -84,13 +115,14 @@ THRESHOLD_RULES = {
     "rolling_slip_max": (lambda v: 0.0 <= v <= 1.0, "in [0, 1]"),
     "pen_flag_fraction": (lambda v: 0.0 < v <= 1.0, "in (0, 1]"),
     "held_trend_fraction": (lambda v: 0.0 < v < 1.0, "in (0, 1)"),
+    "model_max_hz": (lambda v: v >= 0.0, ">= 0"),
 }
 
 #: A case that did not end ``ok`` has no whirl or contact label of its own: all three labels
 #: then say ``diverged`` (it broke loose) or ``failed`` (the solver gave up).
 UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
-INVALID_REASONS = ("none", "penetration", "not_settled", "short", "failed")
+INVALID_REASONS = ("none", "penetration", "ring_travel", "not_settled", "short", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 RUNUP_OUTCOMES = ("none", "reached", "held", "short", "no_target")
 REGIMES = (
@@ -105,10 +137,37 @@ DERIVED = (
     ("pen_ratio", "-", "pen_max_m / gap_m"),
     ("backward_censored", "-", "true if backward whirl had not set in to stay by the end of the run "
      "(backward_onset_s is NaN): the onset time is right-censored at t_final_s"),
+    ("model_max_hz", "Hz", "the highest frequency the planar model represents: the lower of the shaft's next "
+     "bending mode with the disk as a node, 15.42/2pi sqrt(k_b / (3 m_shaft)), and the disk's tilt on the shaft, "
+     "sqrt(4 k_b L^2 / 3 / J_d) / 2pi (docs/closed_forms.md); a whirl or impact rate above it describes the "
+     "equations, not the rig"),
     ("free_accel_hz_s", "Hz/s", "motor run-up: the spin acceleration the motor alone would give the rotor at its "
      "final speed, T_m(theta') / (J_m + J + m_e e^2) / 2pi: what speed_trend_hz_s is judged against (NaN at "
      "constant speed)"),
 )
+
+
+#: (beta L)^2 of a beam's first mode clamped at one end and pinned at the other (the motor's
+#: bearing, and the disk taken as a node): 3.9266^2 (Blevins, Formulas for natural frequency, table 8-1).
+CLAMPED_PINNED_BETA_L_SQ = 3.92660231**2
+
+
+def model_frequency_limit_hz(P: np.ndarray) -> np.ndarray:
+    """The highest frequency (Hz) the planar 4-DOF model represents, for each row: the lower of
+    the shaft's next bending mode with the disk as a node and the disk's tilt mode on the shaft.
+
+    The model's k_b is the cantilever's 3 EI / L^3, so EI = k_b L^3 / 3.  The clamped-pinned beam
+    of mass per length m_shaft / L has f = (beta L)^2 / (2 pi L^2) sqrt(EI L / m_shaft) =
+    (beta L)^2 / (2 pi) sqrt(k_b / (3 m_shaft)).  The disk tilting on the shaft's end, with its
+    centre held by the ring, meets the rotational stiffness 4 EI / L = 4 k_b L^2 / 3, so
+    f = sqrt(4 k_b L^2 / (3 J_d)) / 2 pi.  Gyroscopics, absent from the model, move the tilt mode
+    with the spin; the limit marks where the planar model stops describing the rig.
+    """
+    P = np.atleast_2d(P)
+    k_b = P[:, P_K_B]
+    bending = CLAMPED_PINNED_BETA_L_SQ / (2.0 * math.pi) * np.sqrt(k_b / (3.0 * P[:, P_SHAFT_MASS_KG]))
+    tilt = np.sqrt(4.0 * k_b * P[:, P_SHAFT_LENGTH_M] ** 2 / (3.0 * P[:, P_J_D])) / (2.0 * math.pi)
+    return np.minimum(bending, tilt)
 
 
 def free_acceleration_hz_s(P: np.ndarray, speed_hz: np.ndarray) -> np.ndarray:
@@ -139,6 +198,7 @@ def derived_columns(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
         "amp_max_speed_ratio": OUT[:, M_AMP_MAX_SPEED_HZ] / f_c,
         "pen_ratio": OUT[:, M_PEN_MAX_M] / P[:, P_GAP_M],
         "backward_censored": np.isnan(OUT[:, M_BACKWARD_ONSET_S]),
+        "model_max_hz": model_frequency_limit_hz(P),
         "free_accel_hz_s": free_acceleration_hz_s(P, OUT[:, M_SPEED_FINAL_HZ]),
     }
 
@@ -217,13 +277,19 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     pen_exceeded = penetration > th["pen_flag_fraction"] * P[:, P_GAP_M]
     reason = np.full(len(status), "none", dtype=object)
     reason[pen_exceeded] = "penetration"
+    reason[OUT[:, M_RING_AMP_MAX_M] > P[:, P_RING_TRAVEL_M]] = "ring_travel"  # NaN with a fixed ring
     judged = ~np.isnan(OUT[:, M_SETTLED])
     unsettled = judged & ((OUT[:, M_SETTLED] == 0.0) | ~(OUT[:, M_T_SETTLED_S] <= OUT[:, M_WIN_START_S]))
     reason[(status == OK) & unsettled] = "not_settled"
     outcome = runup_outcome(P, OUT, th["held_trend_fraction"])
     reason[(status == OK) & (outcome == "short")] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
+    limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else model_frequency_limit_hz(P)
+    fastest = np.fmax(np.fmax(np.abs(OUT[:, M_WHIRL_FREQ_HZ]), OUT[:, M_WIN_IMPACT_RATE_HZ]),
+                      np.abs(OUT[:, M_WIN_RING_WHIRL_FREQ_HZ]))
+    in_range = (status == OK) & ~(fastest > limit)  # no window, no measured frequency: nothing beyond it
     return {
+        "in_model_range": in_range,
         "runup_outcome": outcome,
         "valid": reason == "none",
         "invalid_reason": reason,

@@ -67,6 +67,14 @@ CORE_FIELDS: tuple[Field, ...] = (
           "still resolves the turning angle to 2e-12 rad)", "in [-1e4, 1e4]"),
     Field("phi0_rad", 0.0, "rad", "initial shaft torsion"),
     Field("phidot0_rad_s", 0.0, "rad/s", "initial torsion rate"),
+    # Read by the validity flags only: how far the flexible ring's support can travel, and the shaft
+    # and disk whose next bending and tilt modes bound the frequencies the planar model represents.
+    Field("ring_travel_m", 5.0e-3, "m", "flexible ring: the travel of its support; a ring that moves further "
+          "(ring_amp_max_m) is beyond the model, invalid_reason = ring_travel", "> 0"),
+    Field("shaft_length_m", 0.620, "m", "shaft length L (Table 1; k_b = 3EI/L^3 gives its EI)", "> 0"),
+    Field("shaft_mass_kg", 0.2447, "kg", "shaft mass (steel, 8 mm x 620 mm)", "> 0"),
+    Field("J_d", 1.896e-3, "kg m^2", "disk's diametral (tilt) inertia, m_d (3 R_d^2 + h^2) / 12 for the 40 mm disk",
+          "> 0"),
 )
 
 N_CORE = len(CORE_FIELDS)
@@ -102,7 +110,7 @@ del _law
     P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING, P_M_S, P_K_S, P_C_S,
     P_V_EPS_M_S, P_FRICTION, P_MU_STATIC, P_V_STRIBECK_M_S,
     P_DIVERGE_RADIUS_M, P_X0_M, P_Y0_M, P_VX0_M_S, P_VY0_M_S, P_THETA0_RAD, P_PHI0_RAD,
-    P_PHIDOT0_RAD_S,
+    P_PHIDOT0_RAD_S, P_RING_TRAVEL_M, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG, P_J_D,
 ) = range(N_CORE)
 check_indices(globals(), "P_", NAMES[:N_CORE])
 
