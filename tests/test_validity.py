@@ -204,11 +204,11 @@ def test_the_models_frequency_limit_is_the_rigs_next_bending_and_tilt_modes():
     from engine.cases import param_vector, resolve_params
 
     E, d, L, rho = 200e9, 8e-3, 0.620, 7850.0
-    I, A = math.pi * d**4 / 64, math.pi * d**2 / 4
-    assert 3 * E * I / L**3 == pytest.approx(506.1, rel=1e-3)  # Table 1's k_b
-    bending = 3.92660231**2 / (2 * math.pi * L**2) * math.sqrt(E * I / (rho * A))
+    inertia, A = math.pi * d**4 / 64, math.pi * d**2 / 4
+    assert 3 * E * inertia / L**3 == pytest.approx(506.1, rel=1e-3)  # Table 1's k_b
+    bending = 3.92660231**2 / (2 * math.pi * L**2) * math.sqrt(E * inertia / (rho * A))
     j_d = 2.5 * (3 * 0.05**2 + 0.04**2) / 12
-    tilt = math.sqrt(4 * E * I / L / j_d) / (2 * math.pi)
+    tilt = math.sqrt(4 * E * inertia / L / j_d) / (2 * math.pi)
     assert bending == pytest.approx(64.4, abs=0.1) and tilt == pytest.approx(58.8, abs=0.2)
     p = param_vector(resolve_params({}))
     assert model_frequency_limit_hz(p[None, :])[0] == pytest.approx(min(bending, tilt), rel=2e-3)
