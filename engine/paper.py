@@ -80,9 +80,34 @@ def number_verdict(simulated: float, paper: float, within: float = REPRODUCED_WI
         "not reproduced"
 
 
+#: What a case that whirls the paper's way, but outside its contact model's validity, is called.
+OUTSIDE_VALIDITY = "reproduced outside the model's validity"
+
+
 def direction_verdict(row: dict, paper_direction: str) -> str:
-    """'reproduced' if the case ended ok whirling the way the paper says, else 'not reproduced'."""
-    return "reproduced" if row["status"] == "ok" and row["whirl_direction"] == paper_direction else "not reproduced"
+    """'reproduced' if the case ended ok whirling the way the paper says and is valid physics;
+    'reproduced outside the model's validity (<reason>)' if it whirls that way but its cell is
+    invalid (``invalid_reason``); else 'not reproduced'."""
+    if row["status"] != "ok" or row["whirl_direction"] != paper_direction:
+        return "not reproduced"
+    if not row["valid"]:
+        return f"{OUTSIDE_VALIDITY} ({_invalid_detail(row)})"
+    return "reproduced"
+
+
+def _invalid_detail(row: dict) -> str:
+    if row["invalid_reason"] == "penetration":
+        return f"penetration {row['pen_ratio']:.2f} gap"
+    return str(row["invalid_reason"])
+
+
+def agreement_cell(verdict: str) -> str:
+    """The report's 'agrees?' cell for a direction verdict."""
+    if verdict == "reproduced":
+        return "yes"
+    if verdict.startswith(OUTSIDE_VALIDITY):
+        return "**" + verdict.replace("reproduced", "yes, but", 1) + "**"
+    return "**no**"
 
 
 def parting(traj_a: pd.DataFrame, traj_b: pd.DataFrame, tolerance_m: float = 1e-6) -> float:
@@ -216,14 +241,14 @@ def write_report(out: Path, reduced: bool = False) -> Path:
         if case.paper_freq_hz:
             fp, ap, fn, an = spectrum_lines(c_traj, 0.5 * c_row["t_final_s"])
             c_cell += f"; spectrum +{fp:.1f} Hz ({ap * 1e3:.2f} mm), {fn:.1f} Hz ({an * 1e3:.2f} mm)"
-        agrees = "yes" if direction_verdict(c_row, case.paper_direction) == "reproduced" else "**no**"
+        agrees = agreement_cell(direction_verdict(c_row, case.paper_direction))
         if case.paper_freq_hz:  # the experiment: contact and the measured frequency matter too
             if c_row["contact_regime"] == "no_contact":
                 agrees = "**no**: never touches the ring"
             else:
                 line = abs(fn) if case.paper_direction == "backward" else fp
                 close = abs(line - case.paper_freq_hz) <= 0.2 * case.paper_freq_hz
-                agrees = (f"direction {'yes' if agrees == 'yes' else '**no**'}, frequency "
+                agrees = (f"direction {agrees}, frequency "
                           f"{'yes' if close else '**no**'} ({line:.1f} vs {case.paper_freq_hz:g} Hz)")
         rows.append((f"{case.figure}: {case.title}", said, c_cell, p_cell, agrees))
 

@@ -47,9 +47,14 @@ def test_verdicts_say_reproduced_only_when_the_numbers_do():
 
     assert number_verdict(2.66, 2.656) == "reproduced" and number_verdict(3.71, 3.50) == "not reproduced"
     assert number_verdict(float("nan"), 1.0) == "not reproduced"
-    assert direction_verdict({"status": "ok", "whirl_direction": "backward"}, "backward") == "reproduced"
-    assert direction_verdict({"status": "ok", "whirl_direction": "forward"}, "backward") == "not reproduced"
-    assert direction_verdict({"status": "diverged", "whirl_direction": "diverged"}, "backward") == "not reproduced"
+    ok = {"status": "ok", "valid": True, "invalid_reason": "none"}
+    assert direction_verdict({**ok, "whirl_direction": "backward"}, "backward") == "reproduced"
+    assert direction_verdict({**ok, "whirl_direction": "forward"}, "backward") == "not reproduced"
+    assert direction_verdict({**ok, "status": "diverged", "whirl_direction": "diverged"}, "backward") == "not reproduced"
+    # Whirling the paper's way in a cell the model cannot vouch for is said so, never "reproduced".
+    sunk = {**ok, "whirl_direction": "backward", "valid": False, "invalid_reason": "penetration", "pen_ratio": 1.35}
+    assert direction_verdict(sunk, "backward") == "reproduced outside the model's validity (penetration 1.35 gap)"
+    assert direction_verdict({**sunk, "whirl_direction": "forward"}, "backward") == "not reproduced"
 
 
 def test_two_orbits_part_where_they_first_differ():
