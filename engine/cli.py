@@ -211,11 +211,19 @@ def cmd_plot(args) -> int:
 
 
 def _draw(args, sweep) -> list:
-    """The figures ``plot`` asks for, written: the standard set, or the one map of --x and --y."""
+    """The figures ``plot`` asks for, written: the standard set, the one map of --x and --y, or
+    where another sweep's regimes differ (--compare)."""
+    from pathlib import Path
+
     import pandas as pd
 
     from . import figures, plots
+    from .io.report import inspect_folder
 
+    if args.compare:
+        other = Path(args.compare)
+        inspect_folder(other, verify=False)  # another sweep folder of this engine's, or a FolderError
+        return figures.comparison_figures(sweep, other, svg=args.svg)
     if not args.x:
         return figures.standard_figures(sweep, svg=args.svg, valid_only=args.valid_only)
     df = pd.read_parquet(sweep)
@@ -367,6 +375,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--facet", help="one panel per value of this column (e.g. gap_m)")
     p.add_argument("--metric", help="colour by this metric column instead of the regime")
     p.add_argument("--grid", help="only this sub-grid")
+    p.add_argument("--compare", metavar="OTHER",
+                   help="draw, for every grid, where this sweep's regimes differ from OTHER's (a sweep of the same "
+                        "grids, e.g. results/paper_friction), in _figures/compare_<other>_<grid>")
     p.add_argument("--valid-only", action="store_true",
                    help="leave invalid cells (see the valid and invalid_reason columns) blank on metric maps")
     p.add_argument("--svg", action="store_true", help="also write SVG")

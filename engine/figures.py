@@ -115,6 +115,53 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
     return written
 
 
+#: The columns that place a cell on a map: the same cell in two sweeps of the same grids.
+CELL_KEYS = ("grid", "initial", "mu", "gap_m", "speed_hz", "torque_scale")
+
+
+def paired_cells(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
+    """The cells two sweeps share (same grid, start and axis values; replica 0), with each one's
+    regime and whether both are valid.
+
+    Raises
+    ------
+    ValueError
+        If the two have no cell in common.
+    """
+    keys = [k for k in CELL_KEYS if k in a.columns and k in b.columns]
+    pick = [*keys, "regime", "valid"]
+    left = a[a["replica"] == 0][pick].astype({"grid": str, "initial": str})
+    right = b[b["replica"] == 0][pick].astype({"grid": str, "initial": str})
+    pairs = left.merge(right, on=keys, suffixes=("_a", "_b"))
+    if pairs.empty:
+        raise ValueError("the two sweeps have no cell in common (the same grid names and axis values)")
+    pairs["valid"] = pairs.pop("valid_a").astype(bool) & pairs.pop("valid_b").astype(bool)
+    return pairs
+
+
+def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
+    """``plot SWEEP --compare OTHER``: for every grid, where the regimes of OTHER and SWEEP
+    differ, in ``<sweep>/_figures/compare_<other>_<grid>``."""
+    sweep_dir, other_dir = Path(sweep_dir), Path(other_dir)
+    pairs = paired_cells(pd.read_parquet(other_dir), pd.read_parquet(sweep_dir))
+    written: list[Path] = []
+    for grid_name, grid_pairs in pairs.groupby("grid"):
+        drive = "motor" if grid_pairs["torque_scale"].nunique() > 1 else "constant_speed"
+        x, y, facet = _map_axes(grid_pairs.rename(columns={"regime_b": "regime"}), drive)
+        if not x:
+            continue
+        names = (other_dir.name, sweep_dir.name)
+        if facet:
+            fig = plots.faceted(plots.difference_map, grid_pairs, x, y, facet, names=names)
+        else:
+            fig = plots.difference_map(grid_pairs, x, y, names=names)
+        n = int((grid_pairs["regime_a"] != grid_pairs["regime_b"]).sum())
+        fig.suptitle(f"{grid_name}: regimes of {sweep_dir.name} where they differ from {other_dir.name} "
+                     f"({n} of {len(grid_pairs)} cells)")
+        written += save_figure(fig, sweep_dir / "_figures" / f"compare_{other_dir.name}_{grid_name}", svg)
+    return written
+
+
 def onset_probability(df: pd.DataFrame, by) -> pd.DataFrame:
     """Per cell (the columns ``by``): ``p_backward``, the share of its replicas whose whirl had
     turned backward to stay by the end of the run, and ``n_replicas``."""

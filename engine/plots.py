@@ -175,6 +175,53 @@ def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | No
     return fig
 
 
+#: The colour of a cell that has the same regime in both maps of a comparison.
+SAME_COLOUR = "#ffffff"
+
+
+def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: str | None = None,
+                   names=("a", "b")):
+    """Where two maps of the same grid differ: a cell whose regime is the same in both is white;
+    one that differs takes the colour of its regime in the second map (``regime_b``) and is
+    outlined, with the first map's regime drawn as a small square of its colour in the corner.
+    A cell invalid in either map is hatched.
+
+    Parameters
+    ----------
+    pairs : DataFrame
+        One row per cell: ``x``, ``y``, ``regime_a``, ``regime_b``, ``valid`` (both valid).
+    names : (str, str)
+        The two maps' names, for the legend.
+    """
+    _check_single_valued(pairs, x, y)
+    fig, ax = _new_axes(ax)
+    a, b = pairs["regime_a"].astype(str), pairs["regime_b"].astype(str)
+    differ = (a != b).to_numpy()
+    names_b = list(REGIME_COLOURS)
+    codes = np.where(differ, b.map({n: i for i, n in enumerate(names_b)}).to_numpy(dtype=float), len(names_b))
+    xs, ys, image = _grid_image(pairs, x, y, codes)
+    cmap = ListedColormap(list(REGIME_COLOURS.values()) + [SAME_COLOUR])
+    ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, vmin=-0.5,
+                  vmax=len(names_b) + 0.5, shading="flat", edgecolors="face")
+    changed = pairs[differ]
+    if len(changed):
+        ax.scatter(changed[x], changed[y], marker="s", s=9, c=[REGIME_COLOURS[r] for r in a[differ]],
+                   edgecolors="0.1", linewidths=0.4, zorder=3)
+    n_invalid = _hatch_invalid(ax, pairs, x, y, xs, ys)
+    _set_scale(ax, x, y, xs, ys)
+    ax.set_title((title + ": " if title else "") + f"{int(differ.sum())} of {len(pairs)} cells differ", fontsize=10)
+    if legend:
+        extra = [Patch(facecolor=SAME_COLOUR, edgecolor="0.4", label="same regime in both"),
+                 Line2D([], [], marker="s", ls="", color="0.5", markeredgecolor="0.1",
+                        label=f"small square: the regime in {names[0]}")]
+        if n_invalid:
+            extra.append(Patch(facecolor="white", edgecolor="0.15", hatch=INVALID_HATCH,
+                               label="invalid in either map"))
+        category_legend(ax, b[differ], REGIME_COLOURS, extra)
+        ax.get_legend().set_title(f"regime in {names[1]}", prop={"size": 7})
+    return fig
+
+
 def category_legend(ax, values, colours: dict, extra_handles=()) -> None:
     """A legend of the labels that occur in ``values``, in the fixed order, right of ``ax``."""
     present = set(map(str, values))

@@ -2,6 +2,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -107,3 +108,32 @@ def test_plot_refuses_a_folder_without_results(tmp_path, capsys, make, words):
     assert cli.main(["plot", str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and all(w in err for w in words), err
+
+
+def test_plot_compare_draws_where_two_maps_of_the_same_grids_differ(tmp_path, capsys):
+    """The smoke map against itself with twice the unbalance: the figure counts the cells whose
+    regime changed, and that count is the data's."""
+    from engine import cli
+    from engine.figures import paired_cells
+
+    text = open("sweeps/smoke.toml").read()
+    soft = tmp_path / "soft.toml"
+    soft.write_text(text.replace('name = "smoke"', 'name = "soft"').replace(
+        'contact_model = "consistent"', 'contact_model = "consistent"\nm_e = 0.06'))
+    stiff_dir, soft_dir = tmp_path / "smoke", tmp_path / "soft"
+    run_sweep(load_config("sweeps/smoke.toml"), out=stiff_dir, workers=2, progress=False)
+    run_sweep(load_config(soft), out=soft_dir, workers=2, progress=False)
+    pairs = paired_cells(pd.read_parquet(soft_dir), pd.read_parquet(stiff_dir))
+    assert len(pairs) == 13 and set(pairs.columns) >= {"regime_a", "regime_b", "valid"}
+    differ = int((pairs["regime_a"] != pairs["regime_b"]).sum())
+    assert 0 < differ < 13  # a larger unbalance moves some cells, not all
+    capsys.readouterr()
+    assert cli.main(["plot", str(stiff_dir), "--compare", str(soft_dir)]) == 0
+    written = capsys.readouterr().out.split()
+    # runup_slow is one cell: no map, as in the standard set
+    assert {p.rsplit("/", 1)[-1] for p in written} == {"compare_soft_constant_speed.png", "compare_soft_runup.png"}
+    panel = pairs[(pairs["grid"] == "constant_speed") & np.isclose(pairs["gap_m"], 0.9e-3)]
+    fig = plots.difference_map(panel, "mu", "speed_hz", names=("soft", "smoke"))
+    n = int((panel["regime_a"] != panel["regime_b"]).sum())
+    assert fig.axes[0].get_title() == f"{n} of 4 cells differ"
+    assert cli.main(["plot", str(stiff_dir), "--compare", str(tmp_path)]) == 2  # not a sweep folder

@@ -192,3 +192,21 @@ def test_bad_initial_states(tmp_path, old, new, words):
         load_config(write(tmp_path, INITIAL.replace(old, new, 1)))
     for word in words:
         assert word in str(info.value), str(info.value)
+
+
+def test_the_flagships_contact_stiffness_is_a_steel_line_contacts():
+    """sweeps/friction.toml's K_c against the approach of two steel cylinders in line contact
+    (Johnson, Contact Mechanics, 1985, chapter 4): the 100 x 40 mm disk in the 101.8 mm bore at 100 N."""
+    import math
+
+    E, nu, width, force = 200e9, 0.3, 0.040, 100.0
+    r_disk, r_bore = 0.050, 0.0509
+    relative = 1.0 / (1.0 / r_disk - 1.0 / r_bore)  # conformal: the bore's curvature subtracts
+    e_star = E / (2 * (1 - nu**2))
+    b = math.sqrt(4 * force * relative / (math.pi * width * e_star))
+    approach = 2 * force / (math.pi * width) * (1 - nu**2) / E * (
+        (math.log(4 * r_disk / b) - 0.5) + (math.log(4 * r_bore / b) - 0.5))
+    stiffness = force / approach
+    assert stiffness == pytest.approx(1.1e9, rel=0.05)  # the config comment's figure
+    k_c = load_config("sweeps/friction.toml").grids[0].fixed["K_c"]
+    assert 0.5 * stiffness <= k_c <= 2 * stiffness  # the flagship's K_c is of that order, not Table 1's 1e6

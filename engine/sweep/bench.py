@@ -65,9 +65,9 @@ def bench_sweep() -> None:
                   f"{r['n'] / r['wall_s']:.0f} cases/s")
 
 
-#: The flagship's model variants: each its ``[fixed]`` lines added to ``sweeps/friction.toml``'s.
+#: The model variants of the paper's map: each its ``[fixed]`` lines added to ``sweeps/paper_friction.toml``'s.
 MODEL_VARIANTS = (
-    ("kelvin_voigt, fixed ring (the flagship)", ""),
+    ("kelvin_voigt, fixed ring (the paper's)", ""),
     ("hunt_crossley n = 1, e = 0.8", 'contact_law = "hunt_crossley"\n'),
     ("hunt_crossley n = 1.5, e = 0.8", 'contact_law = "hunt_crossley"\nhc_exponent = 1.5\n'),
     ("kelvin_voigt, flexible ring", 'ring = "flexible"\n'),
@@ -75,14 +75,14 @@ MODEL_VARIANTS = (
 
 
 def bench_models() -> None:
-    """The flagship map (2142 cases, 2 workers) under each contact law and with a flexible ring."""
-    print("== the flagship map under each model (sweeps/friction.toml, 2 workers) ==")
-    flagship = (Path(__file__).resolve().parents[2] / "sweeps" / "friction.toml").read_text()
+    """The paper's map (2142 cases, 2 workers) under each contact law and with a flexible ring."""
+    print("== the paper's map under each model (sweeps/paper_friction.toml, 2 workers) ==")
+    flagship = (Path(__file__).resolve().parents[2] / "sweeps" / "paper_friction.toml").read_text()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for label, extra in MODEL_VARIANTS:
             text = flagship.replace("[fixed]\n", "[fixed]\n" + extra, 1)
-            _run(text.replace('name = "friction"', 'name = "bench_model_warm"').replace(
+            _run(text.replace('name = "paper_friction"', 'name = "bench_model_warm"').replace(
                 "num = 17", "num = 2"), 1, tmp)  # compile (a flexible ring has its own loop) outside the timing
             r = _run(text, 2, tmp)
             print(f"{label:<42} {r['wall_s']:6.1f} s wall, {r['kernel_s']:6.1f} s in kernels ({r['n']} cases)")
