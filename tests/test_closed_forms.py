@@ -162,3 +162,47 @@ def test_the_routh_hurwitz_test_agrees_with_the_eigenvalues():
         by_eigenvalues = np.linalg.eigvals(jac[exists]).real.max(axis=1) < 0
         assert exists.sum() > 30
         np.testing.assert_array_equal(_rub_stable(P, omega, m)[exists] == 1.0, by_eigenvalues)
+
+
+def test_the_forward_rub_growth_rate_is_the_eigenvalues_and_the_simulations():
+    """pred_fwd_rub_growth_per_s: negative below the friction limit, positive above, and the rate at
+    which a disturbed forward rub leaves its fixed point in a simulation."""
+    params = dict(speed_hz=2.0, zeta_b=0.05, zeta_t=0.05)
+    mu_max = predicted(**params)["pred_fwd_rub_mu_max"]
+    assert predicted(**params, mu=0.5 * mu_max)["pred_fwd_rub_growth_per_s"] < 0
+    assert predicted(**params, mu=1.5 * mu_max)["pred_fwd_rub_growth_per_s"] > 0
+    # The paper's damping at 2.29 Hz, 0.9 mm: the issue's rates, from the eigenvalues.
+    rates = [predicted(mu=mu, gap_mm=0.9, speed_hz=2.29)["pred_fwd_rub_growth_per_s"] for mu in (0.003, 0.1, 0.3)]
+    np.testing.assert_allclose(rates, [0.021, 1.41, 4.29], rtol=0.02)
+    for factor in (2.0, 4.0):
+        p = dict(params, mu=factor * mu_max)
+        pred = predicted(**p)
+        growth = pred["pred_fwd_rub_growth_per_s"]
+        row, traj = engine.simulate(**p, **_start_on_forward_rub(p, 1 + 1e-6), rtol=1e-10, atol_pos=1e-14,
+                                    atol_vel=1e-11, t_end_s=min(40.0, 12.0 / growth), record=1e-3)
+        t = traj["t_s"].to_numpy()
+        dev = np.abs(np.hypot(traj["x_m"], traj["y_m"]).to_numpy() - pred["pred_fwd_rub_radius_m"])
+        half_turn = np.floor(t / 0.5).astype(int)  # the deviation's envelope, one value a revolution of the unbalance
+        envelope = np.array([dev[half_turn == k].max() for k in range(half_turn.max())])
+        mid = (np.arange(len(envelope)) + 0.5) * 0.5
+        linear = (envelope > 3e-6 * pred["pred_fwd_rub_radius_m"]) & (envelope < 1e-3 * pred["pred_fwd_rub_radius_m"])
+        measured = np.polyfit(mid[linear], np.log(envelope[linear]), 1)[0]
+        # 15 %: the envelope of a few revolutions carries the other, decaying modes too (8 % and 4 % seen).
+        assert measured == pytest.approx(growth, rel=0.15), factor
+
+
+def test_where_two_forward_rub_states_coexist_the_smaller_is_a_saddle():
+    """At 4 Hz and 0.9 mm the rub balance has two roots beyond the gap, beside the free orbit inside
+    it: the larger is the forward rub, the smaller a saddle (a real eigenvalue of each sign)."""
+    from engine.metrics.predict import forward_rub_state, rub_jacobian
+
+    P = np.array([param_vector(resolve_params(dict(speed_hz=4.0, gap_mm=0.9, mu=0.0)))])
+    omega = np.array([2 * math.pi * 4.0])
+    state = forward_rub_state(P, omega)
+    assert 0.9e-3 < state["radius_lower"][0] < state["radius"][0]
+    assert predicted(speed_hz=4.0, gap_mm=0.9)["pred_free_amp_m"] < 0.9e-3  # the free orbit coexists
+    upper = np.linalg.eigvals(rub_jacobian(P, omega, np.zeros(1))[0][0])
+    lower = np.linalg.eigvals(rub_jacobian(P, omega, np.zeros(1), root="radius_lower")[0][0])
+    assert upper.real.max() < 0  # the forward rub, stable without friction
+    real = lower[np.abs(lower.imag) < 1e-9].real
+    assert len(real) == 2 and real.min() < 0 < real.max()  # a saddle

@@ -59,6 +59,9 @@ PREDICTED = (
     ("pred_fwd_rub_fn_n", "N", "its normal force K_c (R - gap)"),
     ("pred_fwd_rub_mu_max", "-", "the friction coefficient above which that fixed point is unstable (linearised "
      "translational motion in the frame turning with the unbalance); inf if stable up to mu = 2"),
+    ("pred_fwd_rub_growth_per_s", "1/s", "the largest real part of that linearised motion's eigenvalues at the "
+     "cell's own mu: negative where the forward rub is stable, else how fast a disturbance of it grows "
+     "(e-folding time 1 / growth); NaN where the fixed point does not exist"),
     ("dev_free_amp", "-", "win_amp_mean_m / pred_free_amp_m - 1 for a case ok without contact; NaN otherwise"),
     ("dev_roll_radius", "-", "win_amp_mean_m / pred_roll_radius_m - 1 for a case rolling backward; NaN otherwise"),
     ("dev_roll_whirl_ratio", "-", "whirl_ratio / pred_roll_whirl_ratio - 1 for a case rolling backward"),
@@ -154,8 +157,12 @@ def forward_rub_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]
     disc = qb**2 - 4.0 * qa * qc
     with np.errstate(invalid="ignore"):
         radius = (-qb + np.sqrt(disc)) / (2.0 * qa)
+        lower = (-qb - np.sqrt(disc)) / (2.0 * qa)
     radius = np.where((disc >= 0) & (radius > gap), radius, np.nan)
-    return {"radius": radius, "fn": k_c * (radius - gap)}
+    # The smaller root, where it too lies beyond the gap (at 4 Hz and 0.9 mm, say), is a saddle:
+    # docs/closed_forms.md, section 3.
+    lower = np.where((disc >= 0) & (lower > gap), lower, np.nan)
+    return {"radius": radius, "fn": k_c * (radius - gap), "radius_lower": lower}
 
 
 def _rub_acceleration(w, v, omega, m1, c_b, k_b, k_c, c_c, gap, mu, force):
@@ -170,12 +177,13 @@ def _rub_acceleration(w, v, omega, m1, c_b, k_b, k_c, c_c, gap, mu, force):
     return (force + contact - c_b * (v + 1j * omega * w) - k_b * w) / m1 + inertial
 
 
-def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray, root: str = "radius") -> tuple[np.ndarray, np.ndarray]:
     """The linearised forward-rub motion at its fixed point, per row: ``(jac, exists)``, ``jac``
-    of shape (n, 4, 4) for the state (Re w, Im w, Re w', Im w'), from central differences."""
+    of shape (n, 4, 4) for the state (Re w, Im w, Re w', Im w'), from central differences.
+    ``root`` = ``"radius_lower"`` takes the smaller of the two fixed points where there are two."""
     Q = P.copy()
     Q[:, P_MU] = mu
-    radius = forward_rub_state(Q, omega)["radius"]
+    radius = forward_rub_state(Q, omega)[root]
     m1 = P[:, P_M_D] + P[:, P_M_E]
     k_c, c_c = linear_contact(P)
     args = (omega, m1, P[:, P_C_B], P[:, P_K_B], k_c, c_c, P[:, P_GAP_M], mu)
@@ -210,6 +218,18 @@ def _rub_stable(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> np.ndarray:
         c0 = a11 * a22 - a12 * a21
         stable = (c3 > 0) & (c1 > 0) & (c0 > 0) & (c3 * c2 > c1) & (c3 * c2 * c1 > c1 * c1 + c3 * c3 * c0)
     return np.where(exists, stable.astype(float), np.nan)
+
+
+def forward_rub_growth(P: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Per row, the largest real part (1/s) of the eigenvalues of the linearised forward-rub motion
+    at the row's own mu (``rub_jacobian``): < 0 stable, > 0 the rate at which a disturbance of the
+    fixed point grows; NaN where it does not exist."""
+    jac, exists = rub_jacobian(P, omega, P[:, P_MU])
+    growth = np.full(len(P), np.nan)
+    usable = exists & np.isfinite(jac).all(axis=(1, 2))
+    if usable.any():
+        growth[usable] = np.linalg.eigvals(jac[usable]).real.max(axis=1)
+    return growth
 
 
 def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, rounds: int = 30) -> np.ndarray:
@@ -256,6 +276,8 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
         "pred_fwd_rub_radius_m": np.where(ring, rub["radius"], nan),
         "pred_fwd_rub_fn_n": np.where(ring, rub["fn"], nan),
         "pred_fwd_rub_mu_max": np.where(ring & constant, forward_rub_mu_max(P, np.where(constant, omega, 1.0)), nan),
+        "pred_fwd_rub_growth_per_s": np.where(ring & constant, forward_rub_growth(P, np.where(constant, omega, 1.0)),
+                                              nan),
     }
 
 
