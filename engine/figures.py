@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from . import plots
+from .analysis import kaplan_meier, onset_probability
 from .api import simulate
 from .io.config import parse_config
 from .io.folder import read_manifest, write_outputs
@@ -162,15 +163,6 @@ def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
     return written
 
 
-def onset_probability(df: pd.DataFrame, by) -> pd.DataFrame:
-    """Per cell (the columns ``by``): ``p_backward``, the share of its replicas whose whirl had
-    turned backward to stay by the end of the run, and ``n_replicas``."""
-    ok = df[df["_status"] == "ok"]
-    cells = ok.groupby(list(by), observed=True).agg(p_backward=("backward_censored", lambda c: 1.0 - c.mean()),
-                                                    n_replicas=("replica", "size"))
-    return cells.reset_index()
-
-
 def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells: int = 4) -> list[Path]:
     """For each grid of an ensemble: the map of the probability of backward whirl by t_end with
     its 10/50/90 % contours, and survival curves of the ``n_cells`` cells nearest 50 %."""
@@ -185,23 +177,28 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells:
         part = grid_df
         for c in others:
             part = part[part[c] == part[c].min()]
-        cells = onset_probability(part, by)
+        t_s = float(part.loc[part["_status"].astype(str) == "ok", "t_final_s"].max())
+        cells = onset_probability(part, by, t_s)
         if facet:
             fig = plots.faceted(plots.probability_map, cells, x, y, facet)
         else:
             fig = plots.probability_map(cells, x, y)
-        fig.suptitle(f"{name}/{grid_name}: P(backward by t_end), {int(cells['n_replicas'].max())} replicas",
+        one_draw = int(cells["one_draw"].sum())
+        fig.suptitle(f"{name}/{grid_name}: P(backward by {t_s:g} s), Kaplan-Meier over {int(cells['n_replicas'].max())} "
+                     f"replicas" + (f"; {one_draw} cell(s) one draw (all onsets alike)" if one_draw else ""),
                      fontsize=10)
         written += save_figure(fig, out / f"{grid_name}_p_backward", svg)
         uncertain = cells.iloc[(cells["p_backward"] - 0.5).abs().argsort()[:n_cells]]
         keys = uncertain[by].to_dict("records")
-        rows = []
+        curves = []
         for key in keys:
-            mask = np.logical_and.reduce([part[c] == v for c, v in key.items()])
+            mask = np.logical_and.reduce([part[c] == v for c, v in key.items()]) & (part["_status"].astype(str) == "ok")
+            cell = part[mask]
+            switched = cell["backward_onset_s"].notna().to_numpy()
             label = ", ".join(f"{plots.label(c)} = {v:g}" for c, v in key.items())
-            rows.append(part.loc[mask, ["backward_onset_s"]].assign(cell=label))
-        t_end = float(part["t_final_s"].max())
-        fig = plots.survival_curves(pd.concat(rows, ignore_index=True), t_end,
+            curve = kaplan_meier(np.where(switched, cell["backward_onset_s"], cell["t_final_s"]), switched)
+            curves.append(curve.assign(cell=label))
+        fig = plots.survival_curves(pd.concat(curves, ignore_index=True), t_s,
                                     title=f"{name}/{grid_name}: the {len(keys)} cells nearest 50 %")
         written += save_figure(fig, out / f"{grid_name}_survival", svg)
     return written

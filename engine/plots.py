@@ -240,8 +240,9 @@ def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = Non
                valid_only: bool = False):
     """A metric column as continuous colour over two axes, with a colour bar in its unit.
 
-    ``valid_only`` leaves the cells whose ``valid`` is false blank (and says so in the colour
-    bar's label), so that a colour scale is not set by values the contact model cannot vouch for.
+    Cells whose ``valid`` is false are hatched and counted in the colour bar's label;
+    ``valid_only`` also leaves their colour blank, so that a colour scale is not set by values
+    the contact model cannot vouch for.
     """
     _check_single_valued(df, x, y)
     fig, ax = _new_axes(ax)
@@ -251,7 +252,9 @@ def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = Non
         values = np.where(df["valid"].astype(bool).to_numpy(), values, np.nan)
     xs, ys, image = _grid_image(df, x, y, values)
     mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, shading="flat")
-    fig.colorbar(mesh, ax=ax, label=label(metric) + (" (valid cells only)" if hidden else ""))
+    n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
+    note = (" (valid cells only)" if hidden else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
+    fig.colorbar(mesh, ax=ax, label=label(metric) + note)
     _set_scale(ax, x, y, xs, ys)
     if title:
         ax.set_title(title, fontsize=10)
@@ -277,34 +280,41 @@ def probability_map(cells, x: str, y: str, column: str = "p_backward", ax=None, 
     if len(xs) > 1 and len(ys) > 1 and np.isfinite(image).all():
         lines = ax.contour(xs, ys, image, levels=list(levels), colors="k", linewidths=0.8)
         ax.clabel(lines, fmt=lambda v: f"{v:.0%}", fontsize=7)
+    _hatch_invalid(ax, cells, x, y, xs, ys)  # a cell with any replica the model cannot vouch for
     _set_scale(ax, x, y, xs, ys)
     if title:
         ax.set_title(title, fontsize=10)
     return fig
 
 
-def survival_curves(onsets, t_end_s: float, ax=None, title: str | None = None):
-    """The share of an ensemble's replicas not yet whirling backward to stay, against time.
+def survival_curves(curves, t_end_s: float, ax=None, title: str | None = None):
+    """Kaplan-Meier curves of the wait for backward whirl, one per cell, with their 95 % bands and
+    a tick where a replica was censored (stopped before it switched).
 
     Parameters
     ----------
-    onsets : DataFrame
-        Columns ``cell`` (a label), ``backward_onset_s`` (NaN: not by ``t_end_s``, censored there).
+    curves : DataFrame
+        ``engine.analysis.kaplan_meier`` rows with a ``cell`` label column.
     """
     fig, ax = _new_axes(ax)
-    for cell, one in onsets.groupby("cell", sort=False):
-        times = np.sort(one["backward_onset_s"].dropna().to_numpy())
-        n = len(one)
-        steps_t = np.concatenate([[0.0], times, [t_end_s]])
-        steps_s = np.concatenate([[1.0], 1.0 - np.arange(1, len(times) + 1) / n, [1.0 - len(times) / n]])
-        ax.step(steps_t, steps_s, where="post", label=f"{cell} (n = {n})")
+    for cell, one in curves.groupby("cell", sort=False):
+        t = np.append(one["t_s"].to_numpy(), t_end_s)
+        s = np.append(one["survival"].to_numpy(), one["survival"].iloc[-1])
+        lower = np.append(one["lower"].to_numpy(), one["lower"].iloc[-1])
+        upper = np.append(one["upper"].to_numpy(), one["upper"].iloc[-1])
+        n = int(one["at_risk"].iloc[0])
+        (line,) = ax.step(t, s, where="post", label=f"{cell} (n = {n})")
+        ax.fill_between(t, lower, upper, step="post", color=line.get_color(), alpha=0.15, linewidth=0)
+        ticks = one[one["censored"] > 0]
+        ax.plot(ticks["t_s"], ticks["survival"], "|", color=line.get_color(), ms=8)
     ax.set_xlim(0.0, t_end_s)
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("share not yet whirling backward to stay")
+    ax.plot([], [], "|", color="0.3", label="censored (stopped before switching)")
     ax.legend(fontsize=7)
     if title:
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title + " (Kaplan-Meier, 95 % band)", fontsize=10)
     return fig
 
 

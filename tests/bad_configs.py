@@ -423,6 +423,10 @@ CORPUS = [
     Bad("runup-target-beyond-no-load", edit(edit(no_initial(), 'drive = "constant_speed"', 'drive = "motor"'),
         "speed_hz = [2.29]\n", "").replace("[grid.solver]\nrtol = 1e-6", "[grid.solver]\nrtol = 1e-6\nstop_speed_hz = 30.0"),
         "grid[0].solver.stop_speed_hz", ("sweep",)),
+    Bad("boundary-p-backward-on-run-ups", edit(edit(edit(BOUNDARY, 'drive = "constant_speed"', 'drive = "motor"\n'
+        '[grid.solver]\nstop_speed_ratio = 1.5'), "speed_hz = [2.29]", "torque_scale = [0.1]"),
+        'predicate = "backward"', 'predicate = "p_backward"') + "[ensemble]\nreplicas = 4\nperturb_mm = 0.01\n",
+        "boundary.predicate", ("boundary",)),
     # -- a config meant for another command
     Bad("sweep-of-a-boundary-config", BOUNDARY, "python -m engine boundary", ("sweep", "hysteresis")),
     Bad("sweep-of-a-hysteresis-config", HYSTERESIS, "python -m engine hysteresis", ("sweep", "boundary")),

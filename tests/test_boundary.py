@@ -181,7 +181,7 @@ level = 0.5
 
 
 def test_a_boundary_on_a_probability_level_brackets_where_the_replicas_cross_it(tmp_path):
-    from engine.figures import onset_probability
+    from engine.analysis import onset_probability
     from engine.sweep.run import run_sweep
 
     config = write(tmp_path, P_BACKWARD)

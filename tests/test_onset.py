@@ -117,12 +117,17 @@ def test_an_ensemble_with_a_boundary_search_is_refused(tmp_path):
         write(tmp_path, text)
 
 
-def test_survival_curves_step_down_at_each_onset_and_end_at_the_censored_share():
-    onsets = pd.DataFrame({"cell": ["a"] * 4, "backward_onset_s": [1.0, 2.5, np.nan, np.nan]})
-    fig = plots.survival_curves(onsets, 5.0)
-    line = fig.axes[0].get_lines()[0]
-    t, s = line.get_xdata(), line.get_ydata()
-    assert list(t) == [0.0, 1.0, 2.5, 5.0] and list(s) == [1.0, 0.75, 0.5, 0.5]
+def test_survival_curves_step_down_at_each_onset_and_tick_the_censored():
+    from engine.analysis import kaplan_meier
+
+    # Two switch at 1 and 2.5 s; one stops (a run-up on its target) at 2 s; one runs to 5 s.
+    curve = kaplan_meier([1.0, 2.5, 2.0, 5.0], [True, True, False, False]).assign(cell="a")
+    fig = plots.survival_curves(curve, 5.0)
+    step, ticks = fig.axes[0].get_lines()[:2]
+    assert list(step.get_xdata()) == [0.0, 1.0, 2.0, 2.5, 5.0, 5.0]
+    # After the censoring at 2 s only 2 are at risk: the drop at 2.5 s is to 0.75 x 1/2, not to 0.5.
+    assert list(step.get_ydata()) == [1.0, 0.75, 0.75, 0.375, 0.375, 0.375]
+    assert list(ticks.get_xdata()) == [2.0, 5.0]
 
 
 def test_the_probability_map_draws_its_contours():
@@ -141,7 +146,7 @@ def test_an_ensemble_sweep_gets_probability_and_survival_figures(tmp_path):
     assert cli.main(["plot", str(tmp_path / "ens")]) == 0
     names = {p.name for p in (tmp_path / "ens" / "_figures").iterdir()}
     assert {"cs_p_backward.png", "cs_survival.png", "cs_regimes.png"} <= names
-    from engine.figures import onset_probability
+    from engine.analysis import onset_probability
 
     cells = onset_probability(pd.read_parquet(tmp_path / "ens"), ["mu", "speed_hz"])
     assert (cells["n_replicas"] == 6).all()

@@ -591,6 +591,10 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
         _fail(path, "boundary.level", "a probability level is for predicate = \"p_backward\"")
     if not _is_number(level) or not 0 < level < 1:
         _fail(path, "boundary.level", f"must be a probability in (0, 1), got {_show(level)}")
+    if predicate == "p_backward" and grid.drive == "motor" and run_up_target_hz(grid.solver, 1.0):
+        _fail(path, "boundary.predicate", "p_backward bisects on the share of replicas switched by the end, and run-ups "
+                                          "that stop on their speed target end at different times, where that share is "
+                                          "biased: run the ensemble as a sweep (its maps use Kaplan-Meier)")
     if predicate == "p_backward" and (ensemble is None or ensemble.replicas < 2):
         _fail(path, "boundary.predicate", "p_backward is a probability over starts: it needs an [ensemble] table "
                                           "with replicas >= 2")

@@ -1,0 +1,71 @@
+"""Survival of the wait for backward whirl: Kaplan-Meier against lifelines and a textbook case,
+Wilson's interval, and the bias of the share that the maps used before."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from engine.analysis import kaplan_meier, naive_share, onset_probability, survival_at, wilson_interval
+
+#: Freireich et al. (1963), the 6-MP arm of the leukaemia remission trial (weeks; False: censored),
+#: the worked example of Kaplan-Meier in most survival texts (Klein & Moeschberger, ch. 4).
+SIX_MP = ([6, 6, 6, 6, 7, 9, 10, 10, 11, 13, 16, 17, 19, 20, 22, 23, 25, 32, 32, 34, 35],
+          [1, 1, 1, 0, 1, 0, 1, 0, 0, 1, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0])
+
+
+def test_kaplan_meier_reproduces_the_textbook_6mp_estimates():
+    curve = kaplan_meier(*SIX_MP)
+    at = {t: survival_at(curve, t)["survival"] for t in (6, 7, 10, 13, 16, 22, 23)}
+    expected = {6: 0.857, 7: 0.807, 10: 0.753, 13: 0.690, 16: 0.627, 22: 0.538, 23: 0.448}
+    assert at == pytest.approx(expected, abs=1e-3)
+    assert survival_at(curve, 6)["at_risk"] == 21 and survival_at(curve, 7)["at_risk"] == 17
+
+
+def test_kaplan_meier_and_its_band_are_lifelines():
+    import lifelines  # a test-only dependency (pyproject's test extra)
+
+    rng = np.random.default_rng(3)
+    # Unequal follow-up: onsets exponential, each replica stopping at its own time.
+    onset = rng.exponential(3.0, 60)
+    stop = rng.uniform(1.0, 8.0, 60)
+    times, events = np.minimum(onset, stop), onset <= stop
+    ours = kaplan_meier(times, events)
+    fitter = lifelines.KaplanMeierFitter().fit(times, events)
+    theirs = fitter.survival_function_.iloc[:, 0]
+    band = fitter.confidence_interval_
+    np.testing.assert_allclose(ours["survival"].to_numpy(), theirs.to_numpy(), rtol=1e-12)
+    np.testing.assert_allclose(ours["t_s"].to_numpy(), theirs.index.to_numpy(), rtol=1e-12)
+    finite = (ours["survival"] > 0) & (ours["survival"] < 1)
+    np.testing.assert_allclose(ours.loc[finite, "lower"], band.iloc[:, 0].to_numpy()[finite], rtol=1e-9)
+    np.testing.assert_allclose(ours.loc[finite, "upper"], band.iloc[:, 1].to_numpy()[finite], rtol=1e-9)
+    np.testing.assert_array_equal(ours["at_risk"].to_numpy()[1:], fitter.event_table["at_risk"].to_numpy()[1:])
+
+
+def test_the_share_switched_by_the_end_is_biased_where_follow_up_is_unequal():
+    """Half the replicas stop early (a run-up on its speed target): counted as 'not switched', they
+    pull the naive share down; the product limit counts them only while they were watched."""
+    rng = np.random.default_rng(5)
+    onset = rng.exponential(4.0, 4000)
+    stop = np.where(rng.uniform(size=4000) < 0.5, 2.0, 10.0)
+    times, events = np.minimum(onset, stop), onset <= stop
+    truth = 1 - np.exp(-8.0 / 4.0)  # P(onset by 8 s)
+    km = 1 - survival_at(kaplan_meier(times, events), 8.0)["survival"]
+    assert km == pytest.approx(truth, abs=0.02)
+    assert naive_share(times, events, 8.0) < truth - 0.2  # the old estimator: far too low
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(np.array([0, 8, 16]), np.array([16, 16, 16]))
+    # Wilson's formula by hand: 0 of n gives [0, z^2 / (n + z^2)] = [0, 0.194]; 8 of 16, 0.5 -/+ 0.220.
+    assert lo[0] == pytest.approx(0.0, abs=1e-12) and hi[0] == pytest.approx(0.1936, abs=1e-3)
+    assert lo[1] == pytest.approx(0.2800, abs=1e-3) and hi[1] == pytest.approx(0.7200, abs=1e-3)
+    assert hi[2] == pytest.approx(1.0, abs=1e-12) and lo[2] == pytest.approx(0.8064, abs=1e-3)
+
+
+def test_an_ensemble_whose_replicas_all_switch_at_once_is_one_draw():
+    same = pd.DataFrame({"mu": 0.1, "_status": "ok", "t_final_s": 4.0, "backward_onset_s": 2.7, "replica": range(16),
+                         "valid": True})
+    spread = same.assign(mu=0.2, backward_onset_s=np.linspace(1.0, 3.0, 16))
+    cells = onset_probability(pd.concat([same, spread]), ["mu"]).set_index("mu")
+    assert cells.loc[0.1, "one_draw"] and cells.loc[0.1, "distinct_onsets"] == 1
+    assert not cells.loc[0.2, "one_draw"] and cells.loc[0.2, "distinct_onsets"] == 16
+    assert cells.loc[0.1, "p_backward"] == 1.0 and cells.loc[0.1, "wilson_lower"] == pytest.approx(0.8064, abs=1e-3)
