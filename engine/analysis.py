@@ -123,3 +123,114 @@ def naive_share(time_s, event, t_s: float) -> float:
     t = np.asarray(time_s, dtype=float)
     d = np.asarray(event, dtype=bool)
     return float((d & (t <= t_s)).sum() / len(t)) if len(t) else math.nan
+
+
+# --------------------------------------------------------------------------- a map in sentences
+
+#: The share of valid cells a flagship map is held to.
+VALID_TARGET = 0.95
+
+
+def map_summary(df: pd.DataFrame) -> dict:
+    """What a map holds, counted: cells, valid ones and why the rest are not, backward rolling,
+    the planar model's frequency range, run-up outcomes and forward rub (replica 0 only)."""
+    df = df[df["replica"] == 0]
+    regime = df["regime"].astype(str)
+    rolling = regime == "backward_rolling"
+    runups = df[df["drive"].astype(str) == "motor"]
+    constant = df[df["drive"].astype(str) == "constant_speed"]
+    rub_exists = constant["pred_fwd_rub_radius_m"].notna()
+    rub_stable = rub_exists & (constant["pred_fwd_rub_growth_per_s"] < 0)
+    out_rolling = df[rolling & ~df["in_model_range"].astype(bool)]
+    return {
+        "n": len(df),
+        "valid": int(df["valid"].sum()),
+        "reasons": {k: int(v) for k, v in df["invalid_reason"].astype(str).value_counts().items() if k != "none"},
+        "rolling": int(rolling.sum()),
+        "rolling_valid": int((rolling & df["valid"]).sum()),
+        "in_range": int(df["in_model_range"].sum()),
+        "rolling_in_range": int((rolling & df["in_model_range"]).sum()),
+        "model_max_hz": float(df["model_max_hz"].median()),
+        "rolling_whirl_ratio": float(df.loc[rolling, "whirl_ratio"].abs().median()) if rolling.any() else math.nan,
+        "rolling_out_min_speed_hz": float(out_rolling["speed_mean_hz"].min()) if len(out_rolling) else math.nan,
+        "runups": len(runups),
+        "outcomes": {k: int(v) for k, v in runups["runup_outcome"].astype(str).value_counts().items()},
+        "forward_rub": int((regime == "forward_rub").sum()),
+        "fwd_rub_exists": int(rub_exists.sum()),
+        "fwd_rub_stable": int(rub_stable.sum()),
+        "fwd_rub_stable_mu_max": float(constant.loc[rub_stable, "mu"].max()) if rub_stable.any() else math.nan,
+    }
+
+
+def _share(k: int, n: int) -> str:
+    return f"{k} of {n} ({k / n:.1%})" if n else "0 of 0"
+
+
+def summary_lines(name: str, s: dict, other: tuple[str, dict, int, int] | None = None) -> list[str]:
+    """Sentences about a map, each computed from ``map_summary`` (and, with ``other``, a second
+    map's summary, with the cells the two share and how many of those differ in regime)."""
+    lines = [f"`{name}`: {s['n']} cells."]
+    verdict = "met" if s["n"] and s["valid"] / s["n"] >= VALID_TARGET else "not met"
+    reasons = ", ".join(f"{v} {k}" for k, v in sorted(s["reasons"].items(), key=lambda kv: -kv[1])) or "none"
+    lines.append(f"Valid physics: {_share(s['valid'], s['n'])} (the target of {VALID_TARGET:.0%}: {verdict}); "
+                 f"invalid: {reasons}.")
+    if s["rolling"]:
+        lines.append(f"Backward rolling: {s['rolling']} cells, {_share(s['rolling_valid'], s['rolling'])} valid.")
+    lines.append(f"Inside the planar model's frequency range (model_max_hz = {s['model_max_hz']:.1f} Hz): "
+                 f"{_share(s['in_range'], s['n'])} of the cells, {_share(s['rolling_in_range'], s['rolling'])} of "
+                 f"the backward-rolling ones.")
+    if s["rolling"] and s["rolling_in_range"] < 0.5 * s["rolling"]:
+        lines.append(f"Most backward-rolling cells whirl beyond that range: rolling whirls at about R_d / gap times "
+                     f"the spin (a median |whirl ratio| of {s['rolling_whirl_ratio']:.1f} here), so from a spin of "
+                     f"{s['rolling_out_min_speed_hz']:.2f} Hz on, backward rolling on this rig lies beyond what the "
+                     f"planar model represents: those cells are the equations' physics, not the rig's.")
+    if s["runups"]:
+        o = s["outcomes"]
+        lines.append(f"Run-ups: {s['runups']}; {o.get('reached', 0)} reached their speed target, {o.get('held', 0)} "
+                     f"were held below it by rub (valid), {o.get('short', 0)} ended short on their cap (invalid).")
+    why = (f"the forward-rub state exists in {s['fwd_rub_exists']} constant-speed cells and is stable in "
+           f"{s['fwd_rub_stable']} of them" + (f" (at mu up to {s['fwd_rub_stable_mu_max']:g})"
+                                               if s["fwd_rub_stable"] else ""))
+    lines.append(f"Forward full rub: {s['forward_rub']} cells; {why}."
+                 + (" Started from rest, no cell settles onto it within its run." if not s["forward_rub"] else ""))
+    if other is not None:
+        other_name, o, shared, differ = other
+        lines.append(f"Against `{other_name}`: {differ} of the {shared} cells the two share differ in regime; there "
+                     f"{_share(o['valid'], o['n'])} cells are valid, and {_share(o['rolling_valid'], o['rolling'])} "
+                     f"of its backward-rolling ones.")
+    return lines
+
+
+def main(argv=None) -> int:
+    """``python -m engine.analysis DIR [--compare OTHER] [--write FILE]``: a map's summary, computed."""
+    import argparse
+    import sys
+    from pathlib import Path
+
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(prog="python -m engine.analysis", description=main.__doc__)
+    parser.add_argument("sweep")
+    parser.add_argument("--compare", metavar="OTHER")
+    parser.add_argument("--write", metavar="FILE", help="write the summary as Markdown to FILE")
+    args = parser.parse_args(argv)
+    df = pd.read_parquet(args.sweep)
+    other = None
+    if args.compare:
+        from .figures import paired_cells
+
+        odf = pd.read_parquet(args.compare)
+        pairs = paired_cells(odf, df)
+        other = (Path(args.compare).name, map_summary(odf), len(pairs),
+                 int((pairs["regime_a"] != pairs["regime_b"]).sum()))
+    lines = summary_lines(Path(args.sweep).name, map_summary(df), other)
+    text = "\n".join(lines) + "\n"
+    if args.write:
+        Path(args.write).write_text(f"# The map `{Path(args.sweep).name}`, counted\n\nGenerated by `python -m "
+                                    f"engine.analysis {' '.join(argv)}`; every number below is computed "
+                                    f"from the map.\n\n" + "\n\n".join(lines) + "\n")
+    print(text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
