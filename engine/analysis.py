@@ -159,6 +159,8 @@ def map_summary(df: pd.DataFrame) -> dict:
         "fwd_rub_exists": int(rub_exists.sum()),
         "fwd_rub_stable": int(rub_stable.sum()),
         "fwd_rub_stable_mu_max": float(constant.loc[rub_stable, "mu"].max()) if rub_stable.any() else math.nan,
+        "fwd_rub_mu_limit": float(constant.loc[rub_exists, "pred_fwd_rub_mu_max"].median()) if rub_exists.any()
+        else math.nan,
     }
 
 
@@ -188,9 +190,12 @@ def summary_lines(name: str, s: dict, other: tuple[str, dict, int, int] | None =
         o = s["outcomes"]
         lines.append(f"Run-ups: {s['runups']}; {o.get('reached', 0)} reached their speed target, {o.get('held', 0)} "
                      f"were held below it by rub (valid), {o.get('short', 0)} ended short on their cap (invalid).")
+    where = ""
+    if s["fwd_rub_stable"]:
+        where = (f" (at mu = 0 only: its friction limit, pred_fwd_rub_mu_max, is {s['fwd_rub_mu_limit']:.2g} in the "
+                 f"median cell)" if s["fwd_rub_stable_mu_max"] == 0.0 else f" (at mu up to {s['fwd_rub_stable_mu_max']:g})")
     why = (f"the forward-rub state exists in {s['fwd_rub_exists']} constant-speed cells and is stable in "
-           f"{s['fwd_rub_stable']} of them" + (f" (at mu up to {s['fwd_rub_stable_mu_max']:g})"
-                                               if s["fwd_rub_stable"] else ""))
+           f"{s['fwd_rub_stable']} of them{where}")
     lines.append(f"Forward full rub: {s['forward_rub']} cells; {why}."
                  + (" Started from rest, no cell settles onto it within its run." if not s["forward_rub"] else ""))
     if other is not None:

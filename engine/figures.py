@@ -152,10 +152,12 @@ def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
         if not x:
             continue
         names = (other_dir.name, sweep_dir.name)
+        changed = grid_pairs[grid_pairs["regime_a"] != grid_pairs["regime_b"]]
+        shown = sorted(set(changed["regime_a"]) | set(changed["regime_b"]))
         if facet:
-            fig = plots.faceted(plots.difference_map, grid_pairs, x, y, facet, names=names)
+            fig = plots.faceted(plots.difference_map, grid_pairs, x, y, facet, names=names, legend_regimes=shown)
         else:
-            fig = plots.difference_map(grid_pairs, x, y, names=names)
+            fig = plots.difference_map(grid_pairs, x, y, names=names, legend_regimes=shown)
         n = int((grid_pairs["regime_a"] != grid_pairs["regime_b"]).sum())
         fig.suptitle(f"{grid_name}: regimes of {sweep_dir.name} where they differ from {other_dir.name} "
                      f"({n} of {len(grid_pairs)} cells)")

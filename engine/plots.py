@@ -180,7 +180,7 @@ SAME_COLOUR = "#ffffff"
 
 
 def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: str | None = None,
-                   names=("a", "b")):
+                   names=("a", "b"), legend_regimes=None):
     """Where two maps of the same grid differ: a cell whose regime is the same in both is white;
     one that differs takes the colour of its regime in the second map (``regime_b``) and is
     outlined, with the first map's regime drawn as a small square of its colour in the corner.
@@ -192,6 +192,9 @@ def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: s
         One row per cell: ``x``, ``y``, ``regime_a``, ``regime_b``, ``valid`` (both valid).
     names : (str, str)
         The two maps' names, for the legend.
+    legend_regimes : sequence of str, optional
+        The regimes the legend lists (default: those of this panel's differing cells), so that
+        the one legend of a faceted figure covers every panel.
     """
     _check_single_valued(pairs, x, y)
     fig, ax = _new_axes(ax)
@@ -217,8 +220,9 @@ def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: s
         if n_invalid:
             extra.append(Patch(facecolor="white", edgecolor="0.15", hatch=INVALID_HATCH,
                                label="invalid in either map"))
-        category_legend(ax, b[differ], REGIME_COLOURS, extra)
-        ax.get_legend().set_title(f"regime in {names[1]}", prop={"size": 7})
+        shown = list(legend_regimes) if legend_regimes is not None else list(b[differ]) + list(a[differ])
+        category_legend(ax, shown, REGIME_COLOURS, extra)
+        ax.get_legend().set_title(f"regime in {names[1]} (cell) and {names[0]} (square)", prop={"size": 7})
     return fig
 
 

@@ -69,3 +69,28 @@ def test_an_ensemble_whose_replicas_all_switch_at_once_is_one_draw():
     assert cells.loc[0.1, "one_draw"] and cells.loc[0.1, "distinct_onsets"] == 1
     assert not cells.loc[0.2, "one_draw"] and cells.loc[0.2, "distinct_onsets"] == 16
     assert cells.loc[0.1, "p_backward"] == 1.0 and cells.loc[0.1, "wilson_lower"] == pytest.approx(0.8064, abs=1e-3)
+
+
+def _map(n_valid, n_invalid, rolling_out=0, rolling_in=0):
+    """A synthetic map: cells at constant speed, some invalid by penetration, some rolling."""
+    n = n_valid + n_invalid
+    regime = ["no_contact"] * (n - rolling_out - rolling_in) + ["backward_rolling"] * (rolling_out + rolling_in)
+    in_range = [True] * (n - rolling_out - rolling_in) + [False] * rolling_out + [True] * rolling_in
+    return pd.DataFrame({
+        "replica": 0, "regime": regime, "valid": [True] * n_valid + [False] * n_invalid,
+        "invalid_reason": ["none"] * n_valid + ["penetration"] * n_invalid, "drive": "constant_speed",
+        "in_model_range": in_range, "model_max_hz": 58.9, "whirl_ratio": -40.0, "speed_mean_hz": np.linspace(1, 12, n),
+        "runup_outcome": "none", "pred_fwd_rub_radius_m": np.nan, "pred_fwd_rub_growth_per_s": np.nan,
+        "pred_fwd_rub_mu_max": np.nan, "mu": 0.1})
+
+
+def test_a_maps_sentences_follow_its_numbers_both_ways():
+    from engine.analysis import map_summary, summary_lines
+
+    good = summary_lines("a", map_summary(_map(97, 3, rolling_out=40)))
+    assert "Valid physics: 97 of 100 (97.0%) (the target of 95%: met); invalid: 3 penetration." in good
+    assert any(line.startswith("Most backward-rolling cells whirl beyond that range") for line in good)
+    bad = summary_lines("b", map_summary(_map(90, 10, rolling_in=40)))
+    assert "Valid physics: 90 of 100 (90.0%) (the target of 95%: not met); invalid: 10 penetration." in bad
+    assert not any(line.startswith("Most backward-rolling") for line in bad)  # they lie inside the range
+    assert any("Forward full rub: 0 cells" in line and "no cell settles onto it" in line for line in bad)

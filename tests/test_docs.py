@@ -59,3 +59,14 @@ def test_the_readme_parameter_reference_is_the_generated_one():
     from engine.reference import parameter_tables
 
     assert parameter_tables() in README, "run python -m engine.reference and paste its output into the README"
+
+
+def test_the_readmes_flagship_figures_are_the_generated_ones():
+    """The README quotes docs/flagship.md (written by python -m engine.analysis from the maps), word
+    for word, so a rerun that changes the numbers changes both or fails here."""
+    flagship = (pathlib.Path(__file__).parents[1] / "docs" / "flagship.md").read_text()
+    quoted = [line for line in flagship.splitlines()
+              if line.startswith(("Valid physics:", "Inside the planar model's frequency range"))]
+    assert len(quoted) == 2
+    for line in quoted:
+        assert f"> {line}" in README, line
