@@ -51,6 +51,15 @@ def test_the_readme_python_example_runs():
     namespace = {}
     exec(code, namespace)
     assert namespace["row"]["regime"] == "impacting"  # the second call's case: mu 0.01 at 2.29 Hz
+    # The values its comments quote are the ones the calls return.
+    import engine
+
+    first = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=6.0, K_c=1e9)
+    quoted = (first["regime"], round(first["whirl_ratio"], 1), first["valid"], first["in_model_range"])
+    assert f"# {quoted!r}" in code.replace("(\'", "('"), quoted
+    assert f"whirling at {abs(first['whirl_freq_hz']):.0f} Hz" in code
+    paper = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=6.0)
+    assert paper["invalid_reason"] == "penetration" and f"sinks {paper['pen_ratio']:.2f} gaps" in code
 
 
 def test_the_readme_parameter_reference_is_the_generated_one():
