@@ -83,7 +83,7 @@ def wilson_interval(k, n, z: float = Z_95) -> tuple[np.ndarray, np.ndarray]:
     return centre - half, centre + half
 
 
-def onset_probability(df: pd.DataFrame, by, t_s: float | None = None) -> pd.DataFrame:
+def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only: bool = False) -> pd.DataFrame:
     """Per cell (the columns ``by``) of an ensemble: the probability that backward whirl has set in
     to stay by ``t_s`` (default: the earliest end of a replica that ran to its cap), from the
     Kaplan-Meier estimate over the cell's replicas, each censored at its own end.
@@ -93,9 +93,12 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None) -> pd.Data
     every replica was followed to t), ``n_replicas``, ``n_switched``, ``t_s``, ``distinct_onsets``
     (how many different onset times the switched replicas had: 1 with several switched means the
     perturbation did not spread the outcome, and the cell is one draw), ``one_draw`` and
-    ``valid`` (every replica valid).  Cases that did not end ok are left out.
+    ``valid`` (every replica valid).  Cases that did not end ok are left out, and with
+    ``valid_only`` so are the replicas the model cannot vouch for (``n_replicas`` counts the rest).
     """
     ok = df[df["_status"].astype(str) == "ok"]
+    if valid_only:
+        ok = ok[ok["valid"].astype(bool)]
     if t_s is None:
         t_s = float(ok["t_final_s"].max())
     rows = []

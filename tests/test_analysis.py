@@ -94,3 +94,12 @@ def test_a_maps_sentences_follow_its_numbers_both_ways():
     assert "Valid physics: 90 of 100 (90.0%) (the target of 95%: not met); invalid: 10 penetration." in bad
     assert not any(line.startswith("Most backward-rolling") for line in bad)  # they lie inside the range
     assert any("Forward full rub: 0 cells" in line and "no cell settles onto it" in line for line in bad)
+
+
+def test_onset_probability_can_count_valid_replicas_only():
+    cell = pd.DataFrame({"mu": 0.1, "_status": "ok", "t_final_s": 4.0, "replica": range(4),
+                         "backward_onset_s": [1.0, 2.0, np.nan, np.nan], "valid": [False, True, True, True]})
+    every = onset_probability(cell, ["mu"]).iloc[0]
+    valid = onset_probability(cell, ["mu"], valid_only=True).iloc[0]
+    assert (every["n_replicas"], every["p_backward"], every["valid"]) == (4, 0.5, False)
+    assert (valid["n_replicas"], valid["p_backward"], valid["valid"]) == (3, pytest.approx(1 / 3), True)
