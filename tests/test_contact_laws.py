@@ -226,3 +226,27 @@ def test_a_restitution_below_what_its_damping_form_can_give_is_refused(form, alp
     with pytest.raises(ValueError, match="below what hc_damping = 'exact' can give"):
         resolve_params({**base, "hc_damping": "exact", "restitution": 1e-300})  # beyond exact_alpha's bracket
     resolve_params({**base, "hc_damping": "exact", "restitution": 1e-3})
+
+
+def test_hunt_crossleys_damping_in_steady_rolling_stays_within_what_its_reference_speed_sets():
+    """The issue's case: rolling from rest at 2.29 Hz and 0.9 mm began with a touch-down of about
+    2 mm/s, and under a bare v0 the roll was damped as that impact (a damping ratio near 30).  The
+    damping divides by max(v0, hc_v_ref_m_s): in the roll it stays within the ratio v_ref sets."""
+    given = dict(contact_law="hunt_crossley", mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=6.0)
+    alpha, k, m1 = 1.5 * (1 - 0.8), 1e6, 2.5 + 0.03  # the defaults: e = 0.8 under Hunt and Crossley's form
+
+    def window_ratio(v_ref, regime):
+        row, traj = engine.simulate(**given, hc_v_ref_m_s=v_ref, record=1e-3)
+        assert row["regime"] == regime and row["win_contact_fraction"] >= 0.95  # a full rub: sustained contact
+        window = traj[traj["t_s"] >= row["win_start_s"]]
+        pen = window["pen_m"].clip(lower=0.0)
+        v0 = np.maximum(window["hc_impact_speed"], v_ref)  # what the damping divides by
+        return (alpha * k * pen / v0 / (2 * np.sqrt(k * m1))).max(), (pen.max(), window["hc_impact_speed"].min())
+
+    v_ref = 0.01
+    ratio, (pen_max, v0_min) = window_ratio(v_ref, "backward_rolling")
+    assert ratio <= alpha * k * pen_max / v_ref / (2 * np.sqrt(k * m1)) * (1 + 1e-12)  # within what v_ref sets
+    # With the old floor of 1 mm/s the same start keeps its slow touch-down's v0 in the sustained contact
+    # that follows, damped several times more than v_ref allows (and held in a forward rub by it).
+    bare, (pen_bare, v0_bare) = window_ratio(1e-3, "forward_rub")
+    assert v0_bare < 0.5 * v_ref and bare > 2 * alpha * k * pen_bare / v_ref / (2 * np.sqrt(k * m1))

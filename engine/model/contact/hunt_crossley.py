@@ -14,8 +14,18 @@ chooses how alpha follows from the restitution e:
   alpha (1 + e) = ln((1 + alpha) / (1 - alpha e)), which ``exact_alpha`` solves.
 
 The same relation gives the restitution of the other two (``restitution``), which the tests hold
-the simulation to.  A contact that begins slower than ``hc_v_min_m_s`` (grazing, or rolling on)
-takes that speed as v0, so the damping stays bounded.
+the simulation to.
+
+**History.** v0 is the approach speed of the touch-down that began the contact, and it is kept
+for as long as the contact lasts.  For an impact that is the point of the law; in sustained
+contact (rolling, a full rub) it is an accident of history: a rolling contact that began with a
+2 mm/s touch-down would be damped as one (alpha K / v0 of about 1e5 N s/m, a damping ratio near
+30 at the paper's K), another that began at 20 mm/s ten times less, for the same steady state.
+The damping divides by the larger of v0 and the reference approach speed ``hc_v_ref_m_s``
+(Flores et al. 2011 survey the forms; a fixed reference speed is the usual remedy for sustained
+contact): a contact that begins slower than it (grazing, rolling on) is damped as one that began
+at it, so the damping in sustained contact is at most alpha K p^n / v_ref whatever began it, and
+an impact faster than it keeps exactly the restitution its alpha gives.
 """
 from __future__ import annotations
 
@@ -38,12 +48,14 @@ FIELDS = (
     Field("restitution", 0.8, "-", "coefficient of restitution e that sets the damping alpha", "in (0, 1]"),
     Field("hc_damping", 0.0, "code", "alpha from e: 0 = hunt_crossley 3(1-e)/2, 1 = lankarani_nikravesh "
           "3(1-e^2)/4, 2 = exact (a head-on impact ends with restitution e)"),
-    Field("hc_v_min_m_s", 1e-3, "m/s", "least approach speed v0 the damping divides by", "> 0"),
+    Field("hc_v_ref_m_s", 1e-2, "m/s", "reference approach speed: the damping divides by the larger of the "
+          "touch-down's speed v0 and this, so sustained contact is damped at most alpha K p^n / v_ref, whatever "
+          "impact began it; impacts faster than it keep their restitution", "> 0"),
 )
 #: alpha, worked out from the fields once a case starts (``prepare``), and the approach speed at the
 #: touch-down of the current contact (0 between contacts).
 MEMORY = ("hc_alpha", "hc_impact_speed")
-K_HC, HC_EXPONENT, RESTITUTION, HC_DAMPING, HC_V_MIN_M_S = range(len(FIELDS))
+K_HC, HC_EXPONENT, RESTITUTION, HC_DAMPING, HC_V_REF_M_S = range(len(FIELDS))
 check_indices(globals(), "", [f.name for f in FIELDS])
 ALPHA, IMPACT_SPEED = range(len(MEMORY))
 
@@ -107,7 +119,7 @@ def _approach_speed(pen_rate, p, base, mem):
     v0 = p[mem + IMPACT_SPEED]
     if not v0 > 0.0:  # the step that touches down, before the loop has recorded its speed
         v0 = pen_rate
-    return max(v0, p[base + HC_V_MIN_M_S])
+    return max(v0, p[base + HC_V_REF_M_S])
 
 
 @hot
@@ -150,7 +162,7 @@ def contact_time(m, v, p, base):
     k = n + 1 (pi sqrt(m / K) for n = 1, whatever v is)."""
     n = p[base + HC_EXPONENT]
     k = n + 1.0
-    v = max(abs(v), p[base + HC_V_MIN_M_S])
+    v = max(abs(v), p[base + HC_V_REF_M_S])
     p_max = (k * m * v * v / (2.0 * p[base + K_HC])) ** (1.0 / k)
     integral = math.gamma(1.0 / k) * math.sqrt(math.pi) / (k * math.gamma(1.0 / k + 0.5))
     return 2.0 * p_max / v * integral
@@ -158,7 +170,7 @@ def contact_time(m, v, p, base):
 
 @hot
 def touch_down(pen_rate, p, base, mem):
-    p[mem + IMPACT_SPEED] = max(pen_rate, p[base + HC_V_MIN_M_S])
+    p[mem + IMPACT_SPEED] = max(pen_rate, p[base + HC_V_REF_M_S])
 
 
 @hot
