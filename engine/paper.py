@@ -511,6 +511,7 @@ def dry_whip_study(reduced: bool = False) -> pd.DataFrame:
                 row = simulate(ring="flexible", k_s=float(k_s), m_s=m_s, K_c=k_c, t_end_s=2.0 if reduced else 4.0,
                                integrator="auto", rtol=1e-5, **EXPERIMENT_12HZ)
                 rows.append({"K_c": k_c, "m_s": m_s, "k_s": float(k_s), "for_23_hz": bool(k_s == k_star),
+                             "c_s": DEFAULTS["c_s"], "mu": EXPERIMENT_12HZ["mu"],
                              "status": row["status"], "regime": row["regime"], "whirl_hz": row["whirl_freq_hz"],
                              "slip": row["slip_ratio"], "black_hz": black_frequency_hz(k_s, m_s),
                              "kinematic_hz": DEFAULTS["R_d_m"] * EXPERIMENT_12HZ["speed_hz"] / row["win_amp_mean_m"],
@@ -551,8 +552,13 @@ def explain_dry_whip(study: pd.DataFrame) -> list[str]:
                      f"but outside the penalty contact's validity (it sinks {best['pen_ratio']:.1f} gaps into the "
                      "ring)."), ""]
     else:
-        lines += [f"None of them whirls within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz: the ring stiffnesses "
-                  "that would put the pair's frequency there do not give dry whip here.", ""]
+        held = ", ".join(f"{c} = {', '.join(f'{v:g}' for v in sorted(study[c].unique()))}" for c in ("c_s", "mu")
+                         if c in study)
+        lines += [f"None of them whirls within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz. That rules nothing out: "
+                  f"every run held {held} (N s/m; -), and a steady slipping whirl lasts only where the whirl's "
+                  "viscous losses (rotor and ring support) absorb friction's input, about 100 N s/m of support "
+                  "damping at mu 0.3 for a 23 Hz whirl (physics notes, section 10): the support damping and the "
+                  "kinetic friction are the parameters to scan, and this study does not.", ""]
     for _, r in star.iterrows():
         lines += [f"At k_s = {r['k_s']:.3g} N/m (m_s {r['m_s']:g} kg, K_c {r['K_c']:.0e} N/m), where Black puts the "
                   f"whip at {MEASURED_WHIP_HZ:g} Hz, the model ends {r['regime'].replace('_', ' ')}, whirling at "

@@ -81,11 +81,13 @@ def test_the_dry_whip_verdict_follows_the_study():
 
     def study(whirl_hz, valid):
         return pd.DataFrame([
-            {"K_c": 1e6, "m_s": 0.38, "k_s": 6e4, "for_23_hz": True, "status": "ok", "regime": "backward_slipping",
+            {"K_c": 1e6, "m_s": 0.38, "k_s": 6e4, "for_23_hz": True, "c_s": 10.0, "mu": 0.3, "status": "ok",
+             "regime": "backward_slipping",
              "whirl_hz": whirl_hz, "slip": 0.5, "black_hz": black_frequency_hz(6e4, 0.38), "kinematic_hz": 150.0,
              "ring_mm": 1.0,
              "pen_ratio": 0.2, "valid": valid},
-            {"K_c": 1e6, "m_s": 0.38, "k_s": 1e7, "for_23_hz": False, "status": "ok", "regime": "backward_rolling",
+            {"K_c": 1e6, "m_s": 0.38, "k_s": 1e7, "for_23_hz": False, "c_s": 10.0, "mu": 0.3, "status": "ok",
+             "regime": "backward_rolling",
              "whirl_hz": -90.0, "slip": 0.0, "black_hz": black_frequency_hz(1e7, 0.38), "kinematic_hz": 90.5,
              "ring_mm": 1.0,
              "pen_ratio": 3.0, "valid": False}])
@@ -98,4 +100,7 @@ def test_the_dry_whip_verdict_follows_the_study():
     assert "outside the contact's validity" in invalid
     absent = "\n".join(explain_dry_whip(study(-150.0, True)))
     assert "no cell reproduces it" in absent and "and 0 locked onto Black's frequency" in absent
+    # A study that held the support damping and the friction fixed says so, and rules nothing out.
+    assert "That rules nothing out: every run held c_s = 10, mu = 0.3" in absent
+    assert "do not give dry whip here" not in absent
     assert black_frequency_hz(59834.28, 0.38) == pytest.approx(23.0, rel=1e-6)
