@@ -344,3 +344,16 @@ def test_repair_rebuilds_the_lists_of_the_other_commands_too(tmp_path, capsys, c
     assert run_cli("repair", out) == 0
     assert {json.loads(line)["file"]: json.loads(line) for line in _lines(out)} == entries
     assert run_cli("verify", out) == 0
+
+
+def test_force_starts_over_where_both_the_manifest_and_the_list_are_lost(tmp_path, capsys, swept):
+    """The parts prove themselves against this run's own config and engine, so --force may remove
+    them; anything that does not prove itself would still be refused."""
+    out, config, reference = swept
+    (out / F.MANIFEST).unlink()
+    (out / F.LEDGER).unlink()
+    assert run_cli("sweep", config, "--out", out, "--quiet") == 2
+    assert "--config CONFIG" in error_line(capsys.readouterr().err)
+    assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
+    assert "--force: removed 4 listed file(s)" in capsys.readouterr().err
+    pd.testing.assert_frame_equal(frame(out), reference)

@@ -614,7 +614,7 @@ class OutputFolder:
             owner = manifest or {"kind": self.kind, **self.header, "engine": engine_identity()}
             plan = plan_rebuild(self.dir, owner, ledger, found)
             _refuse_foreign(self.path, plan.refused, proved=True)
-            if not self.force or manifest is None:
+            if not self.force:
                 raise DamagedFolder(_damage_message(self.path, ledger, found, manifest is None, problem))
             write_rebuilt(self.dir, plan)
             self.log(f"--force: {plan.summary()}")
