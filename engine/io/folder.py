@@ -37,6 +37,7 @@ The rules, each tested (``tests/test_folder.py``, ``tests/test_damage.py``):
 """
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import functools
@@ -100,6 +101,12 @@ def engine_identity() -> dict:
     digest = hashlib.sha256(source_fingerprint(RESULT_SOURCES).encode())
     digest.update(f"numba {numba.__version__} numpy {numpy.__version__}".encode())
     return {"version": __version__, "fingerprint": digest.hexdigest()[:16], "schema": schema_fingerprint()}
+
+
+def new_manifest(kind: str, header: dict) -> dict:
+    """The manifest of a run of command ``kind`` that starts now: its ``header`` (the config and
+    the counts, ``engine.io.parquet.header``) and this engine."""
+    return {"format": MANIFEST_FORMAT, "kind": kind, **header, "engine": engine_identity(), "started_utc": utc_now()}
 
 
 def identity_mismatch(recorded: dict | None, current: dict | None = None) -> str | None:
@@ -274,24 +281,25 @@ def read_manifest(folder) -> dict | None:
 @dataclass
 class Ledger:
     """The list of parts as read: its entries (name -> newest entry), the byte length of its whole
-    lines, and what is wrong with it (corrupt lines, a cut last line)."""
+    lines, its corrupt lines, and how many bytes its last line has without a line end."""
 
     entries: dict
     whole: int
-    damage: list
+    corrupt: list = field(default_factory=list)  # "line 3 is corrupt (...)"
+    cut_bytes: int = 0  # a kill during an append leaves a cut last line, and so does damage
     present: bool = True
 
     @property
     def cut(self) -> bool:
-        """Its last line has no line end: a kill during an append leaves that, and so does damage."""
-        return any(d.startswith(_CUT) for d in self.damage)
+        return self.cut_bytes > 0
 
     @property
-    def corrupt(self) -> list:
-        return [d for d in self.damage if not d.startswith(_CUT)]
+    def damage(self) -> list:
+        """What is wrong with it, for a message."""
+        cut = [f"its last line is cut short ({self.cut_bytes} bytes with no line end)"] if self.cut else []
+        return cut + self.corrupt
 
 
-_CUT = "its last line is cut short"
 _ENTRY_FIELDS = {"unit": int, "rows": int, "bytes": int, "sha256": str}
 
 
@@ -304,11 +312,9 @@ def read_ledger(folder: Dir) -> Ledger:
     except OSError as exc:
         raise FolderError(f"{folder.path / LEDGER}: unreadable ({exc.strerror or exc})") from None
     if raw is None:
-        return Ledger({}, 0, [], present=False)
+        return Ledger({}, 0, present=False)
     whole = raw[: raw.rfind(b"\n") + 1]
-    damage = []
-    if len(whole) < len(raw):
-        damage.append(f"{_CUT} ({len(raw) - len(whole)} bytes with no line end)")
+    corrupt = []
     entries: dict[str, dict] = {}
     for number, line in enumerate(whole.splitlines(), 1):
         try:
@@ -320,10 +326,10 @@ def read_ledger(folder: Dir) -> Ledger:
                 if not isinstance(entry.get(key), kind) or isinstance(entry.get(key), bool):
                     raise ValueError(f"no {key}")
         except (ValueError, KeyError, TypeError) as exc:
-            damage.append(f"line {number} is corrupt ({exc})")
+            corrupt.append(f"line {number} is corrupt ({exc})")
             continue
         entries[name] = entry
-    return Ledger(entries, len(whole), damage)
+    return Ledger(entries, len(whole), corrupt, len(raw) - len(whole))
 
 
 def _is_data_name(name: str) -> bool:
@@ -385,25 +391,26 @@ def _sort_entry(full, kind, listed, foreign, unlisted, folder: Dir, name):
         foreign.append((full, "a file of another name than the engine's"))
 
 
-def _split(folder: Dir, name: str) -> tuple[Dir | None, str | None]:
-    """(the sub-folder holding data file ``name``, or None for ``folder`` itself; its base name).
-    (None, None) where the sub-folder is not there as a folder."""
+@contextlib.contextmanager
+def _located(folder: Dir, name: str):
+    """(the folder that holds data file ``name``, its base name): ``folder`` itself, or its
+    sub-folder, opened here and closed after; (None, None) where that sub-folder is not there
+    as a folder."""
     if "/" not in name:
-        return None, name
+        yield folder, name
+        return
     sub, base = name.split("/", 1)
     if folder.kind(sub) != "folder":
-        return None, None
-    return folder.sub(sub), base
+        yield None, None
+        return
+    with folder.sub(sub) as opened:
+        yield opened, base
 
 
 def check_entry(folder: Dir, entry: dict, verify: bool = True) -> str | None:
     """What is wrong with a listed file (missing, not a file, other size, other checksum), or None."""
-    sub, base = _split(folder, entry["file"])
-    if base is None:
-        return "missing"
-    where = sub or folder
-    try:
-        st = where.lstat(base)
+    with _located(folder, entry["file"]) as (where, base):
+        st = where.lstat(base) if where is not None else None
         if st is None:
             return "missing"
         if not stat.S_ISREG(st.st_mode):
@@ -413,9 +420,6 @@ def check_entry(folder: Dir, entry: dict, verify: bool = True) -> str | None:
         if verify and where.sha256(base) != entry.get("sha256"):
             return "its SHA-256 differs from its entry: corrupted since it was written"
         return None
-    finally:
-        if sub is not None:
-            sub.close()
 
 
 # --------------------------------------------------------------------------- a part proves itself
@@ -487,14 +491,11 @@ def prove_part(folder: Dir, name: str, manifest: dict) -> tuple[dict | None, str
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    sub, base = _split(folder, name)
     try:
-        data = (sub or folder).read(base)
+        with _located(folder, name) as (where, base):
+            data = where.read(base)
     except FolderError:
         return None, "not a regular file"
-    finally:
-        if sub is not None:
-            sub.close()
     try:
         table = pq.read_table(pa.BufferReader(data), page_checksum_verification=True)
         meta = part_metadata(table)
@@ -611,7 +612,7 @@ class OutputFolder:
         _refuse_foreign(self.path, found.foreign)
         if found.unlisted or ledger.corrupt:
             # Proved against the folder's owner, or, where its manifest is lost, against this run.
-            owner = manifest or {"kind": self.kind, **self.header, "engine": engine_identity()}
+            owner = manifest or new_manifest(self.kind, self.header)
             plan = plan_rebuild(self.dir, owner, ledger, found)
             _refuse_foreign(self.path, plan.refused, proved=True)
             if not self.force:
@@ -645,8 +646,7 @@ class OutputFolder:
             finally:
                 os.close(fd)
         if manifest is None:
-            manifest = {"format": MANIFEST_FORMAT, "kind": self.kind, **self.header, "engine": engine_identity(),
-                        "started_utc": utc_now()}
+            manifest = new_manifest(self.kind, self.header)
             self._write_manifest(manifest)
         self.manifest = manifest
         self.entries = entries
@@ -664,13 +664,9 @@ class OutputFolder:
     def _clear(self, entries: dict) -> None:
         """``--force``: remove what the list names, the list and the manifest; nothing else."""
         for name in entries:
-            sub, base = _split(self.dir, name)
-            try:
-                if base is not None:
-                    (sub or self.dir).unlink(base)
-            finally:
-                if sub is not None:
-                    sub.close()
+            with _located(self.dir, name) as (where, base):
+                if where is not None:
+                    where.unlink(base)
         for name in (LEDGER, MANIFEST):
             self.dir.unlink(name)
         self.dir.fsync()

@@ -18,14 +18,13 @@ from .folder import (
     _describe_holder,
     _version_of,
     check_entry,
-    engine_identity,
     identity_mismatch,
     lock_holder,
+    new_manifest,
     plan_rebuild,
     read_ledger,
     read_manifest,
     survey,
-    utc_now,
     write_rebuilt,
 )
 from .safedir import Dir, FolderError, check_output_path
@@ -62,8 +61,7 @@ def _repair(folder: Dir, header) -> Rebuild:
     fresh = None
     if header is not None:
         kind, fields = header
-        fresh = {"format": MANIFEST_FORMAT, "kind": kind, **fields, "engine": engine_identity(),
-                 "started_utc": utc_now()}
+        fresh = new_manifest(kind, fields)
         if manifest is not None:
             for key in ("kind", "fingerprint", "config_sha256"):
                 if manifest.get(key) != fresh.get(key):
@@ -86,7 +84,6 @@ def _repair(folder: Dir, header) -> Rebuild:
         if not plan.proved and not plan.kept:
             raise FolderError(f"{folder.path}: no part proves itself a part of this config's `{fresh['kind']}` run: "
                               f"give the config it was run with; nothing was changed")
-        fresh.pop("finished_utc", None)
         folder.replace(json.dumps(fresh, indent=2).encode(), MANIFEST)
         plan.manifest_rebuilt = True
     write_rebuilt(folder, plan)
@@ -232,7 +229,7 @@ def _inspect(opened: Dir, path: Path, verify: bool) -> FolderReport:
             damage.append(f"{MANIFEST}: {str(exc).split(': ', 1)[-1]}")
     elif kinds[MANIFEST] is None:
         damage.append(f"{MANIFEST} is missing")
-    ledger = read_ledger(opened) if kinds[LEDGER] == "file" else Ledger({}, 0, [], present=False)
+    ledger = read_ledger(opened) if kinds[LEDGER] == "file" else Ledger({}, 0, present=False)
     found = survey(opened, ledger.entries)
     if found.unlisted and kinds[LEDGER] == "file":  # a run may have listed and renamed a part since
         ledger = read_ledger(opened)
