@@ -46,6 +46,7 @@ from ..cases import (
     STRUCTURAL,
     canonical_name,
     check_run_up_target,
+    critical_speed_hz,
     ignored_parameters,
     resolve_params,
     resolve_settings,
@@ -457,7 +458,7 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
     if drive == "motor" and run_up_target_hz(resolved_solver, 1.0):
         layer_of = {k: f"{where}.solver" if k in gsolver else "solver" for k in ("stop_speed_ratio", "stop_speed_hz")}
         grid_now = Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
-        fastest = max(math.sqrt(k / (m_d + m_e)) / (2.0 * math.pi) for k in _field_values("k_b", grid_now)
+        fastest = max(critical_speed_hz({"k_b": k, "m_d": m_d, "m_e": m_e}) for k in _field_values("k_b", grid_now)
                       for m_d in _field_values("m_d", grid_now) for m_e in _field_values("m_e", grid_now))
         try:
             check_run_up_target(resolved_solver, fastest)
@@ -516,10 +517,9 @@ def _code(name: str, value) -> float:
     return float(ENUMS[name][value]) if isinstance(value, str) else float(value)
 
 
-def grid_ignored(drive: str, fixed: dict, axes) -> tuple[dict, dict]:
-    """The parameters some case of a grid never reads, and those none of its cases reads (each
-    with the choice that makes it so: ``engine.cases.ignored_parameters``), over every
-    combination of its structural choices (drive, ring, contact model and law, friction)."""
+def _grid_choices(drive: str, fixed: dict, axes) -> dict[str, list[float]]:
+    """The codes each structural choice (``engine.cases.STRUCTURAL``) takes in a grid's cases: its
+    axis values, its fixed value, or the default."""
     choices = {name: [DEFAULTS[name]] for name in STRUCTURAL}
     choices["drive"] = [float(DRIVES[drive])]
     for key, value in fixed.items():
@@ -529,6 +529,14 @@ def grid_ignored(drive: str, fixed: dict, axes) -> tuple[dict, dict]:
     for axis in axes:
         if axis.field in choices:
             choices[axis.field] = [_code(axis.field, v) for v in axis.values]
+    return choices
+
+
+def grid_ignored(drive: str, fixed: dict, axes) -> tuple[dict, dict]:
+    """The parameters some case of a grid never reads, and those none of its cases reads (each
+    with the choice that makes it so: ``engine.cases.ignored_parameters``), over every
+    combination of its structural choices (drive, ring, contact model and law, friction)."""
+    choices = _grid_choices(drive, fixed, axes)
     somewhere: dict[str, str] = {}
     everywhere: dict[str, str] | None = None
     for combination in itertools.product(*choices.values()):
@@ -540,9 +548,7 @@ def grid_ignored(drive: str, fixed: dict, axes) -> tuple[dict, dict]:
 
 
 def _rings_of(grid) -> set:
-    rings = {_code("ring", v) for a in grid.axes if a.field == "ring" for v in a.values}
-    fixed = [v for k, v in grid.fixed.items() if canonical_name(k)[0] == "ring"]
-    return rings or {_code("ring", fixed[0]) if fixed else DEFAULTS["ring"]}
+    return set(_grid_choices(grid.drive, grid.fixed, grid.axes)["ring"])
 
 
 def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
@@ -693,14 +699,14 @@ def _check_strings(path, raw, where="") -> None:
 
 def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     """Validate a config given as text; ``path`` names it in error messages."""
+    if len(text.encode()) > CONFIG_MAX_BYTES:  # before the parser spends its time on it
+        raise ConfigError(f"{path}: larger than {CONFIG_MAX_BYTES:,} bytes: a config is a few kB of TOML")
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
         raise ConfigError(f"{path}: not valid TOML: nested too deeply") from None
-    if len(text.encode()) > CONFIG_MAX_BYTES:
-        raise ConfigError(f"{path}: larger than {CONFIG_MAX_BYTES:,} bytes: a config is a few kB of TOML")
     _check_strings(path, raw)
     _check_keys(path, "", raw, TOP_KEYS)
     name = check_name(path, "name", raw.get("name"))
@@ -736,9 +742,9 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
             _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
                                 f"config if you mean it")
         grids.append(grid)
+    everywhere = [grid_ignored(g.drive, g.fixed, g.axes)[1] for g in grids]
     for key in fixed:  # shared by the grids: refused only where no grid reads it
-        field_name = canonical_name(key)[0]
-        whys = [grid_ignored(g.drive, g.fixed, g.axes)[1].get(field_name) for g in grids]
+        whys = [ignored.get(canonical_name(key)[0]) for ignored in everywhere]
         if all(whys):
             _fail(path, f"fixed.{key}", f"{whys[0]} ignores {key!r} in every case of every grid, so it would change "
                                         f"nothing: leave it out")
