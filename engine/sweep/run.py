@@ -308,10 +308,10 @@ def folder_header(config: SweepConfig) -> tuple[str, dict]:
 
 def refuse_other_tables(config: SweepConfig, command: str) -> None:
     """A config with a table meant for another command is not silently run as this one."""
-    for table, owner in (("boundary", "boundary"), ("hysteresis", "hysteresis")):
-        if getattr(config, table) is not None and owner != command:
-            raise ConfigError(f"{config.path}: {table}: this config is for `python -m engine {owner}`, "
-                              f"not `{command}` (a [{table}] table is there)")
+    owner = command_of(config)
+    if owner != "sweep" and owner != command:  # the table is named as its command is
+        raise ConfigError(f"{config.path}: {owner}: this config is for `python -m engine {owner}`, "
+                          f"not `{command}` (a [{owner}] table is there)")
 
 
 def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force=False,
