@@ -83,6 +83,13 @@ def wilson_interval(k, n, z: float = Z_95) -> tuple[np.ndarray, np.ndarray]:
     return centre - half, centre + half
 
 
+def cell_survival(cell: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(time_s, event) of a cell's replicas for ``kaplan_meier``: the onset of backward whirl
+    where it set in, else the replica's own end time, where it was censored."""
+    switched = cell["backward_onset_s"].notna().to_numpy()
+    return np.where(switched, cell["backward_onset_s"], cell["t_final_s"]), switched
+
+
 def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only: bool = False) -> pd.DataFrame:
     """Per cell (the columns ``by``) of an ensemble: the probability that backward whirl has set in
     to stay by ``t_s`` (default: the earliest end of a replica that ran to its cap), from the
@@ -103,8 +110,7 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
         t_s = float(ok["t_final_s"].max())
     rows = []
     for key, cell in ok.groupby(list(by), observed=True):
-        switched = cell["backward_onset_s"].notna().to_numpy()
-        times = np.where(switched, cell["backward_onset_s"], cell["t_final_s"])
+        times, switched = cell_survival(cell)
         curve = kaplan_meier(times, switched)
         at = survival_at(curve, t_s)
         n_by = int((switched & (times <= t_s)).sum())
@@ -118,6 +124,30 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
                    valid=bool(cell["valid"].astype(bool).all()) if "valid" in cell else True)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: The columns that place a cell on a map: the same cell in two sweeps of the same grids.
+CELL_KEYS = ("grid", "initial", "mu", "gap_m", "speed_hz", "torque_scale")
+
+
+def paired_cells(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
+    """The cells two sweeps share (same grid, start and axis values; replica 0), with each one's
+    regime and whether both are valid.
+
+    Raises
+    ------
+    ValueError
+        If the two have no cell in common.
+    """
+    keys = [k for k in CELL_KEYS if k in a.columns and k in b.columns]
+    pick = [*keys, "regime", "valid"]
+    left = a[a["replica"] == 0][pick].astype({"grid": str, "initial": str})
+    right = b[b["replica"] == 0][pick].astype({"grid": str, "initial": str})
+    pairs = left.merge(right, on=keys, suffixes=("_a", "_b"))
+    if pairs.empty:
+        raise ValueError("the two sweeps have no cell in common (the same grid names and axis values)")
+    pairs["valid"] = pairs.pop("valid_a").astype(bool) & pairs.pop("valid_b").astype(bool)
+    return pairs
 
 
 def naive_share(time_s, event, t_s: float) -> float:
@@ -224,8 +254,6 @@ def main(argv=None) -> int:
     df = pd.read_parquet(args.sweep)
     other = None
     if args.compare:
-        from .figures import paired_cells
-
         odf = pd.read_parquet(args.compare)
         pairs = paired_cells(odf, df)
         other = (Path(args.compare).name, map_summary(odf), len(pairs),

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from . import plots
-from .analysis import kaplan_meier, onset_probability
+from .analysis import cell_survival, kaplan_meier, onset_probability, paired_cells
 from .api import simulate
 from .io.config import parse_config
 from .io.folder import read_manifest, write_outputs
@@ -116,30 +116,6 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
     return written
 
 
-#: The columns that place a cell on a map: the same cell in two sweeps of the same grids.
-CELL_KEYS = ("grid", "initial", "mu", "gap_m", "speed_hz", "torque_scale")
-
-
-def paired_cells(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
-    """The cells two sweeps share (same grid, start and axis values; replica 0), with each one's
-    regime and whether both are valid.
-
-    Raises
-    ------
-    ValueError
-        If the two have no cell in common.
-    """
-    keys = [k for k in CELL_KEYS if k in a.columns and k in b.columns]
-    pick = [*keys, "regime", "valid"]
-    left = a[a["replica"] == 0][pick].astype({"grid": str, "initial": str})
-    right = b[b["replica"] == 0][pick].astype({"grid": str, "initial": str})
-    pairs = left.merge(right, on=keys, suffixes=("_a", "_b"))
-    if pairs.empty:
-        raise ValueError("the two sweeps have no cell in common (the same grid names and axis values)")
-    pairs["valid"] = pairs.pop("valid_a").astype(bool) & pairs.pop("valid_b").astype(bool)
-    return pairs
-
-
 def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
     """``plot SWEEP --compare OTHER``: for every grid, where the regimes of OTHER and SWEEP
     differ, in ``<sweep>/_figures/compare_<other>_<grid>``."""
@@ -158,9 +134,8 @@ def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
             fig = plots.faceted(plots.difference_map, grid_pairs, x, y, facet, names=names, legend_regimes=shown)
         else:
             fig = plots.difference_map(grid_pairs, x, y, names=names, legend_regimes=shown)
-        n = int((grid_pairs["regime_a"] != grid_pairs["regime_b"]).sum())
         fig.suptitle(f"{grid_name}: regimes of {sweep_dir.name} where they differ from {other_dir.name} "
-                     f"({n} of {len(grid_pairs)} cells)")
+                     f"({len(changed)} of {len(grid_pairs)} cells)")
         written += save_figure(fig, sweep_dir / "_figures" / f"compare_{other_dir.name}_{grid_name}", svg)
     return written
 
@@ -195,11 +170,8 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells:
         curves = []
         for key in keys:
             mask = np.logical_and.reduce([part[c] == v for c, v in key.items()]) & (part["_status"].astype(str) == "ok")
-            cell = part[mask]
-            switched = cell["backward_onset_s"].notna().to_numpy()
             label = ", ".join(f"{plots.label(c)} = {v:g}" for c, v in key.items())
-            curve = kaplan_meier(np.where(switched, cell["backward_onset_s"], cell["t_final_s"]), switched)
-            curves.append(curve.assign(cell=label))
+            curves.append(kaplan_meier(*cell_survival(part[mask])).assign(cell=label))
         fig = plots.survival_curves(pd.concat(curves, ignore_index=True), t_s,
                                     title=f"{name}/{grid_name}: the {len(keys)} cells nearest 50 %")
         written += save_figure(fig, out / f"{grid_name}_survival", svg)

@@ -114,7 +114,7 @@ def test_plot_compare_draws_where_two_maps_of_the_same_grids_differ(tmp_path, ca
     """The smoke map against itself with twice the unbalance: the figure counts the cells whose
     regime changed, and that count is the data's."""
     from engine import cli
-    from engine.figures import paired_cells
+    from engine.analysis import paired_cells
 
     text = open("sweeps/smoke.toml").read()
     soft = tmp_path / "soft.toml"
