@@ -165,8 +165,9 @@ def model_frequency_limit_hz(P: np.ndarray) -> np.ndarray:
     """
     P = np.atleast_2d(P)
     k_b = P[:, P_K_B]
-    bending = CLAMPED_PINNED_BETA_L_SQ / (2.0 * math.pi) * np.sqrt(k_b / (3.0 * P[:, P_SHAFT_MASS_KG]))
-    tilt = np.sqrt(4.0 * k_b * P[:, P_SHAFT_LENGTH_M] ** 2 / (3.0 * P[:, P_J_D])) / (2.0 * math.pi)
+    with np.errstate(invalid="ignore", divide="ignore"):  # zero masses are refused by their bounds: NaN here
+        bending = CLAMPED_PINNED_BETA_L_SQ / (2.0 * math.pi) * np.sqrt(k_b / (3.0 * P[:, P_SHAFT_MASS_KG]))
+        tilt = np.sqrt(4.0 * k_b * P[:, P_SHAFT_LENGTH_M] ** 2 / (3.0 * P[:, P_J_D])) / (2.0 * math.pi)
     return np.minimum(bending, tilt)
 
 
@@ -174,11 +175,13 @@ def free_acceleration_hz_s(P: np.ndarray, speed_hz: np.ndarray) -> np.ndarray:
     """The spin acceleration (Hz/s) of the rotor driven by its motor alone at ``speed_hz``: Newton's
     law for the rotor's spin, its unbalance as a point mass at e; NaN at constant speed."""
     P = np.atleast_2d(P)
-    torque = np.array([python_of(motor_torque)(2.0 * math.pi * f, scale) if np.isfinite(f) else math.nan
-                       for f, scale in zip(speed_hz, P[:, P_TORQUE_SCALE])])
     inertia = P[:, P_J_M] + P[:, P_J] + P[:, P_M_E] * (P[:, P_EX_M] ** 2 + P[:, P_EY_M] ** 2)
-    motor = (P[:, P_DRIVE] == DRIVE_MOTOR) & (inertia > 0.0)
-    return np.divide(torque, inertia * 2.0 * math.pi, out=np.full(len(P), math.nan), where=motor)
+    motor = (P[:, P_DRIVE] == DRIVE_MOTOR) & (inertia > 0.0) & np.isfinite(speed_hz)
+    torque_of = python_of(motor_torque)
+    accel = np.full(len(P), math.nan)
+    for i in np.flatnonzero(motor):  # the motor's curve is piecewise: run-up rows only, one at a time
+        accel[i] = torque_of(2.0 * math.pi * speed_hz[i], P[i, P_TORQUE_SCALE]) / (inertia[i] * 2.0 * math.pi)
+    return accel
 
 
 def critical_speed_hz(P: np.ndarray) -> np.ndarray:
