@@ -90,6 +90,12 @@ def cell_survival(cell: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return np.where(switched, cell["backward_onset_s"], cell["t_final_s"]), switched
 
 
+#: How finely the onset rule tells two onsets apart: it is applied at the integrator's steps, and in
+#: the last bounces before rolling sets in an onset moves by a few hundredths of a second with them
+#: (README, survival data).
+ONSET_RESOLUTION_S = 0.05
+
+
 def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only: bool = False) -> pd.DataFrame:
     """Per cell (the columns ``by``) of an ensemble: the probability that backward whirl has set in
     to stay by ``t_s`` (default: the earliest end of a replica that ran to its cap), from the
@@ -98,8 +104,10 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
     Returns one row a cell: ``p_backward`` (1 - S(t)), ``p_lower``, ``p_upper`` (the band at t),
     ``wilson_lower``, ``wilson_upper`` (Wilson's interval on the share that switched, exact where
     every replica was followed to t), ``n_replicas``, ``n_switched``, ``t_s``, ``distinct_onsets``
-    (how many different onset times the switched replicas had: 1 with several switched means the
-    perturbation did not spread the outcome, and the cell is one draw), ``one_draw`` and
+    (how many different onset times the switched replicas had), ``onset_spread_s`` (the latest
+    onset minus the earliest), ``one_draw`` (several switched, all within ``ONSET_RESOLUTION_S``
+    of one another: the perturbation did not spread the outcome beyond what the onset rule can
+    resolve, and the cell is one draw, not a probability) and
     ``valid`` (every replica valid).  Cases that did not end ok are left out, and with
     ``valid_only`` so are the replicas the model cannot vouch for (``n_replicas`` counts the rest).
     """
@@ -117,10 +125,12 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
         lo, hi = wilson_interval(n_by, len(cell))
         onsets = np.round(cell["backward_onset_s"].dropna().to_numpy(), 9)
         distinct = len(np.unique(onsets))
+        spread = float(np.ptp(onsets)) if len(onsets) else np.nan
         row = dict(zip(by, key if isinstance(key, tuple) else (key,)))
         row.update(p_backward=1.0 - at["survival"], p_lower=1.0 - at["upper"], p_upper=1.0 - at["lower"],
                    wilson_lower=float(lo), wilson_upper=float(hi), n_replicas=len(cell), n_switched=n_by, t_s=t_s,
-                   distinct_onsets=distinct, one_draw=bool(len(cell) > 1 and n_by > 1 and distinct == 1),
+                   distinct_onsets=distinct, onset_spread_s=spread,
+                   one_draw=bool(len(cell) > 1 and n_by > 1 and spread <= ONSET_RESOLUTION_S),
                    valid=bool(cell["valid"].astype(bool).all()) if "valid" in cell else True)
         rows.append(row)
     return pd.DataFrame(rows)

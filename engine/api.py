@@ -87,16 +87,17 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     p = param_vector(resolved)
     run_settings = resolve_settings(settings)
     s = settings_vector(run_settings)
-    for target in ("stop_speed_ratio", "stop_speed_hz"):
+    for target in ("stop_speed_ratio", "stop_speed_hz", "hold_s"):
         if resolved["drive"] == DRIVE_CONSTANT_SPEED and s[SETTING_NAMES.index(target)] > 0:
             raise ValueError(f"setting {target!r} is for motor run-ups; the constant_speed drive holds its speed")
     check_run_up_target(run_settings, critical_speed_hz(resolved))
     if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
                                or not math.isfinite(record) or not record > 0):
         raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")
-    n_rec = int(math.floor(s[SETTING_NAMES.index("t_end_s")] / record)) + 1 if record else 0
+    span_s = run_settings["t_end_s"] + run_settings["hold_s"]  # a held run-up runs on for its hold
+    n_rec = int(math.floor(span_s / record)) + 1 if record else 0
     if n_rec > MAX_RECORD_SAMPLES:
-        raise ValueError(f"record={record!r} s over t_end_s = {s[SETTING_NAMES.index('t_end_s')]!r} s is {n_rec:,} "
+        raise ValueError(f"record={record!r} s over {span_s!r} s (t_end_s and hold_s) is {n_rec:,} "
                          f"samples ({n_rec * (record_width(p) + 1) * 8 / 2**30:.1f} GiB), more than {MAX_RECORD_SAMPLES:,}: "
                          f"sample less often or simulate less time")
     rec_t = np.zeros(n_rec)

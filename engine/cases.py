@@ -231,6 +231,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "onset_revolutions": lambda v: v > 0.0,
         "stop_speed_ratio": lambda v: v >= 0.0,
         "stop_speed_hz": lambda v: v >= 0.0,
+        "hold_s": lambda v: 0.0 <= v <= 1e4,
         "settle_window_s": lambda v: v >= 0.0,
         "settle_tolerance": lambda v: 0.0 < v < 1.0,
         "settle_stop": lambda v: v in (0.0, 1.0),
@@ -241,7 +242,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "h0_s": ">= 0", "t_end_s": "> 0", "max_steps": "a whole number >= 1",
         "fifth_order": "0 or 1", "impact_step_fraction": "> 0",
         "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)", "onset_revolutions": "> 0",
-        "stop_speed_ratio": ">= 0", "stop_speed_hz": ">= 0", "settle_window_s": ">= 0", "settle_tolerance": "in (0, 1)",
+        "stop_speed_ratio": ">= 0", "stop_speed_hz": ">= 0", "hold_s": "in [0, 1e4]", "settle_window_s": ">= 0", "settle_tolerance": "in (0, 1)",
         "settle_stop": "0 or 1",
     }
     for name, ok in checks.items():
@@ -249,6 +250,9 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
             raise ValueError(f"setting {name!r} must be {rules[name]}, got {given.get(name, settings[name])!r}")
     if settings["stop_speed_ratio"] > 0.0 and settings["stop_speed_hz"] > 0.0:
         raise ValueError("give the run-up's speed target once: 'stop_speed_ratio' or 'stop_speed_hz'")
+    if settings["hold_s"] > 0.0 and not (settings["stop_speed_ratio"] > 0.0 or settings["stop_speed_hz"] > 0.0):
+        raise ValueError(f"setting 'hold_s' = {settings['hold_s']!r} s holds a run-up at its speed target, and there "
+                         "is none: give 'stop_speed_hz' or 'stop_speed_ratio'")
     if settings["settle_window_s"] > 0.0 and (settings["stop_speed_ratio"] > 0.0 or settings["stop_speed_hz"] > 0.0):
         raise ValueError("setting 'settle_window_s' judges a steady state; a run-up to 'stop_speed_ratio' has none: "
                          "give one of them")

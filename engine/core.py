@@ -41,6 +41,7 @@ from .integrator.settings import (
     S_MAX_STEPS,
     S_RTOL,
     S_T_END_S,
+    S_HOLD_S,
 )
 from .integrator.settings import INTEGRATOR_AUTO, INTEGRATOR_BDF, INTEGRATOR_DOP853, INTEGRATOR_RODAS4
 from .metrics.online import (
@@ -362,6 +363,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
     lift_off_lands = p[P_CONTACT_MODEL] != CONTACT_PAPER
     k1_landed = False  # k1 is already the derivative on the ring's side of a touch-down
     target = stop_speed(p, s)  # a run-up's target spin speed (rad/s), or 0
+    hold = s[S_HOLD_S]  # how long a run-up is held at its target once there (0: it ends there)
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
@@ -498,7 +500,8 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
         else:
             rhs(t_new, y_new, p, f_new)
             n_rhs += 1
-        if target > y[I_OMEGA] and y_new[I_OMEGA] >= target:
+        on_target = target > y[I_OMEGA] and y_new[I_OMEGA] >= target
+        if on_target:
             # A run-up ends where its spin speed reaches the target, inside this step, not at the end
             # of the step that passes it (the window's end, and so its columns, would depend on the
             # step size): the state there from the step's Hermite curve, its speed the target's.
@@ -569,6 +572,16 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
                 else:  # DOP853's first stage is the exact derivative
                     rhs(t_new, y_new, p, f_new)
                     n_rhs += 1
+        if on_target and hold > 0.0:
+            # The speed controller takes over from the motor's curve: the spin stays at the target
+            # for the hold.  The right-hand side changes here, so the next step starts afresh.
+            p[P_DRIVE] = DRIVE_CONSTANT_SPEED
+            target = 0.0
+            t_end = t_new + hold
+            rhs(t_new, y_new, p, f_new)
+            n_rhs += 1
+            if implicit and use_bdf:
+                bdf_start(y_new, f_new, h, bdf_d, bdf_s)
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
@@ -583,6 +596,7 @@ def run_case(p_case, s, out, rec_dt, rec_t, rec_y):
             break
         if done:  # a run-up at its speed target, or a settled case whose window is full
             break
+    p[P_DRIVE] = p_case[P_DRIVE]  # a held run-up is still a run-up to the metrics
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
     out[M_N_JACOBIANS] = n_jac
     out[M_IMPLICIT_STEPS] = n_implicit

@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from .analysis import ONSET_RESOLUTION_S
 from .api import simulate
 from .calibration import runup_peak_ratio
 from .model.params import DEFAULTS, J_M_CALIBRATED
@@ -82,16 +84,23 @@ def number_verdict(simulated: float, paper: float, within: float = REPRODUCED_WI
 
 #: What a case that whirls the paper's way, but outside its contact model's validity, is called.
 OUTSIDE_VALIDITY = "reproduced outside the model's validity"
+#: ... and of a valid one whose whirl or impacts are faster than the planar model represents.
+BEYOND_RANGE = "reproduced beyond the planar model's frequency range"
 
 
 def direction_verdict(row: dict, paper_direction: str) -> str:
-    """'reproduced' if the case ended ok whirling the way the paper says and is valid physics;
-    'reproduced outside the model's validity (<reason>)' if it whirls that way but its cell is
-    invalid (``invalid_reason``); else 'not reproduced'."""
+    """'reproduced' if the case ended ok whirling the way the paper says, is valid physics and lies
+    within the planar model's frequency range; 'reproduced outside the model's validity (<reason>)'
+    if it whirls that way but its cell is invalid (``invalid_reason``); 'reproduced beyond the
+    planar model's frequency range (<frequencies>)' if valid but faster than ``model_max_hz``;
+    else 'not reproduced'."""
     if row["status"] != "ok" or row["whirl_direction"] != paper_direction:
         return "not reproduced"
     if not row["valid"]:
         return f"{OUTSIDE_VALIDITY} ({_invalid_detail(row)})"
+    if not row["in_model_range"]:
+        fastest = max(abs(row["whirl_freq_hz"]), np.nan_to_num(row["win_impact_rate_hz"]))
+        return f"{BEYOND_RANGE} ({fastest:.0f} Hz against model_max_hz {row['model_max_hz']:.1f} Hz)"
     return "reproduced"
 
 
@@ -105,7 +114,7 @@ def agreement_cell(verdict: str) -> str:
     """The report's 'agrees?' cell for a direction verdict."""
     if verdict == "reproduced":
         return "yes"
-    if verdict.startswith(OUTSIDE_VALIDITY):
+    if verdict.startswith((OUTSIDE_VALIDITY, BEYOND_RANGE)):
         return "**" + verdict.replace("reproduced", "yes, but", 1) + "**"
     return "**no**"
 
@@ -273,7 +282,9 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     lines += _explain_paper_model(cases)
     lines += _explain_forward_claims(by_key, reduced)
     lines += _explain_experiment(by_key)
-    lines += explain_dry_whip(dry_whip_study(reduced))
+    whip = dry_whip_study(out, reduced)
+    figure_dry_whip(whip, out / "dry_whip_map.png")
+    lines += explain_dry_whip(whip) + ["![dry whip](dry_whip_map.png)", ""]
     return write_outputs(out, {"report.md": ("\n".join(lines) + "\n").encode()})[0]
 
 
@@ -441,11 +452,19 @@ def _explain_forward_claims(by_key: dict, reduced: bool) -> list[str]:
         by_long = int(np.sum(np.isfinite(onsets)))
         times = ", ".join(f"{t:.1f}" for t in np.sort(onsets[np.isfinite(onsets)])) or "none"
         verdict = "reproduced" if by_paper <= replicas // 2 else "not reproduced"
+        switched = onsets[np.isfinite(onsets)]
+        spread = float(np.ptp(switched)) if len(switched) else math.nan
+        one_draw = len(switched) > 1 and spread <= ONSET_RESOLUTION_S
         lines += [f"**{case.figure}, {case.title}: forward whirl over {replicas} starts.** Started {replicas} times, "
                   f"moved by at most 1 nm, the whirl had turned backward to stay by {case.t_end_s:g} s (the paper's "
                   f"run) in {by_paper} of {replicas} starts and by {long_s:g} s in {by_long} (onset times: {times} s). "
-                  f"The paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome; "
-                  f"over {long_s:g} s the forward state "
+                  + (f"The {len(switched)} that switched did so within {spread:.3f} s of one another, no more than the "
+                     f"onset rule resolves ({ONSET_RESOLUTION_S:g} s): the starts did not spread the outcome, so this "
+                     f"is one draw, not a majority of {replicas}, and the paper's forward whirl at {case.t_end_s:g} s "
+                     f"is {verdict} as that one outcome."
+                     if one_draw else
+                     f"The paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome.")
+                  + f" Over {long_s:g} s the forward state "
                   f"{'persists in most starts' if by_long <= replicas // 2 else 'does not last in most'}.", ""]
     return lines
 
@@ -490,92 +509,199 @@ def _explain_experiment(by_key: dict) -> list[str]:
     ]
 
 
-def black_frequency_hz(k_s, m_s, k_b=DEFAULTS["k_b"], m1=EXPERIMENT_M1):
-    """Black's dry-whip frequency: rotor and ring whirling together on one closed contact, the
-    natural frequency sqrt((k_b + k_s) / (m1 + m_s)) of the pair (a rigid contact, orbit >> gap)."""
-    return math.sqrt((k_b + k_s) / (m1 + m_s)) / (2 * math.pi)
+#: The dry-whip study is a sweep anyone can rerun on its own (``make sweep CONFIG=dry_whip.toml``).
+DRY_WHIP_CONFIG = "dry_whip.toml"
+#: How close to the rig's 23 Hz a simulated whip must whirl to count as the measured one.
+WHIP_BAND_HZ = 2.0
+#: What ``make paper --reduced`` (the tests) keeps of each of the study's axes.
+REDUCED_AXES = {"c_s": [10.0, 150.0], "mu": [0.3], "k_s": [1.0e5], "m_s": [0.38], "torque_scale": [0.03]}
+#: Each of the study's grids, as the start it makes.
+STARTS = {"from_rest": "from rest", "from_runup": "from a motor run-up held at 12 Hz",
+          "stribeck": "from rest, with Stribeck friction"}
+#: The study's outcome classes: one per case, on the engine's own labels (its slip ratio tells a
+#: backward roll from a backward slip), so that no case is counted twice.
+WHIP_CLASSES = ("dry whip", "backward rolling", "no backward whirl", "outside the model", "failed")
+#: The study's support and friction: a cell of one start and a cell of another with these alike are
+#: the same machine started two ways.
+SUPPORT_KEYS = ["c_s", "mu", "k_s", "m_s", "friction"]
 
 
-def dry_whip_study(reduced: bool = False) -> pd.DataFrame:
-    """The 12 Hz experiment with a flexible ring over support stiffnesses k_s, ring masses m_s and
-    the paper's contact stiffness and a 100x stiffer one: regime, whirl frequency, slip, against
-    Black's frequency for the same ring.  Each case starts from rest, as the other experiment cases."""
-    m_values = (0.38,) if reduced else (0.38, 1.0)
-    k_c_values = (1e6,) if reduced else (1e6, 1e8)
-    rows = []
-    for k_c in k_c_values:
-        for m_s in m_values:
-            k_star = (2 * math.pi * MEASURED_WHIP_HZ) ** 2 * (EXPERIMENT_M1 + m_s) - DEFAULTS["k_b"]
-            grid = np.geomspace(1e4, 1e7, 4 if reduced else 10)
-            for k_s in sorted([*grid, k_star]):
-                row = simulate(ring="flexible", k_s=float(k_s), m_s=m_s, K_c=k_c, t_end_s=2.0 if reduced else 4.0,
-                               integrator="auto", rtol=1e-5, **EXPERIMENT_12HZ)
-                rows.append({"K_c": k_c, "m_s": m_s, "k_s": float(k_s), "for_23_hz": bool(k_s == k_star),
-                             "c_s": DEFAULTS["c_s"], "mu": EXPERIMENT_12HZ["mu"],
-                             "status": row["status"], "regime": row["regime"], "whirl_hz": row["whirl_freq_hz"],
-                             "slip": row["slip_ratio"], "black_hz": black_frequency_hz(k_s, m_s),
-                             "kinematic_hz": DEFAULTS["R_d_m"] * EXPERIMENT_12HZ["speed_hz"] / row["win_amp_mean_m"],
-                             "ring_mm": row["win_ring_amp_mean_m"] * 1e3, "pen_ratio": row["pen_ratio"],
-                             "valid": bool(row["valid"])})
-    return pd.DataFrame(rows)
+def dry_whip_config(reduced: bool = False):
+    """``sweeps/dry_whip.toml``, or with ``reduced`` the same config with each axis cut to
+    ``REDUCED_AXES`` (a config of its own, text and all, so its folder describes itself)."""
+    from .io.config import load_config, parse_config, resolve_config_path
+
+    config = load_config(resolve_config_path(DRY_WHIP_CONFIG))
+    if not reduced:
+        return config
+    text = config.text.replace(f'name = "{config.name}"', f'name = "{config.name}_reduced"')
+    for key, values in REDUCED_AXES.items():
+        text = re.sub(rf"^{key} = \[.*\]$", f"{key} = {values!r}", text, flags=re.MULTILINE)
+    return parse_config(text, config.path)
 
 
-def explain_dry_whip(study: pd.DataFrame) -> list[str]:
-    """The report's paragraph and table on the flexible ring at 12 Hz, every claim from ``study``."""
-    backward = study[(study["status"] == "ok") & study["regime"].isin(["backward_rolling", "backward_slipping"])]
-    speed = backward["whirl_hz"].abs()
-    off = (speed / backward["black_hz"] - 1).abs()
-    locked = backward[off <= 0.2]  # dry whip: at the pair's natural frequency
-    kinematic = backward[(speed / backward["kinematic_hz"] - 1).abs() <= 0.05]  # rolling on the relative orbit
-    near = locked[(locked["whirl_hz"].abs() - MEASURED_WHIP_HZ).abs() <= 0.2 * MEASURED_WHIP_HZ]
-    star = study[study["for_23_hz"]]
-    lines = ["**A flexible ring at 12 Hz (dry whip).** A stator that can move is the classical explanation of "
-             "dry whip (Black 1968): rotor and ring whirl backward together, slipping, at the natural frequency of "
-             "the pair, sqrt((k_b + k_s)/(m1 + m_s)), instead of the rolling kinematics. The experiment's case "
-             f"(12 Hz, mu 0.3) was run with `ring = \"flexible\"` over {len(study)} combinations of the support "
-             f"stiffness k_s ({study['k_s'].min():.3g} to {study['k_s'].max():.3g} N/m, and for each ring mass the "
-             f"k_s that puts Black's frequency at {MEASURED_WHIP_HZ:g} Hz), the ring mass m_s "
-             f"({', '.join(f'{m:g}' for m in sorted(study['m_s'].unique()))} kg) and the contact stiffness K_c "
-             f"({', '.join(f'{k:.0e}' for k in sorted(study['K_c'].unique()))} N/m), each from rest.", ""]
-    lines += [f"{len(backward)} of the {len(study)} end in backward whirl: {len(kinematic)} at the rolling "
-              "kinematics R_d Omega / R of their relative orbit (within 5 %), and "
-              f"{len(locked)} locked onto Black's frequency for their ring (within 20 %"
-              + (f", {off[off <= 0.2].median():.1%} from it in the median" if len(locked) else "")
-              + f"), which is dry whip; {int((locked['slip'] > 0.1).sum())} of these "
-              + ("slips" if int((locked['slip'] > 0.1).sum()) == 1 else "slip") + " by more than 10 %.", ""]
-    if len(near):
-        best = near.iloc[int(np.argmin((near["whirl_hz"].abs() - MEASURED_WHIP_HZ).abs()))]
-        lines += [f"{len(near)} of them whirl within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz; the closest, "
-                  f"k_s = {best['k_s']:.3g} N/m, m_s = {best['m_s']:g} kg, K_c = {best['K_c']:.0e} N/m, whirls at "
-                  f"{best['whirl_hz']:.1f} Hz (slip {best['slip']:.2f}), "
-                  + ("within the penalty contact's validity." if best["valid"] else
-                     f"but outside the penalty contact's validity (it sinks {best['pen_ratio']:.1f} gaps into the "
-                     "ring)."), ""]
+def dry_whip_study(out: Path, reduced: bool = False) -> pd.DataFrame:
+    """Run (or reuse, if finished by this engine) the dry-whip sweep in ``out / "dry_whip"`` and return
+    its map.  A folder of another engine's study is started over: the paper's report is this
+    engine's."""
+    from .sweep.run import run_sweep
+
+    folder = out / "dry_whip"
+    run_sweep(dry_whip_config(reduced), out=folder, force=True, progress=not reduced)
+    return pd.read_parquet(folder)
+
+
+def whip_class(df: pd.DataFrame) -> pd.Series:
+    """Each case's class in ``WHIP_CLASSES``: failed (_status not ok), outside the model (ok, but not
+    valid or beyond the model's frequency range), else dry whip (backward_slipping), backward
+    rolling, or no backward whirl."""
+    cls = pd.Series("no backward whirl", index=df.index)
+    cls[df["regime"] == "backward_rolling"] = "backward rolling"
+    cls[df["regime"] == "backward_slipping"] = "dry whip"
+    cls[~(df["valid"] & df["in_model_range"])] = "outside the model"
+    cls[df["_status"] != "ok"] = "failed"
+    return cls
+
+
+#: The dry-whip figure's colours, one per class (and the whip split at the rig's band).
+WHIP_COLOURS = {"dry whip at 23 +- 2 Hz": "#d62728", "dry whip elsewhere": "#ff9896", "backward rolling": "#1f77b4",
+                "no backward whirl": "#c7c7c7", "outside the model": "#ffe9a8", "failed": "#000000"}
+
+
+def figure_dry_whip(df: pd.DataFrame, path: Path) -> None:
+    """The from-rest cells over support damping x friction, one panel per support stiffness, at the
+    rig's ring mass: each cell's class, the whip split at the rig's 23 +- 2 Hz."""
+    import matplotlib.pyplot as plt
+
+    from . import plots
+    from .figures import save_figure
+
+    rest = df[(df["grid"] == "from_rest") & (df["m_s"] == df["m_s"].min())].copy()
+    if rest.empty:
+        return
+    cls = whip_class(rest)
+    band = (rest["whirl_freq_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+    cls[cls == "dry whip"] = np.where(band[cls == "dry whip"], "dry whip at 23 +- 2 Hz", "dry whip elsewhere")
+    rest["class"] = cls
+    stiffnesses = np.sort(rest["k_s"].unique())
+    fig, axes = plt.subplots(1, len(stiffnesses), figsize=(3.3 * len(stiffnesses) + 1.8, 3.3), layout="constrained",
+                             squeeze=False)
+    for ax, k_s in zip(axes.flat, stiffnesses):
+        plots.category_map(rest[rest["k_s"] == k_s], "c_s", "mu", "class", WHIP_COLOURS, ax=ax, legend=False,
+                           title=f"k_s = {k_s:.3g} N/m")
+    handles = [plots.invalid_handle()] if not rest["valid"].all() else []
+    plots.category_legend(axes.flat[-1], rest["class"], WHIP_COLOURS, handles)
+    fig.suptitle(f"12 Hz from rest on a flexible ring (m_s {rest['m_s'].min():g} kg): where the rotor whips")
+    save_figure(fig, path, svg=False, dpi=120)
+
+
+def _span(values: pd.Series, fmt: str, unit: str = "") -> str:
+    lo, hi = values.min(), values.max()
+    return (f"{lo:{fmt}}" if lo == hi else f"{lo:{fmt}}-{hi:{fmt}}") + unit
+
+
+def _sentence_start(start: str) -> str:
+    return f"**{start[0].upper()}{start[1:]}**"
+
+
+def _region_sentence(start: str, cells: pd.DataFrame) -> str:
+    return (f"{_sentence_start(start)}, {len(cells)} valid "
+            f"{'cell whips' if len(cells) == 1 else 'cells whip'} backward at {MEASURED_WHIP_HZ:g} +- "
+            f"{WHIP_BAND_HZ:g} Hz ({_span(cells['whirl_freq_hz'].abs(), '.1f', ' Hz')}): support damping c_s "
+            f"{_span(cells['c_s'], 'g', ' N s/m')}, mu {_span(cells['mu'], 'g')}, k_s "
+            f"{_span(cells['k_s'], '.3g', ' N/m')}, m_s {_span(cells['m_s'], 'g', ' kg')}; slip ratio "
+            f"{_span(cells['slip_ratio'], '.3f')}, penetration {_span(cells['pen_ratio'] * 100, '.2f', ' %')} of "
+            f"the gap, ring orbit {_span(cells['win_ring_amp_mean_m'] * 1e3, '.2f', ' mm')}.")
+
+
+def _absent_sentence(start: str, cases: pd.DataFrame, at_speed: pd.DataFrame, elsewhere: list[str]) -> str:
+    """Why a start gives no whip at 23 Hz: where its cases ended, and whether the closed form holds a
+    stable whip for the same machine (``at_speed``: constant-speed cells whose predictions stand
+    for these cases') that the start does not reach."""
+    cls = whip_class(cases)
+    parts = [f"{n} {name}" for name, n in cls.value_counts().items()]
+    said = f"{_sentence_start(start)}, no valid cell whips at {MEASURED_WHIP_HZ:g} +- {WHIP_BAND_HZ:g} Hz: its " \
+           f"{len(cases)} cases end {', '.join(parts)}."
+    if "runup_outcome" in cases and (cases["drive"] == "motor").any():
+        held = cases[cases["runup_outcome"] == "held"]
+        reached = cases[cases["runup_outcome"] == "reached"]
+        said += (f" Rub held {len(held)} of the run-ups below 12 Hz for the whole cap"
+                 + (f" (at {_span(held['speed_final_hz'], '.1f', ' Hz')})" if len(held) else "")
+                 + f"; {len(reached)} reached 12 Hz, "
+                 f"{int((reached['regime'] == 'no_contact').sum())} of them without touching the ring.")
+    near = (at_speed["pred_whip_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+    stable = near & (at_speed["pred_whip_growth_per_s"] < 0)
+    if stable.any():
+        said += (f" The closed form holds a stable whip at {MEASURED_WHIP_HZ:g} +- {WHIP_BAND_HZ:g} Hz at 12 Hz for "
+                 f"{int(stable.sum())} of these machines: it exists there, and this start does not reach it"
+                 + (f"; {' and '.join(elsewhere)} {'does' if len(elsewhere) == 1 else 'do'}." if elsewhere else "."))
     else:
-        held = ", ".join(f"{c} = {', '.join(f'{v:g}' for v in sorted(study[c].unique()))}" for c in ("c_s", "mu")
-                         if c in study)
-        lines += [f"None of them whirls within 20 % of the measured {MEASURED_WHIP_HZ:g} Hz. That rules nothing out: "
-                  f"every run held {held} (N s/m; -), and a steady slipping whirl lasts only where the whirl's "
-                  "viscous losses (rotor and ring support) absorb friction's input, about 100 N s/m of support "
-                  "damping at mu 0.3 for a 23 Hz whirl (physics notes, section 10): the support damping and the "
-                  "kinetic friction are the parameters to scan, and this study does not.", ""]
-    for _, r in star.iterrows():
-        lines += [f"At k_s = {r['k_s']:.3g} N/m (m_s {r['m_s']:g} kg, K_c {r['K_c']:.0e} N/m), where Black puts the "
-                  f"whip at {MEASURED_WHIP_HZ:g} Hz, the model ends {r['regime'].replace('_', ' ')}, whirling at "
-                  f"{r['whirl_hz']:.1f} Hz (slip {r['slip']:.2f})."]
-    lines += ["", "Whether the rig's 23 Hz is a dry whip on a flexible ring is therefore "
-              + ("supported: the model reproduces it for a plausible support" if len(near) and near["valid"].any()
-                 else "not settled by this model: " + ("its cells near 23 Hz are outside the contact's validity"
-                                                       if len(near) else "no cell reproduces it")) + ". The runs "
-              "start from rest, once each; where backward whirl sets in is sensitive to the start, so a "
-              "cell's outcome is one draw.", "",
-              "| K_c (N/m) | m_s (kg) | k_s (N/m) | regime | whirl (Hz) | slip | Black (Hz) | rolling (Hz) | "
-              "ring orbit (mm) | valid |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for _, r in study.iterrows():
-        lines.append(f"| {r['K_c']:.0e} | {r['m_s']:g} | {r['k_s']:.3g} | {r['regime']} | {r['whirl_hz']:.1f} | "
-                     f"{r['slip']:.2f} | {r['black_hz']:.1f} | {r['kinematic_hz']:.1f} | {r['ring_mm']:.2f} | "
-                     f"{'yes' if r['valid'] else 'no'} |")
-    return lines + [""]
+        said += " The closed form has no stable whip near 23 Hz in these cells either."
+    return said
+
+
+def explain_dry_whip(df: pd.DataFrame) -> list[str]:
+    """The report's section on the flexible ring at 12 Hz, every number and verdict from the study's
+    map ``df`` (``dry_whip_study``)."""
+    cls = whip_class(df)
+    scanned = ", ".join(f"{name} {_span(df[name], '.3g')}" for name in ("c_s", "mu", "k_s", "m_s"))
+    lines = ["**A flexible ring at 12 Hz (dry whip).** A fixed ring lets the 12 Hz case roll backward, at hundreds "
+             "of Hz; the rig slipped at 23 Hz. A stator that moves gives the classical dry whip (Black 1968): rotor "
+             "and ring whirl backward together, slipping, and friction's power into the whirl is what the viscous "
+             "losses of rotor and ring support take (docs/closed_forms.md, section 6). The paper gives no data on "
+             f"the ring's support, so `sweeps/dry_whip.toml` scans it: {len(df)} cases of the experiment's rotor "
+             f"(m_e 9.3 g, gap 0.9 mm, steel contact K_c {df['K_c'].iloc[0]:.0e} N/m) over {scanned} (N s/m, -, "
+             "N/m, kg). A case counts as dry whip when it is valid, within the model's frequency range and "
+             "`backward_slipping` (slip ratio above the rolling limit); each case has one class.", "",
+             "| start | cases | " + " | ".join(WHIP_CLASSES) + " |", "|---|---|" + "---|" * len(WHIP_CLASSES)]
+    grids = [g for g in STARTS if g in set(df["grid"])]
+    for grid in grids:
+        counts = cls[df["grid"] == grid].value_counts()
+        lines.append(f"| {STARTS[grid]} | {int((df['grid'] == grid).sum())} | "
+                     + " | ".join(str(int(counts.get(c, 0))) for c in WHIP_CLASSES) + " |")
+    lines.append("")
+    band = (df["whirl_freq_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+    found = df[(cls == "dry whip") & band]
+    reaching = [STARTS[g] for g in grids if (found["grid"] == g).any()]
+    for grid in grids:
+        cells = found[found["grid"] == grid]
+        if len(cells):
+            lines += [_region_sentence(STARTS[grid], cells), ""]
+            continue
+        cases = df[df["grid"] == grid]
+        # A run-up has no one speed, so no closed form of its own: the same machine at constant speed
+        # stands for it (the from-rest cell of its support), as the hold keeps 12 Hz.
+        at_speed = cases
+        if (cases["drive"] == "motor").all() and (df["drive"] == "constant_speed").any():
+            twins = df[df["drive"] == "constant_speed"].drop_duplicates(SUPPORT_KEYS)
+            at_speed = cases[SUPPORT_KEYS].merge(twins, on=SUPPORT_KEYS, how="inner")
+        lines += [_absent_sentence(STARTS[grid], cases, at_speed, reaching), ""]
+    whips = df[cls == "dry whip"]
+    if len(whips):
+        dev = whips["dev_whip_hz"].abs()
+        stable = df["pred_whip_growth_per_s"] < 0
+        rest = df["grid"] == "from_rest"
+        lines += [f"**The closed form against the simulation.** Over the {len(whips)} dry-whip cases the predicted "
+                  f"whirl frequency is off by {dev.median():.2%} in the median and {dev.max():.2%} at most, the "
+                  f"ring's orbit by {whips['dev_whip_ring_orbit'].abs().median():.2%} in the median. From rest, "
+                  f"{int((rest & stable & (cls == 'dry whip')).sum())} of the {int((rest & stable).sum())} cells "
+                  "whose whip the linearisation calls stable end in it, and "
+                  f"{int((rest & ~stable & (cls == 'dry whip')).sum())} of the {int((rest & ~stable).sum())} whose "
+                  "whip it calls unstable or finds none (a weakly growing whip can outlast the window).", ""]
+    verdict = ("supported: the model whips at the rig's frequency, valid, " + " and ".join(reaching)
+               if reaching else "not reproduced by this study: no start reaches a valid whip near 23 Hz")
+    lines += [f"Whether the rig's 23 Hz is a dry whip on a flexible ring is therefore {verdict}. The support's "
+              "damping, stiffness and mass that give it are the study's, not measured ones; each cell is one start.",
+              ""]
+    if len(found):
+        lines += ["| start | c_s (N s/m) | mu | k_s (N/m) | m_s (kg) | whirl (Hz) | predicted (Hz) | slip | "
+                  "penetration (gap) | ring orbit (mm) |", "|---|---|---|---|---|---|---|---|---|---|"]
+        for _, r in found.sort_values(["grid", "c_s", "mu", "k_s", "m_s"]).iterrows():
+            lines.append(f"| {STARTS[r['grid']]} | {r['c_s']:g} | {r['mu']:g} | {r['k_s']:.3g} | {r['m_s']:g} | "
+                         f"{r['whirl_freq_hz']:.2f} | {r['pred_whip_hz']:.2f} | {r['slip_ratio']:.3f} | "
+                         f"{r['pen_ratio']:.4f} | {r['win_ring_amp_mean_m'] * 1e3:.2f} |")
+        lines.append("")
+    return lines
 
 
 def main(argv=None) -> int:

@@ -423,6 +423,13 @@ CORPUS = [
     Bad("runup-target-beyond-no-load", edit(edit(no_initial(), 'drive = "constant_speed"', 'drive = "motor"'),
         "speed_hz = [2.29]\n", "").replace("[grid.solver]\nrtol = 1e-6", "[grid.solver]\nrtol = 1e-6\nstop_speed_hz = 30.0"),
         "grid[0].solver.stop_speed_hz", ("sweep",)),
+    # -- a hold with nothing to hold
+    Bad("hold-at-constant-speed", table("grid.solver", "hold_s = 2.0"), "grid[0].solver.hold_s"),
+    Bad("hold-without-target", edit(edit(no_initial(), 'drive = "constant_speed"', 'drive = "motor"'),
+        "speed_hz = [2.29]\n", "").replace("[grid.solver]\nrtol = 1e-6", "[grid.solver]\nrtol = 1e-6\nhold_s = 2.0"),
+        "grid[0].solver.hold_s", ("sweep",)),
+    Bad("hold-negative", table("solver", "hold_s = -1.0"), "solver.hold_s"),
+    Bad("hold-1e300", table("solver", "hold_s = 1e300"), "solver.hold_s"),
     Bad("boundary-p-backward-on-run-ups", edit(edit(edit(BOUNDARY, 'drive = "constant_speed"', 'drive = "motor"\n'
         '[grid.solver]\nstop_speed_ratio = 1.5'), "speed_hz = [2.29]", "torque_scale = [0.1]"),
         'predicate = "backward"', 'predicate = "p_backward"') + "[ensemble]\nreplicas = 4\nperturb_mm = 0.01\n",

@@ -69,6 +69,14 @@ def test_an_ensemble_whose_replicas_all_switch_at_once_is_one_draw():
     assert cells.loc[0.1, "one_draw"] and cells.loc[0.1, "distinct_onsets"] == 1
     assert not cells.loc[0.2, "one_draw"] and cells.loc[0.2, "distinct_onsets"] == 16
     assert cells.loc[0.1, "p_backward"] == 1.0 and cells.loc[0.1, "wilson_lower"] == pytest.approx(0.8064, abs=1e-3)
+    # Onsets a few milliseconds apart (the rule works at the steps) are one draw too; a tenth of a
+    # second apart they are not.
+    jitter = same.assign(mu=0.3, backward_onset_s=2.7 + np.linspace(0.0, 0.016, 16))
+    wide = same.assign(mu=0.4, backward_onset_s=2.7 + np.linspace(0.0, 0.1, 16))
+    cells = onset_probability(pd.concat([jitter, wide]), ["mu"]).set_index("mu")
+    assert cells.loc[0.3, "one_draw"] and cells.loc[0.3, "distinct_onsets"] == 16
+    assert cells.loc[0.3, "onset_spread_s"] == pytest.approx(0.016)
+    assert not cells.loc[0.4, "one_draw"]
 
 
 def _map(n_valid, n_invalid, rolling_out=0, rolling_in=0):

@@ -79,6 +79,7 @@ def write(tmp_path, text, name="bnd.toml"):
         ("stop = 0.3", "stop = -0.3", ["boundary", "stop"]),
         ("start = 0.0", "start = -0.2", ["boundary", "mu", "-0.2"]),
         ("coarse = 4", "coarse = 4\nstep = 2", ["boundary.step", "unknown key"]),
+        ("coarse = 4", 'coarse = 4\nvalid_only = "yes"', ["boundary.valid_only", "true or false"]),
     ],
 )
 def test_bad_boundary_tables(tmp_path, old, new, words):
@@ -130,6 +131,29 @@ def test_boundary_agrees_with_a_dense_grid_within_its_spacing(tmp_path):
     for est, dense in zip(sorted(crossings["estimate"]), changes):
         assert abs(est - dense) <= 0.02  # one dense spacing
     assert info["cases"] < len(dense_mu)
+
+
+def test_a_valid_only_search_never_crosses_on_an_invalid_case(tmp_path):
+    """Under Table 1's K_c = 1e6 the backward whirl at 2.29 Hz and 0.9 mm sinks past half the gap a
+    little above its onset in mu.  Counting valid cells only, those cases are a value of their own:
+    the search reports the turn to backward whirl between valid cells, and, as a crossing of its
+    own, where validity ends; the plain search sees one backward side."""
+    one_speed = CONFIG.replace("speed_hz = [2.29, 4.0]", "speed_hz = [2.29]")
+    plain = write(tmp_path, one_speed)
+    valid = write(tmp_path, one_speed.replace('predicate = "backward"', 'predicate = "backward"\nvalid_only = true'),
+                  "valid.toml")
+    assert valid.boundary.valid_only and not plain.boundary.valid_only
+    crossed, _ = B.BoundarySearch(plain, out=tmp_path / "plain", workers=2, progress=False).run()
+    counted, _ = B.BoundarySearch(valid, out=tmp_path / "valid", workers=2, progress=False).run()
+    assert list(zip(crossed["below"], crossed["above"])) == [("not_backward", "backward")]
+    assert list(zip(counted["below"], counted["above"])) == [("not_backward", "backward"), ("backward", B.INVALID)]
+    assert counted["estimate"][0] == pytest.approx(crossed["estimate"][0], abs=0.02)  # the same turn
+    # The README quotes the turn's bracket: between mu 0.0875 and 0.1.
+    assert (counted["lower"][0], counted["upper"][0]) == pytest.approx((0.0875, 0.1), abs=1e-12)
+    cases = pd.read_parquet(tmp_path / "valid" / B.CASES_DIR).set_index("mu").sort_index()
+    edge = counted.iloc[1]
+    assert cases.loc[edge["lower"], "valid"] and not cases.loc[edge["upper"], "valid"]
+    assert (cases.loc[edge["upper"]:, "invalid_reason"] == "penetration").all()  # beyond it, every case sinks in
 
 
 def test_boundaries_from_two_starts_are_drawn_side_by_side(tmp_path):

@@ -112,3 +112,54 @@ def test_a_target_the_motor_cannot_reach_is_refused(tmp_path):
     text = """name = "x"\n[[grid]]\ndrive = "motor"\n[grid.solver]\nstop_speed_ratio = 11.0\n[grid.axes]\nmu = [0.1]\n"""
     with pytest.raises(ConfigError, match="grid\\[0\\].solver.stop_speed_ratio: .*no-load speed"):
         parse_config(text, "x.toml")
+
+
+# A speed controller's hold: the rig reached its speeds with its motor and then held them.
+HELD = dict(drive="motor", torque_scale=1.0, mu=0.1, gap_mm=0.5, K_c=1e8, stop_speed_hz=4.0, hold_s=1.0,
+            t_end_s=6.0)
+
+
+def test_a_held_run_up_stays_on_its_target_and_is_judged_on_the_hold():
+    """Once on its target the spin is held there for hold_s: the run ends hold_s after reaching it,
+    the window is the hold's last part, and the window's mean spin is the target's.  Without the
+    hold the same run-up ends on its target."""
+    held, traj = engine.simulate(record=1e-3, **HELD)
+    ended = engine.simulate(**{**HELD, "hold_s": 0.0})
+    reached = ended["t_final_s"]
+    assert held["t_final_s"] == pytest.approx(reached + 1.0, rel=1e-9)
+    assert held["win_start_s"] == pytest.approx(reached + 0.5, rel=1e-9)  # window_start_fraction 0.5 of the hold
+    assert held["speed_mean_hz"] == pytest.approx(4.0, rel=1e-12)
+    assert held["target_reached"] == 1.0 and held["runup_outcome"] == "reached"
+    after = traj[traj["t_s"] > reached + 1e-3]
+    assert np.allclose(after["omega_rad_s"], 2 * math.pi * 4.0, rtol=1e-12)  # theta' frozen, not the motor's curve
+    before = traj[traj["t_s"] < reached - 1e-3]
+    assert before["omega_rad_s"].diff().dropna().abs().max() > 0  # the motor was still accelerating
+    # The run-up's own capture columns are the run-up's: the same with or without the hold.
+    for name in ("speed_max_hz", "speed_drop_max_hz", "speed_drop_time_s"):
+        assert held[name] == pytest.approx(ended[name], rel=1e-9, abs=1e-12), name
+
+
+@pytest.mark.parametrize("integrator", ["rkf45", "dop853", "rodas4", "bdf", "auto"])
+def test_every_integrator_restarts_cleanly_on_the_hold(integrator):
+    """The right-hand side changes at the hold (theta'' = 0 from there on): each method starts afresh
+    there, BDF with a new history, so the hold's window columns agree with a tight RKF45 run."""
+    tight = engine.simulate(**HELD, integrator="rkf45", rtol=1e-10, atol_pos=1e-14, atol_vel=1e-11)
+    row = engine.simulate(**HELD, integrator=integrator, rtol=1e-8, atol_pos=1e-13, atol_vel=1e-10)
+    assert row["status"] == "ok" and row["win_contact_fraction"] > 0  # the hold is in contact
+    for name in ("win_amp_mean_m", "whirl_ratio", "win_contact_fraction", "speed_mean_hz"):
+        assert row[name] == pytest.approx(tight[name], rel=2e-3, abs=1e-9), name  # rtol 1e-8 across a rub window
+
+
+@pytest.mark.parametrize("settings, match", [
+    (dict(hold_s=2.0), "there is none"),  # no target to hold
+    (dict(hold_s=-1.0, stop_speed_hz=4.0), "hold_s"),
+    (dict(hold_s=2.0, stop_speed_hz=4.0, settle_window_s=0.5), "settle_window_s"),
+])
+def test_a_hold_needs_a_target_to_hold(settings, match):
+    with pytest.raises(ValueError, match=match):
+        engine.simulate(drive="motor", **settings)
+
+
+def test_a_constant_speed_case_has_no_hold():
+    with pytest.raises(ValueError, match="hold_s"):
+        engine.simulate(speed_hz=3.0, hold_s=1.0)

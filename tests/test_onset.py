@@ -152,3 +152,22 @@ def test_an_ensemble_sweep_gets_probability_and_survival_figures(tmp_path):
     assert (cells["n_replicas"] == 6).all()
     p = cells.set_index(["mu", "speed_hz"])["p_backward"]
     assert p[(0.3, 3.0)] == 1.0 and p[(0.02, 3.0)] == 0.0  # rolls within 2 s from every start / bounces forward
+
+
+def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_angle():
+    """The Fig. 6 run-up at mu 0.01 (100 % torque, gap 0.9 mm) turns backward as it passes its
+    resonance, at a time the passage sets: starts within 1 nm of the centre, or with the unbalance
+    turned (which only turns the whole motion, the ring being round and centred), switch within a
+    few hundredths of a second of each other (the onset rule's own resolution at the steps).
+    Starts up to 0.1 mm off centre spread it by tenths of a second.  README, survival data."""
+    from engine.paper import onset_distribution
+
+    params = dict(drive="motor", torque_scale=1.0, mu=0.01, gap_mm=0.9)
+    near = onset_distribution(params, 8, 6.0, perturb_m=1e-9)
+    far = onset_distribution(params, 8, 6.0, perturb_m=1e-4)
+    assert np.isfinite(near).all() and np.isfinite(far).all()
+    assert np.ptp(near) < 0.03 and np.ptp(far) > 0.2
+    turned = [engine.simulate(t_end_s=6.0, theta0_rad=a, **params) for a in (0.0, 0.3, 1.0)]
+    assert np.ptp([r["backward_onset_s"] for r in turned]) < 0.03
+    peaks = [r["peak_amp_m"] for r in turned]
+    assert np.ptp(peaks) < 1e-4 * peaks[0]  # the same motion, turned

@@ -68,6 +68,14 @@ SETTINGS: tuple[Field, ...] = (
     ),
     Field("stop_speed_hz", 0.0, "Hz", "the same target as a spin speed in Hz (give one of the two)"),
     Field(
+        "hold_s",
+        0.0,
+        "s",
+        "a motor run-up that reaches its speed target is then held there, as a speed controller holds a rig's "
+        "motor, for this long, and judged on the hold (its window: window_start_fraction of the hold onwards); "
+        "0: the run-up ends on its target.  t_end_s caps the run-up alone",
+    ),
+    Field(
         "onset_revolutions",
         3.0,
         "rev",
@@ -93,7 +101,7 @@ SETTING_DEFAULTS = {f.name: f.default for f in SETTINGS}
 (
     S_INTEGRATOR, S_RTOL, S_ATOL_POS, S_ATOL_VEL, S_H_MAX_S, S_H0_S, S_T_END_S, S_MAX_STEPS,
     S_FIFTH_ORDER, S_IMPACT_STEP_FRACTION, S_WINDOW_START_FRACTION, S_SETTLE_WINDOW_S,
-    S_SETTLE_TOLERANCE, S_SETTLE_STOP, S_STOP_SPEED_RATIO, S_STOP_SPEED_HZ, S_ONSET_REVOLUTIONS,
+    S_SETTLE_TOLERANCE, S_SETTLE_STOP, S_STOP_SPEED_RATIO, S_STOP_SPEED_HZ, S_HOLD_S, S_ONSET_REVOLUTIONS,
     S_PEAK_DROP_FRACTION,
 ) = range(N_SETTINGS)
 check_indices(globals(), "S_", SETTING_NAMES)

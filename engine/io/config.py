@@ -67,7 +67,7 @@ INITIAL_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s", "theta0_rad", "phi0_rad"
 REST = "rest"
 GRID_KEYS = {"name", "drive", "fixed", "solver", "axes"}
 RANGE_KEYS = {"start", "stop", "num", "scale"}
-BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate", "level"}
+BOUNDARY_KEYS = {"axis", "start", "stop", "coarse", "tolerance", "predicate", "level", "valid_only"}
 PREDICATES = ("backward", "contact", "regime", "p_backward")
 
 DEFAULT_BLOCK_SIZE = 128
@@ -160,6 +160,7 @@ class BoundarySpec:
     tolerance: float
     predicate: str
     level: float = 0.5  # p_backward: the probability whose crossing is searched
+    valid_only: bool = False  # an invalid case is a value of its own, "invalid", never the predicate's
 
     @property
     def scan(self) -> np.ndarray:
@@ -401,10 +402,12 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
     try:
         resolved_solver = resolve_settings({**solver, **gsolver})
     except ValueError as exc:
-        name = next((k for k in SETTING_NAMES if f"{k!r}" in str(exc)), "")
+        message = str(exc)  # the setting it names first is the one at fault
+        name = min((k for k in SETTING_NAMES if f"{k!r}" in message), key=lambda k: message.index(f"{k!r}"),
+                   default="")
         layer = f"{where}.solver" if name in gsolver or (not name and gsolver) else "solver"
         _fail(path, f"{layer}.{name}" if name else layer, str(exc))
-    for target in ("stop_speed_ratio", "stop_speed_hz"):
+    for target in ("stop_speed_ratio", "stop_speed_hz", "hold_s"):
         if drive == "constant_speed" and resolved_solver[target] > 0:
             layer = f"{where}.solver" if target in gsolver else "solver"
             _fail(path, f"{layer}.{target}", "the constant_speed drive holds its speed; a speed target is for "
@@ -604,9 +607,12 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
     if predicate == "p_backward" and (ensemble is None or ensemble.replicas < 2):
         _fail(path, "boundary.predicate", "p_backward is a probability over starts: it needs an [ensemble] table "
                                           "with replicas >= 2")
+    valid_only = raw.get("valid_only", False)
+    if not isinstance(valid_only, bool):
+        _fail(path, "boundary.valid_only", f"must be true or false, got {_show(valid_only)}")
     for v in (start, stop):
         _check_params(path, "boundary", {**grid.fixed, key: v}, grid.drive)
-    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate, float(level))
+    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate, float(level), valid_only)
 
 
 def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:

@@ -31,6 +31,7 @@ from ..integrator.settings import (
     S_SETTLE_WINDOW_S,
     S_STOP_SPEED_HZ,
     S_STOP_SPEED_RATIO,
+    S_HOLD_S,
     S_T_END_S,
     S_WINDOW_START_FRACTION,
 )
@@ -143,7 +144,7 @@ N_METRICS = len(METRICS)
 check_indices(globals(), "M_", METRIC_NAMES)
 
 # The running sums and state of the metrics, slots of ``acc``.
-N_ACC = 54
+N_ACC = 55
 (
     A_TIME, A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_CONTACT_TIME, A_WIN_CONTACT_TIME, A_FN_DT,
     A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME, A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT,
@@ -152,7 +153,7 @@ N_ACC = 54
     A_ST_C_DT, A_ST_PSI0, A_ST_THETA0, A_PREV_R, A_PREV_C, A_PREV_W, A_PREV_T0, A_PREV_OK,
     A_AGREE_N, A_AGREE_T, A_SETTLED_T, A_PREV_PEN, A_PREV_FN, A_PREV_TORQUE, A_PREV_SLIP,
     A_SIMPSON_DT, A_WIN_RING_R_DT, A_WIN_RING_PSI, A_SPEED_MAX, A_TREND_T0, A_TR_S0, A_TR_S1, A_TR_S2,
-    A_TR_W0, A_TR_W1,
+    A_TR_W0, A_TR_W1, A_HOLD_T0,
 ) = range(N_ACC)
 
 
@@ -191,6 +192,7 @@ def metrics_init(acc, out, y, p, s):
     out[M_PEAK_SPEED_HZ] = y[I_OMEGA] / TWO_PI
     acc[A_STOP_SPEED] = stop_speed(p, s)
     acc[A_STOP_T] = math.inf
+    acc[A_HOLD_T0] = -1.0  # no hold yet
     acc[A_SETTLED_T] = -1.0
     acc[A_ST_THETA0] = y[I_THETA]
     # The window opens at window_start_fraction of t_end_s; a run-up with a speed target opens it
@@ -428,9 +430,31 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
 
     if s[S_SETTLE_WINDOW_S] > 0.0:
         _settle_update(acc, t1, y1, r, in_contact, dt, s)
-    if acc[A_STOP_SPEED] > 0.0 and y1[I_OMEGA] >= acc[A_STOP_SPEED]:
-        return True
+    if acc[A_STOP_SPEED] > 0.0 and y1[I_OMEGA] >= acc[A_STOP_SPEED] and acc[A_HOLD_T0] < 0.0:
+        if s[S_HOLD_S] == 0.0:
+            return True
+        _open_hold_window(acc, out, t1, s)
     return t1 >= acc[A_STOP_T]
+
+
+#: The window's sums and extremes, which a hold starts afresh (with the values ``metrics_init`` gives).
+WINDOW_SUMS = (A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_WIN_CONTACT_TIME, A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME,
+               A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT, A_WIN_STARTED, A_WIN_RING_R_DT, A_WIN_RING_PSI)
+WINDOW_EXTREMES = (M_WIN_AMP_MAX_M, M_WIN_N_IMPACTS, M_WIN_FN_MAX_N, M_WIN_PEN_MAX_M)
+
+
+@hot
+def _open_hold_window(acc, out, t_hold, s):
+    """A run-up reached its target at ``t_hold`` and is held there for ``hold_s``: it is judged on the
+    hold, so the analysis window starts again, at ``window_start_fraction`` of the hold."""
+    for i in WINDOW_SUMS:
+        acc[i] = 0.0
+    for i in WINDOW_EXTREMES:
+        out[i] = 0.0
+    out[M_TORQUE_MAX_NM] = -math.inf
+    acc[A_WIN_SPEED] = -1.0
+    acc[A_T_WIN] = t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S]
+    acc[A_HOLD_T0] = t_hold
 
 
 @hot

@@ -40,9 +40,24 @@ from ..model.params import (
     P_RING,
     P_SPEED_HZ,
 )
-from ..model.params import LAW_BASES, P_CONTACT_LAW, RING_FIXED
+from ..model.params import (
+    CONTACT_PAPER,
+    FRICTION_STRIBECK,
+    LAW_BASES,
+    P_C_S,
+    P_CONTACT_LAW,
+    P_CONTACT_MODEL,
+    P_FRICTION,
+    P_K_S,
+    P_M_S,
+    P_MU_STATIC,
+    P_V_EPS_M_S,
+    P_V_STRIBECK_M_S,
+    RING_FIXED,
+    RING_FLEXIBLE,
+)
 from ..model.contact.registry import LAWS
-from .online import M_WHIRL_RATIO, M_WIN_AMP_MEAN_M, M_WIN_FN_MEAN_N
+from .online import M_WHIRL_FREQ_HZ, M_WHIRL_RATIO, M_WIN_AMP_MEAN_M, M_WIN_FN_MEAN_N, M_WIN_RING_AMP_MEAN_M
 
 PREDICTED = (
     ("pred_reach_lo_hz", "Hz", "lowest spin speed at which the free unbalance orbit (linear, no ring) reaches the gap; "
@@ -62,11 +77,27 @@ PREDICTED = (
     ("pred_fwd_rub_growth_per_s", "1/s", "the largest real part of that linearised motion's eigenvalues at the "
      "cell's own mu: negative where the forward rub is stable, else how fast a disturbance of it grows "
      "(e-folding time 1 / growth); NaN where the fixed point does not exist"),
+    ("pred_whip_hz", "Hz", "flexible ring: whirl frequency of the steady slipping backward whirl of rotor and ring "
+     "together (dry whip), negative (backward): the root of Im G + mu Re G = 0 between the lower natural "
+     "frequency and Black's sqrt((k_b + k_s)/(m1 + m_s)), G the sum of rotor and ring compliances; NaN where "
+     "the ring is fixed or there is no friction"),
+    ("pred_whip_fn_n", "N", "its normal force; NaN where the contact is too compliant to hold that whirl"),
+    ("pred_whip_orbit_m", "m", "the disk centre's orbit radius in it (absolute, about the ring's rest position)"),
+    ("pred_whip_ring_orbit_m", "m", "the ring's orbit radius in it"),
+    ("pred_whip_pen_ratio", "-", "its penetration F_n / K_c over the gap"),
+    ("pred_whip_slip", "-", "its slip ratio 1 - (gap + penetration) |psi'| / (R_d Omega) at this speed (constant "
+     "speed only; NaN where that is <= 0: the disk would roll, not slip)"),
+    ("pred_whip_growth_per_s", "1/s", "the largest real part of the linearised motion's eigenvalues about it "
+     "(rotor and ring, in the frame turning with the whirl, the turning itself left out): negative where the "
+     "dry whip is stable, an attractor"),
     ("dev_free_amp", "-", "win_amp_mean_m / pred_free_amp_m - 1 for a case ok without contact; NaN otherwise"),
     ("dev_roll_radius", "-", "win_amp_mean_m / pred_roll_radius_m - 1 for a case rolling backward; NaN otherwise"),
     ("dev_roll_whirl_ratio", "-", "whirl_ratio / pred_roll_whirl_ratio - 1 for a case rolling backward"),
     ("dev_roll_fn", "-", "win_fn_mean_n / pred_roll_fn_n - 1 for a case rolling backward"),
     ("dev_fwd_rub_fn", "-", "win_fn_mean_n / pred_fwd_rub_fn_n - 1 for a case in forward full rub; NaN otherwise"),
+    ("dev_whip_hz", "-", "whirl_freq_hz / pred_whip_hz - 1 for a case slipping backward on a flexible ring; NaN "
+     "otherwise"),
+    ("dev_whip_ring_orbit", "-", "win_ring_amp_mean_m / pred_whip_ring_orbit_m - 1 for the same cases"),
 )
 PREDICTED_NAMES = tuple(p[0] for p in PREDICTED)
 
@@ -252,6 +283,165 @@ def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, ro
     return limit
 
 
+#: Points per row on the log grid that brackets the dry-whip root before bisection refines it.
+WHIP_SCAN_POINTS = 400
+
+
+def _whip_compliance(nu, m1, k_b, c_b, m_s, k_s, c_s):
+    """G(nu) = 1/A + 1/B, the rotor's and the ring's dynamic compliances at a backward whirl
+    psi' = -nu: A = k_b - m1 nu^2 - i nu c_b, B = k_s - m_s nu^2 - i nu c_s."""
+    return 1.0 / (k_b - m1 * nu**2 - 1j * nu * c_b) + 1.0 / (k_s - m_s * nu**2 - 1j * nu * c_s)
+
+
+def _whip_mu(P: np.ndarray, v_slip: np.ndarray) -> np.ndarray:
+    """The friction coefficient at slip speed ``v_slip``: mu, or the Stribeck curve's value there."""
+    mu = P[:, P_MU].astype(float)
+    stribeck = P[:, P_FRICTION] == FRICTION_STRIBECK
+    with np.errstate(invalid="ignore", over="ignore"):
+        bump = (P[:, P_MU_STATIC] - mu) * np.exp(-(v_slip / P[:, P_V_STRIBECK_M_S]) ** 2)
+    return np.where(stribeck & np.isfinite(v_slip), mu + bump, mu)
+
+
+def _whip_root(P: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """Per row, the dry-whip whirl speed nu = |psi'| (rad/s): the root of f = Im G + mu Re G closest
+    below Black's frequency, bracketed on a log grid that starts at the lower of the rotor's and the
+    ring's natural frequencies and refined by bisection; NaN where f has no such sign change."""
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    args = (m1, P[:, P_K_B], P[:, P_C_B], P[:, P_M_S], P[:, P_K_S], P[:, P_C_S])
+    lower = np.sqrt(np.minimum(P[:, P_K_B] / m1, P[:, P_K_S] / P[:, P_M_S]))
+    black = np.sqrt((P[:, P_K_B] + P[:, P_K_S]) / (m1 + P[:, P_M_S]))
+
+    def f(nu):
+        g = _whip_compliance(nu, *(a[:, None] if nu.ndim == 2 else a for a in args))
+        m = mu[:, None] if nu.ndim == 2 else mu
+        return g.imag + m * g.real
+
+    grid = np.geomspace(lower, black, WHIP_SCAN_POINTS, axis=1)
+    values = f(grid)
+    # f > 0 at Black's frequency (Im G > 0 for any damping); the root is the last rise through zero.
+    rises = (values[:, :-1] < 0.0) & (values[:, 1:] >= 0.0)
+    found = rises.any(axis=1) & (mu > 0.0)
+    last = WHIP_SCAN_POINTS - 2 - np.argmax(rises[:, ::-1], axis=1)
+    rows = np.arange(len(P))
+    lo, hi = grid[rows, last], grid[rows, last + 1]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        below = f(mid) < 0.0
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return np.where(found, 0.5 * (lo + hi), np.nan)
+
+
+def dry_whip_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """The steady slipping backward whirl of rotor and flexible ring (dry whip), per row, at spin
+    ``omega`` (rad/s; NaN for a run-up, which makes the slip NaN and leaves the rest).
+
+    Rotor and ring whirl together at psi' = -nu on circles, the contact closed at relative radius
+    gap + p, friction mu F_n driving the whirl (the disk's surface outruns the whirl: it slips).  In
+    the turning frame, with n the contact's normal, A z_r = -F_n (1 + i mu) n and B z_s = F_n (1 + i
+    mu) n, so z_r - z_s = -F_n (1 + i mu) G n must be (gap + p) n: (1 + i mu) G is real and negative
+    (the frequency, ``_whip_root``), and F_n (|G| sqrt(1 + mu^2) - 1/K_c) = gap gives the force.
+    The unbalance (a forcing at the spin, not the whirl) is left out: docs/closed_forms.md, section 6.
+    """
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    k_c = linear_contact(P)[0]
+    gap = P[:, P_GAP_M]
+    r_d = P[:, P_R_D_M]
+    mu = _whip_mu(P, r_d * omega)  # the slip speed is nearly the disk's surface speed R_d Omega
+    nu = _whip_root(P, mu)
+    for _ in range(2):  # a Stribeck mu depends on the slip, which depends on the whirl: settle both
+        mu = _whip_mu(P, r_d * omega - gap * nu)
+        nu = _whip_root(P, mu)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        a = P[:, P_K_B] - m1 * nu**2 - 1j * nu * P[:, P_C_B]
+        b = P[:, P_K_S] - P[:, P_M_S] * nu**2 - 1j * nu * P[:, P_C_S]
+        lever = np.abs(1.0 / a + 1.0 / b) * np.sqrt(1.0 + mu**2)  # relative radius per newton
+        f_n = gap / (lever - 1.0 / k_c)
+        f_n = np.where(np.isfinite(f_n) & (f_n > 0.0), f_n, np.nan)
+        pen = f_n / k_c
+        slip = 1.0 - (gap + pen) * nu / (r_d * omega)
+    return {
+        "whirl_hz": -nu / (2.0 * math.pi),
+        "fn": f_n,
+        "orbit": f_n * np.sqrt(1.0 + mu**2) / np.abs(a),
+        "ring_orbit": f_n * np.sqrt(1.0 + mu**2) / np.abs(b),
+        "pen_ratio": pen / gap,
+        "slip": np.where(slip > 0.0, slip, np.nan),
+        "nu": nu,
+        "mu": mu,
+    }
+
+
+def _whip_acceleration(z, v, nu, omega, P, k_c, c_c, mu):
+    """Accelerations (rotor, ring) in the frame turning at psi' = -nu, at positions ``z`` = (z_r, z_s)
+    and velocities ``v`` in that frame (complex, one per row), in contact with the consistent
+    (or printed) friction law at spin ``omega``."""
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    turn = -1j * nu
+    (z_r, z_s), (v_r, v_s) = z, v
+    u_r, u_s = v_r + turn * z_r, v_s + turn * z_s  # absolute velocities, in turning components
+    d = z_r - z_s
+    rho = np.abs(d)
+    n = d / rho
+    du = u_r - u_s
+    pen_rate = (np.conj(n) * du).real
+    tangential = (np.conj(1j * n) * du).real
+    f_n = np.maximum(k_c * (rho - P[:, P_GAP_M]) + c_c * pen_rate, 0.0)
+    v_slip = tangential + P[:, P_R_D_M] * omega
+    sign = np.where(P[:, P_CONTACT_MODEL] == CONTACT_PAPER, 1.0,
+                    v_slip / np.sqrt(v_slip**2 + P[:, P_V_EPS_M_S] ** 2))
+    force = -f_n * (1.0 + 1j * mu * sign) * n  # on the disk; the ring takes its reaction
+    a_r = (force - P[:, P_K_B] * z_r - P[:, P_C_B] * u_r) / m1
+    a_s = (-force - P[:, P_K_S] * z_s - P[:, P_C_S] * u_s) / P[:, P_M_S]
+    # d/dt in the turning frame: a = Z'' + 2 turn Z' + turn^2 Z.
+    return a_r - 2.0 * turn * v_r - turn**2 * z_r, a_s - 2.0 * turn * v_s - turn**2 * z_s
+
+
+def dry_whip_growth(P: np.ndarray, omega: np.ndarray, state: dict) -> np.ndarray:
+    """Per row, the largest real part (1/s) of the eigenvalues of rotor and ring linearised about the
+    dry whip (``dry_whip_state``), from central differences in the frame turning with it.  Turning
+    the whole state is a motion too (the eigenvalue 0 of the rotational symmetry): it is left out.
+    The slope of a Stribeck mu(v) is left out too, zero at slip speeds well above v_stribeck.
+    NaN where the state does not exist or the contact's law has no linear coefficients."""
+    k_c, c_c = linear_contact(P)
+    nu, mu = state["nu"], state["mu"]
+    m1 = P[:, P_M_D] + P[:, P_M_E]
+    usable = np.isfinite(state["fn"]) & np.isfinite(c_c) & np.isfinite(omega)
+    growth = np.full(len(P), np.nan)
+    if not usable.any():
+        return growth
+    Q, nu, mu, k_c, c_c, w = P[usable], nu[usable], mu[usable], k_c[usable], c_c[usable], omega[usable]
+    f_n = state["fn"][usable]
+    a = Q[:, P_K_B] - m1[usable] * nu**2 - 1j * nu * Q[:, P_C_B]
+    b = Q[:, P_K_S] - Q[:, P_M_S] * nu**2 - 1j * nu * Q[:, P_C_S]
+    # The fixed point with its contact normal along +x: z_r - z_s is then real and positive.
+    x0 = [-f_n * (1.0 + 1j * mu) / a, f_n * (1.0 + 1j * mu) / b]
+    scale = np.abs(x0[0]) + np.abs(x0[1])
+    steps = (1e-7 * scale, 1e-7 * scale * np.maximum(nu, 1.0))
+    jac = np.zeros((len(Q), 8, 8))
+    jac[:, [0, 1, 2, 3], [4, 5, 6, 7]] = 1.0
+    zero = np.zeros(len(Q), dtype=complex)
+    for j in range(8):
+        body, part = divmod(j, 2)  # 0, 1: positions; 2, 3: velocities; part: real or imaginary
+        h = steps[body // 2]
+        shift = [zero, zero, zero, zero]
+        shift[body] = h * (1j if part else 1.0)
+        ahead = _whip_acceleration((x0[0] + shift[0], x0[1] + shift[1]), (shift[2], shift[3]), nu, w, Q, k_c, c_c, mu)
+        back = _whip_acceleration((x0[0] - shift[0], x0[1] - shift[1]), (-shift[2], -shift[3]), nu, w, Q, k_c, c_c,
+                                  mu)
+        for i, (fwd, bwd) in enumerate(zip(ahead, back)):
+            jac[:, 4 + 2 * i, j] = ((fwd - bwd) / (2.0 * h)).real
+            jac[:, 5 + 2 * i, j] = ((fwd - bwd) / (2.0 * h)).imag
+    finite = np.isfinite(jac).all(axis=(1, 2))
+    values = np.full(len(Q), np.nan)
+    if finite.any():
+        eig = np.linalg.eigvals(jac[finite])
+        symmetric = np.argmin(np.abs(eig), axis=1)
+        eig[np.arange(len(eig)), symmetric] = -np.inf
+        values[finite] = eig.real.max(axis=1)
+    growth[usable] = values
+    return growth
+
+
 def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     """The ``pred_*`` columns of a parameter block; NaN where a prediction does not apply
     (a run-up has no one speed; without the ring there is no rolling; a flexible ring moves, and
@@ -262,8 +452,11 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     lo, hi = reach_band(P)
     roll = rolling_state(P, omega)
     rub = forward_rub_state(P, omega)
-    # The contact states are those of a fixed ring; a flexible one moves, and has no closed form here.
+    # The contact states are those of a fixed ring; a flexible one moves, and has its own: dry whip.
     ring = P[:, P_RING] == RING_FIXED
+    flexible = P[:, P_RING] == RING_FLEXIBLE
+    whip = dry_whip_state(P, omega)
+    whip_growth = dry_whip_growth(P, omega, whip)
     nan = np.nan
     return {
         "pred_reach_lo_hz": lo,
@@ -278,6 +471,13 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
         "pred_fwd_rub_mu_max": np.where(ring & constant, forward_rub_mu_max(P, np.where(constant, omega, 1.0)), nan),
         "pred_fwd_rub_growth_per_s": np.where(ring & constant, forward_rub_growth(P, np.where(constant, omega, 1.0)),
                                               nan),
+        "pred_whip_hz": np.where(flexible, whip["whirl_hz"], nan),
+        "pred_whip_fn_n": np.where(flexible, whip["fn"], nan),
+        "pred_whip_orbit_m": np.where(flexible, whip["orbit"], nan),
+        "pred_whip_ring_orbit_m": np.where(flexible, whip["ring_orbit"], nan),
+        "pred_whip_pen_ratio": np.where(flexible, whip["pen_ratio"], nan),
+        "pred_whip_slip": np.where(flexible, whip["slip"], nan),
+        "pred_whip_growth_per_s": np.where(flexible, whip_growth, nan),
     }
 
 
@@ -290,6 +490,7 @@ def deviations(pred: dict, OUT: np.ndarray, status: np.ndarray, regime) -> dict[
     rolling = ok & (regime == "backward_rolling")
     free = ok & (regime == "no_contact")
     rubbing = ok & (regime == "forward_rub")
+    whipping = ok & (regime == "backward_slipping")
     with np.errstate(divide="ignore", invalid="ignore"):
         def dev(simulated, predicted, where):
             return np.where(where, simulated / predicted - 1.0, np.nan)
@@ -300,6 +501,8 @@ def deviations(pred: dict, OUT: np.ndarray, status: np.ndarray, regime) -> dict[
             "dev_roll_whirl_ratio": dev(OUT[:, M_WHIRL_RATIO], pred["pred_roll_whirl_ratio"], rolling),
             "dev_roll_fn": dev(OUT[:, M_WIN_FN_MEAN_N], pred["pred_roll_fn_n"], rolling),
             "dev_fwd_rub_fn": dev(OUT[:, M_WIN_FN_MEAN_N], pred["pred_fwd_rub_fn_n"], rubbing),
+            "dev_whip_hz": dev(OUT[:, M_WHIRL_FREQ_HZ], pred["pred_whip_hz"], whipping),
+            "dev_whip_ring_orbit": dev(OUT[:, M_WIN_RING_AMP_MEAN_M], pred["pred_whip_ring_orbit_m"], whipping),
         }
 
 

@@ -38,6 +38,8 @@ from .run import (
     warm_up,
 )
 CASES_DIR = "_cases"
+#: The labels a predicate reads, as the boundary's parts store them.
+LABELS_READ = ("regime", "whirl_direction", "contact_regime", "backward_censored", "valid")
 CROSSINGS = "crossings.parquet"
 
 
@@ -120,11 +122,19 @@ def boundary_spec(config: SweepConfig) -> BoundarySpec:
     return config.boundary
 
 
-def predicate_value(predicate: str, labels: dict, status: int, i: int) -> str:
+#: The predicate's value of a case outside the model's validity, in a search that counts valid cases only.
+INVALID = "invalid"
+
+
+def predicate_value(predicate: str, labels: dict, status: int, i: int, valid_only: bool = False) -> str:
     """The predicate's value for case ``i``; for ``p_backward`` the one start's share of it:
-    ``backward`` if its whirl turned backward to stay (not censored)."""
+    ``backward`` if its whirl turned backward to stay (not censored).  With ``valid_only`` a case
+    that is not ``valid`` is ``INVALID`` whatever it did: the search brackets where validity ends
+    as a crossing of its own, and no crossing of the predicate rests on an invalid case."""
     if STATUS_NAMES[status] != "ok":
         return labels["regime"][i]  # diverged / failed: a value of its own, so it is bracketed too
+    if valid_only and not labels["valid"][i]:
+        return INVALID
     if predicate == "p_backward":
         return "not_backward" if labels["backward_censored"][i] else "backward"
     if predicate == "backward":
@@ -165,13 +175,15 @@ class BoundarySearch:
         for name, entry in sorted(rounds.items()):
             if name == CROSSINGS:
                 continue
-            table = self.folder.read_table(name, columns=["_case_id", "regime", "whirl_direction", "contact_regime",
-                                                            "backward_censored", "_status"]).to_pydict()
+            table = self.folder.read_table(name, columns=["_case_id", *LABELS_READ, "_status"]).to_pydict()
             self.round = max(self.round, int(entry["unit"]) + 1)
-            labels = {k: table[k] for k in ("regime", "whirl_direction", "contact_regime", "backward_censored")}
+            labels = {k: table[k] for k in LABELS_READ}
             for i, cid in enumerate(table["_case_id"]):
                 status = STATUS_NAMES.index(table["_status"][i])
-                self.known[cid] = (predicate_value(self.spec.predicate, labels, status, i), table["regime"][i])
+                self.known[cid] = (self._value(labels, status, i), table["regime"][i])
+
+    def _value(self, labels: dict, status: int, i: int) -> str:
+        return predicate_value(self.spec.predicate, labels, status, i, self.spec.valid_only)
 
     # -- evaluating a batch
     def case_params(self, outer: int, x: float, replica: int = 0) -> tuple[np.ndarray, str]:
@@ -196,15 +208,22 @@ class BoundarySearch:
                                 replica=[t % k for t in todo])
             self.folder.commit(table, _round_name(self.round))
             for j, t in enumerate(todo):
-                self.known[ids[t]] = (predicate_value(self.spec.predicate, labels, int(status[j]), j), labels["regime"][j])
+                self.known[ids[t]] = (self._value(labels, int(status[j]), j), labels["regime"][j])
             self.n_computed += len(todo)
             self.round += 1
         values = [self.known[i][0] for i in ids]
         if k == 1:
             return values
         level = self.spec.level
-        shares = [sum(v == "backward" for v in values[j * k:(j + 1) * k]) / k for j in range(len(points))]
-        return [f"p_backward >= {level:g}" if p >= level else f"p_backward < {level:g}" for p in shares]
+        out = []
+        for j in range(len(points)):
+            starts = [v for v in values[j * k:(j + 1) * k] if v != INVALID]  # the valid ones, with valid_only
+            if not starts:
+                out.append(INVALID)
+                continue
+            share = sum(v == "backward" for v in starts) / len(starts)
+            out.append(f"p_backward >= {level:g}" if share >= level else f"p_backward < {level:g}")
+        return out
 
     def _run(self, P):
         n = len(P)
