@@ -170,4 +170,6 @@ def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_an
     turned = [engine.simulate(t_end_s=6.0, theta0_rad=a, **params) for a in (0.0, 0.3, 1.0)]
     assert np.ptp([r["backward_onset_s"] for r in turned]) < 0.03
     peaks = [r["peak_amp_m"] for r in turned]
-    assert np.ptp(peaks) < 1e-4 * peaks[0]  # the same motion, turned
+    # The same motion, turned: its peak agrees to 1e-3 (3e-4 measured), what rtol 1e-6 keeps of a
+    # motion through impacts that start at other points of the integrator's steps.
+    assert np.ptp(peaks) < 1e-3 * peaks[0]

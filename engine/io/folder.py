@@ -446,9 +446,11 @@ def content_sha256(table) -> str:
 
     digest = hashlib.sha256()
     for name, column in zip(table.column_names, table.columns):
+        # The type as stored, dictionary and all: a flipped bit that turns a categorical column into
+        # a plain one gives the same values and another DataFrame.
+        digest.update(f"{name}\0{column.type}\0".encode())
         if pa.types.is_dictionary(column.type):
             column = column.cast(column.type.value_type)
-        digest.update(f"{name}\0{column.type}\0".encode())
         values = column.to_numpy(zero_copy_only=False) if column.null_count == 0 else None
         if values is not None and values.dtype != object:
             digest.update(np.ascontiguousarray(values).tobytes())
