@@ -463,7 +463,8 @@ def _explain_forward_claims(by_key: dict, reduced: bool) -> list[str]:
                      f"is one draw, not a majority of {replicas}, and the paper's forward whirl at {case.t_end_s:g} s "
                      f"is {verdict} as that one outcome."
                      if one_draw else
-                     f"The paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome.")
+                     f"The paper's forward whirl at {case.t_end_s:g} s is therefore {verdict} as the majority outcome"
+                     + (f" (the onsets spread over {spread:.3f} s)." if len(switched) > 1 else "."))
                   + f" Over {long_s:g} s the forward state "
                   f"{'persists in most starts' if by_long <= replicas // 2 else 'does not last in most'}.", ""]
     return lines
@@ -625,15 +626,19 @@ def _absent_sentence(start: str, cases: pd.DataFrame, at_speed: pd.DataFrame, el
     if "runup_outcome" in cases and (cases["drive"] == "motor").any():
         held = cases[cases["runup_outcome"] == "held"]
         reached = cases[cases["runup_outcome"] == "reached"]
+        short = int((cases["runup_outcome"] == "short").sum())
         said += (f" Rub held {len(held)} of the run-ups below 12 Hz for the whole cap"
                  + (f" (at {_span(held['speed_final_hz'], '.1f', ' Hz')})" if len(held) else "")
+                 + (f", {short} were still climbing at the cap (short)" if short else "")
                  + f"; {len(reached)} reached 12 Hz, "
                  f"{int((reached['regime'] == 'no_contact').sum())} of them without touching the ring.")
     near = (at_speed["pred_whip_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
     stable = near & (at_speed["pred_whip_growth_per_s"] < 0)
     if stable.any():
+        machines = len(at_speed[stable].drop_duplicates(SUPPORT_KEYS))  # a machine's run-ups at each torque: once
         said += (f" The closed form holds a stable whip at {MEASURED_WHIP_HZ:g} +- {WHIP_BAND_HZ:g} Hz at 12 Hz for "
-                 f"{int(stable.sum())} of these machines: it exists there, and this start does not reach it"
+                 f"{machines} of these {len(cases.drop_duplicates(SUPPORT_KEYS))} machines (support and friction): it "
+                 "exists there, and this start does not reach it"
                  + (f"; {' and '.join(elsewhere)} {'does' if len(elsewhere) == 1 else 'do'}." if elsewhere else "."))
     else:
         said += " The closed form has no stable whip near 23 Hz in these cells either."

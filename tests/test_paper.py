@@ -114,7 +114,11 @@ def test_the_dry_whip_verdict_follows_the_study():
     # The run-up's machine is the from-rest cell's: its closed form says the whip exists, unreached.
     assert "no valid cell whips at 23 +- 2 Hz: its 1 cases end 1 no backward whirl. Rub held 1 of the run-ups " \
            "below 12 Hz for the whole cap (at 3.9 Hz); 0 reached 12 Hz" in found
-    assert "for 1 of these machines: it exists there, and this start does not reach it; from rest does." in found
+    assert "for 1 of these 1 machines (support and friction): it exists there, and this start does not reach it; " \
+           "from rest does." in found
+    climbing = "\n".join(explain_dry_whip(_whip_study(-23.4, runup_outcome="short")))
+    assert "Rub held 0 of the run-ups below 12 Hz for the whole cap, 1 were still climbing at the cap" in climbing
+    assert "still climbing" not in found
     # Outside the band, or outside the model's validity, it is not found, from any start.
     for study in (_whip_study(-30.0), _whip_study(-23.4, valid=False)):
         text = "\n".join(explain_dry_whip(study))

@@ -456,7 +456,7 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     ring = P[:, P_RING] == RING_FIXED
     flexible = P[:, P_RING] == RING_FLEXIBLE
     whip = dry_whip_state(P, omega)
-    whip_growth = dry_whip_growth(P, omega, whip)
+    whip_growth = dry_whip_growth(P, np.where(flexible, omega, np.nan), whip)  # NaN omega: not linearised
     nan = np.nan
     return {
         "pred_reach_lo_hz": lo,
