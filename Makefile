@@ -12,7 +12,7 @@ ARGS ?=
 # A bare config name is looked up in sweeps/.
 CONFIG_PATH := $(if $(findstring /,$(CONFIG)),$(CONFIG),sweeps/$(CONFIG))
 
-.PHONY: help venv test sweep smoke bench figures paper clean
+.PHONY: help venv test sweep smoke bench figures paper mutants clean
 
 help:
 	@echo "make sweep CONFIG=friction.toml [WORKERS=N] [SCHEDULER=tcp://host:port] [ARGS=...]"
@@ -37,6 +37,9 @@ smoke: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m engine.bench $(ARGS)
+
+mutants: $(STAMP)
+	$(PY) tests/mutants.py $(ARGS)
 
 figures: $(STAMP)
 	$(PY) -m engine plot results/$(SWEEP) $(ARGS)

@@ -85,14 +85,25 @@ def _head_on(v, form, n, e, k=1e6):
     return -traj["vx_m_s"].iloc[after[0]] / v
 
 
+#: The damping forms as their papers give them: Hunt & Crossley (1975), Lankarani & Nikravesh (1990).
+TEXTBOOK_ALPHA = {"hunt_crossley": lambda e: 1.5 * (1.0 - e), "lankarani_nikravesh": lambda e: 0.75 * (1.0 - e * e)}
+
+
 @pytest.mark.parametrize("n", [1.0, 1.5])
 @pytest.mark.parametrize("form, e", [("exact", 0.8), ("exact", 0.5), ("hunt_crossley", 0.8),
                                      ("lankarani_nikravesh", 0.8)])
 def test_a_head_on_impact_rebounds_with_the_chosen_restitution_at_any_speed(form, e, n):
+    """The rebound the engine's impact gives is what its published form promises: e itself for the
+    exact alpha, and for Hunt-Crossley's alpha = 3(1 - e)/2 (1975) and Lankarani-Nikravesh's
+    3(1 - e^2)/4 (1990) the rebound of that alpha, integrated here by scipy: none of the expected
+    values comes from the engine's own alpha."""
     p = param_vector(resolve_params({"contact_law": "hunt_crossley", "hc_damping": form, "restitution": e}))
-    predicted = hunt_crossley.restitution(hunt_crossley.damping_alpha(p, LAW_BASES[1]))
     if form == "exact":
-        assert predicted == pytest.approx(e, rel=1e-9)
+        predicted = e
+    else:
+        alpha = TEXTBOOK_ALPHA[form](e)
+        assert hunt_crossley.damping_alpha(p, LAW_BASES[1]) == pytest.approx(alpha, rel=1e-12)
+        predicted = float(_rebound_of_alpha(alpha, n))
     for v in (0.01, 0.1, 1.0):
         # Measured within 5e-7 of the phase-plane prediction (rtol 1e-9); 1e-4, well inside the
         # issue's 1 %, leaves room for the touch-down speed's linear interpolation across a step.

@@ -173,3 +173,40 @@ def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_an
     # The same motion, turned: its peak agrees to 1e-3 (3e-4 measured), what rtol 1e-6 keeps of a
     # motion through impacts that start at other points of the integrator's steps.
     assert np.ptp(peaks) < 1e-3 * peaks[0]
+
+
+def test_the_onset_is_the_end_of_the_step_that_turned_forward_last():
+    """The rule at the metrics' own level, on steps laid out by hand (0.1 s long, far longer than
+    any tolerance): the disk whirls back, turns forward by more than a quarter turn inside one step,
+    then whirls back four turns.  The onset is the end of that forward step, to the last bit, and
+    the backward turns are counted from there."""
+    from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
+    from engine.metrics.online import METRIC_NAMES, N_ACC, N_METRICS, metrics_finalize, metrics_init, metrics_update
+    from engine.model.state import I_OMEGA, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
+
+    p = param_vector(resolve_params({"ring": "none", "speed_hz": 2.0}))
+    s = settings_vector(resolve_settings({"t_end_s": 10.0, "window_start_fraction": 0.0}))
+    radius, dt, spin = 1e-4, 0.1, 2 * math.pi * 2.0
+
+    def state(t, psi, psi_dot):
+        y = np.zeros(N_STATE)
+        y[I_X], y[I_Y] = radius * math.cos(psi), radius * math.sin(psi)
+        y[I_VX], y[I_VY] = -radius * psi_dot * math.sin(psi), radius * psi_dot * math.cos(psi)
+        y[I_THETA], y[I_OMEGA] = spin * t, spin
+        return y
+
+    turns = [-0.3] * 5 + [2.0] + [-0.4] * 64  # rad per step: back, one step forward, back 25.6 rad
+    acc, out = np.zeros(N_ACC), np.zeros(N_METRICS)
+    y0 = state(0.0, 0.0, turns[0] / dt)
+    metrics_init(acc, out, y0, p, s)
+    t0, psi, f, mid = 0.0, 0.0, np.zeros(N_STATE), np.zeros(N_STATE)
+    for k, d_psi in enumerate(turns):
+        t1, psi = t0 + dt, psi + d_psi
+        y1 = state(t1, psi, d_psi / dt)
+        metrics_update(acc, out, t0, y0, f, t1, y1, f, mid, p, s)
+        if d_psi > 0:
+            forward_step_end = t1
+        t0, y0 = t1, y1
+    metrics_finalize(acc, out, t0, y0, len(turns), 0, len(turns), p, s)
+    assert out[METRIC_NAMES.index("backward_onset_s")] == forward_step_end
+    assert out[METRIC_NAMES.index("backward_revs")] == pytest.approx(64 * 0.4 / (2 * math.pi), rel=1e-12)

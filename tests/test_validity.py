@@ -177,6 +177,17 @@ def test_settling_is_judged_on_consecutive_windows_and_a_settled_case_may_stop_e
         assert early["t_final_s"] == 20.0 and early["settle_saved_s"] == 0.0
 
 
+@pytest.mark.parametrize("t_settled, reason", [(1.5, "none"), (2.0, "none"), (2.5, "not_settled"), (np.nan, "not_settled")])
+def test_a_case_that_settles_only_after_its_window_opened_is_not_settled(t_settled, reason):
+    """Settled means settled before the window opened (at 2 s here): a window that holds the
+    settling itself does not show the steady state, however it ends."""
+    P, OUT, status = block([(OK, 0.0, 0.0)])
+    OUT[:, METRIC_NAMES.index("settled")] = 1.0 if np.isfinite(t_settled) else 0.0
+    OUT[:, METRIC_NAMES.index("t_settled_s")] = t_settled
+    OUT[:, METRIC_NAMES.index("win_start_s")] = 2.0
+    assert classify(P, OUT, status)["invalid_reason"][0] == reason
+
+
 def test_settling_off_leaves_the_columns_neutral_and_bad_settings_are_refused():
     row = engine.simulate(t_end_s=1.0)
     assert np.isnan(row["settled"]) and np.isnan(row["t_settled_s"]) and row["settle_saved_s"] == 0.0

@@ -1,0 +1,151 @@
+"""``make mutants``: does the suite catch realistic bugs?
+
+Each mutation below is one small edit a tired developer could make (a sign, a coefficient, an
+index, a dropped clause).  Each is applied alone to a fresh copy of the tracked files, with its
+own compiled-code cache, and the tests named beside it are run there: the mutation is caught if
+they fail.  The report lists every mutation and whether it was caught; the exit status is 0 only
+if all were.  Not part of ``make test``: each mutant of a compiled kernel recompiles it (about a
+minute).
+
+Usage: ``python tests/mutants.py [NAME ...] [--list]`` (names as below; default all).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str  # relative to the repository
+    old: str  # must occur exactly once in the file
+    new: str
+    tests: tuple[str, ...]  # pytest node ids or files that must catch it
+
+
+MUTATIONS = (
+    Mutation("lankarani-nikravesh-alpha", "engine/model/contact/hunt_crossley.py",
+             "return 0.75 * (1.0 - e * e)", "return 0.75 * (1.0 - e)",
+             ("tests/test_contact_laws.py",)),
+    Mutation("onset-at-step-start", "engine/metrics/online.py",
+             "        acc[A_ONSET_T] = t1\n", "        acc[A_ONSET_T] = t0\n",
+             ("tests/test_onset.py",)),
+    Mutation("settled-after-window-opened", "engine/metrics/classify.py",
+             "((OUT[:, M_SETTLED] == 0.0) | ~(OUT[:, M_T_SETTLED_S] <= OUT[:, M_WIN_START_S]))",
+             "(OUT[:, M_SETTLED] == 0.0)",
+             ("tests/test_validity.py",)),
+    Mutation("friction-sign", "engine/model/contact/forces.py",
+             "f_t = mu * f_n * v_slip / math.sqrt(v_slip * v_slip + v_eps * v_eps)",
+             "f_t = -mu * f_n * v_slip / math.sqrt(v_slip * v_slip + v_eps * v_eps)",
+             ("tests/test_closed_forms.py",)),
+    Mutation("rolling-radius-coefficient", "engine/metrics/predict.py",
+             "np.sqrt(1.0 + 4.0 * stiffer * inertia", "np.sqrt(1.0 + 2.0 * stiffer * inertia",
+             ("tests/test_closed_forms.py",)),
+    Mutation("dry-whip-frequency-sign", "engine/metrics/predict.py",
+             "return g.imag + m * g.real", "return g.imag - m * g.real",
+             ("tests/test_dry_whip.py",)),
+    Mutation("hold-ends-at-target", "engine/core.py",
+             "t_end = t_new + hold", "t_end = t_new",
+             ("tests/test_capture.py",)),
+    Mutation("rkf45-coefficient", "engine/integrator/rkf45.py",
+             "[1932.0 / 2197.0, -7200.0 / 2197.0", "[1933.0 / 2197.0, -7200.0 / 2197.0",
+             ("tests/test_against_scipy.py",)),
+    Mutation("motor-polynomial", "engine/model/motor.py",
+             "_A3, _A2, _A1, _A0 = -0.002441, 0.177, -5.608, 290.65", "_A3, _A2, _A1, _A0 = -0.002441, 0.177, -5.68, 290.65",
+             ("tests/test_capture.py",)),
+    Mutation("bending-mode-beta", "engine/metrics/classify.py",
+             "CLAMPED_PINNED_BETA_L_SQ = 3.92660231**2", "CLAMPED_PINNED_BETA_L_SQ = 3.92660231",
+             ("tests/test_validity.py",)),
+    Mutation("wilson-centre", "engine/analysis.py",
+             "centre = (p + z * z / (2 * n)) / (1 + z * z / n)", "centre = (p + z * z / n) / (1 + z * z / n)",
+             ("tests/test_analysis.py",)),
+    Mutation("greenwood-term", "engine/analysis.py",
+             "events / (at_risk * (at_risk - events))", "events / (at_risk * at_risk)",
+             ("tests/test_analysis.py",)),
+    Mutation("row-hash-skips-a-column", "engine/io/folder.py",
+             "for name, column in zip(table.column_names, table.columns):",
+             "for name, column in zip(table.column_names[1:], table.columns[1:]):",
+             ("tests/test_damage.py",)),
+)
+
+
+def tracked_files() -> list[str]:
+    listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True)
+    return [line for line in listed.stdout.splitlines() if line and (ROOT / line).is_file()]
+
+
+def make_copy(dest: Path, files: list[str]) -> None:
+    for name in files:
+        target = dest / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, target)
+
+
+def apply(copy: Path, mutation: Mutation) -> None:
+    path = copy / mutation.path
+    text = path.read_text()
+    count = text.count(mutation.old)
+    if count != 1:
+        raise SystemExit(f"mutation {mutation.name!r}: {mutation.path} holds its text {count} times, not once: "
+                         "update the list to the code")
+    path.write_text(text.replace(mutation.old, mutation.new))
+
+
+def run(mutation: Mutation, files: list[str], python: str) -> tuple[bool, float, str]:
+    """(caught, seconds, the last line pytest printed) for one mutation, in a copy of its own."""
+    with tempfile.TemporaryDirectory(prefix=f"mutant-{mutation.name}-") as tmp:
+        copy = Path(tmp)
+        make_copy(copy, files)
+        apply(copy, mutation)
+        env = {**os.environ, "PYTHONPATH": str(copy), "NUMBA_CACHE_DIR": str(copy / ".numba-cache")}
+        t0 = time.perf_counter()
+        done = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *mutation.tests],
+                              cwd=copy, env=env, capture_output=True, text=True)
+        lines = [line for line in done.stdout.splitlines() if line.strip()]
+        # pytest's 1 is "tests failed": caught.  0 is survived; anything else (a collection error)
+        # says the mutation broke the copy, not that a test caught it.
+        if done.returncode not in (0, 1):
+            raise SystemExit(f"mutation {mutation.name!r}: pytest exited {done.returncode}:\n{done.stdout[-2000:]}"
+                             f"\n{done.stderr[-2000:]}")
+        return done.returncode == 1, time.perf_counter() - t0, lines[-1] if lines else ""
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="mutations to run (default: all)")
+    parser.add_argument("--list", action="store_true", help="list the mutations and exit")
+    args = parser.parse_args(argv)
+    known = {m.name: m for m in MUTATIONS}
+    if args.list:
+        for m in MUTATIONS:
+            print(f"{m.name:30s} {m.path}  ->  {' '.join(m.tests)}")
+        return 0
+    unknown = [n for n in args.names if n not in known]
+    if unknown:
+        print(f"error: unknown mutation(s) {unknown}; known: {sorted(known)}", file=sys.stderr)
+        return 2
+    chosen = [known[n] for n in args.names] or list(MUTATIONS)
+    files = tracked_files()
+    survived = []
+    for m in chosen:
+        caught, seconds, last = run(m, files, sys.executable)
+        print(f"{'caught  ' if caught else 'SURVIVED'} {m.name:30s} {seconds:6.1f} s  {last}", flush=True)
+        if not caught:
+            survived.append(m.name)
+    print(f"{len(chosen) - len(survived)} of {len(chosen)} mutations caught"
+          + (f"; survived: {', '.join(survived)}" if survived else ""))
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
