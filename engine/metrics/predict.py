@@ -442,6 +442,24 @@ def dry_whip_growth(P: np.ndarray, omega: np.ndarray, state: dict) -> np.ndarray
     return growth
 
 
+#: The dry whip's columns, from ``dry_whip_state``'s keys (and its growth rate).
+WHIP_COLUMNS = {"pred_whip_hz": "whirl_hz", "pred_whip_fn_n": "fn", "pred_whip_orbit_m": "orbit",
+                "pred_whip_ring_orbit_m": "ring_orbit", "pred_whip_pen_ratio": "pen_ratio", "pred_whip_slip": "slip"}
+
+
+def _dry_whip_columns(P: np.ndarray, omega: np.ndarray, flexible: np.ndarray) -> dict[str, np.ndarray]:
+    """The ``pred_whip_*`` columns: worked out for the flexible-ring rows only (a fixed ring has no
+    whip, and a block of them pays nothing for it), NaN elsewhere."""
+    columns = {name: np.full(len(P), np.nan) for name in (*WHIP_COLUMNS, "pred_whip_growth_per_s")}
+    rows = np.flatnonzero(flexible)
+    if len(rows):
+        state = dry_whip_state(P[rows], omega[rows])
+        for name, key in WHIP_COLUMNS.items():
+            columns[name][rows] = state[key]
+        columns["pred_whip_growth_per_s"][rows] = dry_whip_growth(P[rows], omega[rows], state)
+    return columns
+
+
 def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     """The ``pred_*`` columns of a parameter block; NaN where a prediction does not apply
     (a run-up has no one speed; without the ring there is no rolling; a flexible ring moves, and
@@ -455,8 +473,7 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     # The contact states are those of a fixed ring; a flexible one moves, and has its own: dry whip.
     ring = P[:, P_RING] == RING_FIXED
     flexible = P[:, P_RING] == RING_FLEXIBLE
-    whip = dry_whip_state(P, omega)
-    whip_growth = dry_whip_growth(P, np.where(flexible, omega, np.nan), whip)  # NaN omega: not linearised
+    whip = _dry_whip_columns(P, omega, flexible)
     nan = np.nan
     return {
         "pred_reach_lo_hz": lo,
@@ -471,13 +488,7 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
         "pred_fwd_rub_mu_max": np.where(ring & constant, forward_rub_mu_max(P, np.where(constant, omega, 1.0)), nan),
         "pred_fwd_rub_growth_per_s": np.where(ring & constant, forward_rub_growth(P, np.where(constant, omega, 1.0)),
                                               nan),
-        "pred_whip_hz": np.where(flexible, whip["whirl_hz"], nan),
-        "pred_whip_fn_n": np.where(flexible, whip["fn"], nan),
-        "pred_whip_orbit_m": np.where(flexible, whip["orbit"], nan),
-        "pred_whip_ring_orbit_m": np.where(flexible, whip["ring_orbit"], nan),
-        "pred_whip_pen_ratio": np.where(flexible, whip["pen_ratio"], nan),
-        "pred_whip_slip": np.where(flexible, whip["slip"], nan),
-        "pred_whip_growth_per_s": np.where(flexible, whip_growth, nan),
+        **whip,
     }
 
 
