@@ -7,6 +7,7 @@ the cause, and ``repair`` (or ``--force``) rebuilds it from the parts that prove
 Every test drives the real commands and checks the files afterwards.
 """
 import json
+import math
 import os
 from pathlib import Path
 
@@ -298,6 +299,43 @@ def test_a_part_holds_the_config_hash_not_its_text(tmp_path, swept):
 
     assert meta["config_sha256"] == hashlib.sha256(config.read_bytes()).hexdigest() == manifest["config_sha256"]
     assert meta["command"] == "sweep" and meta["unit"] == 0 and meta["n_cases"] == 2
+
+
+def _same(a, b) -> bool:
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+def _another(value):
+    """A value of the same kind as ``value`` and unlike it (None or NaN: a number where there was none)."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return 1.0
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, str):
+        return value + "x"
+    return value * 2 + 1
+
+
+def test_the_rows_hash_sees_every_value_of_every_column(swept):
+    """A page header the CRC leaves unchecked can decode to other values in any column: the rows'
+    hash must change when any one value of any column does (and when a column's type does)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out, _, _ = swept
+    table = pq.read_table(out / "part-00001.parquet")
+    sealed = F.content_sha256(table)
+    for i, name in enumerate(table.column_names):
+        column = table.column(i)
+        values = column.to_pylist()
+        other = [v for v in values if not _same(v, values[0])]
+        changed = other[0] if other else _another(values[0])
+        plain = column.type.value_type if pa.types.is_dictionary(column.type) else column.type
+        altered = pa.array([changed] + values[1:], type=plain)
+        if pa.types.is_dictionary(column.type):
+            altered = altered.dictionary_encode()
+        assert F.content_sha256(table.set_column(i, name, altered)) != sealed, name
+    assert F.content_sha256(table.rename_columns([f"{n}_" for n in table.column_names])) != sealed
 
 
 def test_no_bit_flip_makes_a_part_prove_other_rows(tmp_path, swept):
