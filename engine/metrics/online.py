@@ -267,7 +267,8 @@ def _radius_peak(y0, y1, r1, dt):
 @hot
 def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics; return True once the
-    run is done before ``t_end_s`` (a run-up at its speed target, or a settled case's window full).
+    run is done before ``t_end_s`` (a run-up at its speed target and not held there, or a settled
+    case's window full).  A run-up held at its target (``hold_s``) opens its window afresh there.
 
     ``f0``, ``f1``: the derivatives at the step's ends; ``y_mid``: scratch for the state at its
     middle, on their Hermite curve, where contact makes the quantities too curved for a trapezoid.
