@@ -167,16 +167,17 @@ def rolling_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
     return {"radius": radius, "whirl_ratio": -r_d / radius, "fn": f_n, "mu_min": mu_min}
 
 
-def forward_rub_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
+def forward_rub_state(P: np.ndarray, omega: np.ndarray, contact=None) -> dict[str, np.ndarray]:
     """Synchronous forward full annular rub at spin ``omega`` (rad/s): the disk centre whirls
     forward with the unbalance at a radius R > gap, pressed on the ring, friction mu F_n against
     the (forward) slip.  In the frame turning with the unbalance the balance is
 
         [(k_b - m1 Omega^2) R + F_n]^2 + [c_b Omega R + mu F_n]^2 = (m_e e Omega^2)^2,   F_n = K_c (R - gap),
 
-    a quadratic in R; its larger root above the gap is the fixed point (NaN if none)."""
+    a quadratic in R; its larger root above the gap is the fixed point (NaN if none).  ``contact``:
+    the rows' ``linear_contact``, if already worked out."""
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    k_c, gap, mu = linear_contact(P)[0], P[:, P_GAP_M], P[:, P_MU]
+    k_c, gap, mu = (contact or linear_contact(P))[0], P[:, P_GAP_M], P[:, P_MU]
     a1 = P[:, P_K_B] - m1 * omega**2 + k_c
     c1 = P[:, P_C_B] * omega + mu * k_c
     force = unbalance_moment(P) * omega**2
@@ -208,36 +209,44 @@ def _rub_acceleration(w, v, omega, m1, c_b, k_b, k_c, c_c, gap, mu, force):
     return (force + contact - c_b * (v + 1j * omega * w) - k_b * w) / m1 + inertial
 
 
-def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray, root: str = "radius") -> tuple[np.ndarray, np.ndarray]:
+def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray, root: str = "radius",
+                 contact=None) -> tuple[np.ndarray, np.ndarray]:
     """The linearised forward-rub motion at its fixed point, per row: ``(jac, exists)``, ``jac``
     of shape (n, 4, 4) for the state (Re w, Im w, Re w', Im w'), from central differences.
-    ``root`` = ``"radius_lower"`` takes the smaller of the two fixed points where there are two."""
+    ``root`` = ``"radius_lower"`` takes the smaller of the two fixed points where there are two.
+    ``contact``: the rows' ``linear_contact``, if already worked out (a bisection asks 32 times)."""
+    contact = contact or linear_contact(P)
     Q = P.copy()
     Q[:, P_MU] = mu
-    radius = forward_rub_state(Q, omega)[root]
+    radius = forward_rub_state(Q, omega, contact)[root]
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    k_c, c_c = linear_contact(P)
+    k_c, c_c = contact
     args = (omega, m1, P[:, P_C_B], P[:, P_K_B], k_c, c_c, P[:, P_GAP_M], mu)
     exists = np.isfinite(radius) & np.isfinite(c_c)
     w0 = np.where(exists, radius, 1.0) + 0j
     # At the fixed point the unbalance supplies exactly what the rest needs: its force, rotated so.
     force = -_rub_acceleration(w0, 0j * w0, *args, 0.0) * m1
     h_w, h_v = 1e-7 * np.abs(w0), 1e-7 * np.abs(w0) * np.maximum(omega, 1.0)
+    # The four directions (Re w, Im w, Re w', Im w'), each stepped both ways, as one (8, n) call: the
+    # same arithmetic per element as eight calls, at an eighth of numpy's per-call cost.
+    zero = np.zeros_like(h_w)
+    dw = np.stack([h_w, 1j * h_w, zero, zero]) + 0j
+    dv = np.stack([zero, zero, h_v, 1j * h_v]) + 0j
+    h = np.stack([h_w, h_w, h_v, h_v])
+    acc = _rub_acceleration(w0 + np.concatenate([dw, -dw]), np.concatenate([dv, -dv]), *args, force)
+    d_acc = (acc[:4] - acc[4:]) / (2.0 * h)
     jac = np.zeros((len(P), 4, 4))
     jac[:, 0, 2] = jac[:, 1, 3] = 1.0
-    for j, (dw, dv, h) in enumerate(((h_w, 0, h_w), (1j * h_w, 0, h_w), (0, h_v, h_v), (0, 1j * h_v, h_v))):
-        d_acc = (_rub_acceleration(w0 + dw, 0j + dv, *args, force)
-                 - _rub_acceleration(w0 - dw, 0j - dv, *args, force)) / (2.0 * h)
-        jac[:, 2, j] = d_acc.real
-        jac[:, 3, j] = d_acc.imag
+    jac[:, 2, :] = d_acc.real.T
+    jac[:, 3, :] = d_acc.imag.T
     return jac, exists
 
 
-def _rub_stable(P: np.ndarray, omega: np.ndarray, mu: np.ndarray) -> np.ndarray:
+def _rub_stable(P: np.ndarray, omega: np.ndarray, mu: np.ndarray, contact=None) -> np.ndarray:
     """Whether the forward-rub fixed point is stable (1.0), unstable (0.0) or missing (NaN): the
     Routh-Hurwitz conditions on det(l^2 I - l B - A) of the Jacobian [[0, I], [A, B]], a quartic
     whose coefficients follow from the 2x2 blocks, so no eigenvalues are computed."""
-    jac, exists = rub_jacobian(P, omega, mu)
+    jac, exists = rub_jacobian(P, omega, mu, contact=contact)
     a11, a12, a21, a22 = jac[:, 2, 0], jac[:, 2, 1], jac[:, 3, 0], jac[:, 3, 1]
     b11, b12, b21, b22 = jac[:, 2, 2], jac[:, 2, 3], jac[:, 3, 2], jac[:, 3, 3]
     # A ring stiffer than any material (K_c ~ 1e300) overflows these products; the verdict there
@@ -273,11 +282,12 @@ def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, ro
     candidates = np.flatnonzero(at_zero == 1.0)
     if len(candidates):
         Q, w = P[candidates], omega[candidates]
-        at_top = _rub_stable(Q, w, np.full(len(Q), mu_top))
+        contact = linear_contact(Q)  # the same in every round
+        at_top = _rub_stable(Q, w, np.full(len(Q), mu_top), contact)
         lo, hi = np.zeros(len(Q)), np.full(len(Q), mu_top)
         for _ in range(rounds):
             mid = 0.5 * (lo + hi)
-            stable = _rub_stable(Q, w, mid) == 1.0
+            stable = _rub_stable(Q, w, mid, contact) == 1.0
             lo, hi = np.where(stable, mid, lo), np.where(stable, hi, mid)
         limit[candidates] = np.where(at_top == 1.0, np.inf, 0.5 * (lo + hi))
     return limit
