@@ -16,7 +16,7 @@ CONFIG_PATH := $(if $(findstring /,$(CONFIG)),$(CONFIG),sweeps/$(CONFIG))
 
 help:
 	@echo "make sweep CONFIG=friction.toml [WORKERS=N] [SCHEDULER=tcp://host:port] [ARGS=...]"
-	@echo "make test | make smoke | make bench | make figures SWEEP=friction | make paper"
+	@echo "make test | make smoke | make bench | make figures SWEEP=friction | make paper | make mutants"
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
