@@ -96,6 +96,13 @@ def cell_survival(cell: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 ONSET_RESOLUTION_S = 0.05
 
 
+def is_one_draw(onsets) -> bool:
+    """Whether several onsets all fall within ``ONSET_RESOLUTION_S`` of one another: starts that did
+    not spread the outcome beyond what the onset rule resolves, so one draw, not a probability."""
+    onsets = np.asarray(onsets, dtype=float)
+    return bool(len(onsets) > 1 and np.ptp(onsets) <= ONSET_RESOLUTION_S)
+
+
 def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only: bool = False) -> pd.DataFrame:
     """Per cell (the columns ``by``) of an ensemble: the probability that backward whirl has set in
     to stay by ``t_s`` (default: the earliest end of a replica that ran to its cap), from the
@@ -130,7 +137,7 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
         row.update(p_backward=1.0 - at["survival"], p_lower=1.0 - at["upper"], p_upper=1.0 - at["lower"],
                    wilson_lower=float(lo), wilson_upper=float(hi), n_replicas=len(cell), n_switched=n_by, t_s=t_s,
                    distinct_onsets=distinct, onset_spread_s=spread,
-                   one_draw=bool(len(cell) > 1 and n_by > 1 and spread <= ONSET_RESOLUTION_S),
+                   one_draw=n_by > 1 and is_one_draw(onsets),
                    valid=bool(cell["valid"].astype(bool).all()) if "valid" in cell else True)
         rows.append(row)
     return pd.DataFrame(rows)

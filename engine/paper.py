@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .analysis import ONSET_RESOLUTION_S
+from .analysis import ONSET_RESOLUTION_S, is_one_draw
+from .metrics.classify import fastest_frequency_hz
 from .api import simulate
 from .calibration import runup_peak_ratio
 from .model.params import DEFAULTS, J_M_CALIBRATED
@@ -99,7 +100,7 @@ def direction_verdict(row: dict, paper_direction: str) -> str:
     if not row["valid"]:
         return f"{OUTSIDE_VALIDITY} ({_invalid_detail(row)})"
     if not row["in_model_range"]:
-        fastest = max(abs(row["whirl_freq_hz"]), np.nan_to_num(row["win_impact_rate_hz"]))
+        fastest = fastest_frequency_hz(row["whirl_freq_hz"], row["win_impact_rate_hz"], row["win_ring_whirl_freq_hz"])
         return f"{BEYOND_RANGE} ({fastest:.0f} Hz against model_max_hz {row['model_max_hz']:.1f} Hz)"
     return "reproduced"
 
@@ -454,7 +455,7 @@ def _explain_forward_claims(by_key: dict, reduced: bool) -> list[str]:
         verdict = "reproduced" if by_paper <= replicas // 2 else "not reproduced"
         switched = onsets[np.isfinite(onsets)]
         spread = float(np.ptp(switched)) if len(switched) else math.nan
-        one_draw = len(switched) > 1 and spread <= ONSET_RESOLUTION_S
+        one_draw = is_one_draw(switched)
         lines += [f"**{case.figure}, {case.title}: forward whirl over {replicas} starts.** Started {replicas} times, "
                   f"moved by at most 1 nm, the whirl had turned backward to stay by {case.t_end_s:g} s (the paper's "
                   f"run) in {by_paper} of {replicas} starts and by {long_s:g} s in {by_long} (onset times: {times} s). "
@@ -527,6 +528,11 @@ WHIP_CLASSES = ("dry whip", "backward rolling", "no backward whirl", "outside th
 SUPPORT_KEYS = ["c_s", "mu", "k_s", "m_s", "friction"]
 
 
+def near_the_rig(whirl_hz: pd.Series) -> pd.Series:
+    """Whether a whirl frequency (either sign) is the rig's 23 Hz, within ``WHIP_BAND_HZ``."""
+    return (whirl_hz.abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+
+
 def dry_whip_config(reduced: bool = False):
     """``sweeps/dry_whip.toml``, or with ``reduced`` the same config with each axis cut to
     ``REDUCED_AXES`` (a config of its own, text and all, so its folder describes itself)."""
@@ -581,7 +587,7 @@ def figure_dry_whip(df: pd.DataFrame, path: Path) -> None:
     if rest.empty:
         return
     cls = whip_class(rest)
-    band = (rest["whirl_freq_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+    band = near_the_rig(rest["whirl_freq_hz"])
     cls[cls == "dry whip"] = np.where(band[cls == "dry whip"], "dry whip at 23 +- 2 Hz", "dry whip elsewhere")
     rest["class"] = cls
     stiffnesses = np.sort(rest["k_s"].unique())
@@ -632,7 +638,7 @@ def _absent_sentence(start: str, cases: pd.DataFrame, at_speed: pd.DataFrame, el
                  + (f", {short} were still climbing at the cap (short)" if short else "")
                  + f"; {len(reached)} reached 12 Hz, "
                  f"{int((reached['regime'] == 'no_contact').sum())} of them without touching the ring.")
-    near = (at_speed["pred_whip_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+    near = near_the_rig(at_speed["pred_whip_hz"])
     stable = near & (at_speed["pred_whip_growth_per_s"] < 0)
     if stable.any():
         machines = len(at_speed[stable].drop_duplicates(SUPPORT_KEYS))  # a machine's run-ups at each torque: once
@@ -665,7 +671,7 @@ def explain_dry_whip(df: pd.DataFrame) -> list[str]:
         lines.append(f"| {STARTS[grid]} | {int((df['grid'] == grid).sum())} | "
                      + " | ".join(str(int(counts.get(c, 0))) for c in WHIP_CLASSES) + " |")
     lines.append("")
-    band = (df["whirl_freq_hz"].abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
+    band = near_the_rig(df["whirl_freq_hz"])
     found = df[(cls == "dry whip") & band]
     reaching = [STARTS[g] for g in grids if (found["grid"] == g).any()]
     for grid in grids:

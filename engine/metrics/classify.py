@@ -171,6 +171,12 @@ def model_frequency_limit_hz(P: np.ndarray) -> np.ndarray:
     return np.minimum(bending, tilt)
 
 
+def fastest_frequency_hz(whirl_hz, impact_rate_hz, ring_whirl_hz):
+    """The fastest of a window's whirl, impact rate and ring whirl (Hz), what ``in_model_range``
+    holds against ``model_max_hz``; a frequency that was not measured (NaN) does not count."""
+    return np.fmax(np.fmax(np.abs(whirl_hz), impact_rate_hz), np.abs(ring_whirl_hz))
+
+
 def free_acceleration_hz_s(P: np.ndarray, speed_hz: np.ndarray) -> np.ndarray:
     """The spin acceleration (Hz/s) of the rotor driven by its motor alone at ``speed_hz``: Newton's
     law for the rotor's spin, its unbalance as a point mass at e; NaN at constant speed."""
@@ -288,8 +294,8 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     reason[(status == OK) & (outcome == "short")] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
     limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else model_frequency_limit_hz(P)
-    fastest = np.fmax(np.fmax(np.abs(OUT[:, M_WHIRL_FREQ_HZ]), OUT[:, M_WIN_IMPACT_RATE_HZ]),
-                      np.abs(OUT[:, M_WIN_RING_WHIRL_FREQ_HZ]))
+    fastest = fastest_frequency_hz(OUT[:, M_WHIRL_FREQ_HZ], OUT[:, M_WIN_IMPACT_RATE_HZ],
+                                   OUT[:, M_WIN_RING_WHIRL_FREQ_HZ])
     in_range = (status == OK) & ~(fastest > limit)  # no window, no measured frequency: nothing beyond it
     return {
         "in_model_range": in_range,

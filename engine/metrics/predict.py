@@ -50,13 +50,12 @@ from ..model.params import (
     P_FRICTION,
     P_K_S,
     P_M_S,
-    P_MU_STATIC,
     P_V_EPS_M_S,
-    P_V_STRIBECK_M_S,
     RING_FIXED,
     RING_FLEXIBLE,
 )
 from ..model.contact.registry import LAWS
+from ..model.contact.forces import stribeck_mu
 from .online import M_WHIRL_FREQ_HZ, M_WHIRL_RATIO, M_WIN_AMP_MEAN_M, M_WIN_FN_MEAN_N, M_WIN_RING_AMP_MEAN_M
 
 PREDICTED = (
@@ -297,32 +296,38 @@ def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, ro
 WHIP_SCAN_POINTS = 400
 
 
-def _whip_compliance(nu, m1, k_b, c_b, m_s, k_s, c_s):
-    """G(nu) = 1/A + 1/B, the rotor's and the ring's dynamic compliances at a backward whirl
-    psi' = -nu: A = k_b - m1 nu^2 - i nu c_b, B = k_s - m_s nu^2 - i nu c_s."""
-    return 1.0 / (k_b - m1 * nu**2 - 1j * nu * c_b) + 1.0 / (k_s - m_s * nu**2 - 1j * nu * c_s)
+def _whip_stiffnesses(nu, m1, k_b, c_b, m_s, k_s, c_s):
+    """(A, B), the rotor's and the ring's dynamic stiffnesses at a backward whirl psi' = -nu:
+    A = k_b - m1 nu^2 - i nu c_b, B = k_s - m_s nu^2 - i nu c_s."""
+    return k_b - m1 * nu**2 - 1j * nu * c_b, k_s - m_s * nu**2 - 1j * nu * c_s
+
+
+def _whip_bodies(P: np.ndarray) -> tuple:
+    """The rows' (m1, k_b, c_b, m_s, k_s, c_s), in ``_whip_stiffnesses``' order."""
+    return (P[:, P_M_D] + P[:, P_M_E], P[:, P_K_B], P[:, P_C_B], P[:, P_M_S], P[:, P_K_S], P[:, P_C_S])
 
 
 def _whip_mu(P: np.ndarray, v_slip: np.ndarray) -> np.ndarray:
-    """The friction coefficient at slip speed ``v_slip``: mu, or the Stribeck curve's value there."""
+    """The friction coefficient at slip speed ``v_slip``: mu, or the Stribeck curve's value there
+    (the contact's own ``stribeck_mu``, row by row: the Stribeck rows of a block are few)."""
     mu = P[:, P_MU].astype(float)
-    stribeck = P[:, P_FRICTION] == FRICTION_STRIBECK
-    with np.errstate(invalid="ignore", over="ignore"):
-        bump = (P[:, P_MU_STATIC] - mu) * np.exp(-(v_slip / P[:, P_V_STRIBECK_M_S]) ** 2)
-    return np.where(stribeck & np.isfinite(v_slip), mu + bump, mu)
+    for i in np.flatnonzero((P[:, P_FRICTION] == FRICTION_STRIBECK) & np.isfinite(v_slip)):
+        mu[i] = stribeck_mu(v_slip[i], P[i])[0]
+    return mu
 
 
 def _whip_root(P: np.ndarray, mu: np.ndarray) -> np.ndarray:
     """Per row, the dry-whip whirl speed nu = |psi'| (rad/s): the root of f = Im G + mu Re G closest
     below Black's frequency, bracketed on a log grid that starts at the lower of the rotor's and the
     ring's natural frequencies and refined by bisection; NaN where f has no such sign change."""
-    m1 = P[:, P_M_D] + P[:, P_M_E]
-    args = (m1, P[:, P_K_B], P[:, P_C_B], P[:, P_M_S], P[:, P_K_S], P[:, P_C_S])
+    args = _whip_bodies(P)
+    m1 = args[0]
     lower = np.sqrt(np.minimum(P[:, P_K_B] / m1, P[:, P_K_S] / P[:, P_M_S]))
     black = np.sqrt((P[:, P_K_B] + P[:, P_K_S]) / (m1 + P[:, P_M_S]))
 
     def f(nu):
-        g = _whip_compliance(nu, *(a[:, None] if nu.ndim == 2 else a for a in args))
+        a, b = _whip_stiffnesses(nu, *(x[:, None] if nu.ndim == 2 else x for x in args))
+        g = 1.0 / a + 1.0 / b  # the two compliances in series
         m = mu[:, None] if nu.ndim == 2 else mu
         return g.imag + m * g.real
 
@@ -352,32 +357,35 @@ def dry_whip_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
     (the frequency, ``_whip_root``), and F_n (|G| sqrt(1 + mu^2) - 1/K_c) = gap gives the force.
     The unbalance (a forcing at the spin, not the whirl) is left out: docs/closed_forms.md, section 6.
     """
-    m1 = P[:, P_M_D] + P[:, P_M_E]
     k_c = linear_contact(P)[0]
     gap = P[:, P_GAP_M]
     r_d = P[:, P_R_D_M]
     mu = _whip_mu(P, r_d * omega)  # the slip speed is nearly the disk's surface speed R_d Omega
     nu = _whip_root(P, mu)
-    for _ in range(2):  # a Stribeck mu depends on the slip, which depends on the whirl: settle both
-        mu = _whip_mu(P, r_d * omega - gap * nu)
-        nu = _whip_root(P, mu)
+    if (P[:, P_FRICTION] == FRICTION_STRIBECK).any():
+        for _ in range(2):  # a Stribeck mu depends on the slip, which depends on the whirl: settle both
+            mu = _whip_mu(P, r_d * omega - gap * nu)
+            nu = _whip_root(P, mu)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        a = P[:, P_K_B] - m1 * nu**2 - 1j * nu * P[:, P_C_B]
-        b = P[:, P_K_S] - P[:, P_M_S] * nu**2 - 1j * nu * P[:, P_C_S]
+        a, b = _whip_stiffnesses(nu, *_whip_bodies(P))
         lever = np.abs(1.0 / a + 1.0 / b) * np.sqrt(1.0 + mu**2)  # relative radius per newton
         f_n = gap / (lever - 1.0 / k_c)
         f_n = np.where(np.isfinite(f_n) & (f_n > 0.0), f_n, np.nan)
         pen = f_n / k_c
         slip = 1.0 - (gap + pen) * nu / (r_d * omega)
+        # The fixed point in the turning frame, its contact normal along +x (z_rotor - z_ring > 0).
+        z_rotor, z_ring = -f_n * (1.0 + 1j * mu) / a, f_n * (1.0 + 1j * mu) / b
     return {
         "whirl_hz": -nu / (2.0 * math.pi),
         "fn": f_n,
-        "orbit": f_n * np.sqrt(1.0 + mu**2) / np.abs(a),
-        "ring_orbit": f_n * np.sqrt(1.0 + mu**2) / np.abs(b),
+        "orbit": np.abs(z_rotor),
+        "ring_orbit": np.abs(z_ring),
         "pen_ratio": pen / gap,
         "slip": np.where(slip > 0.0, slip, np.nan),
         "nu": nu,
         "mu": mu,
+        "z_rotor": z_rotor,
+        "z_ring": z_ring,
     }
 
 
@@ -413,18 +421,13 @@ def dry_whip_growth(P: np.ndarray, omega: np.ndarray, state: dict) -> np.ndarray
     The slope of a Stribeck mu(v) is left out too, zero at slip speeds well above v_stribeck.
     NaN where the state does not exist or the contact's law has no linear coefficients."""
     k_c, c_c = linear_contact(P)
-    nu, mu = state["nu"], state["mu"]
-    m1 = P[:, P_M_D] + P[:, P_M_E]
     usable = np.isfinite(state["fn"]) & np.isfinite(c_c) & np.isfinite(omega)
     growth = np.full(len(P), np.nan)
     if not usable.any():
         return growth
-    Q, nu, mu, k_c, c_c, w = P[usable], nu[usable], mu[usable], k_c[usable], c_c[usable], omega[usable]
-    f_n = state["fn"][usable]
-    a = Q[:, P_K_B] - m1[usable] * nu**2 - 1j * nu * Q[:, P_C_B]
-    b = Q[:, P_K_S] - Q[:, P_M_S] * nu**2 - 1j * nu * Q[:, P_C_S]
-    # The fixed point with its contact normal along +x: z_r - z_s is then real and positive.
-    x0 = [-f_n * (1.0 + 1j * mu) / a, f_n * (1.0 + 1j * mu) / b]
+    Q, k_c, c_c, w = P[usable], k_c[usable], c_c[usable], omega[usable]
+    nu, mu = state["nu"][usable], state["mu"][usable]
+    x0 = [state["z_rotor"][usable], state["z_ring"][usable]]
     scale = np.abs(x0[0]) + np.abs(x0[1])
     steps = (1e-7 * scale, 1e-7 * scale * np.maximum(nu, 1.0))
     jac = np.zeros((len(Q), 8, 8))
