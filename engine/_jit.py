@@ -15,6 +15,7 @@ import functools
 import hashlib
 import os
 import types
+from collections.abc import Callable, Mapping
 import warnings
 from pathlib import Path
 
@@ -122,3 +123,55 @@ def specialise(template, tag: str, bindings: dict, **options):
     fn.__module__ = template.__module__
     fn.__doc__ = template.__doc__
     return jit(**options)(fn)
+
+
+#: The options a kernel was compiled with that a rebound copy keeps (the rest are ``jit``'s own).
+_KEPT_OPTIONS = ("_nrt", "inline")
+
+
+def _is_kernel(value) -> bool:
+    """A jitted function of the engine's (or, under ``NUMBA_DISABLE_JIT=1``, a plain one)."""
+    fn = python_of(value)
+    return isinstance(fn, types.FunctionType) and (fn.__module__ or "").startswith("engine")
+
+
+def rebind(kernel, replacements: Mapping[Callable, Callable], tag: str, memo: dict | None = None):
+    """``kernel`` with each kernel it reaches replaced as ``replacements`` says, all the way down.
+
+    ``replacements`` maps kernels to the kernels that take their place (which get the other
+    replacements in turn).  Every kernel that calls one of them, directly or through others, is copied (``specialise``, the tag appended to its
+    name) with its globals pointing at the copies; the rest are shared.  This is how one contact
+    law's kernels reach the contact, the right-hand side, the Jacobian and the metrics without a
+    branch in any of them.  Only globals named in the caller are followed: a kernel reached as a
+    module's attribute (``module.kernel``) is not, and a replacement reached that way is refused.
+    ``memo`` shares the copies between calls of one binding.
+    """
+    memo = {} if memo is None else memo
+    if kernel in replacements and replacements[kernel] is not kernel:
+        return rebind(replacements[kernel], replacements, tag, memo)  # a replacement gets the others too
+    key = id(kernel)
+    if key in memo:
+        return memo[key]
+    memo[key] = kernel  # a recursion back into this kernel keeps it (jitted code has none)
+    fn = python_of(kernel)
+    bindings = {}
+    for name in fn.__code__.co_names:
+        value = fn.__globals__.get(name)
+        if isinstance(value, types.ModuleType):
+            for attr in fn.__code__.co_names:
+                if getattr(value, attr, None) in replacements:
+                    raise ValueError(f"{fn.__qualname__} reaches {value.__name__}.{attr} as a module attribute: "
+                                     f"import it by name so that rebind can follow it")
+        elif value is not None and _is_kernel(value):
+            bound = rebind(value, replacements, tag, memo)
+            if bound is not value:
+                bindings[name] = bound
+    if bindings:
+        memo[key] = specialise(fn, tag, bindings, **kept_options(kernel))
+    return memo[key]
+
+
+def kept_options(kernel) -> dict:
+    """The options of ``kernel`` beyond ``jit``'s own (no reference counting, inlining), for a copy."""
+    options = getattr(kernel, "targetoptions", {})
+    return {k: options[k] for k in _KEPT_OPTIONS if k in options}

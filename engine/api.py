@@ -15,7 +15,7 @@ from .cases import (
     resolve_settings,
     settings_vector,
 )
-from .core import DERIVED_CHANNELS, derived_channels, record_width, simulate_case, state_length
+from .core import DERIVED_CHANNELS, derived_channels, record_width, run_case, state_length
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
@@ -104,7 +104,7 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     rec_y = np.zeros((n_rec, record_width(p)))
     out = np.zeros(N_METRICS)
     start = time.perf_counter()
-    status, n_done = simulate_case(p, s, out, float(record or 0.0), rec_t, rec_y)
+    status, n_done = run_case(p, s, out, float(record or 0.0), rec_t, rec_y)
     runtime = time.perf_counter() - start
     row = metrics_row(p[None, :], out[None, :], np.array([status]), thresholds)[0]
     row["runtime_s"] = runtime

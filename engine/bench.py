@@ -25,11 +25,11 @@ import time
 import numpy as np
 
 from .cases import param_vector, resolve_params, resolve_settings, settings_vector
-from .core import initial_state, run_block, run_case
+from .core import initial_state, model_of, run_block, run_case
 from .metrics.online import METRIC_NAMES, N_METRICS
-from .model.rhs import rhs, ring_rhs
+from .model.rhs import rhs
 from .model.state import N_STATE, N_STATE_RING
-from ._jit import jit, python_of, specialise
+from ._jit import jit
 
 BENCH_CASES = {
     "no contact": {"ring": 0, "speed_hz": 2.29},
@@ -55,12 +55,8 @@ def _rhs_loop(y, p, n):
     return acc
 
 
-#: The same loop around the flexible ring's right-hand side.
-_ring_rhs_loop = specialise(python_of(_rhs_loop), "ring", {"rhs": ring_rhs})
-
-
 def rhs_cost_ns(p, y, n=2_000_000):
-    loop = _ring_rhs_loop if len(y) == N_STATE_RING else _rhs_loop
+    loop = model_of(p).bind(_rhs_loop)  # around the case's model's right-hand side
     loop(y.copy(), p, 10)
     best = math.inf
     for _ in range(3):
@@ -177,7 +173,7 @@ def _law_vectors(given):
     variants.append(("hunt_crossley n=1.5", {"contact_law": "hunt_crossley", "hc_exponent": 1.5}))
     for label, law in variants:
         p = param_vector(resolve_params({**given, **law}))
-        touch_down(0.1, p)
+        model_of(p).bind(touch_down)(0.1, p)
         yield label, p
 
 

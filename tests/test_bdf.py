@@ -7,7 +7,7 @@ from scipy.integrate._ivp import bdf as scipy_bdf
 
 from engine.bench import _started_at
 from engine.cases import param_vector, resolve_params
-from engine.core import _rotor_bdf, initial_state
+from engine.core import initial_state, model
 from engine.integrator import bdf
 from engine.integrator.bdf import B_EQUAL_STEPS, B_H, B_ORDER, N_BDF_STATE, N_DIFFERENCES
 from engine.model.rhs import JACOBIAN_WORK_SHAPE, rhs
@@ -32,7 +32,7 @@ def test_rescaling_the_history_is_scipys_change_d(order):
         D = rng.normal(size=(N_DIFFERENCES, N_STATE))
         expected = D.copy()
         scipy_bdf.change_D(expected, order, factor)
-        _rotor_bdf.rescale(D, np.empty((bdf.MAX_ORDER + 1, N_STATE)), np.empty((2, bdf.MAX_ORDER + 1, bdf.MAX_ORDER + 1)),
+        model().method("bdf").rescale(D, np.empty((bdf.MAX_ORDER + 1, N_STATE)), np.empty((2, bdf.MAX_ORDER + 1, bdf.MAX_ORDER + 1)),
                            order, factor)
         assert np.allclose(D, expected, rtol=1e-12, atol=1e-12)
 
@@ -77,12 +77,12 @@ def _fixed_order_error(order, n_steps, t_end=0.08):
     atol[2] = np.inf
     y = exact[order].copy()
     for k in range(order, n_steps):
-        norm, _, _, _ = _rotor_bdf.bdf_attempt(
+        norm, _, _, _ = model().method("bdf").bdf_attempt(
             k * h, y, h, p, D, np.empty((bdf.MAX_ORDER + 1, n)), np.empty((2, bdf.MAX_ORDER + 1, bdf.MAX_ORDER + 1)),
             bs, np.empty((n, n)), np.empty(JACOBIAN_WORK_SHAPE), np.empty((n // 2, n // 2)), np.empty(n // 2, np.int64),
             y_pred, psi, w, d, f, dy, x, y_new, y_err, 1e-13, atol)
         assert np.isfinite(norm)  # Newton's method converged
-        _rotor_bdf.bdf_accept(D, bs, d, y, y_new, np.empty(n), norm, 1, 1e-13, atol)
+        model().method("bdf").bdf_accept(D, bs, d, y, y_new, np.empty(n), norm, 1, 1e-13, atol)
         bs[B_ORDER], bs[B_EQUAL_STEPS] = order, 0.0  # hold the order and the step
         y = y_new.copy()
     return np.abs(y[:2] - exact[-1, :2]).max()

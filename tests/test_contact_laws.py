@@ -6,11 +6,11 @@ import pytest
 
 import engine
 from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
-from engine.core import run_case
+from engine.core import case_loop, run_case
 from engine.integrator.status import NONFINITE, STATUS_NAMES
 from engine.metrics.online import N_METRICS
 from engine.model.contact import forces, hunt_crossley
-from engine.model.contact.registry import LAWS
+from engine.model.contact.registry import HUNT_CROSSLEY, KELVIN_VOIGT, LAWS
 from engine.model.params import LAW_BASES, LAW_MEMORY, P_CONTACT_LAW
 from engine.model.state import N_STATE
 
@@ -22,9 +22,11 @@ def test_every_registered_law_is_dispatched(code):
     for pen, rate in ((1e-5, 0.0), (2e-4, 0.05), (3e-6, -0.02)):
         expected = law.normal_force(pen, rate, p, LAW_BASES[code], LAW_MEMORY[code])
         assert math.isfinite(expected)
-        assert forces.normal_force(pen, rate, p) == expected
-        assert forces.normal_force_partials(pen, rate, p) == law.normal_force_partials(
+        assert forces.for_law(forces.normal_force, code)(pen, rate, p) == expected
+        assert forces.for_law(forces.normal_force_partials, code)(pen, rate, p) == law.normal_force_partials(
             pen, rate, p, LAW_BASES[code], LAW_MEMORY[code])
+        for other in set(range(len(LAWS))) - {code}:  # another law's kernel never gives this law's force
+            assert math.isnan(forces.for_law(forces.normal_force, other)(pen, rate, p))
 
 
 @pytest.mark.parametrize("value", ["hertz", 7, 0.5, True])
@@ -34,16 +36,21 @@ def test_an_unknown_law_is_refused_with_its_name(value):
 
 
 def test_the_kernel_never_falls_back_to_another_law():
-    # A vector that skipped validation, with a code no law has: the case ends non-finite.
+    # A vector that skipped validation, with a code no law has, is refused by name.
     p = param_vector(resolve_params({"mu": 0.01}))
     p[P_CONTACT_LAW] = 7.0
     s = settings_vector(resolve_settings({"t_end_s": 1.0}))
     out = np.empty(N_METRICS)
-    status, _ = run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
+    with pytest.raises(ValueError, match="contact_law code 7"):
+        run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
+    # A Hunt-Crossley case in the loop compiled for Kelvin-Voigt (an impacting case: mu 0.01) gets
+    # NaN forces from every law kernel and ends non-finite, never with Kelvin-Voigt's force.
+    p = param_vector(resolve_params({"mu": 0.01, "contact_law": "hunt_crossley"}))
+    assert math.isnan(forces.normal_force(1e-5, 0.0, p)) and math.isnan(forces.contact_time(1.0, 0.1, p))
+    status, _ = case_loop(False, KELVIN_VOIGT, 0).run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
     assert STATUS_NAMES[status] == STATUS_NAMES[NONFINITE]
-    assert math.isnan(forces.normal_force(1e-5, 0.0, p))
-    p[P_CONTACT_LAW] = float(len(LAWS))  # a dispatch slot no law fills
-    assert len(LAWS) < forces.LAW_SLOTS and math.isnan(forces.normal_force(1e-5, 0.0, p))
+    status, _ = run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))  # its own loop
+    assert STATUS_NAMES[status] == "ok"
 
 
 @pytest.mark.parametrize("key, value, rule", [("restitution", 1.5, "in (0, 1]"), ("restitution", 0.0, "in (0, 1]"),
@@ -71,7 +78,7 @@ def _head_on(v, form, n, e, k=1e6):
                   m_e=0.0, mu=0.0, k_b=1e-6, c_b=0.0, speed_hz=1.0)
     p = param_vector(resolve_params(common))
     m = 2.5
-    duration = forces.contact_time(m, v, p)
+    duration = forces.for_law(forces.contact_time, HUNT_CROSSLEY)(m, v, p)
     gap = 0.9e-3
     lead = 1e-4
     row, traj = engine.simulate(x0_m=gap - v * lead, vx0_m_s=v, t_end_s=lead + 1.5 * duration,
@@ -113,7 +120,7 @@ def test_a_head_on_impact_rebounds_with_the_chosen_restitution_at_any_speed(form
 def test_the_force_is_continuous_at_touch_down_unlike_kelvin_voigt():
     hc = param_vector(resolve_params({"contact_law": "hunt_crossley"}))
     kv = param_vector(resolve_params({}))
-    assert forces.normal_force(1e-12, 0.1, hc) < 1e-5  # K p (1 + ...) -> 0
+    assert forces.for_law(forces.normal_force, HUNT_CROSSLEY)(1e-12, 0.1, hc) < 1e-5  # K p (1 + ...) -> 0
     assert forces.normal_force(1e-12, 0.1, kv) == pytest.approx(0.01, rel=1e-3)  # C_c p' = 0.1 * 0.1
 
 
@@ -130,10 +137,10 @@ def test_hunt_crossley_without_damping_is_kelvin_voigt_without_damping():
     for e, closeness in ((0.99, 1e-1), (0.9999, 1e-3)):
         near = param_vector(resolve_params({"contact_law": "hunt_crossley", "K_hc": 2e6, "restitution": e,
                                             "hc_damping": "exact"}))
-        forces.touch_down(0.1, near)  # an impact at 0.1 m/s, under way
+        forces.for_law(forces.touch_down, HUNT_CROSSLEY)(0.1, near)  # an impact at 0.1 m/s, under way
         for pen, rate in ((1e-5, 0.05), (2e-5, -0.03), (5e-6, 0.1)):
-            assert forces.normal_force(pen, rate, near) == pytest.approx(forces.normal_force(pen, rate, undamped),
-                                                                         rel=closeness)
+            assert forces.for_law(forces.normal_force, HUNT_CROSSLEY)(pen, rate, near) == pytest.approx(
+                forces.normal_force(pen, rate, undamped), rel=closeness)
 
 
 def _energy_mismatch(rtol, t0=3.0, t1=3.3, dt=2e-5):

@@ -9,7 +9,8 @@ from jacobians import central_differences
 from engine.cases import param_vector, resolve_params
 from engine.model.contact.forces import contact, touch_down
 from engine.model.params import P_GAP_M
-from engine.model.rhs import RING_JACOBIAN_WORK_SHAPE, ring_jacobian, ring_rhs
+from engine.core import model_of
+from engine.model.rhs import RING_JACOBIAN_WORK_SHAPE, ring_jacobian
 from engine.model.state import I_VX, I_VXS, I_X, I_XS, N_STATE_RING
 
 M1 = 2.5 + 0.03  # disk and unbalance
@@ -37,14 +38,15 @@ def test_the_ring_jacobian_matches_finite_differences(law, contact_model, drive)
             # Stribeck's mu(v_s) only under the consistent model (the printed law refuses it).
             "friction": "stribeck" if contact_model == "consistent" and rng.uniform() < 0.5 else "coulomb",
             "mu_static": rng.uniform(0, 0.6), "v_stribeck_m_s": 10 ** rng.uniform(-3, -1)}))
-        touch_down(0.05, p)  # an impact under way: Hunt-Crossley's v0 is held
+        m = model_of(p)  # the kernels of the case's law
+        m.bind(touch_down)(0.05, p)  # an impact under way: Hunt-Crossley's v0 is held
         gap = p[P_GAP_M]
         r, a = gap * rng.uniform(0.6, 1.4), rng.uniform(0, 2 * math.pi)
         s = np.array([r * math.cos(a), r * math.sin(a), rng.uniform(-10, 10), rng.uniform(-0.05, 0.05),
                       rng.normal(0, 0.2), rng.normal(0, 0.2), rng.uniform(-20, 160), rng.normal(0, 3),
                       rng.normal(0, 1e-3), rng.normal(0, 1e-3), rng.normal(0, 0.1), rng.normal(0, 0.1)])
-        ring_jacobian(0.0, s, p, jm, work)
-        fd, crossed = central_differences(ring_rhs, s, p, _branch)
+        m.jacobian(0.0, s, p, jm, work)
+        fd, crossed = central_differences(m.rhs, s, p, _branch)
         if crossed:  # a difference across touch-down or the F_n >= 0 clip is no derivative
             continue
         checked += 1

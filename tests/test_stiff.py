@@ -8,7 +8,7 @@ import engine
 from jacobians import central_differences
 from engine._jit import jit
 from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
-from engine.core import _rotor_implicit, run_case
+from engine.core import model, run_case
 from engine.integrator import rodas4
 from engine.integrator.rkf45 import STABILITY_BOUNDARY
 from engine.integrator.settings import INTEGRATORS, SETTING_NAMES
@@ -148,7 +148,7 @@ def test_the_reduced_newton_matrix_is_factored_and_solved(n_state):
     """The 4x4 (rotor) and 6x6 (flexible ring) LU of g^2 I - g J_v - J_q that Rodas4 and BDF solve
     with: compiled for its size, pivoting, U's diagonal held as reciprocals.  A wrong pivot swap,
     a reciprocal misapplied or a loop bound off by one leaves a residual far above rounding."""
-    bound = _rotor_implicit if n_state == 8 else rodas4.bind_rosenbrock(
+    bound = model().method("rodas4") if n_state == 8 else rodas4.bind_rosenbrock(
         _duffing, _duffing_jacobian, "test_lu12", 12)
     m = n_state // 2
     q, v = list(bound.positions), list(bound.velocities)

@@ -4,6 +4,7 @@
 method uses), ``dop853`` (Dormand-Prince 8(5,3)), ``rodas4`` (the L-stable Rosenbrock method),
 ``bdf`` (variable-order BDF/NDF); ``interpolate`` (dense output between accepted steps and the
 crossing times found on it), ``settings`` (the run-settings vector) and ``status`` (the codes a
-case ends with).  The ``auto`` switch between DOP853 and BDF lives in the case loop,
-``engine.core.run_case``.
+case ends with).  ``auto`` is a policy over DOP853 and BDF.  Every method offers the case loop
+(``engine.core``) the same kernels, ``protocol``'s; a new method is its module and its name in
+``settings.INTEGRATORS``.
 """

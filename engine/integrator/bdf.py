@@ -38,6 +38,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from . import protocol
 from .rkf45 import MAX_FACTOR, MIN_FACTOR, error_norm
 
 # The templates below call these globals; ``bind_bdf`` compiles a copy of each with them rebound.
@@ -48,6 +49,7 @@ lu_solve_tail = unbound("lu_solve_tail")
 N_STATE = 0
 POSITIONS = (0,)
 VELOCITIES = (0,)
+JACOBIAN_WORK_SHAPE = (1,)
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
@@ -60,8 +62,8 @@ ERROR_CONST = KAPPA * GAMMA + 1.0 / np.arange(1, MAX_ORDER + 2)
 N_DIFFERENCES = MAX_ORDER + 3
 
 #: ``bs``: the method's scalar state.
-B_ORDER, B_H, B_EQUAL_STEPS, B_LU_G, B_JAC_CURRENT, B_HAVE_JAC, B_RATE, B_JAC_AGE = range(8)
-N_BDF_STATE = 8
+B_ORDER, B_H, B_EQUAL_STEPS, B_LU_G, B_JAC_CURRENT, B_HAVE_JAC, B_RATE, B_JAC_AGE, B_N_ITER = range(9)
+N_BDF_STATE = 9
 #: Newton's convergence rate assumed after a fresh Jacobian, before one is measured (LSODA's).
 FIRST_RATE = 0.7
 #: Newton's iteration stops once the estimated remaining correction is below NEWTON_TOL / (order + 2)
@@ -318,7 +320,49 @@ def bdf_accept(D, bs, d, y, y_new, work, norm, n_iter, rtol, atol):
     return min(MAX_FACTOR, _safety(n_iter) * best)
 
 
-_TEMPLATES = (bdf_start, rescale, _newton, bdf_attempt, bdf_accept)
+# The step protocol (``engine.integrator.protocol``): the workspace holds the history and the method's
+# scalar state, the Jacobian and its scratch, the reduced LU, and the iteration's vectors.
+NAME = "bdf"
+W_HISTORY, W_STATE = 0, 3
+
+
+def workspace(s):
+    n = N_STATE
+    m = n // 2
+    return (np.empty((N_DIFFERENCES, n)), np.empty((MAX_ORDER + 1, n)), np.empty((2, MAX_ORDER + 1, MAX_ORDER + 1)),
+            np.zeros(N_BDF_STATE), np.empty((n, n)), np.empty(JACOBIAN_WORK_SHAPE), np.empty((m, m)),
+            np.empty(m, dtype=np.int64), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+            np.empty(n), np.empty(n))
+
+
+def start(w, t, y, f, h):
+    bdf_start(y, f, h, w[W_HISTORY], w[W_STATE])
+
+
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+    D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, d, weights, dy, x, y_err = w
+    norm, n_rhs, n_jac, n_iter = bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, weights, d,
+                                             f_new, dy, x, y_new, y_err, rtol, atol)
+    bs[B_N_ITER] = n_iter
+    return norm, n_rhs, n_jac, True
+
+
+@hot
+def reject(w, norm):
+    bs = w[W_STATE]
+    if math.isnan(norm):
+        return MIN_FACTOR, True
+    if math.isinf(norm):  # Newton's method failed even with a fresh Jacobian: halve, as scipy's BDF does
+        return 0.5, False
+    return bdf_reject_factor(norm, bs[B_N_ITER], bs[B_ORDER]), False
+
+
+def accept(w, y, y_new, norm, rejected, rtol, atol):
+    D, bs, d, work = w[W_HISTORY], w[W_STATE], w[10], w[12]
+    return bdf_accept(D, bs, d, y, y_new, work, norm, bs[B_N_ITER], rtol, atol)
+
+
+_TEMPLATES = (bdf_start, rescale, _newton, bdf_attempt, bdf_accept, start, attempt, accept)
 _INLINE = (rescale, _newton)
 
 
@@ -328,11 +372,20 @@ def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
     whose factorisation of the reduced Newton matrix serve here too."""
     bound = {"rhs": rhs, "jac": jac, "N_STATE": rosenbrock.n_state, "POSITIONS": rosenbrock.positions,
              "VELOCITIES": rosenbrock.velocities, "factor_reduced": rosenbrock.factor_reduced,
-             "lu_solve_tail": rosenbrock.lu_solve_tail}
+             "lu_solve_tail": rosenbrock.lu_solve_tail, "JACOBIAN_WORK_SHAPE": rosenbrock.jacobian_work_shape}
     for template in _TEMPLATES:
         # Nothing here allocates: compiled like engine._jit.hot, without reference counting.  The
         # helpers are inlined at Numba's level: a call passes each of their many arrays as a struct.
         options = {**HOT_OPTIONS, "inline": "always"} if template in _INLINE else HOT_OPTIONS
         bound[template.__name__] = specialise(template, tag, bound, **options)
+    bound["workspace"] = specialise(workspace, tag, bound)  # it allocates: with reference counting
     return SimpleNamespace(bdf_start=bound["bdf_start"], bdf_attempt=bound["bdf_attempt"],
-                           bdf_accept=bound["bdf_accept"], rescale=bound["rescale"])
+                           bdf_accept=bound["bdf_accept"], rescale=bound["rescale"], workspace=bound["workspace"],
+                           start=bound["start"], attempt=bound["attempt"], reject=reject, accept=bound["accept"],
+                           implicit=protocol.always, lands=protocol.never, after_step=protocol.no_policy)
+
+
+def bind(model) -> SimpleNamespace:
+    """The step protocol's kernels for one model (``engine.integrator.protocol``), with the model's
+    Rodas4 binding's reduced solve."""
+    return bind_bdf(model.rhs, model.jacobian, model.method("rodas4"), model.tag)

@@ -28,7 +28,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from .._jit import HOT_OPTIONS, hot, specialise, unbound
-from .rkf45 import real_stability_boundary
+from . import protocol
+from .rkf45 import controller_factor, explicit_reject, real_stability_boundary
 
 # The templates below call these globals; the bind function compiles a copy of each with them
 # rebound to one model's right-hand side and state length (engine._jit.specialise).
@@ -268,15 +269,49 @@ def integrate_fixed(t0, y0, t_end, n_steps, p):
     return y
 
 
-_HOT_TEMPLATES = (dop853_step, stiffness_product)
-_TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
+# The step protocol (``engine.integrator.protocol``): the workspace holds the twelve stages, the
+# stage state and the two error estimates.
+NAME = "dop853"
+
+
+def workspace(s):
+    n = N_STATE
+    return np.empty((N_STAGES, n)), np.empty(n), np.empty(n), np.empty(n)
+
+
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+    K, y_stage, err5, err3 = w
+    for i in range(N_STATE):
+        K[0, i] = f[i]
+    dop853_step(t, y, h, p, K, y_stage, y_new, err5, err3)
+    return error_norm(y, y_new, err5, err3, h, rtol, atol), N_STAGES - 1, 0, False
+
+
+@hot
+def reject(w, norm):
+    return explicit_reject(norm, ERROR_EXPONENT)
+
+
+@hot
+def accept(w, y, y_new, norm, rejected, rtol, atol):
+    return controller_factor(norm, rejected, ERROR_EXPONENT)
+
+
+def stiffness(w, h, y_new, f_new):
+    """``stiffness_product`` of the step just accepted (``auto``'s test)."""
+    K, y_stage, _, _ = w
+    return stiffness_product(h, y_stage, y_new, K, f_new)
+
+
+_HOT_TEMPLATES = (dop853_step, stiffness_product, attempt, stiffness)
+_TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed, workspace)
 
 
 def bind_dop853(rhs, tag: str, n_state: int) -> SimpleNamespace:
     """Compile DOP853 for one right-hand side ``rhs(t, y, p, dydt)`` (jitted with ``engine._jit.jit``).
 
     Returns ``dop853_step``, ``stiffness_product`` and ``integrate_fixed`` with ``rhs`` and
-    ``N_STATE`` bound; ``tag`` keeps the cached code of different bindings apart.
+    ``N_STATE`` bound, and the step protocol's kernels; ``tag`` keeps the cached code of different bindings apart.
     """
     bound = {"rhs": rhs, "N_STATE": int(n_state)}
     for template in _TEMPLATES:
@@ -284,4 +319,10 @@ def bind_dop853(rhs, tag: str, n_state: int) -> SimpleNamespace:
         options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
         bound[template.__name__] = specialise(template, tag, bound, **options)
     del bound["rhs"], bound["N_STATE"]
-    return SimpleNamespace(**bound)
+    return SimpleNamespace(**bound, reject=reject, accept=accept, start=protocol.no_start,
+                           implicit=protocol.never, lands=protocol.always, after_step=protocol.no_policy)
+
+
+def bind(model) -> SimpleNamespace:
+    """The step protocol's kernels for one model (``engine.integrator.protocol``)."""
+    return bind_dop853(model.rhs, model.tag, model.n_state)

@@ -31,6 +31,8 @@ import numpy as np
 from types import SimpleNamespace
 
 from .._jit import HOT_OPTIONS, hot, jit, specialise, unbound
+from . import protocol
+from .settings import S_FIFTH_ORDER
 
 # The templates below call these globals; the bind function compiles a copy of each with them
 # rebound to one model's right-hand side and state length (engine._jit.specialise).
@@ -292,7 +294,44 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
     return y, n_acc, n_rej, n_fev
 
 
-_TEMPLATES = (rkf45_step, initial_step, integrate_fixed, integrate_adaptive)
+@hot
+def explicit_reject(norm, exponent):
+    """The step factor after a rejected attempt of a one-step method whose error estimate has the
+    controller's ``exponent``, and whether the attempt was not finite (``engine.integrator.protocol``)."""
+    if not math.isfinite(norm):
+        return MIN_FACTOR, True
+    return controller_factor(norm, True, exponent), False
+
+
+# The step protocol (``engine.integrator.protocol``): the workspace holds the five later stages,
+# the stage state, the error estimate and the fifth_order setting.
+NAME = "rkf45"
+
+
+def workspace(s):
+    n = N_STATE
+    return (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+            np.array([s[S_FIFTH_ORDER]]))
+
+
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+    k2, k3, k4, k5, k6, y_stage, y_err, fifth_order = w
+    rkf45_step(t, y, h, p, f, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_order[0] != 0.0)
+    return error_norm(y, y_new, y_err, rtol, atol), N_STAGES - 1, 0, False
+
+
+@hot
+def reject(w, norm):
+    return explicit_reject(norm, ERROR_EXPONENT)
+
+
+@hot
+def accept(w, y, y_new, norm, rejected, rtol, atol):
+    return controller_factor(norm, rejected, ERROR_EXPONENT)
+
+
+_TEMPLATES = (rkf45_step, initial_step, integrate_fixed, integrate_adaptive, workspace, attempt)
+_HOT_TEMPLATES = (rkf45_step, attempt)
 
 
 def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
@@ -311,12 +350,18 @@ def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
     -------
     SimpleNamespace
         ``rkf45_step``, ``initial_step``, ``integrate_fixed`` and ``integrate_adaptive``,
-        with the signatures of the templates, ``rhs`` bound.
+        with the signatures of the templates, ``rhs`` bound, and the step protocol's kernels.
     """
     bound = {"rhs": rhs, "N_STATE": int(n_state)}
     for template in _TEMPLATES:
         # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-        options = HOT_OPTIONS if template is rkf45_step else {}
+        options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
         bound[template.__name__] = specialise(template, tag, bound, **options)
     del bound["rhs"], bound["N_STATE"]
-    return SimpleNamespace(**bound)
+    return SimpleNamespace(**bound, reject=reject, accept=accept, start=protocol.no_start,
+                           implicit=protocol.never, lands=protocol.never, after_step=protocol.no_policy)
+
+
+def bind(model) -> SimpleNamespace:
+    """The step protocol's kernels for one model (``engine.integrator.protocol``)."""
+    return bind_rhs(model.rhs, model.tag, model.n_state)

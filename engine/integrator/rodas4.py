@@ -30,11 +30,14 @@ a 4x4 LU for the 8-state rotor instead of an 8x8 one.
 """
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, specialise, unbound
+from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from . import protocol
+from .rkf45 import controller_factor, error_norm, explicit_reject
 
 # The templates below call these globals; the bind function compiles a copy of each with them
 # rebound to one model's right-hand side and state length (engine._jit.specialise).
@@ -43,6 +46,7 @@ jac = unbound("jac")
 N_STATE = 0
 POSITIONS = (0,)
 VELOCITIES = (0,)
+JACOBIAN_WORK_SHAPE = (1,)
 
 
 GAMMA = 0.25
@@ -297,19 +301,67 @@ def integrate_fixed(t0, y0, t_end, n_steps, p, jwork):
     return y, y_low
 
 
-_HOT_TEMPLATES = (lu_factor, lu_solve_tail, factor_reduced, _inverse_rows, _solve_stage, rodas4_step)
+# The step protocol (``engine.integrator.protocol``): the workspace holds the Jacobian and its
+# scratch, the reduced LU, the solve's rows, the six stages, the stage state, the error estimate and
+# whether the next attempt needs a fresh Jacobian (one per accepted step: a rejected attempt from the
+# same state keeps it).
+NAME = "rodas4"
+W_FLAGS = 8  # the workspace's flags
+W_NEW_JACOBIAN = 0
+#: The controller's exponent for Rodas4's 3rd-order error estimate.
+ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+
+
+def workspace(s):
+    n = N_STATE
+    m = n // 2
+    return (np.empty((n, n)), np.empty(JACOBIAN_WORK_SHAPE), np.empty((m, m)), np.empty(m, dtype=np.int64),
+            np.empty((m, n)), np.empty((N_STAGES, n)), np.empty(n), np.empty(n), np.ones(1))
+
+
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+    jm, jwork, lu, piv, winv, stages, y_stage, y_err, flags = w
+    fresh = flags[W_NEW_JACOBIAN] != 0.0
+    flags[W_NEW_JACOBIAN] = 0.0
+    # f_new is the stages' scratch: the loop evaluates f(y_new) after an accepted step.
+    n_rhs = rodas4_step(t, y, h, p, f, jm, jwork, lu, piv, winv, stages, y_stage, f_new, y_new, y_err, fresh)
+    n_jac = 1 if fresh else 0
+    if n_rhs < 0:  # W singular or not finite: retried smaller, as a non-finite step
+        return math.nan, 0, n_jac, False
+    return error_norm(y, y_new, y_err, rtol, atol), n_rhs, n_jac, False
+
+
+@hot
+def start(w, t, y, f, h):
+    w[W_FLAGS][W_NEW_JACOBIAN] = 1.0
+
+
+@hot
+def reject(w, norm):
+    return explicit_reject(norm, ERROR_EXPONENT)
+
+
+@hot
+def accept(w, y, y_new, norm, rejected, rtol, atol):
+    w[W_FLAGS][W_NEW_JACOBIAN] = 1.0
+    return controller_factor(norm, rejected, ERROR_EXPONENT)
+
+
+_HOT_TEMPLATES = (lu_factor, lu_solve_tail, factor_reduced, _inverse_rows, _solve_stage, rodas4_step, attempt)
 #: Inlined into the kernels that call them (a call passes each of their arrays as a struct).
 _INLINE = (lu_factor, lu_solve_tail, factor_reduced)
-_TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed)
+_TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed, workspace)
 
 
-def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities=None) -> SimpleNamespace:
+def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities=None,
+                    jacobian_work_shape=(1,)) -> SimpleNamespace:
     """Compile Rodas4 for one right-hand side and its Jacobian.
 
-    ``jac(t, y, p, jm, jwork)`` writes d rhs / d y into ``jm``; ``n_state`` must be even, the
-    derivative of ``y[positions[i]]`` being ``y[velocities[i]]`` (default: the state is
-    ``[q, q']``; module docstring).  Returns ``rodas4_step`` and ``integrate_fixed`` with ``rhs``,
-    ``jac``, ``N_STATE`` and the two index sets bound.
+    ``jac(t, y, p, jm, jwork)`` writes d rhs / d y into ``jm`` (``jwork``: scratch of shape
+    ``jacobian_work_shape``); ``n_state`` must be even, the derivative of ``y[positions[i]]`` being
+    ``y[velocities[i]]`` (default: the state is ``[q, q']``; module docstring).  Returns
+    ``rodas4_step`` and ``integrate_fixed`` with ``rhs``, ``jac``, ``N_STATE`` and the two index
+    sets bound, and the step protocol's kernels.
     """
     if n_state % 2:
         raise ValueError(f"Rodas4's reduced solve needs a state [q, q'] of even length, got {n_state}")
@@ -318,7 +370,8 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
     velocities = tuple(range(m, n_state)) if velocities is None else tuple(int(i) for i in velocities)
     if len(positions) != m or len(velocities) != m or sorted(positions + velocities) != list(range(n_state)):
         raise ValueError(f"positions {positions} and velocities {velocities} must split the {n_state} states in two")
-    bound = {"rhs": rhs, "jac": jac, "N_STATE": int(n_state), "POSITIONS": positions, "VELOCITIES": velocities}
+    bound = {"rhs": rhs, "jac": jac, "N_STATE": int(n_state), "POSITIONS": positions, "VELOCITIES": velocities,
+             "JACOBIAN_WORK_SHAPE": tuple(int(k) for k in jacobian_work_shape)}
     for template in _TEMPLATES:
         # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
         options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
@@ -327,5 +380,13 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
         bound[template.__name__] = specialise(template, tag, bound, **options)
     return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"],
                            factor_reduced=bound["factor_reduced"], lu_solve_tail=bound["lu_solve_tail"],
-                           n_state=int(n_state), positions=positions,
-                           velocities=velocities)
+                           n_state=int(n_state), positions=positions, velocities=velocities,
+                           jacobian_work_shape=bound["JACOBIAN_WORK_SHAPE"], workspace=bound["workspace"], attempt=bound["attempt"],
+                           start=start, reject=reject, accept=accept, implicit=protocol.always,
+                           lands=protocol.never, after_step=protocol.no_policy)
+
+
+def bind(model) -> SimpleNamespace:
+    """The step protocol's kernels for one model (``engine.integrator.protocol``)."""
+    return bind_rosenbrock(model.rhs, model.jacobian, model.tag, model.n_state, model.positions, model.velocities,
+                           model.jacobian_work_shape)

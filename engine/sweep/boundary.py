@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import simulate_block
+from ..core import run_block
 from ..integrator.status import STATUS_NAMES
 from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
 from ..io.folder import METADATA_KEY, OutputFolder
@@ -313,5 +313,5 @@ def _run_chunk(P, s):
     OUT = np.zeros((n, N_METRICS))
     status = np.zeros(n, dtype=np.int64)
     runtime = np.zeros(n)
-    simulate_block(P, s, OUT, status, runtime)
+    run_block(P, s, OUT, status, runtime)
     return OUT, status, runtime

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import run_block, simulate_block, simulate_case
+from ..core import compile_loops, run_block, run_case
 from ..integrator.status import FAILED, status_counts
 from ..io.config import ConfigError, SweepConfig
 from ..io.folder import (
@@ -214,13 +214,13 @@ def compute_block(config: SweepConfig, block):
     status = np.zeros(n, dtype=np.int64)
     runtime = np.zeros(n)
     try:
-        simulate_block(P, s, OUT, status, runtime)
+        run_block(P, s, OUT, status, runtime)
     except Exception:
         empty_t, empty_y = np.zeros(0), np.zeros((0, N_STATE))
         for i in range(n):
             t0 = time.perf_counter()
             try:
-                status[i] = simulate_case(P[i], s, OUT[i], 0.0, empty_t, empty_y)[0]
+                status[i] = run_case(P[i], s, OUT[i], 0.0, empty_t, empty_y)[0]
             except Exception:
                 OUT[i] = np.nan
                 status[i] = FAILED
@@ -366,7 +366,7 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
     pending = [b for b in plan.blocks if b.index not in done]
     already = sum(b.n_cases for b in plan.blocks if b.index in done)
     bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
-    load_s = warm_up(workers or default_workers())
+    load_s = warm_up(workers or default_workers(), ((plan.block_cases(b)[0], plan.settings[b.grid]) for b in pending))
     results: list[dict] = []
     start = time.perf_counter()
     try:
@@ -396,13 +396,14 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
                        sum(r["kernel_s"] for r in results), load_s)
 
 
-def warm_up(workers: int = 1) -> float:
+def warm_up(workers: int = 1, blocks=()) -> float:
     """Start-up work done once per process; return the seconds it took.
 
-    Compiles (or loads from the cache) the block kernel, builds and writes one empty part in
-    memory (which imports and initialises pyarrow's writer), and runs one empty dask compute
-    on ``workers`` threads (dask's first compute imports its scheduler and starts the pool:
-    0.2-0.4 s).  The sweep's clock starts after this, so its wall time is the sweep's own.
+    Compiles (or loads from the cache) the case loops the ``blocks`` (pairs of a parameter block
+    and its settings) need, builds and writes one empty part in memory (which imports and
+    initialises pyarrow's writer), and runs one empty dask compute on ``workers`` threads (dask's
+    first compute imports its scheduler and starts the pool: 0.2-0.4 s).  The sweep's clock starts
+    after this, so its wall time is the sweep's own.
     """
     t0 = time.perf_counter()
     import dask
@@ -410,11 +411,8 @@ def warm_up(workers: int = 1) -> float:
     import pyarrow.parquet as pq
     from dask.callbacks import Callback  # noqa: F401  (imported for its start-up cost)
 
-    from ..integrator.settings import N_SETTINGS
-    from ..model.params import N_PARAMS
-
-    P, OUT = np.zeros((0, N_PARAMS)), np.zeros((0, N_METRICS))
-    run_block(P, np.zeros(N_SETTINGS), OUT, np.zeros(0, dtype=np.int64), np.zeros(0))
+    for P, s in blocks:
+        compile_loops(P, s)  # after a block's loops are compiled, another's is microseconds
     pq.write_table(empty_table(), pa.BufferOutputStream())
     engine_identity()
     dask.compute(dask.delayed(abs)(-1), scheduler="threads", num_workers=workers)
@@ -437,9 +435,9 @@ def estimate(config: SweepConfig, workers: int, samples: int = 12) -> tuple[floa
         P, _ = plan.block_cases(block)
         rows.append((P[i - block.start], plan.settings[block.grid]))
     for p, s in rows:
-        simulate_case(p, s, out, 0.0, empty_t, empty_y)  # compile or load each model's loop first
+        run_case(p, s, out, 0.0, empty_t, empty_y)  # compile or load each model's loop first
     t0 = time.perf_counter()
     for p, s in rows:
-        simulate_case(p, s, out, 0.0, empty_t, empty_y)
+        run_case(p, s, out, 0.0, empty_t, empty_y)
     per_case = (time.perf_counter() - t0) / len(rows)
     return per_case * plan.n_cases / max(1, workers), len(rows)

@@ -1,8 +1,8 @@
 """Contact between the disk and the annular ring: the geometry and friction, and the normal-force laws.
 
 A normal-force law is one module in this package, and adding one takes that module and its line
-in ``registry.LAWS`` (``forces`` dispatches each registered law's code to its slot).  The module
-holds:
+in ``registry.LAWS``: ``forces.law_kernels`` compiles the contact's law kernels for it, and the
+case loop of a model with that law is built on them (``engine.core.model``).  The module holds:
 
 * ``NAME``: the value of the ``contact_law`` parameter that chooses it;
 * ``FIELDS``: its parameters as ``engine.model.field.Field`` s.  They join the parameter vector

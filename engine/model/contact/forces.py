@@ -21,10 +21,11 @@ fixed; ``engine.model.state``): R = |(x, y)|, p = R - gap, n = (x, y)/R, t = (-y
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
-from ..._jit import hot, jit
+from ..._jit import hot, jit, kept_options, python_of, specialise
 from ..params import (
     CONTACT_PAPER,
     LAW_BASES,
@@ -46,7 +47,6 @@ from ..params import (
     RING_FLEXIBLE,
 )
 from ..state import I_OMEGA, I_PHIDOT, I_VX, I_VY, I_X, I_Y
-from . import vacant
 from .registry import LAWS
 
 
@@ -63,47 +63,37 @@ class Contact(NamedTuple):
     power: float  #: power friction takes out of the rotor (W; the ``paper`` law can make it < 0)
 
 
-#: The dispatch's slots: registered law c sits in slot c, with its first field and memory index;
-#: the slots no law fills hold ``vacant``.  Numba cannot call through a tuple of functions, so
-#: each kernel below branches over the slots, written out, and registering a law is its line in
-#: ``registry.LAWS`` alone, up to ``LAW_SLOTS`` laws.
-LAW_SLOTS = 4
-if len(LAWS) > LAW_SLOTS:
-    raise ImportError(f"{len(LAWS)} contact laws are registered and the dispatch in {__name__} has {LAW_SLOTS} "
-                      f"slots: add slots (LAW_SLOTS, the _LAW/_BASE/_MEM names, a branch in each kernel)")
-_LAW0, _LAW1, _LAW2, _LAW3 = LAWS + (vacant,) * (LAW_SLOTS - len(LAWS))
-_BASE0, _BASE1, _BASE2, _BASE3 = LAW_BASES + (0,) * (LAW_SLOTS - len(LAWS))
-_MEM0, _MEM1, _MEM2, _MEM3 = LAW_MEMORY + (0,) * (LAW_SLOTS - len(LAWS))
+#: The case's law.  The kernels below are written for Kelvin-Voigt's (code 0), the first registered;
+#: ``law_kernels`` compiles another law's copies of them, and ``engine._jit.rebind`` carries those
+#: into the contact, the right-hand side, the metrics and the case loop, so a loop holds one law and
+#: no branch over laws.  Each checks the case's code: a kernel of another law gives NaN, which ends
+#: the case as non-finite, never another law's force.
+_FIRST = LAWS[0]
+law_prepare = _FIRST.prepare
+law_normal_force = _FIRST.normal_force
+law_normal_force_partials = _FIRST.normal_force_partials
+law_contact_time = _FIRST.contact_time
+law_touch_down = _FIRST.touch_down
+law_lift_off = _FIRST.lift_off
+LAW_CODE = 0
+LAW_BASE = LAW_BASES[0]
+LAW_MEM = LAW_MEMORY[0]
 
 
 @hot
 def normal_force(pen, pen_rate, p):
     """F_n (N) of the case's law at penetration ``pen`` > 0 and its rate, before any clip."""
-    law = p[P_CONTACT_LAW]
-    if law == 0:
-        return _LAW0.normal_force(pen, pen_rate, p, _BASE0, _MEM0)
-    elif law == 1:
-        return _LAW1.normal_force(pen, pen_rate, p, _BASE1, _MEM1)
-    elif law == 2:
-        return _LAW2.normal_force(pen, pen_rate, p, _BASE2, _MEM2)
-    elif law == 3:
-        return _LAW3.normal_force(pen, pen_rate, p, _BASE3, _MEM3)
-    return math.nan
+    if p[P_CONTACT_LAW] != LAW_CODE:
+        return math.nan
+    return law_normal_force(pen, pen_rate, p, LAW_BASE, LAW_MEM)
 
 
 @hot
 def normal_force_partials(pen, pen_rate, p):
     """(dF_n/dpen, dF_n/dpen_rate) of the case's law."""
-    law = p[P_CONTACT_LAW]
-    if law == 0:
-        return _LAW0.normal_force_partials(pen, pen_rate, p, _BASE0, _MEM0)
-    elif law == 1:
-        return _LAW1.normal_force_partials(pen, pen_rate, p, _BASE1, _MEM1)
-    elif law == 2:
-        return _LAW2.normal_force_partials(pen, pen_rate, p, _BASE2, _MEM2)
-    elif law == 3:
-        return _LAW3.normal_force_partials(pen, pen_rate, p, _BASE3, _MEM3)
-    return math.nan, math.nan
+    if p[P_CONTACT_LAW] != LAW_CODE:
+        return math.nan, math.nan
+    return law_normal_force_partials(pen, pen_rate, p, LAW_BASE, LAW_MEM)
 
 
 #: A typical approach speed, for the contact time of a law whose contact time depends on it
@@ -116,59 +106,28 @@ TYPICAL_APPROACH_SPEED_M_S = 0.01
 @hot
 def contact_time(m, v, p):
     """Length (s) of a head-on contact of mass ``m`` at approach speed ``v`` under the case's law."""
-    law = p[P_CONTACT_LAW]
-    if law == 0:
-        return _LAW0.contact_time(m, v, p, _BASE0)
-    elif law == 1:
-        return _LAW1.contact_time(m, v, p, _BASE1)
-    elif law == 2:
-        return _LAW2.contact_time(m, v, p, _BASE2)
-    elif law == 3:
-        return _LAW3.contact_time(m, v, p, _BASE3)
-    return math.nan
+    if p[P_CONTACT_LAW] != LAW_CODE:
+        return math.nan
+    return law_contact_time(m, v, p, LAW_BASE)
 
 
 @jit
 def prepare(p):
     """Set the case's law's memory as a case starts (constants it derives from its fields, and no
     contact yet)."""
-    law = p[P_CONTACT_LAW]
-    if law == 0:
-        _LAW0.prepare(p, _BASE0, _MEM0)
-    elif law == 1:
-        _LAW1.prepare(p, _BASE1, _MEM1)
-    elif law == 2:
-        _LAW2.prepare(p, _BASE2, _MEM2)
-    elif law == 3:
-        _LAW3.prepare(p, _BASE3, _MEM3)
+    law_prepare(p, LAW_BASE, LAW_MEM)
 
 
 @hot
 def touch_down(pen_rate, p):
     """Tell the case's law that a contact began at approach speed ``pen_rate`` (its memory)."""
-    law = p[P_CONTACT_LAW]
-    if law == 0:
-        _LAW0.touch_down(pen_rate, p, _BASE0, _MEM0)
-    elif law == 1:
-        _LAW1.touch_down(pen_rate, p, _BASE1, _MEM1)
-    elif law == 2:
-        _LAW2.touch_down(pen_rate, p, _BASE2, _MEM2)
-    elif law == 3:
-        _LAW3.touch_down(pen_rate, p, _BASE3, _MEM3)
+    law_touch_down(pen_rate, p, LAW_BASE, LAW_MEM)
 
 
 @hot
 def lift_off(p):
     """Tell the case's law that the contact ended."""
-    law = p[P_CONTACT_LAW]
-    if law == 0:
-        _LAW0.lift_off(p, _BASE0, _MEM0)
-    elif law == 1:
-        _LAW1.lift_off(p, _BASE1, _MEM1)
-    elif law == 2:
-        _LAW2.lift_off(p, _BASE2, _MEM2)
-    elif law == 3:
-        _LAW3.lift_off(p, _BASE3, _MEM3)
+    law_lift_off(p, LAW_BASE, LAW_MEM)
 
 
 @hot
@@ -302,3 +261,29 @@ def contact_partials(s, p, d):
         d[DL_FY, j] = -dfn[j] * ny - f_n * dny[j] - dft * nx - f_t * dnx[j]
         d[DL_Q_PHI, j] = -dft * r_d
         d[DL_Q_THETA, j] = 0.0 if paper else -dft * r_d
+
+
+#: The kernels a law's copy replaces (``law_kernels``).
+LAW_KERNELS = (prepare, normal_force, normal_force_partials, contact_time, touch_down, lift_off)
+
+
+@functools.cache
+def law_kernels(code: int) -> dict:
+    """``{kernel: its copy for the law of this code}`` for the kernels in ``LAW_KERNELS``, for
+    ``engine._jit.rebind``; empty for the law they are written for."""
+    if code == LAW_CODE:
+        return {}
+    if not 0 <= code < len(LAWS):
+        raise ValueError(f"contact_law code {code} is not a registered law (0-{len(LAWS) - 1})")
+    law = LAWS[code]
+    bindings = {"law_prepare": law.prepare, "law_normal_force": law.normal_force,
+                "law_normal_force_partials": law.normal_force_partials, "law_contact_time": law.contact_time,
+                "law_touch_down": law.touch_down, "law_lift_off": law.lift_off, "LAW_CODE": code,
+                "LAW_BASE": LAW_BASES[code], "LAW_MEM": LAW_MEMORY[code]}
+    return {kernel: specialise(python_of(kernel), law.NAME, bindings, **kept_options(kernel))
+            for kernel in LAW_KERNELS}
+
+
+def for_law(kernel, code: int):
+    """``kernel`` (one of ``LAW_KERNELS``) compiled for the law of this code."""
+    return law_kernels(code).get(kernel, kernel)

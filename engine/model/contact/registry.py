@@ -1,7 +1,8 @@
 """The registered normal-force laws, in code order: the ``contact_law`` parameter's values.
 
-To add a law, write its module in this package (see the package's docstring) and add it here:
-``forces`` dispatches each code to its slot (``forces.LAW_SLOTS`` of them).
+To add a law, write its module in this package (see the package's docstring) and add it here: the
+case loop of each law is compiled with that law's kernels the first time a case uses it
+(``forces.law_kernels``, ``engine.core.model``).
 """
 from __future__ import annotations
 
