@@ -303,8 +303,59 @@ def _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch):
     return t_cross
 
 
-# The template's globals that ``case_loop`` binds: the model's right-hand side and state length,
-# the integrator's step protocol, and whether the model's contact lets a method land on its events.
+@jit
+def _first_step(y, f, p, s, atol, y_scratch, f_scratch):
+    """f = f(0, y), and the first step (``h0_s``, else scipy's automatic choice); the RHS calls."""
+    rhs(0.0, y, p, f)
+    h_max, t_end = s[S_H_MAX_S], s[S_T_END_S]
+    if s[S_H0_S] > 0.0:
+        return min(s[S_H0_S], h_max, t_end), 1
+    return initial_step(0.0, y, f, p, s[S_RTOL], atol, h_max, t_end, y_scratch, f_scratch), 2
+
+
+@jit
+def _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p):
+    """Record the samples at multiples of ``rec_dt`` up to ``t_new`` on the step's Hermite curve
+    (the first, at t = 0, from ``y`` itself); the count recorded so far."""
+    if not rec_dt > 0.0:
+        return n_rec
+    if n_rec == 0 and rec_t.shape[0] > 0:
+        rec_t[0] = 0.0
+        _record(rec_y, 0, y, p)
+        n_rec = 1
+    while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new:
+        rec_t[n_rec] = n_rec * rec_dt
+        hermite(t, y, f, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
+        _record(rec_y, n_rec, y_new, p)
+        n_rec += 1
+    return n_rec
+
+
+@hot
+def _step_status(h, t, last_nonfinite):
+    """Why no step of ``h`` can be taken at ``t`` (a status), or OK."""
+    if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
+        return NONFINITE
+    # 10 ulp of t is below 3e-15 |t|: only a step under 1e-12 |t| needs the exact floor.
+    if h < 1e-12 * abs(t) + 1e-300 and h < min_step(t):
+        return NONFINITE if last_nonfinite else STEP_TOO_SMALL
+    return OK
+
+
+@hot
+def _hold_at_target(w, t, y, f, h, p, hold):
+    """The speed controller takes over from the motor's curve at ``t``: the spin stays at the target
+    for ``hold`` seconds, the run's new end.  The right-hand side changes here, so ``f`` is
+    evaluated afresh (one RHS call) and the method starts again."""
+    p[P_DRIVE] = DRIVE_CONSTANT_SPEED
+    rhs(t, y, p, f)
+    method_start(w, t, y, f, h)
+    return t + hold
+
+
+# The template's globals that ``case_loop`` binds: the model's state length and whether its contact
+# lets a method land on its events, and, wherever the loop's kernels reach them, the integrator's
+# step protocol and RKF45's automatic first step for the model.
 MODEL_N_STATE = 0
 MODEL_LANDS = False
 initial_step = unbound("initial_step")
@@ -317,32 +368,14 @@ method_implicit = unbound("method_implicit")
 method_lands = unbound("method_lands")
 method_after_step = unbound("method_after_step")
 run_case_of_model = unbound("run_case_of_model")
+PROTOCOL = {"workspace": method_workspace, "start": method_start, "attempt": method_attempt,
+            "reject": method_reject, "accept": method_accept, "implicit": method_implicit,
+            "lands": method_lands, "after_step": method_after_step}
 
 
 def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
-    """Integrate one case from t = 0 to t_end and fill its metrics (the template ``case_loop`` compiles).
-
-    Parameters
-    ----------
-    p_case : ndarray, shape (N_PARAMS,)
-        Case parameters; not written to (the contact law's memory lives in a copy).
-    s : ndarray, shape (N_SETTINGS,)
-        Run settings.
-    out : ndarray, shape (N_METRICS,)
-        Output metrics (``engine.metrics.online.METRICS``).
-    rec_dt : float
-        Sampling interval (s) of the recorded trajectory; <= 0 records nothing.
-    rec_t : ndarray, shape (n_rec,)
-    rec_y : ndarray, shape (n_rec, n_state) or (n_rec, n_state + N_MEMORY)
-        Output trajectory samples, interpolated (cubic Hermite) at multiples of rec_dt; with
-        the wider shape, the contact law's memory follows the state (what the step that holds
-        the sample computed its forces with), so ``derived_channels`` gives the forces of the run.
-
-    Returns
-    -------
-    (int, int)
-        The status code and the number of samples recorded.
-    """
+    """Integrate one case from t = 0 to t_end and fill its metrics: the loop ``case_loop`` compiles
+    for a model and an integrator.  The arguments and the result are ``run_case``'s."""
     n = MODEL_N_STATE
     p = np.empty(N_PARAMS)
     p[:N_FIELDS] = p_case[:N_FIELDS]
@@ -363,19 +396,9 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
 
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
-    rhs(0.0, y, p, f)
-    n_rhs = 1
-    if s[S_H0_S] > 0.0:
-        h = min(s[S_H0_S], h_max, t_end)
-    else:
-        h = initial_step(0.0, y, f, p, rtol, atol, h_max, t_end, y_scratch, f_scratch)
-        n_rhs += 1
+    h, n_rhs = _first_step(y, f, p, s, atol, y_scratch, f_scratch)
     method_start(w, 0.0, y, f, h)
-    n_rec = 0
-    if rec_dt > 0.0 and rec_t.shape[0] > 0:
-        rec_t[0] = 0.0
-        _record(rec_y, 0, y, p)
-        n_rec = 1
+    n_rec = _record_samples(rec_dt, rec_t, rec_y, 0, 0.0, y, f, 0.0, y, f, p)
     t = 0.0
     n_acc = n_rej = n_jac = n_implicit = n_switches = 0
     implicit_time = 0.0
@@ -394,12 +417,8 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
             if landed_now:
                 n_rhs += 1
                 landed = True
-        if not h > 0.0:  # NaN from a NaN state or parameter: no step can be taken, and none can shrink it
-            status = NONFINITE
-            break
-        # 10 ulp of t is below 3e-15 |t|: only a step under 1e-12 |t| needs the exact floor.
-        if h < 1e-12 * abs(t) + 1e-300 and h < min_step(t):
-            status = NONFINITE if last_nonfinite else STEP_TOO_SMALL
+        status = _step_status(h, t, last_nonfinite)
+        if status != OK:
             break
         norm, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)
         n_rhs += n_stage_rhs
@@ -419,11 +438,7 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
             t_new = _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch)
             n_rhs += 1
         done = metrics_update(acc, out, t, y, f, t_new, y_new, f_new, y_mid, p, s)
-        while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new and rec_dt > 0.0:
-            rec_t[n_rec] = n_rec * rec_dt
-            hermite(t, y, f, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
-            _record(rec_y, n_rec, y_new, p)
-            n_rec += 1
+        n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
         h_step = t_new - t
         h *= method_accept(w, y, y_new, norm, rejected, rtol, atol)
         if ring:
@@ -437,18 +452,12 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
         n_rhs += n_policy_rhs
         n_switches += 1 if switched else 0
         if on_target and hold > 0.0:
-            # The speed controller takes over from the motor's curve: the spin stays at the target
-            # for the hold.  The right-hand side changes here, so the next step starts afresh.
-            p[P_DRIVE] = DRIVE_CONSTANT_SPEED
+            t_end = _hold_at_target(w, t_new, y_new, f_new, h, p, hold)
             target = 0.0
-            t_end = t_new + hold
-            rhs(t_new, y_new, p, f_new)
             n_rhs += 1
-            method_start(w, t_new, y_new, f_new, h)
         t = t_new
-        for i in range(n):
-            y[i] = y_new[i]
-            f[i] = f_new[i]
+        y[:] = y_new
+        f[:] = f_new
         n_acc += 1
         landed = False
         rejected = False
@@ -460,9 +469,7 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
             break
     p[P_DRIVE] = p_case[P_DRIVE]  # a held run-up is still a run-up to the metrics
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
-    out[M_N_JACOBIANS] = n_jac
-    out[M_IMPLICIT_STEPS] = n_implicit
-    out[M_IMPLICIT_TIME_S] = implicit_time
+    out[M_N_JACOBIANS], out[M_IMPLICIT_STEPS], out[M_IMPLICIT_TIME_S] = n_jac, n_implicit, implicit_time
     out[M_N_SWITCHES] = n_switches
     return status, n_rec
 
@@ -576,10 +583,12 @@ def case_loop(flexible: bool, law: int, integrator: int) -> SimpleNamespace:
     name = next(key for key, code in INTEGRATORS.items() if code == integrator)
     method = m.method(name)
     tag = f"{m.tag}_{name}"
-    bindings = {"MODEL_N_STATE": m.n_state, "MODEL_LANDS": m.lands, "initial_step": m.method("rkf45").initial_step,
-                **{f"method_{k}": getattr(method, k) for k in ("workspace", "start", "attempt", "reject", "accept",
-                                                               "implicit", "lands", "after_step")}}
-    case = m.bind(specialise(run_case_template, tag, bindings))
+    # The integrator's kernels first (copies of the loop's kernels that reach them: this loop's
+    # alone), then the model's (copies shared by every loop of the model).
+    protocol = {placeholder: getattr(method, name) for name, placeholder in PROTOCOL.items()}
+    protocol[initial_step] = m.method("rkf45").initial_step
+    template = specialise(run_case_template, tag, {"MODEL_N_STATE": m.n_state, "MODEL_LANDS": m.lands})
+    case = m.bind(rebind(template, protocol, tag))
     block = specialise(run_block_template, tag, {"MODEL_N_STATE": m.n_state, "run_case_of_model": case})
     return SimpleNamespace(run_case=case, run_block=block, model=m, integrator=name)
 
@@ -611,7 +620,29 @@ def record_width(p) -> int:
 
 
 def run_case(p, s, out, rec_dt, rec_t, rec_y):
-    """Integrate one case in its model's loop (``case_loop``): see ``run_case_template``."""
+    """Integrate one case from t = 0 to t_end in its model's loop (``case_loop``) and fill its metrics.
+
+    Parameters
+    ----------
+    p_case : ndarray, shape (N_PARAMS,)
+        Case parameters; not written to (the contact law's memory lives in a copy).
+    s : ndarray, shape (N_SETTINGS,)
+        Run settings.
+    out : ndarray, shape (N_METRICS,)
+        Output metrics (``engine.metrics.online.METRICS``).
+    rec_dt : float
+        Sampling interval (s) of the recorded trajectory; <= 0 records nothing.
+    rec_t : ndarray, shape (n_rec,)
+    rec_y : ndarray, shape (n_rec, n_state) or (n_rec, n_state + N_MEMORY)
+        Output trajectory samples, interpolated (cubic Hermite) at multiples of rec_dt; with
+        the wider shape, the contact law's memory follows the state (what the step that holds
+        the sample computed its forces with), so ``derived_channels`` gives the forces of the run.
+
+    Returns
+    -------
+    (int, int)
+        The status code and the number of samples recorded.
+        """
     if rec_t.shape[0] and rec_y.shape[1] not in (state_length(p), record_width(p)):
         raise ValueError(f"rec_y has {rec_y.shape[1]} columns; this case records {state_length(p)} states "
                          f"(or {record_width(p)} with its contact law's memory)")
