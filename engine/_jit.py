@@ -149,10 +149,11 @@ def rebind(kernel, replacements: Mapping[Callable, Callable], tag: str, memo: di
     memo = {} if memo is None else memo
     if kernel in replacements and replacements[kernel] is not kernel:
         return rebind(replacements[kernel], replacements, tag, memo)  # a replacement gets the others too
+    # Keyed by identity, holding the kernel itself: an id alone could be a collected copy's, reused.
     key = id(kernel)
-    if key in memo:
-        return memo[key]
-    memo[key] = kernel  # a recursion back into this kernel keeps it (jitted code has none)
+    if key in memo and memo[key][0] is kernel:
+        return memo[key][1]
+    memo[key] = (kernel, kernel)  # a recursion back into this kernel keeps it (jitted code has none)
     fn = python_of(kernel)
     bindings = {}
     for name in fn.__code__.co_names:
@@ -167,8 +168,8 @@ def rebind(kernel, replacements: Mapping[Callable, Callable], tag: str, memo: di
             if bound is not value:
                 bindings[name] = bound
     if bindings:
-        memo[key] = specialise(fn, tag, bindings, **kept_options(kernel))
-    return memo[key]
+        memo[key] = (kernel, specialise(fn, tag, bindings, **kept_options(kernel)))
+    return memo[key][1]
 
 
 def kept_options(kernel) -> dict:

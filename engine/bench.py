@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -243,14 +244,38 @@ def throughput() -> None:
           f"({wall:.2f} s; statuses {np.bincount(status, minlength=6).tolist()})")
 
 
+#: A first run's compile, in a fresh process: one short case (rkf45, the default), and every loop the
+#: flagship map needs (``engine.core.compile_loops`` over its plan: auto, Kelvin-Voigt, a fixed ring).
+COLD_START = {
+    "simulate": "import engine; engine.simulate(t_end_s=0.1)",
+    "flagship": ("from engine.core import compile_loops; from engine.io.config import load_config; "
+                 "from engine.sweep.grid import Plan; plan = Plan(load_config('sweeps/friction.toml')); "
+                 "[compile_loops(plan.block_cases(b)[0], plan.settings[b.grid]) for b in plan.blocks]"),
+}
+
+
+def _fresh_process_s(code: str, cache: str) -> float:
+    timed = f"import time; t = time.perf_counter(); {code}; print(time.perf_counter() - t)"
+    env = dict(os.environ, RUBMAP_CACHE_DIR=cache)
+    env.pop("NUMBA_CACHE_DIR", None)
+    done = subprocess.run([sys.executable, "-c", timed], env=env, capture_output=True, text=True, check=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    return float(done.stdout.split()[-1])
+
+
 def compile_times() -> None:
-    code = "import time; t=time.perf_counter(); import engine; engine.simulate(t_end_s=0.1); print(time.perf_counter()-t)"
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, RUBMAP_CACHE_DIR=cache)
-        env.pop("NUMBA_CACHE_DIR", None)
-        cold = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
-        warm = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout.split()[-1])
-    print(f"fresh process, import + one short case: cold compile {cold:.1f} s, warm start {warm:.2f} s")
+    """Cold start (an empty compiled-code cache) and warm start of a fresh process, and the
+    per-call cost of ``engine.simulate`` on a case of 0.1 ms once warm."""
+    for label, code in COLD_START.items():
+        with tempfile.TemporaryDirectory() as cache:
+            cold = _fresh_process_s(code, cache)
+            warm = _fresh_process_s(code, cache)
+        print(f"fresh process, import + {label}: cold start {cold:.1f} s (compiling), warm start {warm:.2f} s")
+    import engine
+
+    engine.simulate(t_end_s=1e-4)
+    best, _ = _best_of(lambda: engine.simulate(t_end_s=1e-4), repeats=50)
+    print(f"engine.simulate of a 0.1-ms case, warm: {best * 1e3:.2f} ms a call (the least of 50 or more)")
 
 
 #: The issue-10 cases: constant speed 2.29 Hz, gap 0.9 mm, consistent friction at v_eps 1e-3 m/s, from
