@@ -378,7 +378,8 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     for a model and an integrator.  The arguments and the result are ``run_case``'s."""
     n = MODEL_N_STATE
     p = np.empty(N_PARAMS)
-    p[:N_FIELDS] = p_case[:N_FIELDS]
+    for i in range(N_FIELDS):  # element by element: a slice copy compiles numpy's shape-error messages too
+        p[i] = p_case[i]
     prepare(p)  # the contact law's memory: no contact yet
     y, y_new, f, f_new = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     y_scratch, f_scratch, y_mid = np.empty(n), np.empty(n), np.empty(n)  # y_mid: the metrics' midpoint
@@ -456,8 +457,9 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
             target = 0.0
             n_rhs += 1
         t = t_new
-        y[:] = y_new
-        f[:] = f_new
+        for i in range(n):
+            y[i] = y_new[i]
+            f[i] = f_new[i]
         n_acc += 1
         landed = False
         rejected = False
