@@ -145,7 +145,7 @@ def initial_state(p, y):
         y[I_OMEGA] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 
-@jit
+@hot
 def _record(rec_y, k, y, p):
     """Sample ``k``: its state is in place (a Hermite value, or ``y`` itself at t = 0); add the
     law's memory if ``rec_y`` has room for it (``record_width``)."""
@@ -303,7 +303,7 @@ def _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch):
     return t_cross
 
 
-@jit
+@hot
 def _first_step(y, f, p, s, atol, y_scratch, f_scratch):
     """f = f(0, y), and the first step (``h0_s``, else scipy's automatic choice); the RHS calls."""
     rhs(0.0, y, p, f)
@@ -313,7 +313,7 @@ def _first_step(y, f, p, s, atol, y_scratch, f_scratch):
     return initial_step(0.0, y, f, p, s[S_RTOL], atol, h_max, t_end, y_scratch, f_scratch), 2
 
 
-@jit
+@hot
 def _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p):
     """Record the samples at multiples of ``rec_dt`` up to ``t_new`` on the step's Hermite curve
     (the first, at t = 0, from ``y`` itself); the count recorded so far."""
@@ -375,7 +375,9 @@ PROTOCOL = {"workspace": method_workspace, "start": method_start, "attempt": met
 
 def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     """Integrate one case from t = 0 to t_end and fill its metrics: the loop ``case_loop`` compiles
-    for a model and an integrator.  The arguments and the result are ``run_case``'s."""
+    for a model and an integrator.  The arguments and the result are ``run_case``'s.  The arrays are
+    made here, and the loop runs in ``_integrate``, compiled without reference counting: there the
+    integrator's kernels can be inlined without each array they take from the workspace counted."""
     n = MODEL_N_STATE
     p = np.empty(N_PARAMS)
     for i in range(N_FIELDS):  # element by element: a slice copy compiles numpy's shape-error messages too
@@ -387,6 +389,17 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     acc = np.empty(N_ACC)
     atol = np.empty(n)
     _tolerances(s, n, atol)
+    status, n_rec = _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new, y_scratch, f_scratch,
+                               y_mid, MODEL_LANDS)
+    return status, n_rec
+
+
+@hot
+def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new, y_scratch, f_scratch, y_mid,
+               model_lands):
+    """The case loop proper, on the arrays ``run_case_template`` made; ``p`` is the case's copy."""
+    n = y.shape[0]
+    drive = p[P_DRIVE]
     rtol, h_max, t_end, max_steps = s[S_RTOL], s[S_H_MAX_S], s[S_T_END_S], s[S_MAX_STEPS]
     ring = p[P_RING] != 0.0
     r_diverge = p[P_DIVERGE_RADIUS_M]
@@ -407,13 +420,14 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     rejected = False
     last_nonfinite = False
     landed = False  # f is already the derivative on the ring's side of a touch-down
+    implicit, lands = method_implicit(w), model_lands and method_lands(w)
     while t < t_end:
         if n_acc + n_rej >= max_steps:
             status = MAX_STEPS
             break
         h = min(h, h_max, t_end - t)
         if ring:
-            h, landed_now = _guard_contact(t, y, f, h, p, MODEL_LANDS and method_lands(w), landed,
+            h, landed_now = _guard_contact(t, y, f, h, p, lands, landed,
                                            overshoot_fraction, landed_time, y_scratch)
             if landed_now:
                 n_rhs += 1
@@ -439,19 +453,22 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
             t_new = _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch)
             n_rhs += 1
         done = metrics_update(acc, out, t, y, f, t_new, y_new, f_new, y_mid, p, s)
-        n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
+        if rec_dt > 0.0:  # a call only where a trajectory is recorded: a sweep's loop never makes it
+            n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
         h_step = t_new - t
         h *= method_accept(w, y, y_new, norm, rejected, rtol, atol)
         if ring:
             _tell_the_law(y, y_new, p[P_GAP_M], p)
-        if method_implicit(w):
+        if implicit:
             n_implicit += 1
             implicit_time += h_step
         in_contact = ring and y_new[I_X] * y_new[I_X] + y_new[I_Y] * y_new[I_Y] > p[P_GAP_M] * p[P_GAP_M]
         n_policy_rhs, switched = method_after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact,
                                                    n_acc + n_rej + 1)
         n_rhs += n_policy_rhs
-        n_switches += 1 if switched else 0
+        if switched:  # the method's answers change only here (a call passes its whole workspace)
+            n_switches += 1
+            implicit, lands = method_implicit(w), model_lands and method_lands(w)
         if on_target and hold > 0.0:
             t_end = _hold_at_target(w, t_new, y_new, f_new, h, p, hold)
             target = 0.0
@@ -469,7 +486,7 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
             break
         if done:  # a run-up at its speed target, or a settled case whose window is full
             break
-    p[P_DRIVE] = p_case[P_DRIVE]  # a held run-up is still a run-up to the metrics
+    p[P_DRIVE] = drive  # a held run-up is still a run-up to the metrics
     metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
     out[M_N_JACOBIANS], out[M_IMPLICIT_STEPS], out[M_IMPLICIT_TIME_S] = n_jac, n_implicit, implicit_time
     out[M_N_SWITCHES] = n_switches

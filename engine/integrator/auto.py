@@ -159,7 +159,11 @@ def bind(model) -> SimpleNamespace:
     bound["explicit_stiffness"] = explicit.stiffness
     kernels = {}
     for template in _TEMPLATES:
-        # The workspace allocates: with reference counting; the rest, like engine._jit.hot, without.
-        options = {} if template is workspace else HOT_OPTIONS
+        # The workspace allocates: with reference counting; the rest, like engine._jit.hot, without,
+        # and inlined at Numba's level into the loop (``engine.core._integrate``, itself without
+        # reference counting): called, each passed both methods' workspaces, some twenty arrays, as
+        # arguments, and the rolling case of the bench took 20 % longer than with the loop's own
+        # branches; inlined, 4 %.
+        options = {} if template is workspace else {**HOT_OPTIONS, "inline": "always"}
         kernels[template.__name__] = specialise(template, model.tag, bound, **options)
     return SimpleNamespace(**kernels)

@@ -21,7 +21,8 @@ kernels, with these signatures, so the loop has one path for every method:
     Take the accepted step (``rejected``: an attempt at it failed first); the next step's factor.
 ``implicit(w)``, ``lands(w)``
     Whether the method now stepping is implicit (the ``implicit_*`` columns), and whether it lands
-    on touch-downs and lift-offs instead of stepping across them (``engine.core.LANDED_FRACTION``).
+    on touch-downs and lift-offs instead of stepping across them (``engine.core.LANDED_FRACTION``);
+    asked at the start and after each step on which ``after_step`` switched, not every step.
 ``after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts)`` -> ``(n_rhs, switched)``
     A policy's look at the accepted step (``auto`` switches method here), after ``accept``.
 
