@@ -55,7 +55,7 @@ MUTATIONS = (
              "return g.imag + m * g.real", "return g.imag - m * g.real",
              ("tests/test_dry_whip.py",)),
     Mutation("hold-ends-at-target", "engine/core.py",
-             "t_end = t_new + hold", "t_end = t_new",
+             "    return t + hold\n", "    return t\n",
              ("tests/test_capture.py",)),
     Mutation("rkf45-coefficient", "engine/integrator/rkf45.py",
              "[1932.0 / 2197.0, -7200.0 / 2197.0", "[1933.0 / 2197.0, -7200.0 / 2197.0",
