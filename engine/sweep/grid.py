@@ -17,7 +17,7 @@ import numpy as np
 
 from ..cases import param_vector, resolve_params, settings_vector
 from ..io.config import REPLICA, REST, ConfigError, SweepConfig
-from ..model.params import P_X0_M, P_Y0_M
+from ..model.params import P_CONTACT_LAW, P_RING, P_X0_M, P_Y0_M
 
 
 @dataclass(frozen=True)
@@ -141,8 +141,10 @@ class Plan:
             check costs 8 bytes a case.
         """
         digests, ids = [], []
+        self._model_rows = {}
         for b in self.blocks:
-            block_ids = self.block_cases(b)[1]
+            P, block_ids = self.block_cases(b)
+            self._note_models(b, P)
             digests.append(block_digest(block_ids))
             ids.append(np.array([int(i, 16) for i in block_ids], dtype=np.uint64))
         every = np.concatenate(ids) if ids else np.zeros(0, dtype=np.uint64)
@@ -154,6 +156,20 @@ class Plan:
             raise ConfigError(f"{self.config.path}: grid: two cases are the same ({where[0]} and {where[1]}): "
                               f"each would be computed and stored twice")
         return digests
+
+    def _note_models(self, block: Block, P: np.ndarray) -> None:
+        for key, row in zip(map(tuple, P[:, [P_RING, P_CONTACT_LAW]]), P):
+            self._model_rows.setdefault((block.grid, *key), row)
+
+    def model_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """One parameter row for each model (stator and contact law) each grid uses, with the grid's
+        settings: what ``engine.core.compile_loops`` needs to compile every loop of the sweep.
+        Noted by ``digests`` on its way through every case; computed here if it has not run."""
+        if not hasattr(self, "_model_rows"):
+            self._model_rows = {}
+            for b in self.blocks:
+                self._note_models(b, self.block_cases(b)[0])
+        return [(row[None, :], self.settings[grid]) for (grid, *_), row in self._model_rows.items()]
 
     def describe(self, row: int) -> str:
         """Row ``row`` of the whole sweep as 'grid[i] (name) {axis: value, ...}'."""

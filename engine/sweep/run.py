@@ -366,7 +366,7 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
     pending = [b for b in plan.blocks if b.index not in done]
     already = sum(b.n_cases for b in plan.blocks if b.index in done)
     bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
-    load_s = warm_up(workers or default_workers(), ((plan.block_cases(b)[0], plan.settings[b.grid]) for b in pending))
+    load_s = warm_up(workers or default_workers(), plan.model_rows() if pending else ())
     results: list[dict] = []
     start = time.perf_counter()
     try:
@@ -412,7 +412,7 @@ def warm_up(workers: int = 1, blocks=()) -> float:
     from dask.callbacks import Callback  # noqa: F401  (imported for its start-up cost)
 
     for P, s in blocks:
-        compile_loops(P, s)  # after a block's loops are compiled, another's is microseconds
+        compile_loops(P, s)
     pq.write_table(empty_table(), pa.BufferOutputStream())
     engine_identity()
     dask.compute(dask.delayed(abs)(-1), scheduler="threads", num_workers=workers)
