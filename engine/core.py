@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import importlib
 import math
+import threading
 import warnings
 from types import SimpleNamespace
 
@@ -604,7 +605,7 @@ def case_loop(flexible: bool, law: int, integrator: int) -> SimpleNamespace:
     tag = f"{m.tag}_{name}"
     # The integrator's kernels first (copies of the loop's kernels that reach them: this loop's
     # alone), then the model's (copies shared by every loop of the model).
-    protocol = {placeholder: getattr(method, name) for name, placeholder in PROTOCOL.items()}
+    protocol = {placeholder: getattr(method, kernel) for kernel, placeholder in PROTOCOL.items()}
     protocol[initial_step] = m.method("rkf45").initial_step
     template = specialise(run_case_template, tag, {"MODEL_N_STATE": m.n_state, "MODEL_LANDS": m.lands})
     case = m.bind(rebind(template, protocol, tag))
@@ -620,12 +621,17 @@ def model_of(p) -> Model:
     return model(bool(p[P_RING] == RING_FLEXIBLE), int(law))
 
 
+#: Held while a loop is bound: dask threads may ask for the same new loop at once (Numba itself
+#: compiles one kernel at a time).
+_BINDING = threading.Lock()
+
+
 def _loop_of(p, s) -> SimpleNamespace:
-    m = model_of(p)
     integrator = s[S_INTEGRATOR]
     if integrator not in INTEGRATORS.values():
         raise ValueError(f"integrator code {integrator} is not a registered integrator ({sorted(INTEGRATORS.values())})")
-    return case_loop(bool(p[P_RING] == RING_FLEXIBLE), m.law, int(integrator))
+    with _BINDING:
+        return case_loop(bool(p[P_RING] == RING_FLEXIBLE), model_of(p).law, int(integrator))
 
 
 def state_length(p) -> int:
@@ -643,7 +649,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
 
     Parameters
     ----------
-    p_case : ndarray, shape (N_PARAMS,)
+    p : ndarray, shape (N_PARAMS,)
         Case parameters; not written to (the contact law's memory lives in a copy).
     s : ndarray, shape (N_SETTINGS,)
         Run settings.
@@ -661,7 +667,7 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     -------
     (int, int)
         The status code and the number of samples recorded.
-        """
+    """
     if rec_t.shape[0] and rec_y.shape[1] not in (state_length(p), record_width(p)):
         raise ValueError(f"rec_y has {rec_y.shape[1]} columns; this case records {state_length(p)} states "
                          f"(or {record_width(p)} with its contact law's memory)")
@@ -695,7 +701,7 @@ def compile_loops(P, s) -> list[str]:
     without running a case; the loops' tags."""
     tags = []
     for combo in np.unique(_model_keys(P), axis=0) if len(P) else ():
-        loop = case_loop(bool(combo[0]), int(combo[1]), int(s[S_INTEGRATOR]))
+        loop = _loop_of(P[(_model_keys(P) == combo).all(axis=1)][0], s)
         loop.run_block(np.zeros((0, N_PARAMS)), s, np.zeros((0, N_METRICS)), np.zeros(0, dtype=np.int64),
                        np.zeros(0))
         tags.append(f"{loop.model.tag}_{loop.integrator}")
