@@ -206,3 +206,20 @@ def test_where_two_forward_rub_states_coexist_the_smaller_is_a_saddle():
     assert upper.real.max() < 0  # the forward rub, stable without friction
     real = lower[np.abs(lower.imag) < 1e-9].real
     assert len(real) == 2 and real.min() < 0 < real.max()  # a saddle
+
+
+@pytest.mark.parametrize("n_rows", [1, 3, 17, 40])
+def test_several_bisection_rounds_a_call_take_the_rounds_one_at_a_time(n_rows, monkeypatch):
+    """``forward_rub_mu_max`` decides up to five rounds with one call, on every midpoint they could
+    test: bit for bit the bracket of one round a call, which BISECTION_BATCH = 1 forces."""
+    from engine.metrics import predict
+
+    rng = np.random.default_rng(n_rows)
+    P = np.array([param_vector(resolve_params({"mu": rng.uniform(0, 0.4), "gap_mm": rng.uniform(0.3, 2.0),
+                                               "speed_hz": rng.uniform(0.5, 30.0)})) for _ in range(n_rows)])
+    omega = 2 * np.pi * P[:, P_SPEED_HZ]
+    batched = predict.forward_rub_mu_max(P, omega)
+    monkeypatch.setattr(predict, "BISECTION_BATCH", 1)
+    one_at_a_time = predict.forward_rub_mu_max(P, omega)
+    assert np.isfinite(batched).any()  # some rows have a limit to find
+    np.testing.assert_array_equal(batched, one_at_a_time)

@@ -284,12 +284,46 @@ def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, ro
         contact = linear_contact(Q)  # the same in every round
         at_top = _rub_stable(Q, w, np.full(len(Q), mu_top), contact)
         lo, hi = np.zeros(len(Q)), np.full(len(Q), mu_top)
-        for _ in range(rounds):
-            mid = 0.5 * (lo + hi)
-            stable = _rub_stable(Q, w, mid, contact) == 1.0
-            lo, hi = np.where(stable, mid, lo), np.where(stable, hi, mid)
+        # As many rounds a call as keep a call near BISECTION_BATCH evaluations: one row, five.
+        per_call = int(np.clip(np.floor(np.log2(BISECTION_BATCH / len(Q))), 1, 5))
+        for done in range(0, rounds, per_call):
+            lo, hi = _bisect_levels(Q, w, lo, hi, contact, min(per_call, rounds - done))
         limit[candidates] = np.where(at_top == 1.0, np.inf, 0.5 * (lo + hi))
     return limit
+
+
+#: ``forward_rub_mu_max`` decides several rounds of its bisection with one call of ``_rub_stable``, on
+#: every midpoint those rounds could test (2^levels - 1 a row), as long as the call's rows stay near
+#: this many: a call costs about 0.2 ms of numpy's overhead whatever its rows up to about a hundred,
+#: and its rows' own cost beyond.  Measured per call of forward_rub_mu_max: one row 5.2 ms -> 2.4 ms
+#: (five rounds a call), 32 rows 6.2 -> 5.0 ms (two); from 64 rows on, one round a call as before.
+BISECTION_BATCH = 128
+
+
+def _bisect_levels(Q, w, lo, hi, contact, levels):
+    """``levels`` rounds of bisection of each row's bracket [lo, hi] on ``_rub_stable``, as the rounds
+    one at a time would take them (the same midpoints, 0.5 (lo + hi), so bit for bit the same
+    bracket), from one call over the tree of every midpoint they could test."""
+    n = len(Q)
+    nodes = 2**levels - 1
+    # The tree in heap order: node i's bracket is [LO[:, i], HI[:, i]], its midpoint M[:, i]; its
+    # children 2i + 1 (the midpoint unstable: [lo, mid]) and 2i + 2 (stable: [mid, hi]).
+    LO, HI, M = np.empty((n, nodes)), np.empty((n, nodes)), np.empty((n, nodes))
+    LO[:, 0], HI[:, 0] = lo, hi
+    for i in range(nodes):
+        M[:, i] = 0.5 * (LO[:, i] + HI[:, i])
+        if 2 * i + 2 < nodes:
+            LO[:, 2 * i + 1], HI[:, 2 * i + 1] = LO[:, i], M[:, i]
+            LO[:, 2 * i + 2], HI[:, 2 * i + 2] = M[:, i], HI[:, i]
+    rows = np.repeat(np.arange(n), nodes)
+    stable = (_rub_stable(Q[rows], w[rows], M.ravel(), tuple(c[rows] for c in contact)) == 1.0).reshape(n, nodes)
+    node = np.zeros(n, dtype=np.int64)
+    at = np.arange(n)
+    for _ in range(levels):
+        here = stable[at, node]
+        lo, hi = np.where(here, M[at, node], lo), np.where(here, hi, M[at, node])
+        node = 2 * node + 1 + here
+    return lo, hi
 
 
 #: Points per row on the log grid that brackets the dry-whip root before bisection refines it.
