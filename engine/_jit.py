@@ -15,8 +15,8 @@ import functools
 import hashlib
 import os
 import types
-from collections.abc import Callable, Mapping
 import warnings
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 #: The kernels' sources, relative to ``engine/``: they key the compiled-code cache.
@@ -139,8 +139,9 @@ def rebind(kernel, replacements: Mapping[Callable, Callable], tag: str, memo: di
     """``kernel`` with each kernel it reaches replaced as ``replacements`` says, all the way down.
 
     ``replacements`` maps kernels to the kernels that take their place (which get the other
-    replacements in turn).  Every kernel that calls one of them, directly or through others, is copied (``specialise``, the tag appended to its
-    name) with its globals pointing at the copies; the rest are shared.  This is how one contact
+    replacements in turn).  Every kernel that calls one of them, directly or through others, is
+    copied (``specialise``, the tag appended to its name) with its globals pointing at the copies;
+    the rest are shared.  This is how one contact
     law's kernels reach the contact, the right-hand side, the Jacobian and the metrics without a
     branch in any of them.  Only globals named in the caller are followed: a kernel reached as a
     module's attribute (``module.kernel``) is not, and a replacement reached that way is refused.

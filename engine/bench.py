@@ -26,10 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from .cases import param_vector, resolve_params, resolve_settings, settings_vector
-from .core import case_loop, initial_state, model_of, run_block, run_case
-from .integrator.settings import S_INTEGRATOR
+from .core import initial_state, loop_of, model_of, run_block, run_case
 from .metrics.online import METRIC_NAMES, N_METRICS
-from .model.params import P_CONTACT_LAW, P_RING, RING_FLEXIBLE
 from .model.rhs import rhs
 from .model.state import N_STATE, N_STATE_RING
 from ._jit import jit
@@ -74,18 +72,12 @@ def _settings(**extra):
     return settings_vector(resolve_settings({"rtol": RTOL, "atol_pos": ATOL, "atol_vel": ATOL, "t_end_s": T_END, **extra}))
 
 
-def case_kernel(p, s):
-    """The compiled loop of a case (``engine.core.case_loop``), to time without ``run_case``'s choice
-    of it (a few microseconds of Python a call, a tenth of the bench's shortest runs)."""
-    return case_loop(bool(p[P_RING] == RING_FLEXIBLE), int(p[P_CONTACT_LAW]), int(s[S_INTEGRATOR])).run_case
-
-
 def _engine_run(p, s):
     """Best of three wall times and the metrics, recording nothing (as a sweep runs)."""
     out = np.zeros(N_METRICS)
     rec_t = np.zeros(0)
     rec_y = np.zeros((0, N_STATE))
-    kernel = case_kernel(p, s)
+    kernel = loop_of(p, s).run_case  # timed without run_case's choice of it (microseconds of Python)
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
@@ -368,7 +360,7 @@ def _engine_final(p, t_end, rtol, integrator):
                                           "t_end_s": t_end, "integrator": integrator}))
     out = np.zeros(N_METRICS)
     rec_t, rec_y = np.zeros(2), np.zeros((2, N_STATE))
-    kernel = case_kernel(p, s)
+    kernel = loop_of(p, s).run_case  # timed without run_case's choice of it (microseconds of Python)
 
     def run():
         kernel(p, s, out, t_end, rec_t, rec_y)

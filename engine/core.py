@@ -626,7 +626,8 @@ def model_of(p) -> Model:
 _BINDING = threading.Lock()
 
 
-def _loop_of(p, s) -> SimpleNamespace:
+def loop_of(p, s) -> SimpleNamespace:
+    """The compiled loop (``case_loop``) of a case's parameter and settings vectors."""
     integrator = s[S_INTEGRATOR]
     if integrator not in INTEGRATORS.values():
         raise ValueError(f"integrator code {integrator} is not a registered integrator ({sorted(INTEGRATORS.values())})")
@@ -671,12 +672,14 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
     if rec_t.shape[0] and rec_y.shape[1] not in (state_length(p), record_width(p)):
         raise ValueError(f"rec_y has {rec_y.shape[1]} columns; this case records {state_length(p)} states "
                          f"(or {record_width(p)} with its contact law's memory)")
-    return _loop_of(p, s).run_case(p, s, out, rec_dt, rec_t, rec_y)
+    return loop_of(p, s).run_case(p, s, out, rec_dt, rec_t, rec_y)
 
 
-def _model_keys(P):
-    """Per row of ``P``: (whether the ring is flexible, the contact law's code), its model."""
-    return np.stack([P[:, P_RING] == RING_FLEXIBLE, P[:, P_CONTACT_LAW]], axis=1)
+def _rows_by_model(P):
+    """The rows of ``P`` grouped by model (whether the ring is flexible, the contact law): an index
+    array per model, in a stable order."""
+    keys = np.stack([P[:, P_RING] == RING_FLEXIBLE, P[:, P_CONTACT_LAW]], axis=1)
+    return [np.flatnonzero((keys == combo).all(axis=1)) for combo in np.unique(keys, axis=0)]
 
 
 def run_block(P, s, OUT, status, runtime):
@@ -684,15 +687,13 @@ def run_block(P, s, OUT, status, runtime):
     written back), the common case of one model in place: see ``run_block_template``."""
     if not len(P):
         return
-    keys = _model_keys(P)
-    combos = np.unique(keys, axis=0)
-    if len(combos) == 1:
-        _loop_of(P[0], s).run_block(P, s, OUT, status, runtime)
+    groups = _rows_by_model(P)
+    if len(groups) == 1:
+        loop_of(P[0], s).run_block(P, s, OUT, status, runtime)
         return
-    for combo in combos:
-        rows = np.flatnonzero((keys == combo).all(axis=1))
+    for rows in groups:
         out, st, rt = OUT[rows], status[rows], runtime[rows]
-        _loop_of(P[rows[0]], s).run_block(np.ascontiguousarray(P[rows]), s, out, st, rt)
+        loop_of(P[rows[0]], s).run_block(np.ascontiguousarray(P[rows]), s, out, st, rt)
         OUT[rows], status[rows], runtime[rows] = out, st, rt
 
 
@@ -700,8 +701,8 @@ def compile_loops(P, s) -> list[str]:
     """Compile (or load from the cache) every loop the rows of ``P`` need under settings ``s``,
     without running a case; the loops' tags."""
     tags = []
-    for combo in np.unique(_model_keys(P), axis=0) if len(P) else ():
-        loop = _loop_of(P[(_model_keys(P) == combo).all(axis=1)][0], s)
+    for rows in _rows_by_model(P) if len(P) else ():
+        loop = loop_of(P[rows[0]], s)
         loop.run_block(np.zeros((0, N_PARAMS)), s, np.zeros((0, N_METRICS)), np.zeros(0, dtype=np.int64),
                        np.zeros(0))
         tags.append(f"{loop.model.tag}_{loop.integrator}")
