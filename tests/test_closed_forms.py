@@ -208,18 +208,30 @@ def test_where_two_forward_rub_states_coexist_the_smaller_is_a_saddle():
     assert len(real) == 2 and real.min() < 0 < real.max()  # a saddle
 
 
-@pytest.mark.parametrize("n_rows", [1, 3, 17, 40])
-def test_several_bisection_rounds_a_call_take_the_rounds_one_at_a_time(n_rows, monkeypatch):
-    """``forward_rub_mu_max`` decides up to five rounds with one call, on every midpoint they could
-    test: bit for bit the bracket of one round a call, which BISECTION_BATCH = 1 forces."""
-    from engine.metrics import predict
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_friction_limit_is_where_the_eigenvalues_cross_zero(seed):
+    """``forward_rub_mu_max`` (a compiled bisection on the Routh-Hurwitz verdict) against numpy's
+    eigenvalues of the same linearisation: the largest real part is negative just below the limit
+    and positive just above it, on random rows of mu, gap and speed."""
+    from engine.metrics.predict import forward_rub_mu_max, rub_jacobian
 
-    rng = np.random.default_rng(n_rows)
+    rng = np.random.default_rng(seed)
     P = np.array([param_vector(resolve_params({"mu": rng.uniform(0, 0.4), "gap_mm": rng.uniform(0.3, 2.0),
-                                               "speed_hz": rng.uniform(0.5, 30.0)})) for _ in range(n_rows)])
+                                               "speed_hz": rng.uniform(0.5, 30.0), "zeta_b": rng.uniform(0.01, 0.2)}))
+                  for _ in range(60)])
     omega = 2 * np.pi * P[:, P_SPEED_HZ]
-    batched = predict.forward_rub_mu_max(P, omega)
-    monkeypatch.setattr(predict, "BISECTION_BATCH", 1)
-    one_at_a_time = predict.forward_rub_mu_max(P, omega)
-    assert np.isfinite(batched).any()  # some rows have a limit to find
-    np.testing.assert_array_equal(batched, one_at_a_time)
+    limit = forward_rub_mu_max(P, omega)
+    inside = np.isfinite(limit) & (limit > 0)
+    assert inside.sum() >= 5  # some rows have a limit to find
+    P, omega, limit = P[inside], omega[inside], limit[inside]
+
+    def growth(mu):
+        jac, exists = rub_jacobian(P, omega, mu)
+        return np.where(exists, np.linalg.eigvals(jac).real.max(axis=1), np.nan)
+
+    # 0.1 % either side: the limit is resolved to 2 / 2^30 in mu, far inside that.  Above it the
+    # fixed point is unstable, or (where friction presses it off the ring) gone.
+    below, above = growth(limit * 0.999), growth(limit * 1.001)
+    assert (below < 0).all()
+    assert (np.isnan(above) | (above > 0)).all()
+    assert (above > 0).sum() >= 5  # most limits are a loss of stability

@@ -21,9 +21,11 @@ a mismatch is a bug in one of the two, or a label that does not describe a stead
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
+from .._jit import jit
 from ..integrator.status import OK
 from ..model.params import (
     DRIVE_CONSTANT_SPEED,
@@ -166,164 +168,207 @@ def rolling_state(P: np.ndarray, omega: np.ndarray) -> dict[str, np.ndarray]:
     return {"radius": radius, "whirl_ratio": -r_d / radius, "fn": f_n, "mu_min": mu_min}
 
 
-def forward_rub_state(P: np.ndarray, omega: np.ndarray, contact=None) -> dict[str, np.ndarray]:
-    """Synchronous forward full annular rub at spin ``omega`` (rad/s): the disk centre whirls
-    forward with the unbalance at a radius R > gap, pressed on the ring, friction mu F_n against
-    the (forward) slip.  In the frame turning with the unbalance the balance is
+class ForwardRub(NamedTuple):
+    """Synchronous forward full annular rub, per row (``forward_rub``)."""
+
+    radius: np.ndarray  #: the fixed point's radius (m), the larger root beyond the gap; NaN if none
+    radius_lower: np.ndarray  #: the smaller root, where it too lies beyond the gap (a saddle); else NaN
+    fn: np.ndarray  #: the normal force K_c (R - gap) at ``radius`` (N)
+    jac: np.ndarray  #: (n, 4, 4) linearised motion at the chosen root, state (Re w, Im w, Re w', Im w')
+    exists: np.ndarray  #: whether the chosen root exists (where not, ``jac`` is of a made-up point at 1 m)
+    stable: np.ndarray  #: 1.0 stable, 0.0 unstable, NaN missing: the Routh-Hurwitz verdict on ``jac``
+    mu_max: np.ndarray  #: the friction limit of stability (``forward_rub_mu_max``); NaN unless asked
+
+
+def forward_rub(P: np.ndarray, omega: np.ndarray, mu=None, root: str = "radius", mu_max: bool = False,
+                contact=None, mu_top: float = 2.0, rounds: int = 30) -> ForwardRub:
+    """Synchronous forward full annular rub at spin ``omega`` (rad/s), per row, in one compiled pass.
+
+    The disk centre whirls forward with the unbalance at a radius R > gap, pressed on the ring,
+    friction mu F_n against the (forward) slip.  In the frame turning with the unbalance the balance is
 
         [(k_b - m1 Omega^2) R + F_n]^2 + [c_b Omega R + mu F_n]^2 = (m_e e Omega^2)^2,   F_n = K_c (R - gap),
 
-    a quadratic in R; its larger root above the gap is the fixed point (NaN if none).  ``contact``:
-    the rows' ``linear_contact``, if already worked out."""
-    m1 = P[:, P_M_D] + P[:, P_M_E]
-    k_c, gap, mu = (contact or linear_contact(P))[0], P[:, P_GAP_M], P[:, P_MU]
-    a1 = P[:, P_K_B] - m1 * omega**2 + k_c
-    c1 = P[:, P_C_B] * omega + mu * k_c
-    force = unbalance_moment(P) * omega**2
+    a quadratic in R; its larger root above the gap is the fixed point.  ``mu``: the friction
+    coefficient per row (default: the rows' own); ``root`` = ``"radius_lower"`` linearises about
+    the smaller root; ``mu_max`` also bisects for the friction limit; ``contact``: the rows'
+    ``linear_contact``, if already worked out."""
+    if root not in ("radius", "radius_lower"):
+        raise ValueError(f"root must be 'radius' or 'radius_lower', got {root!r}")
+    k_c, c_c = contact or linear_contact(P)
+    rows = np.column_stack(np.broadcast_arrays(omega, P[:, P_M_D] + P[:, P_M_E], P[:, P_C_B], P[:, P_K_B],
+                                               unbalance_moment(P), k_c, c_c, P[:, P_GAP_M],
+                                               P[:, P_MU] if mu is None else mu)).astype(np.float64)
+    out, jac = np.empty((len(P), 6)), np.empty((len(P), 4, 4))
+    _forward_rub_rows(rows, root == "radius_lower", float(mu_top), int(rounds) if mu_max else -1, out, jac)
+    return ForwardRub(out[:, 0], out[:, 1], out[:, 2], jac, out[:, 3] == 1.0, out[:, 4], out[:, 5])
+
+
+def forward_rub_state(P: np.ndarray, omega: np.ndarray, contact=None) -> dict[str, np.ndarray]:
+    """The forward-rub fixed point at the rows' own mu (``forward_rub``): radius, normal force and
+    the smaller root."""
+    rub = forward_rub(P, omega, contact=contact)
+    return {"radius": rub.radius, "fn": rub.fn, "radius_lower": rub.radius_lower}
+
+
+@jit
+def _rub_roots(omega, m1, c_b, k_b, unbalance, k_c, gap, mu):
+    """(larger, smaller) root R > gap of the forward-rub balance (``forward_rub``), NaN where a root
+    is complex or inside the gap.  The smaller, where it too lies beyond the gap (at 4 Hz and
+    0.9 mm, say), is a saddle: docs/closed_forms.md, section 3."""
     # (a1 R - k_c gap)^2 + (c1 R - mu k_c gap)^2 = force^2, scaled by k_c^2 so nothing overflows.
-    a1, c1, f = a1 / k_c, c1 / k_c, force / k_c
+    a1 = (k_b - m1 * omega**2 + k_c) / k_c
+    c1 = (c_b * omega + mu * k_c) / k_c
+    f = unbalance * omega**2 / k_c
     qa = a1**2 + c1**2
     qb = -2.0 * gap * (a1 + c1 * mu)
     qc = gap**2 * (1.0 + mu**2) - f**2
     disc = qb**2 - 4.0 * qa * qc
-    with np.errstate(invalid="ignore"):
-        radius = (-qb + np.sqrt(disc)) / (2.0 * qa)
-        lower = (-qb - np.sqrt(disc)) / (2.0 * qa)
-    radius = np.where((disc >= 0) & (radius > gap), radius, np.nan)
-    # The smaller root, where it too lies beyond the gap (at 4 Hz and 0.9 mm, say), is a saddle:
-    # docs/closed_forms.md, section 3.
-    lower = np.where((disc >= 0) & (lower > gap), lower, np.nan)
-    return {"radius": radius, "fn": k_c * (radius - gap), "radius_lower": lower}
+    if not disc >= 0.0:
+        return math.nan, math.nan
+    root = math.sqrt(disc)
+    upper, lower = (-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)
+    return (upper if upper > gap else math.nan), (lower if lower > gap else math.nan)
 
 
-def _rub_acceleration(w, v, omega, m1, c_b, k_b, k_c, c_c, gap, mu, force):
-    """Disk-centre acceleration in the frame turning at ``omega`` with the unbalance (complex
-    position ``w``, velocity ``v``), in contact with friction along -t (a forward slip)."""
-    r = np.abs(w)
-    n = w / r
-    r_dot = (np.conj(w) * v).real / r
+@jit
+def _rub_acceleration(wx, wy, vx, vy, omega, m1, c_b, k_b, k_c, c_c, gap, mu, fx, fy):
+    """Disk-centre acceleration (x, y) in the frame turning at ``omega`` with the unbalance, at
+    position ``(wx, wy)`` and velocity ``(vx, vy)`` in that frame, in contact with friction along -t
+    (a forward slip), under the unbalance force ``(fx, fy)``.  Written in real arithmetic: Numba
+    compiles complex division and abs into several times the code."""
+    r = math.hypot(wx, wy)
+    nx, ny = wx / r, wy / r
+    r_dot = (wx * vx + wy * vy) / r
     f_n = k_c * (r - gap) + c_c * r_dot
-    contact = -f_n * (1.0 + 1j * mu) * n
-    inertial = -2j * omega * v + omega**2 * w
-    return (force + contact - c_b * (v + 1j * omega * w) - k_b * w) / m1 + inertial
+    # contact -F_n (1 + i mu) n, the shaft's damping c_b (v + i Omega w), the frame's -2 i Omega v + Omega^2 w
+    ax = (fx - f_n * (nx - mu * ny) - c_b * (vx - omega * wy) - k_b * wx) / m1 + 2.0 * omega * vy + omega**2 * wx
+    ay = (fy - f_n * (ny + mu * nx) - c_b * (vy + omega * wx) - k_b * wy) / m1 - 2.0 * omega * vx + omega**2 * wy
+    return ax, ay
+
+
+@jit
+def _rub_jacobian(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, lower, jac):
+    """Write the linearised forward-rub motion at its fixed point (the smaller root if ``lower``)
+    into ``jac`` (4 x 4, central differences); return whether the fixed point exists."""
+    upper, small = _rub_roots(omega, m1, c_b, k_b, unbalance, k_c, gap, mu)
+    radius = small if lower else upper
+    exists = math.isfinite(radius) and math.isfinite(c_c)
+    w0 = radius if exists else 1.0  # on the x axis of the turning frame
+    # At the fixed point the unbalance supplies exactly what the rest needs: its force, rotated so.
+    fx, fy = _rub_acceleration(w0, 0.0, 0.0, 0.0, omega, m1, c_b, k_b, k_c, c_c, gap, mu, 0.0, 0.0)
+    fx, fy = -fx * m1, -fy * m1
+    h_w = 1e-7 * abs(w0)
+    h_v = h_w * max(omega, 1.0)
+    jac[:] = 0.0
+    jac[0, 2] = jac[1, 3] = 1.0
+    for k in range(4):
+        h = h_w if k < 2 else h_v
+        # the step along state k: (Re w, Im w, Re w', Im w')
+        dwx, dwy, dvx, dvy = (h if k == 0 else 0.0), (h if k == 1 else 0.0), (h if k == 2 else 0.0), (h if k == 3 else 0.0)
+        ahead = _rub_acceleration(w0 + dwx, dwy, dvx, dvy, omega, m1, c_b, k_b, k_c, c_c, gap, mu, fx, fy)
+        back = _rub_acceleration(w0 - dwx, -dwy, -dvx, -dvy, omega, m1, c_b, k_b, k_c, c_c, gap, mu, fx, fy)
+        jac[2, k] = (ahead[0] - back[0]) / (2.0 * h)
+        jac[3, k] = (ahead[1] - back[1]) / (2.0 * h)
+    return exists
+
+
+@jit
+def _routh_hurwitz_stable(jac):
+    """Whether every eigenvalue of the Jacobian [[0, I], [A, B]] has a negative real part: the
+    Routh-Hurwitz conditions on det(l^2 I - l B - A), a quartic whose coefficients follow from the
+    2 x 2 blocks, so no eigenvalues are computed.  A ring stiffer than any material (K_c ~ 1e300)
+    overflows these products; the verdict there is only as good as float64 allows, and says
+    nothing a physical case depends on."""
+    a11, a12, a21, a22 = jac[2, 0], jac[2, 1], jac[3, 0], jac[3, 1]
+    b11, b12, b21, b22 = jac[2, 2], jac[2, 3], jac[3, 2], jac[3, 3]
+    c3 = -(b11 + b22)
+    c2 = b11 * b22 - a11 - a22 - b12 * b21
+    c1 = b11 * a22 + b22 * a11 - b12 * a21 - a12 * b21
+    c0 = a11 * a22 - a12 * a21
+    return c3 > 0 and c1 > 0 and c0 > 0 and c3 * c2 > c1 and c3 * c2 * c1 > c1 * c1 + c3 * c3 * c0
+
+
+@jit
+def _rub_stable_at(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, jac):
+    """1.0 if the forward-rub fixed point at friction ``mu`` is stable, 0.0 if not, NaN if it does
+    not exist (``jac``: 4 x 4 scratch)."""
+    if not _rub_jacobian(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, False, jac):
+        return math.nan
+    return 1.0 if _routh_hurwitz_stable(jac) else 0.0
+
+
+@jit
+def _rub_mu_max(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu_top, rounds, jac):
+    """The friction limit of one row (``forward_rub_mu_max``), ``jac`` a 4 x 4 scratch."""
+    at_zero = _rub_stable_at(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, 0.0, jac)
+    if at_zero != 1.0:
+        return 0.0 if at_zero == 0.0 else math.nan
+    if _rub_stable_at(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu_top, jac) == 1.0:
+        return math.inf
+    lo, hi = 0.0, mu_top
+    for _ in range(rounds):
+        mid = 0.5 * (lo + hi)
+        if _rub_stable_at(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mid, jac) == 1.0:
+            lo = mid
+        else:  # unstable, or the fixed point gone
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@jit
+def _forward_rub_rows(rows, lower, mu_top, rounds, out, jac):
+    """``forward_rub``'s one compiled pass.  ``rows``: per row (omega, m1, c_b, k_b, m_e e, K_c, C_c,
+    gap, mu); ``out``: per row (radius, radius_lower, fn, exists, stable, mu_max), ``ForwardRub``'s
+    order; ``jac``: (n, 4, 4).  ``rounds`` < 0 leaves mu_max NaN.  One entry point, with few
+    arguments, for every forward-rub quantity: a cold start compiles these kernels once, and a call
+    costs Numba's type check of six arguments."""
+    scratch = np.empty((4, 4))
+    for i in range(rows.shape[0]):
+        omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu = rows[i]
+        radius, radius_lower = _rub_roots(omega, m1, c_b, k_b, unbalance, k_c, gap, mu)
+        exists = _rub_jacobian(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, lower, jac[i])
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = radius, radius_lower, k_c * (radius - gap), 1.0 if exists else 0.0
+        out[i, 4] = (1.0 if _routh_hurwitz_stable(jac[i]) else 0.0) if exists else math.nan
+        out[i, 5] = math.nan if rounds < 0 else _rub_mu_max(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu_top,
+                                                            rounds, scratch)
 
 
 def rub_jacobian(P: np.ndarray, omega: np.ndarray, mu: np.ndarray, root: str = "radius",
                  contact=None) -> tuple[np.ndarray, np.ndarray]:
     """The linearised forward-rub motion at its fixed point, per row: ``(jac, exists)``, ``jac``
     of shape (n, 4, 4) for the state (Re w, Im w, Re w', Im w'), from central differences.
-    ``root`` = ``"radius_lower"`` takes the smaller of the two fixed points where there are two.
-    ``contact``: the rows' ``linear_contact``, if already worked out (a bisection asks 32 times)."""
-    contact = contact or linear_contact(P)
-    Q = P.copy()
-    Q[:, P_MU] = mu
-    radius = forward_rub_state(Q, omega, contact)[root]
-    m1 = P[:, P_M_D] + P[:, P_M_E]
-    k_c, c_c = contact
-    args = (omega, m1, P[:, P_C_B], P[:, P_K_B], k_c, c_c, P[:, P_GAP_M], mu)
-    exists = np.isfinite(radius) & np.isfinite(c_c)
-    w0 = np.where(exists, radius, 1.0) + 0j
-    # At the fixed point the unbalance supplies exactly what the rest needs: its force, rotated so.
-    force = -_rub_acceleration(w0, 0j * w0, *args, 0.0) * m1
-    h_w, h_v = 1e-7 * np.abs(w0), 1e-7 * np.abs(w0) * np.maximum(omega, 1.0)
-    # The four directions (Re w, Im w, Re w', Im w'), each stepped both ways, as one (8, n) call: the
-    # same arithmetic per element as eight calls, at an eighth of numpy's per-call cost.
-    zero = np.zeros_like(h_w)
-    dw = np.stack([h_w, 1j * h_w, zero, zero]) + 0j
-    dv = np.stack([zero, zero, h_v, 1j * h_v]) + 0j
-    h = np.stack([h_w, h_w, h_v, h_v])
-    acc = _rub_acceleration(w0 + np.concatenate([dw, -dw]), np.concatenate([dv, -dv]), *args, force)
-    d_acc = (acc[:4] - acc[4:]) / (2.0 * h)
-    jac = np.zeros((len(P), 4, 4))
-    jac[:, 0, 2] = jac[:, 1, 3] = 1.0
-    jac[:, 2, :] = d_acc.real.T
-    jac[:, 3, :] = d_acc.imag.T
-    return jac, exists
+    ``root`` = ``"radius_lower"`` takes the smaller of the two fixed points where there are two."""
+    rub = forward_rub(P, omega, mu, root, contact=contact)
+    return rub.jac, rub.exists
 
 
 def _rub_stable(P: np.ndarray, omega: np.ndarray, mu: np.ndarray, contact=None) -> np.ndarray:
-    """Whether the forward-rub fixed point is stable (1.0), unstable (0.0) or missing (NaN): the
-    Routh-Hurwitz conditions on det(l^2 I - l B - A) of the Jacobian [[0, I], [A, B]], a quartic
-    whose coefficients follow from the 2x2 blocks, so no eigenvalues are computed."""
-    jac, exists = rub_jacobian(P, omega, mu, contact=contact)
-    a11, a12, a21, a22 = jac[:, 2, 0], jac[:, 2, 1], jac[:, 3, 0], jac[:, 3, 1]
-    b11, b12, b21, b22 = jac[:, 2, 2], jac[:, 2, 3], jac[:, 3, 2], jac[:, 3, 3]
-    # A ring stiffer than any material (K_c ~ 1e300) overflows these products; the verdict there
-    # is only as good as float64 allows, and says nothing a physical case depends on.
-    with np.errstate(over="ignore", invalid="ignore"):
-        c3 = -(b11 + b22)
-        c2 = b11 * b22 - a11 - a22 - b12 * b21
-        c1 = b11 * a22 + b22 * a11 - b12 * a21 - a12 * b21
-        c0 = a11 * a22 - a12 * a21
-        stable = (c3 > 0) & (c1 > 0) & (c0 > 0) & (c3 * c2 > c1) & (c3 * c2 * c1 > c1 * c1 + c3 * c3 * c0)
-    return np.where(exists, stable.astype(float), np.nan)
+    """Whether the forward-rub fixed point is stable (1.0), unstable (0.0) or missing (NaN), per row,
+    at friction ``mu`` (``_routh_hurwitz_stable``)."""
+    return forward_rub(P, omega, mu, contact=contact).stable
+
+
+def rub_growth(rub: ForwardRub) -> np.ndarray:
+    """Per row, the largest real part (1/s) of the eigenvalues of ``rub``'s linearised motion: < 0
+    stable, > 0 the rate at which a disturbance of the fixed point grows; NaN where it does not exist."""
+    growth = np.full(len(rub.jac), np.nan)
+    usable = rub.exists & np.isfinite(rub.jac).all(axis=(1, 2))
+    if usable.any():
+        growth[usable] = np.linalg.eigvals(rub.jac[usable]).real.max(axis=1)
+    return growth
 
 
 def forward_rub_growth(P: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """Per row, the largest real part (1/s) of the eigenvalues of the linearised forward-rub motion
-    at the row's own mu (``rub_jacobian``): < 0 stable, > 0 the rate at which a disturbance of the
-    fixed point grows; NaN where it does not exist."""
-    jac, exists = rub_jacobian(P, omega, P[:, P_MU])
-    growth = np.full(len(P), np.nan)
-    usable = exists & np.isfinite(jac).all(axis=(1, 2))
-    if usable.any():
-        growth[usable] = np.linalg.eigvals(jac[usable]).real.max(axis=1)
-    return growth
+    """``rub_growth`` at the rows' own mu."""
+    return rub_growth(forward_rub(P, omega))
 
 
 def forward_rub_mu_max(P: np.ndarray, omega: np.ndarray, mu_top: float = 2.0, rounds: int = 30) -> np.ndarray:
     """Per row, the friction coefficient above which synchronous forward rub is unstable (bisection on
-    ``_rub_stable``, to mu_top / 2^rounds): 0 if unstable even without friction, inf if stable up to
-    ``mu_top``, NaN where the fixed point does not exist without friction.  Only the rows with a
-    limit to find are bisected."""
-    at_zero = _rub_stable(P, omega, np.zeros(len(P)))
-    limit = np.where(np.isfinite(at_zero), 0.0, np.nan)
-    candidates = np.flatnonzero(at_zero == 1.0)
-    if len(candidates):
-        Q, w = P[candidates], omega[candidates]
-        contact = linear_contact(Q)  # the same in every round
-        at_top = _rub_stable(Q, w, np.full(len(Q), mu_top), contact)
-        lo, hi = np.zeros(len(Q)), np.full(len(Q), mu_top)
-        # As many rounds a call as keep a call near BISECTION_BATCH evaluations: one row, five.
-        per_call = int(np.clip(np.floor(np.log2(BISECTION_BATCH / len(Q))), 1, 5))
-        for done in range(0, rounds, per_call):
-            lo, hi = _bisect_levels(Q, w, lo, hi, contact, min(per_call, rounds - done))
-        limit[candidates] = np.where(at_top == 1.0, np.inf, 0.5 * (lo + hi))
-    return limit
-
-
-#: ``forward_rub_mu_max`` decides several rounds of its bisection with one call of ``_rub_stable``, on
-#: every midpoint those rounds could test (2^levels - 1 a row), as long as the call's rows stay near
-#: this many: a call costs about 0.2 ms of numpy's overhead whatever its rows up to about a hundred,
-#: and its rows' own cost beyond.  Measured per call of forward_rub_mu_max: one row 5.2 ms -> 2.4 ms
-#: (five rounds a call), 32 rows 6.2 -> 5.0 ms (two); from 64 rows on, one round a call as before.
-BISECTION_BATCH = 128
-
-
-def _bisect_levels(Q, w, lo, hi, contact, levels):
-    """``levels`` rounds of bisection of each row's bracket [lo, hi] on ``_rub_stable``, as the rounds
-    one at a time would take them (the same midpoints, 0.5 (lo + hi), so bit for bit the same
-    bracket), from one call over the tree of every midpoint they could test."""
-    n = len(Q)
-    nodes = 2**levels - 1
-    # The tree in heap order: node i's bracket is [LO[:, i], HI[:, i]], its midpoint M[:, i]; its
-    # children 2i + 1 (the midpoint unstable: [lo, mid]) and 2i + 2 (stable: [mid, hi]).
-    LO, HI, M = np.empty((n, nodes)), np.empty((n, nodes)), np.empty((n, nodes))
-    LO[:, 0], HI[:, 0] = lo, hi
-    for i in range(nodes):
-        M[:, i] = 0.5 * (LO[:, i] + HI[:, i])
-        if 2 * i + 2 < nodes:
-            LO[:, 2 * i + 1], HI[:, 2 * i + 1] = LO[:, i], M[:, i]
-            LO[:, 2 * i + 2], HI[:, 2 * i + 2] = M[:, i], HI[:, i]
-    rows = np.repeat(np.arange(n), nodes)
-    stable = (_rub_stable(Q[rows], w[rows], M.ravel(), tuple(c[rows] for c in contact)) == 1.0).reshape(n, nodes)
-    node = np.zeros(n, dtype=np.int64)
-    at = np.arange(n)
-    for _ in range(levels):
-        here = stable[at, node]
-        lo, hi = np.where(here, M[at, node], lo), np.where(here, hi, M[at, node])
-        node = 2 * node + 1 + here
-    return lo, hi
+    the Routh-Hurwitz verdict, to mu_top / 2^rounds): 0 if unstable even without friction, inf if
+    stable up to ``mu_top``, NaN where the fixed point does not exist without friction."""
+    return forward_rub(P, omega, mu_max=True, mu_top=mu_top, rounds=rounds).mu_max
 
 
 #: Points per row on the log grid that brackets the dry-whip root before bisection refines it.
@@ -516,7 +561,7 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
     omega = np.where(constant, 2.0 * math.pi * P[:, P_SPEED_HZ], np.nan)
     lo, hi = reach_band(P)
     roll = rolling_state(P, omega)
-    rub = forward_rub_state(P, omega)
+    rub = forward_rub(P, np.where(constant, omega, 1.0), mu_max=True)
     # The contact states are those of a fixed ring; a flexible one moves, and has its own: dry whip.
     ring = P[:, P_RING] == RING_FIXED
     flexible = P[:, P_RING] == RING_FLEXIBLE
@@ -530,11 +575,10 @@ def predictions(P: np.ndarray) -> dict[str, np.ndarray]:
         "pred_roll_whirl_ratio": np.where(ring, roll["whirl_ratio"], nan),
         "pred_roll_fn_n": np.where(ring, roll["fn"], nan),
         "pred_roll_mu_min": np.where(ring, roll["mu_min"], nan),
-        "pred_fwd_rub_radius_m": np.where(ring, rub["radius"], nan),
-        "pred_fwd_rub_fn_n": np.where(ring, rub["fn"], nan),
-        "pred_fwd_rub_mu_max": np.where(ring & constant, forward_rub_mu_max(P, np.where(constant, omega, 1.0)), nan),
-        "pred_fwd_rub_growth_per_s": np.where(ring & constant, forward_rub_growth(P, np.where(constant, omega, 1.0)),
-                                              nan),
+        "pred_fwd_rub_radius_m": np.where(ring & constant, rub.radius, nan),
+        "pred_fwd_rub_fn_n": np.where(ring & constant, rub.fn, nan),
+        "pred_fwd_rub_mu_max": np.where(ring & constant, rub.mu_max, nan),
+        "pred_fwd_rub_growth_per_s": np.where(ring & constant, rub_growth(rub), nan),
         **whip,
     }
 
