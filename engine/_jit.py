@@ -14,10 +14,13 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import time
 import types
 import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
+
+import numpy as np
 
 #: The kernels' sources, relative to ``engine/``: they key the compiled-code cache.
 KERNEL_SOURCES = ("_jit.py", "layout.py", "core.py", "model/*.py", "model/contact/*.py", "integrator/*.py",
@@ -54,6 +57,36 @@ import numba  # noqa: E402  (the cache directory must be set before numba reads 
 numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 jit = functools.partial(numba.njit, cache=True, nogil=True, error_model="numpy")
+
+if hasattr(time, "CLOCK_MONOTONIC"):
+    # The C library's clock, linked by name (so a cached kernel finds it again in a new process):
+    # reading it needs no GIL, where an object-mode call to time.perf_counter waits for the GIL,
+    # up to Python's 5-ms switch interval whenever another thread runs Python.  On Linux it is
+    # the clock time.perf_counter reads.
+    _clock_gettime = numba.types.ExternalFunction("clock_gettime", numba.types.int32(numba.types.int32,
+                                                                                     numba.types.voidptr))
+    _MONOTONIC = time.CLOCK_MONOTONIC
+
+    @jit
+    def monotonic_s():
+        """Seconds on the system's monotonic clock, read in compiled code without the GIL."""
+        spec = np.zeros(2, dtype=np.int64)  # struct timespec: seconds, nanoseconds
+        _clock_gettime(_MONOTONIC, spec.ctypes)
+        return spec[0] + 1e-9 * spec[1]
+else:  # no clock_gettime (Windows): the Python clock, in object mode
+    # The object-mode block takes the GIL for well under a microsecond; numba warns about any
+    # object-mode block in a nogil function all the same.
+    warnings.filterwarnings("ignore", message="Code running in object mode won't allow parallel execution")
+
+    def _perf_counter() -> float:
+        return time.perf_counter()
+
+    @jit
+    def monotonic_s():
+        """Seconds on Python's performance counter, read from compiled code in object mode."""
+        with numba.objmode(now="float64"):
+            now = _perf_counter()
+        return now
 
 
 

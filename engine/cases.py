@@ -8,6 +8,7 @@ coefficients, and every value is checked before anything runs.  Errors are
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 from collections.abc import Mapping
 
@@ -50,6 +51,7 @@ def _suggest(name: str, known) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+@functools.lru_cache(maxsize=4096)  # a sweep resolves the same few names for every case
 def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
     """Resolve a name with its unit to (field name, factor to SI); ``gap_mm`` -> ("gap_m", 1e-3)."""
     if name in known or name in DAMPING_RATIOS:
@@ -166,10 +168,9 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         if ratio in values and coeff in values:
             raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")
     params = {**DEFAULTS, **{k: v for k, v in values.items() if k in DEFAULTS}}
-    for name, value in {**params, **values}.items():
-        label = source.get(name, name)
+    for name, value in values.items():  # the defaults meet their bounds (tests/test_params.py)
         if name in _CHECKS and not _CHECKS[name](value):
-            raise ValueError(f"parameter {label!r} must be {_BOUNDS[name]}, got {given.get(label, value)!r}")
+            raise ValueError(f"parameter {source[name]!r} must be {_BOUNDS[name]}, got {given[source[name]]!r}")
     if params["drive"] == DRIVE_CONSTANT_SPEED and not params["speed_hz"] > 0.0:
         raise ValueError(
             f"parameter 'speed_hz' must be > 0 in constant_speed mode, got {given.get('speed_hz', params['speed_hz'])!r}"

@@ -15,13 +15,11 @@ import functools
 import importlib
 import math
 import threading
-import warnings
 from types import SimpleNamespace
 
-import numba
 import numpy as np
 
-from ._jit import hot, jit, rebind, specialise, unbound
+from ._jit import hot, jit, monotonic_s, rebind, specialise, unbound
 from .integrator.interpolate import crossing_time, hermite
 from .integrator.rkf45 import min_step
 from .integrator.settings import (
@@ -494,11 +492,6 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
     return status, n_rec
 
 
-# The two clock reads per case in run_block take the GIL for well under a microsecond;
-# numba warns about any object-mode block in a nogil function all the same.
-warnings.filterwarnings("ignore", message="Code running in object mode won't allow parallel execution")
-
-
 def run_block_template(P, s, OUT, status, runtime):
     """Run every row of ``P`` (shape (n_cases, N_PARAMS)) in one compiled loop (the template
     ``case_loop`` compiles, over its model's ``run_case``).
@@ -509,19 +502,10 @@ def run_block_template(P, s, OUT, status, runtime):
     empty_t = np.empty(0)
     empty_y = np.empty((0, MODEL_N_STATE))
     for i in range(P.shape[0]):
-        with numba.objmode(t0="float64"):
-            t0 = _perf_counter()
+        t0 = monotonic_s()
         st, _ = run_case_of_model(P[i], s, OUT[i], 0.0, empty_t, empty_y)
         status[i] = st
-        with numba.objmode(t1="float64"):
-            t1 = _perf_counter()
-        runtime[i] = t1 - t0
-
-
-def _perf_counter() -> float:
-    import time
-
-    return time.perf_counter()
+        runtime[i] = monotonic_s() - t0
 
 
 @jit

@@ -217,6 +217,17 @@ def test_values_beyond_what_the_model_represents_are_refused(given, words):
     assert words in str(raised.value)
 
 
+def test_every_default_meets_its_bound():
+    """``resolve_params`` checks only the values a case gives, so a default out of its own bound
+    would pass unchecked into every case that leaves it out."""
+    from engine.cases import _BOUNDS, _CHECKS
+    from engine.model.params import DEFAULTS
+
+    broken = {name: DEFAULTS[name] for name in _CHECKS if name in DEFAULTS and not _CHECKS[name](DEFAULTS[name])}
+    assert not broken, {name: (value, _BOUNDS[name]) for name, value in broken.items()}
+    assert len([name for name in _CHECKS if name in DEFAULTS]) >= 30  # the rule covers the model's fields
+
+
 def test_extreme_but_valid_parameters_give_no_warnings(recwarn):
     engine.simulate(t_end_s=0.05, mu=10.0, K_c=1e300)
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)], [str(w.message) for w in recwarn]

@@ -126,7 +126,10 @@ def table_bytes(table) -> bytes:
     import pyarrow.parquet as pq
 
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, write_page_checksum=True)
+    # Dictionary pages only for the categorical columns: trying them on each float column costs
+    # a tenth of a small part's write and saves nothing on columns of distinct values.
+    categorical = [field.name for field in table.schema if pa.types.is_dictionary(field.type)]
+    pq.write_table(table, sink, write_page_checksum=True, use_dictionary=categorical)
     return sink.getvalue().to_pybytes()
 
 

@@ -52,8 +52,20 @@ def part_name(index: int) -> str:
 
 def _categorical(values, categories) -> pa.DictionaryArray:
     lookup = {c: i for i, c in enumerate(categories)}
-    indices = pa.array([lookup[v] for v in values], type=pa.int8())
-    return pa.DictionaryArray.from_arrays(indices, pa.array(list(categories), type=pa.string()))
+    return _dictionary(np.array([lookup[v] for v in values], dtype=np.int8), categories)
+
+
+def _categorical_codes(codes, names: dict) -> pa.DictionaryArray:
+    """A categorical column from an enumeration's codes (floats, as a parameter row holds them);
+    ``names`` maps each category to its code."""
+    position = np.zeros(max(names.values()) + 1, dtype=np.int8)
+    position[list(names.values())] = np.arange(len(names))
+    return _dictionary(position[np.asarray(codes).astype(np.int64)], list(names))
+
+
+def _dictionary(indices: np.ndarray, categories) -> pa.DictionaryArray:
+    return pa.DictionaryArray.from_arrays(pa.array(indices, type=pa.int8()), pa.array(list(categories),
+                                                                                      type=pa.string()))
 
 
 def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata,
@@ -93,9 +105,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     }
     for j, name in enumerate(NAMES):
         if name in _ENUM_COLUMNS:
-            codes = _ENUM_COLUMNS[name]
-            names = {v: k for k, v in codes.items()}
-            cols[name] = _categorical([names[int(c)] for c in P[:, j]], list(codes))
+            cols[name] = _categorical_codes(P[:, j], _ENUM_COLUMNS[name])
         else:
             cols[name] = pa.array(P[:, j])
     for j, name in enumerate(METRIC_NAMES):
@@ -112,7 +122,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
     cols["valid"] = pa.array(labels["valid"])
     cols["in_model_range"] = pa.array(labels["in_model_range"])
-    cols["_status"] = _categorical([STATUS_NAMES[int(s)] for s in status], STATUS_NAMES)
+    cols["_status"] = _categorical_codes(status, {name: code for code, name in enumerate(STATUS_NAMES)})
     for name, column in BOOKKEEPING_METRICS.items():
         values = OUT[:, METRIC_NAMES.index(name)]
         cols[column] = pa.array(values if name.endswith("_s") else values.astype(np.int64))

@@ -10,6 +10,7 @@ for, so the memory a sweep needs does not grow with its number of cases.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 from dataclasses import dataclass
 
@@ -62,26 +63,38 @@ class Plan:
     def __init__(self, config: SweepConfig):
         self.config = config
         self.settings = [settings_vector(g.solver) for g in config.grids]
+        self.n_cases = sum(grid.n_cases for grid in config.grids)
+
+    @functools.cached_property
+    def blocks(self) -> tuple[Block, ...]:
+        """Every block, in order.  Made on first use: a worker's plan, which makes one block's
+        cases, never lists the sweep's thousands of blocks."""
         blocks = []
         start = 0
-        for gi, grid in enumerate(config.grids):
-            for offset in range(0, grid.n_cases, config.block_size):
-                n = min(config.block_size, grid.n_cases - offset)
+        for gi, grid in enumerate(self.config.grids):
+            for offset in range(0, grid.n_cases, self.config.block_size):
+                n = min(self.config.block_size, grid.n_cases - offset)
                 blocks.append(Block(len(blocks), gi, start + offset, start + offset + n, offset))
             start += grid.n_cases
-        self.blocks = tuple(blocks)
-        self.n_cases = start
+        return tuple(blocks)
 
-    def grid_case(self, gi: int, row: int) -> dict:
-        """Parameters (user keys) of row ``row`` of grid ``gi``; the last axis varies fastest.
+    def grid_cases(self, gi: int, rows: range) -> list[dict]:
+        """Parameters (user keys) of rows ``rows`` of grid ``gi``; the last axis varies fastest.
 
         An ``initial`` axis value stays in the dict as the state's name; ``resolve_case``
         turns it into the initial position and velocity.
         """
         grid = self.config.grids[gi]
         shape = [len(a.values) for a in grid.axes]
-        index = np.unravel_index(row, shape)
-        return {**grid.fixed, "drive": grid.drive, **{a.key: a.values[i] for a, i in zip(grid.axes, index)}}
+        index = np.unravel_index(np.arange(rows.start, rows.stop), shape)
+        common = {**grid.fixed, "drive": grid.drive}
+        values = [[a.values[i] for i in column] for a, column in zip(grid.axes, index)]
+        keys = [a.key for a in grid.axes]
+        return [{**common, **dict(zip(keys, combination))} for combination in zip(*values)]
+
+    def grid_case(self, gi: int, row: int) -> dict:
+        """Parameters (user keys) of row ``row`` of grid ``gi`` (``grid_cases``)."""
+        return self.grid_cases(gi, range(row, row + 1))[0]
 
     def resolve_case(self, given: dict) -> tuple[np.ndarray, str]:
         """Parameter vector and initial-state name of one case dict from ``grid_case``.
@@ -115,8 +128,7 @@ class Plan:
         grid = self.config.grids[block.grid]
         s = self.settings[block.grid]
         rows, names, replicas = [], [], []
-        for row in range(block.offset, block.offset + block.n_cases):
-            given = self.grid_case(block.grid, row)
+        for given in self.grid_cases(block.grid, range(block.offset, block.offset + block.n_cases)):
             replicas.append(int(given.get(REPLICA, 0)))
             try:
                 p, name = self.resolve_case(given)
