@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 #: The kernels' sources, relative to ``engine/``: they key the compiled-code cache.
-KERNEL_SOURCES = ("_jit.py", "layout.py", "core.py", "model/*.py", "model/contact/*.py", "integrator/*.py",
-                  "metrics/*.py")
+KERNEL_SOURCES = ("_jit.py", "layout.py", "core.py", "model/*.py", "model/contact/*.py", "model/stator/*.py",
+                  "integrator/*.py", "metrics/*.py")
 
 
 def source_fingerprint(patterns, root=None) -> str:
@@ -38,8 +38,37 @@ def source_fingerprint(patterns, root=None) -> str:
     return digest.hexdigest()[:16]
 
 
+@functools.cache
+def plugin_modules(group: str) -> tuple[str, ...]:
+    """The modules other distributions register under the entry-point group ``group`` (a stator:
+    ``engine.model.stator``), by entry-point name."""
+    from importlib.metadata import entry_points
+
+    return tuple(point.value for point in sorted(entry_points(group=group), key=lambda point: point.name))
+
+
+#: The entry-point groups whose modules hold kernels: their sources key the cache with the engine's.
+PLUGIN_GROUPS = ("rubmap.stators",)
+
+
+def plugin_fingerprint() -> str:
+    """A hash of the plugin modules' sources (``PLUGIN_GROUPS``)."""
+    import importlib.util
+
+    digest = hashlib.sha256()
+    for group in PLUGIN_GROUPS:
+        for name in plugin_modules(group):
+            spec = importlib.util.find_spec(name)
+            digest.update(name.encode())
+            if spec is not None and spec.origin and os.path.isfile(spec.origin):
+                digest.update(Path(spec.origin).read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _kernel_fingerprint() -> str:
-    return source_fingerprint(KERNEL_SOURCES)
+    fingerprint = source_fingerprint(KERNEL_SOURCES)
+    plugins = [name for group in PLUGIN_GROUPS for name in plugin_modules(group)]
+    return f"{fingerprint}-{plugin_fingerprint()}" if plugins else fingerprint
 
 
 def _cache_dir() -> str:

@@ -21,8 +21,9 @@ from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
 from .metrics.online import METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
-from .model.params import DRIVE_CONSTANT_SPEED, MEMORY_NAMES
-from .model.state import RING_STATE_NAMES, STATE_NAMES
+from .model.params import DRIVE_CONSTANT_SPEED, MEMORY_NAMES, P_RING
+from .model.state import STATE_NAMES
+from .model.stator.registry import stator_of
 
 #: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.8 GiB with the time and the contact law's memory).
 MAX_RECORD_SAMPLES = 10_000_000
@@ -115,7 +116,7 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     extra = np.zeros((n_done, len(DERIVED_CHANNELS)))
     n_state = state_length(p)
     derived_channels(rec_y[:n_done], n_state, p, extra)
-    names = RING_STATE_NAMES if n_state > len(STATE_NAMES) else STATE_NAMES
+    names = STATE_NAMES + tuple(name for name, _ in stator_of(p[P_RING]).STATE)
     traj = pd.DataFrame(rec_y[:n_done], columns=names + MEMORY_NAMES)
     traj.insert(0, "t_s", rec_t[:n_done])
     for j, name in enumerate(DERIVED_CHANNELS):

@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from .cases import param_vector, resolve_params, resolve_settings, settings_vector
-from .core import initial_state, loop_of, model_of, run_block, run_case
+from .core import initial_state, loop_of, model_of, run_block, run_case, state_length
 from .metrics.online import METRIC_NAMES, N_METRICS
 from .model.rhs import rhs
-from .model.state import N_STATE, N_STATE_RING
+from .model.state import N_STATE
 from ._jit import jit
 
 BENCH_CASES = {
@@ -189,7 +189,7 @@ def bench_core() -> None:
     print("RHS in contact, by contact law: " + ", ".join(
         f"{label} {rhs_cost_ns(p_law, y_contact):.1f} ns" for label, p_law in _law_vectors({"mu": 0.3})))
     p_ring = param_vector(resolve_params({"ring": "flexible", "mu": 0.3}))
-    ring_at_rest = np.zeros(N_STATE_RING - N_STATE)
+    ring_at_rest = np.zeros(state_length(p_ring) - N_STATE)
     print(f"RHS with a flexible ring: {rhs_cost_ns(p_ring, np.concatenate([y_free, ring_at_rest])):.1f} ns free, "
           f"{rhs_cost_ns(p_ring, np.concatenate([y_contact, ring_at_rest])):.1f} ns in contact")
     scipy_atol = np.full(N_STATE, ATOL)

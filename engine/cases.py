@@ -33,9 +33,9 @@ from .model.params import (
     MEMORY_START,
     N_MEMORY,
     NAMES,
-    RING_FIXED,
     RING_NONE,
 )
+from .model.stator.registry import STATORS
 
 DAMPING_RATIOS = ("zeta_b", "zeta_t")
 #: Settled means this many consecutive settle windows agree.
@@ -65,7 +65,6 @@ def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
 
 #: The choices that decide which other parameters a case reads (``ignored_parameters``).
 STRUCTURAL = ("drive", "ring", "contact_model", "contact_law", "friction")
-_FLEXIBLE_RING_FIELDS = ("m_s", "k_s", "c_s", "ring_travel_m")
 _SLIP_FRICTION_FIELDS = ("friction", "mu_static", "v_stribeck_m_s", "v_eps_m_s")
 _STRIBECK_FIELDS = ("mu_static", "v_stribeck_m_s")
 _CONTACT_FIELDS = ("mu", "contact_model", "contact_law", *_SLIP_FRICTION_FIELDS,
@@ -95,10 +94,12 @@ def ignored_parameters(values: Mapping[str, float]) -> dict[str, str]:
         ignore(("speed_hz",), _choice("drive", choice["drive"]))
     else:
         ignore(("torque_scale", "J_m"), _choice("drive", choice["drive"]))
+    stator_fields = tuple(field.name for stator in STATORS for field in stator.FIELDS)
     if choice["ring"] == RING_NONE:
-        ignore((*_CONTACT_FIELDS, *_FLEXIBLE_RING_FIELDS), _choice("ring", RING_NONE) + " (no contact at all)")
-    elif choice["ring"] == RING_FIXED:
-        ignore(_FLEXIBLE_RING_FIELDS, _choice("ring", RING_FIXED))
+        ignore((*_CONTACT_FIELDS, *stator_fields), _choice("ring", RING_NONE) + " (no contact at all)")
+    for code, stator in enumerate(STATORS, start=1):
+        if code != choice["ring"]:
+            ignore((f.name for f in stator.FIELDS), _choice("ring", choice["ring"]))
     for code, law in enumerate(LAWS):
         if code != choice["contact_law"]:
             ignore((*(f.name for f in law.FIELDS), *law.ENUMS), _choice("contact_law", choice["contact_law"]))

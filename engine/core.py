@@ -4,7 +4,8 @@
 same for a ``(n_cases, N_PARAMS)`` block, which is what a sweep task calls.  Neither raises for a
 case: each returns an integer status per case.  The loop is a template (``case_loop``, over
 ``Model`` and an integrator's step protocol, ``engine.integrator.protocol``), compiled for each
-combination of stator (a fixed ring or none; a flexible ring), contact law and integrator the first
+combination of stator (``engine.model.stator``: a fixed ring, which a free rotor uses too; a
+flexible ring), contact law and integrator the first
 time a case needs it: a run compiles only what it uses, and each combination's loop holds one law,
 one right-hand side and one method, with no branch over the others.  ``run_case`` and ``run_block``
 pick a case's loop (a block whose rows use different models runs each model's rows in its own).
@@ -65,6 +66,7 @@ from .model.params import (
     CONTACT_PAPER,
     DRIVE_CONSTANT_SPEED,
     N_FIELDS,
+    MEMORY_START,
     N_MEMORY,
     N_PARAMS,
     P_CONTACT_LAW,
@@ -81,16 +83,15 @@ from .model.params import (
     P_VY0_M_S,
     P_X0_M,
     P_Y0_M,
-    RING_FLEXIBLE,
+    RING_FIXED,
+    RINGS,
+    STATOR_BASES,
 )
 from .model.rhs import (
     JACOBIAN_WORK_SHAPE,
-    RING_JACOBIAN_WORK_SHAPE,
     drive_torque_from_contact,
     jacobian,
     rhs,
-    ring_jacobian,
-    ring_rhs,
 )
 from .model.state import (
     I_OMEGA,
@@ -100,14 +101,12 @@ from .model.state import (
     I_VX,
     I_VY,
     I_X,
-    I_XS,
     I_Y,
-    I_YS,
     N_STATE,
-    N_STATE_RING,
-    RING_POSITIONS,
-    RING_VELOCITIES,
+    POSITIONS,
+    VELOCITIES,
 )
+from .model.stator.registry import stator_of
 
 #: DOP853 lands on a touch-down and on a lift-off instead of stepping across them.  The contact force
 #: jumps at a touch-down (by the damping force c v at the approach speed v) and, under the consistent
@@ -239,9 +238,8 @@ def _tolerances(s, n, atol):
     atol[I_Y] = s[S_ATOL_POS]
     atol[I_THETA] = math.inf
     atol[I_PHI] = s[S_ATOL_POS]
-    if n == N_STATE_RING:
-        atol[I_XS] = s[S_ATOL_POS]
-        atol[I_YS] = s[S_ATOL_POS]
+    for i in range(N_STATE, N_STATE + (n - N_STATE) // 2):  # a stator's coordinates, before their rates
+        atol[i] = s[S_ATOL_POS]
 
 
 @hot
@@ -381,6 +379,8 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     p = np.empty(N_PARAMS)
     for i in range(N_FIELDS):  # element by element: a slice copy compiles numpy's shape-error messages too
         p[i] = p_case[i]
+    for i in range(N_FIELDS, N_PARAMS):  # every law's memory, as a case starts (a recording shows it all)
+        p[i] = MEMORY_START
     prepare(p)  # the contact law's memory: no contact yet
     y, y_new, f, f_new = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     y_scratch, f_scratch, y_mid = np.empty(n), np.empty(n), np.empty(n)  # y_mid: the metrics' midpoint
@@ -537,18 +537,18 @@ def derived_channels_template(rec_y, n_state, p, out):
 DERIVED_CHANNELS = ("r_m", "psi_dot_rad_s", "fn_n", "v_slip_m_s", "torque_nm", "pen_m", "friction_power_w")
 
 
-#: The stators a case loop is compiled for, by whether the ring is flexible: the right-hand side and
-#: Jacobian that replace the fixed ring's (``engine._jit.rebind``), the Jacobian's scratch, the
-#: state's length and its split into coordinates and rates (for the implicit methods' reduced solve),
-#: and whether a method may land on the contact's events (the flexible ring's contact is on the
-#: relative orbit, where DOP853's landing is not written).
-STATORS = {
-    False: dict(name="rotor", replaces={}, jacobian_work_shape=JACOBIAN_WORK_SHAPE, n_state=N_STATE,
-                positions=None, velocities=None, lands=True),
-    True: dict(name="ring", replaces={rhs: ring_rhs, jacobian: ring_jacobian},
-               jacobian_work_shape=RING_JACOBIAN_WORK_SHAPE, n_state=N_STATE_RING, positions=RING_POSITIONS,
-               velocities=RING_VELOCITIES, lands=False),
-}
+def stator_model(code: int) -> dict:
+    """What a case loop takes from the stator of ring code ``code`` (``engine.model.stator``): the
+    kernels that replace the rotor's (``engine._jit.rebind``), the Jacobian's scratch, the state's
+    length and its split into coordinates and rates (for the implicit methods' reduced solve), and
+    whether a method may land on the contact's events."""
+    stator = stator_of(code)
+    extra = len(stator.STATE) // 2  # its coordinates, then their rates
+    return dict(name=stator.NAME, replaces=stator.kernels(STATOR_BASES[code]),
+                jacobian_work_shape=stator.JACOBIAN_WORK_SHAPE or JACOBIAN_WORK_SHAPE,
+                n_state=N_STATE + len(stator.STATE),
+                positions=POSITIONS + tuple(range(N_STATE, N_STATE + extra)),
+                velocities=VELOCITIES + tuple(range(N_STATE + extra, N_STATE + 2 * extra)), lands=stator.LANDS)
 
 
 class Model(SimpleNamespace):
@@ -568,9 +568,10 @@ class Model(SimpleNamespace):
 
 
 @functools.cache
-def model(flexible: bool = False, law: int = 0) -> Model:
-    """The model of a stator (a flexible ring or not) and a contact law's code."""
-    stator = STATORS[bool(flexible)]
+def model(stator: int = RING_FIXED, law: int = 0) -> Model:
+    """The model of a stator and a contact law, by their codes (``ring``, ``contact_law``); ``none``
+    is the fixed ring's (its contact is off)."""
+    stator = stator_model(max(int(stator), RING_FIXED))
     kernels = law_kernels(int(law))
     tag = stator["name"] if not kernels else f"{stator['name']}_{LAWS[law].NAME}"
     fields = {k: v for k, v in stator.items() if k not in ("name", "replaces")}
@@ -580,10 +581,10 @@ def model(flexible: bool = False, law: int = 0) -> Model:
 
 
 @functools.cache
-def case_loop(flexible: bool, law: int, integrator: int) -> SimpleNamespace:
+def case_loop(stator: int, law: int, integrator: int) -> SimpleNamespace:
     """``run_case`` and ``run_block`` of one stator, law and integrator (codes as in the parameter
     and settings vectors), compiled the first time they run."""
-    m = model(flexible, law)
+    m = model(stator, law)
     name = next(key for key, code in INTEGRATORS.items() if code == integrator)
     method = m.method(name)
     tag = f"{m.tag}_{name}"
@@ -602,7 +603,15 @@ def model_of(p) -> Model:
     law = p[P_CONTACT_LAW]
     if not (law == int(law) and 0 <= law < len(LAWS)):
         raise ValueError(f"contact_law code {law} is not a registered law (0-{len(LAWS) - 1})")
-    return model(bool(p[P_RING] == RING_FLEXIBLE), int(law))
+    return model(_stator_code(p), int(law))
+
+
+def _stator_code(p) -> int:
+    """The stator code of a case whose loop it runs in: ``none`` runs in the fixed ring's."""
+    ring = p[P_RING]
+    if not (ring == int(ring) and 0 <= ring < len(RINGS)):
+        raise ValueError(f"ring code {ring} is not a registered stator (0-{len(RINGS) - 1})")
+    return max(int(ring), RING_FIXED)
 
 
 #: Held while a loop is bound: dask threads may ask for the same new loop at once (Numba itself
@@ -616,12 +625,12 @@ def loop_of(p, s) -> SimpleNamespace:
     if integrator not in INTEGRATORS.values():
         raise ValueError(f"integrator code {integrator} is not a registered integrator ({sorted(INTEGRATORS.values())})")
     with _BINDING:
-        return case_loop(bool(p[P_RING] == RING_FLEXIBLE), model_of(p).law, int(integrator))
+        return case_loop(_stator_code(p), model_of(p).law, int(integrator))
 
 
 def state_length(p) -> int:
-    """The length of a case's state: 12 with a flexible ring, 8 otherwise."""
-    return N_STATE_RING if p[P_RING] == RING_FLEXIBLE else N_STATE
+    """The length of a case's state: the rotor's 8 and its stator's own (4 for a flexible ring)."""
+    return N_STATE + len(stator_of(_stator_code(p)).STATE)
 
 
 def record_width(p) -> int:
@@ -660,9 +669,9 @@ def run_case(p, s, out, rec_dt, rec_t, rec_y):
 
 
 def _rows_by_model(P):
-    """The rows of ``P`` grouped by model (whether the ring is flexible, the contact law): an index
+    """The rows of ``P`` grouped by model (the stator, with ``none`` as ``fixed``, and the contact law): an index
     array per model, in a stable order."""
-    keys = np.stack([P[:, P_RING] == RING_FLEXIBLE, P[:, P_CONTACT_LAW]], axis=1)
+    keys = np.stack([np.maximum(P[:, P_RING], RING_FIXED), P[:, P_CONTACT_LAW]], axis=1)
     return [np.flatnonzero((keys == combo).all(axis=1)) for combo in np.unique(keys, axis=0)]
 
 

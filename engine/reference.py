@@ -1,12 +1,13 @@
 """The README's parameter reference, written from the field lists: ``python -m engine.reference``.
 
 The tables are generated, never typed: ``tests/test_docs.py`` fails when the README's copy is not
-what this module prints, so a new field or contact law shows up in the README by running it.
+what this module prints, so a new field, stator or contact law shows up in the README by running it.
 """
 from __future__ import annotations
 
 from .model.contact.registry import LAWS
 from .model.params import CORE_FIELDS, ENUMS
+from .model.stator.registry import STATORS
 
 HEADER = "| parameter | default | unit | allowed | meaning |\n|---|---|---|---|---|\n"
 
@@ -21,8 +22,14 @@ def _row(field) -> str:
 
 
 def parameter_tables() -> str:
-    """Markdown: the rotor's parameters, then each contact law's, one table each."""
+    """Markdown: the rotor's parameters, then each stator's and each contact law's that has any,
+    one table each."""
     parts = ["#### The rotor and the run\n\n" + HEADER + "\n".join(_row(f) for f in CORE_FIELDS) + "\n"]
+    for stator in STATORS:
+        if stator.FIELDS:
+            doc = (stator.__doc__ or "").strip().splitlines()[0]
+            parts.append(f"#### `ring = \"{stator.NAME}\"`\n\n{doc}\n\n" + HEADER
+                         + "\n".join(_row(f) for f in stator.FIELDS) + "\n")
     for law in LAWS:
         doc = (law.__doc__ or "").strip().splitlines()[0]
         parts.append(f"#### `contact_law = \"{law.NAME}\"`\n\n{doc}\n\n" + HEADER

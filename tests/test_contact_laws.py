@@ -11,7 +11,7 @@ from engine.integrator.status import NONFINITE, STATUS_NAMES
 from engine.metrics.online import N_METRICS
 from engine.model.contact import forces, hunt_crossley
 from engine.model.contact.registry import HUNT_CROSSLEY, KELVIN_VOIGT, LAWS
-from engine.model.params import LAW_BASES, LAW_MEMORY, P_CONTACT_LAW
+from engine.model.params import LAW_BASES, LAW_MEMORY, P_CONTACT_LAW, RING_FIXED
 from engine.model.state import N_STATE
 
 
@@ -47,7 +47,7 @@ def test_the_kernel_never_falls_back_to_another_law():
     # NaN forces from every law kernel and ends non-finite, never with Kelvin-Voigt's force.
     p = param_vector(resolve_params({"mu": 0.01, "contact_law": "hunt_crossley"}))
     assert math.isnan(forces.normal_force(1e-5, 0.0, p)) and math.isnan(forces.contact_time(1.0, 0.1, p))
-    status, _ = case_loop(False, KELVIN_VOIGT, 0).run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
+    status, _ = case_loop(RING_FIXED, KELVIN_VOIGT, 0).run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))
     assert STATUS_NAMES[status] == STATUS_NAMES[NONFINITE]
     status, _ = run_case(p, s, out, 0.0, np.empty(0), np.empty((0, N_STATE)))  # its own loop
     assert STATUS_NAMES[status] == "ok"

@@ -28,9 +28,10 @@ import numba
 import engine
 from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
 from engine.core import case_loop, run_block
+from engine.model.params import RING_FIXED
 from engine.metrics.online import N_METRICS
 case, laws, integrators, keys = json.loads(sys.argv[1])
-plain = not hasattr(case_loop(False, 0, 0).run_case, "py_func") and numba.config.DISABLE_JIT
+plain = not hasattr(case_loop(RING_FIXED, 0, 0).run_case, "py_func") and numba.config.DISABLE_JIT
 rows = [[engine.simulate(integrator=i, **case, **law)[k] for k in keys] for law in laws for i in integrators]
 P = np.array([param_vector(resolve_params({"mu": m})) for m in (0.0, 0.3)])
 s = settings_vector(resolve_settings({"t_end_s": 0.01}))

@@ -159,14 +159,18 @@ def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_an
     resonance, at a time the passage sets: starts within 1 nm of the centre, or with the unbalance
     turned (which only turns the whole motion, the ring being round and centred), switch within a
     few hundredths of a second of each other (the onset rule's own resolution at the steps).
-    Starts up to 0.1 mm off centre spread it by tenths of a second.  README, survival data."""
+    Starts up to 0.1 mm off centre spread it by tenths of a second.  README, survival data.
+
+    Over 24 draws of each (seeded by the parameter vector, so a new field order draws anew), any 8
+    of the 1-nm starts spread by 0.05-0.07 s, in two clusters about 0.05 s apart, and any 8 of the
+    0.1-mm ones by 0.28-0.48 s: hence the bounds, with room for a draw beyond those seen."""
     from engine.paper import onset_distribution
 
     params = dict(drive="motor", torque_scale=1.0, mu=0.01, gap_mm=0.9)
     near = onset_distribution(params, 8, 6.0, perturb_m=1e-9)
     far = onset_distribution(params, 8, 6.0, perturb_m=1e-4)
     assert np.isfinite(near).all() and np.isfinite(far).all()
-    assert np.ptp(near) < 0.03 and np.ptp(far) > 0.2
+    assert np.ptp(near) < 0.1 and np.ptp(far) > 0.2 and np.ptp(far) > 2.5 * np.ptp(near)
     turned = [engine.simulate(t_end_s=6.0, theta0_rad=a, **params) for a in (0.0, 0.3, 1.0)]
     assert np.ptp([r["backward_onset_s"] for r in turned]) < 0.03
     peaks = [r["peak_amp_m"] for r in turned]

@@ -98,7 +98,7 @@ def test_a_run_compiles_only_the_loop_it_uses():
         import json, engine, engine.core as core
         engine.simulate(t_end_s=0.05)
         print(json.dumps({"loops": core.case_loop.cache_info().currsize,
-                          "methods": sorted(core.model(False, 0).methods),
+                          "methods": sorted(core.model(core.RING_FIXED, 0).methods),
                           "models": core.model.cache_info().currsize}))
     """)
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)

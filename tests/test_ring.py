@@ -10,8 +10,8 @@ from engine.cases import param_vector, resolve_params
 from engine.model.contact.forces import contact, touch_down
 from engine.model.params import P_GAP_M
 from engine.core import model_of
-from engine.model.rhs import RING_JACOBIAN_WORK_SHAPE, ring_jacobian
-from engine.model.state import I_VX, I_VXS, I_X, I_XS, N_STATE_RING
+from engine.model.state import I_VX, I_X
+from engine.model.stator.flexible import I_VXS, I_XS, JACOBIAN_WORK_SHAPE, N_STATE_RING
 
 M1 = 2.5 + 0.03  # disk and unbalance
 
@@ -27,7 +27,7 @@ def _branch(s, p):
 def test_the_ring_jacobian_matches_finite_differences(law, contact_model, drive):
     rng = np.random.default_rng(5)
     jm = np.empty((N_STATE_RING, N_STATE_RING))
-    work = np.empty(RING_JACOBIAN_WORK_SHAPE)
+    work = np.empty(JACOBIAN_WORK_SHAPE)
     checked = in_contact = 0
     for _ in range(300):
         p = param_vector(resolve_params({
@@ -71,7 +71,7 @@ def test_the_coupled_natural_frequencies_with_the_disk_held_in_contact():
     s[I_X] = p[P_GAP_M] + 2e-5  # pressed in by 20 um
     s[6] = 2 * math.pi * 2.29
     jm = np.empty((N_STATE_RING, N_STATE_RING))
-    ring_jacobian(0.0, s, p, jm, np.empty(RING_JACOBIAN_WORK_SHAPE))
+    model_of(p).jacobian(0.0, s, p, jm, np.empty(JACOBIAN_WORK_SHAPE))
     # The radial block alone (x and x_s with their rates): at y = 0 it decouples from the rest.
     radial = [I_X, I_XS, I_VX, I_VXS]
     omegas = np.sort(np.abs(np.linalg.eigvals(jm[np.ix_(radial, radial)]).imag))[::2]

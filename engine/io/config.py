@@ -54,7 +54,8 @@ from ..cases import (
 )
 from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS, check_thresholds
-from ..model.params import DEFAULTS, DRIVES, ENUMS, RING_FLEXIBLE, RING_NONE
+from ..model.params import DEFAULTS, DRIVES, ENUMS, RING_NONE
+from ..model.stator.registry import stator_of
 
 TOP_KEYS = {"name", "description", "block_size", "output", "max_cases", "fixed", "solver", "classify", "grid",
             "initial", "ensemble", "boundary", "hysteresis"}
@@ -626,11 +627,12 @@ def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:
         _fail(path, "grid", "speed_hz is the hysteresis axis; remove it from the grid")
     if grid.solver["settle_stop"]:
         _fail(path, "solver.settle_stop", "a hysteresis step hands its end state on at t_end_s, so it cannot stop early")
-    if float(RING_FLEXIBLE) in _rings_of(grid):
+    moving = [stator_of(code).NAME for code in sorted(_rings_of(grid)) if stator_of(code).STATE]
+    if moving:
         where = next((f"grid[0].axes.{a.key}" for a in grid.axes if a.field == "ring"), "ring")
-        _fail(path, where, "a hysteresis chain starts each case from the previous one's end state, and a flexible "
-                           "ring's own state has no initial-state parameters to carry it: got ring = \"flexible\"; "
-                           "use \"fixed\"")
+        _fail(path, where, "a hysteresis chain starts each case from the previous one's end state, and a moving "
+                           "stator's own state has no initial-state parameters to carry it: got ring = "
+                           f"\"{moving[0]}\"; use \"fixed\"")
     speeds = sorted(float(v) for v in _axis_values(path, "hysteresis.speed_hz", raw["speed_hz"], limit, "speed_hz"))
     if len(speeds) < 2 or speeds[0] <= 0:
         _fail(path, "hysteresis.speed_hz", f"needs at least two speeds > 0, got {speeds!r}")

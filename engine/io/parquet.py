@@ -33,8 +33,8 @@ from .folder import METADATA_KEY, engine_identity, utc_now
 #: The engine sources that decide a row (values, labels, ids, schema), relative to ``engine/``;
 #: ``engine.io.folder.engine_identity`` hashes them, so editing any makes results another engine's.
 RESULT_SOURCES = ("_jit.py", "layout.py", "core.py", "cases.py", "model/*.py", "model/contact/*.py",
-                  "integrator/*.py", "metrics/*.py", "io/*.py", "sweep/grid.py", "sweep/run.py", "sweep/boundary.py",
-                  "sweep/hysteresis.py")
+                  "model/stator/*.py", "integrator/*.py", "metrics/*.py", "io/*.py", "sweep/grid.py", "sweep/run.py",
+                  "sweep/boundary.py", "sweep/hysteresis.py")
 
 # Kernel counters that become bookkeeping columns rather than metrics (integers, but for times in s).
 BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n_rhs": "_n_rhs",

@@ -69,10 +69,12 @@ from ..model.params import (
     P_K_B,
     P_M_D,
     P_M_E,
+    P_RING,
     P_RING_TRAVEL_M,
     P_SHAFT_LENGTH_M,
     P_SHAFT_MASS_KG,
     P_TORQUE_SCALE,
+    RING_FLEXIBLE,
 )
 from .online import (
     M_BACKWARD_ONSET_S,
@@ -286,7 +288,8 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     pen_exceeded = penetration > th["pen_flag_fraction"] * P[:, P_GAP_M]
     reason = np.full(len(status), "none", dtype=object)
     reason[pen_exceeded] = "penetration"
-    reason[OUT[:, M_RING_AMP_MAX_M] > P[:, P_RING_TRAVEL_M]] = "ring_travel"  # NaN with a fixed ring
+    # The flexible ring's own travel (a moving stator of a plugin states no travel of its own).
+    reason[(P[:, P_RING] == RING_FLEXIBLE) & (OUT[:, M_RING_AMP_MAX_M] > P[:, P_RING_TRAVEL_M])] = "ring_travel"
     judged = ~np.isnan(OUT[:, M_SETTLED])
     unsettled = judged & ((OUT[:, M_SETTLED] == 0.0) | ~(OUT[:, M_T_SETTLED_S] <= OUT[:, M_WIN_START_S]))
     reason[(status == OK) & unsettled] = "not_settled"

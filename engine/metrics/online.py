@@ -36,9 +36,12 @@ from ..integrator.settings import (
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_mass, contact_time
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING, RING_FLEXIBLE
+from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
-from ..model.state import I_OMEGA, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_XS, I_Y, I_YS
+from ..model.state import I_OMEGA, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
+
+#: A moving stator's centre: its first two states, after the rotor's (``engine.model.stator``).
+I_STATOR_X, I_STATOR_Y = N_STATE, N_STATE + 1
 
 TWO_PI = 2.0 * math.pi
 #: A forward turn larger than this ends a stretch of backward whirl (a bounce can reverse
@@ -216,10 +219,11 @@ def _slip(v_s, omega, p):
 
 @hot
 def _ring_window(acc, y0, y1, r1, dt_win, share):
-    """The flexible ring's window sums over the part ``dt_win`` (``share`` of the step) that lies in
-    the window: its radius (trapezoid; ``r1`` at the step's end), and the angle its centre turns
-    through (as the disk's whirl, the step's turn taken short of half a revolution)."""
-    x0, yy0, x1, yy1 = y0[I_XS], y0[I_YS], y1[I_XS], y1[I_YS]
+    """A moving stator's window sums over the part ``dt_win`` (``share`` of the step) that lies in
+    the window: its centre's radius (trapezoid; ``r1`` at the step's end), and the angle its centre
+    turns through (as the disk's whirl, the step's turn taken short of half a revolution).  Its
+    centre is its first two states (``I_STATOR_X``, ``I_STATOR_Y``)."""
+    x0, yy0, x1, yy1 = y0[I_STATOR_X], y0[I_STATOR_Y], y1[I_STATOR_X], y1[I_STATOR_Y]
     acc[A_WIN_RING_R_DT] += 0.5 * (math.hypot(x0, yy0) + r1) * dt_win
     acc[A_WIN_RING_PSI] += share * math.atan2(x0 * yy1 - yy0 * x1, x0 * x1 + yy0 * yy1)
 
@@ -301,9 +305,9 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     load = contact(y1, p)
     pen = load.pen
     ring = p[P_RING] != 0.0
-    flexible = p[P_RING] == RING_FLEXIBLE
-    if flexible:
-        r_ring = math.hypot(y1[I_XS], y1[I_YS])
+    moving = y1.shape[0] > N_STATE  # a stator with states of its own: a flexible ring
+    if moving:
+        r_ring = math.hypot(y1[I_STATOR_X], y1[I_STATOR_Y])
         if r_ring > out[M_RING_AMP_MAX_M]:
             out[M_RING_AMP_MAX_M] = r_ring
     in_contact = pen > 0.0 and ring
@@ -413,7 +417,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             if p[P_R_D_M] * omega > 0.0:
                 acc[A_SLIP_DT] += slip_step * contact_share * dt_win
                 acc[A_SLIP_TIME] += contact_share * dt_win
-        if flexible:
+        if moving:
             _ring_window(acc, y0, y1, r_ring, dt_win, share)
         if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
             out[M_WIN_PEN_MAX_M] = pen_peak
@@ -580,13 +584,14 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_SETTLED] = nan
         out[M_T_SETTLED_S] = nan
         out[M_SETTLE_SAVED_S] = 0.0
-    if p[P_RING] == RING_FLEXIBLE and win > 0.0:
+    moving = y.shape[0] > N_STATE
+    if moving and win > 0.0:
         out[M_WIN_RING_AMP_MEAN_M] = acc[A_WIN_RING_R_DT] / win
         out[M_WIN_RING_WHIRL_FREQ_HZ] = acc[A_WIN_RING_PSI] / win / TWO_PI
     else:
         out[M_WIN_RING_AMP_MEAN_M] = nan
         out[M_WIN_RING_WHIRL_FREQ_HZ] = nan
-    if p[P_RING] != RING_FLEXIBLE:
+    if not moving:
         out[M_RING_AMP_MAX_M] = nan
     if p[P_DRIVE] == DRIVE_MOTOR:
         out[M_SPEED_MAX_HZ] = acc[A_SPEED_MAX] / TWO_PI

@@ -1,1 +1,1 @@
-"""The rotor's equations of motion: parameters, motor torque, contact forces, right-hand side."""
+"""The rotor's equations of motion: parameters, motor torque, the stators and contact forces, right-hand side."""

@@ -6,8 +6,10 @@ A case is one float64 vector ``p`` of length ``N_PARAMS``; a sweep block is an
 guessed wrong (``gap_m``, ``speed_hz``).  Defaults are the paper's (Table 1,
 read as in ``shared/physics-notes.md``, section 2).
 
-The vector is the rotor's fields (``CORE_FIELDS``), then each registered contact law's own
-(``engine.model.contact``: the law at code c starts at ``LAW_BASES[c]``), then the laws' memory
+The vector is the rotor's fields (``CORE_FIELDS``), then each registered stator's own
+(``engine.model.stator``: the stator at ring code c starts at ``STATOR_BASES[c]``), then each
+registered contact law's own (``engine.model.contact``: the law at code c starts at
+``LAW_BASES[c]``), then the laws' memory
 slots (``LAW_MEMORY[c]``), which are not parameters: the case loop resets and updates them, and
 they are not columns of a map.  ``NAMES`` are the parameters, the first ``N_FIELDS`` entries.
 
@@ -18,6 +20,8 @@ from __future__ import annotations
 
 from ..layout import check_indices
 from .contact.registry import LAW_CODES, LAWS
+from .stator import flexible
+from .stator.registry import RINGS, STATORS
 from .field import Field as Field  # re-exported: the settings' fields are declared with it too
 
 
@@ -47,12 +51,9 @@ CORE_FIELDS: tuple[Field, ...] = (
     Field("contact_model", 0.0, "code", "0 = consistent (default), 1 = paper (as printed)"),
     Field("contact_law", 0.0, "code", "the normal-force law (its own parameters below); by code: "
           + ", ".join(f"{c} = {n}" for n, c in LAW_CODES.items())),
-    Field("ring", 1.0, "code", "0 = none (a free rotor, no contact at all), 1 = fixed (the paper's), 2 = flexible "
-          "(a rigid ring of mass m_s on an isotropic support k_s, c_s; the contact acts on the disk's "
-          "displacement relative to it)"),
-    Field("m_s", 0.38, "kg", "flexible ring: its mass (the paper's Table 1; unused by a fixed ring)", "> 0"),
-    Field("k_s", 1.0e6, "N/m", "flexible ring: stiffness of its support", "> 0"),
-    Field("c_s", 10.0, "N s/m", "flexible ring: damping of its support", ">= 0"),
+    Field("ring", 1.0, "code", "the stator (its own parameters below); by code: 0 = none (a free rotor, no contact "
+          "at all), " + ", ".join(f"{code} = {stator.NAME} ({stator.DESCRIPTION})"
+                                  for code, stator in enumerate(STATORS, start=1))),
     Field("v_eps_m_s", 0.01, "m/s", "slip speed that regularises sign(v_s) in the consistent model", "> 0"),
     Field("friction", 0.0, "code", "the friction coefficient under contact_model = consistent: 0 = coulomb (mu at "
           "any slip speed), 1 = stribeck (mu_static at rest, falling to mu above v_stribeck_m_s)"),
@@ -67,10 +68,8 @@ CORE_FIELDS: tuple[Field, ...] = (
           "still resolves the turning angle to 2e-12 rad)", "in [-1e4, 1e4]"),
     Field("phi0_rad", 0.0, "rad", "initial shaft torsion"),
     Field("phidot0_rad_s", 0.0, "rad/s", "initial torsion rate"),
-    # Read by the validity flags only: how far the flexible ring's support can travel, and the shaft
-    # and disk whose next bending and tilt modes bound the frequencies the planar model represents.
-    Field("ring_travel_m", 5.0e-3, "m", "flexible ring: the travel of its support; a ring that moves further "
-          "(ring_amp_max_m) is beyond the model, invalid_reason = ring_travel", "> 0"),
+    # Read by the validity flags only: the shaft and disk whose next bending and tilt modes bound the
+    # frequencies the planar model represents.
     Field("shaft_length_m", 0.620, "m", "shaft length L (Table 1; k_b = 3EI/L^3 gives its EI)", "> 0"),
     Field("shaft_mass_kg", 0.2447, "kg", "shaft mass (steel, 8 mm x 620 mm)", "> 0"),
     Field("J_d", 1.896e-3, "kg m^2", "disk's diametral (tilt) inertia, m_d (3 R_d^2 + h^2) / 12 for the 40 mm disk",
@@ -78,9 +77,14 @@ CORE_FIELDS: tuple[Field, ...] = (
 )
 
 N_CORE = len(CORE_FIELDS)
+#: Where each stator's fields start, by ring code (``none``, code 0, has the fixed ring's: none).
+STATOR_BASES = tuple(N_CORE + sum(len(stator.FIELDS) for stator in STATORS[:max(code, 1) - 1])
+                     for code in range(len(STATORS) + 1))
+N_STATOR_FIELDS = sum(len(stator.FIELDS) for stator in STATORS)
 #: Where each registered law's fields start, by law code, and where its memory slots start.
-LAW_BASES = tuple(N_CORE + sum(len(law.FIELDS) for law in LAWS[:code]) for code in range(len(LAWS)))
-FIELDS: tuple[Field, ...] = CORE_FIELDS + tuple(field for law in LAWS for field in law.FIELDS)
+LAW_BASES = tuple(N_CORE + N_STATOR_FIELDS + sum(len(law.FIELDS) for law in LAWS[:code]) for code in range(len(LAWS)))
+FIELDS: tuple[Field, ...] = (CORE_FIELDS + tuple(field for stator in STATORS for field in stator.FIELDS)
+                             + tuple(field for law in LAWS for field in law.FIELDS))
 N_FIELDS = len(FIELDS)
 LAW_MEMORY = tuple(N_FIELDS + sum(len(law.MEMORY) for law in LAWS[:code]) for code in range(len(LAWS)))
 N_MEMORY = sum(len(law.MEMORY) for law in LAWS)
@@ -96,7 +100,6 @@ BOUNDS = {f.name: f.bound for f in FIELDS if f.bound}
 
 DRIVES = {"motor": 0, "constant_speed": 1}
 CONTACT_MODELS = {"consistent": 0, "paper": 1}
-RINGS = {"none": 0, "fixed": 1, "flexible": 2}
 FRICTIONS = {"coulomb": 0, "stribeck": 1}
 ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES, "ring": RINGS,
          "friction": FRICTIONS}
@@ -107,10 +110,10 @@ del _law
 # Index constants of the rotor's own fields: module globals, so numba folds them.
 (
     P_M_D, P_R_D_M, P_GAP_M, P_K_B, P_K_T, P_C_B, P_C_T, P_M_E, P_EX_M, P_EY_M, P_J, P_J_M, P_MU,
-    P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING, P_M_S, P_K_S, P_C_S,
+    P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING,
     P_V_EPS_M_S, P_FRICTION, P_MU_STATIC, P_V_STRIBECK_M_S,
     P_DIVERGE_RADIUS_M, P_X0_M, P_Y0_M, P_VX0_M_S, P_VY0_M_S, P_THETA0_RAD, P_PHI0_RAD,
-    P_PHIDOT0_RAD_S, P_RING_TRAVEL_M, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG, P_J_D,
+    P_PHIDOT0_RAD_S, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG, P_J_D,
 ) = range(N_CORE)
 check_indices(globals(), "P_", NAMES[:N_CORE])
 
@@ -121,5 +124,10 @@ CONTACT_PAPER = CONTACT_MODELS["paper"]
 RING_NONE = RINGS["none"]
 RING_FIXED = RINGS["fixed"]
 RING_FLEXIBLE = RINGS["flexible"]
+#: The flexible ring's fields in the vector, where its closed forms and its validity flag read them.
+P_M_S = STATOR_BASES[RING_FLEXIBLE] + flexible.M_S
+P_K_S = STATOR_BASES[RING_FLEXIBLE] + flexible.K_S
+P_C_S = STATOR_BASES[RING_FLEXIBLE] + flexible.C_S
+P_RING_TRAVEL_M = STATOR_BASES[RING_FLEXIBLE] + flexible.RING_TRAVEL_M
 FRICTION_COULOMB = FRICTIONS["coulomb"]
 FRICTION_STRIBECK = FRICTIONS["stribeck"]

@@ -41,10 +41,7 @@ from .params import (
     P_K_B,
     P_K_T,
     P_M_D,
-    P_C_S,
-    P_K_S,
     P_M_E,
-    P_M_S,
     P_TORQUE_SCALE,
 )
 from .state import (
@@ -53,16 +50,11 @@ from .state import (
     I_PHIDOT,
     I_THETA,
     I_VX,
-    I_VXS,
     I_VY,
-    I_VYS,
     I_X,
-    I_XS,
     I_Y,
-    I_YS,
     N_COORDS,
     N_STATE,
-    N_STATE_RING,
 )
 
 
@@ -142,44 +134,6 @@ def rhs(t, s, p, dsdt):
     dsdt[I_PHIDOT] = phi_dd
 
 
-@hot
-def ring_rhs(t, s, p, dsdt):
-    """ds/dt with a flexible ring: ``s`` (shape (N_STATE_RING,)) holds the disk relative to the
-    ring in its first 8 entries, then the ring's [x_s, y_s, x_s', y_s'].
-
-    The ring, a rigid mass m_s on a support (k_s, c_s), takes the contact force's reaction:
-    m_s x_s'' = -k_s x_s - c_s x_s' - F_x.  The rotor moves as it does with a fixed ring, at its
-    absolute position (relative + ring), under a contact force of the relative state; the
-    relative acceleration is the difference of the two.
-    """
-    xs = s[I_XS]
-    ys = s[I_YS]
-    vxs = s[I_VXS]
-    vys = s[I_VYS]
-    vx = s[I_VX]
-    vy = s[I_VY]
-    omega = s[I_OMEGA]
-    phi_dot = s[I_PHIDOT]
-    load = contact(s, p)
-    inv_m_s = 1.0 / p[P_M_S]
-    axs = (-p[P_K_S] * xs - p[P_C_S] * vxs - load.f_x) * inv_m_s
-    ays = (-p[P_K_S] * ys - p[P_C_S] * vys - load.f_y) * inv_m_s
-    ax, ay, theta_dd, phi_dd = rotor_accelerations(s[I_X] + xs, s[I_Y] + ys, s[I_THETA], s[I_PHI], vx + vxs,
-                                                   vy + vys, omega, phi_dot, load, p)
-    dsdt[I_X] = vx
-    dsdt[I_Y] = vy
-    dsdt[I_THETA] = omega
-    dsdt[I_PHI] = phi_dot
-    dsdt[I_VX] = ax - axs
-    dsdt[I_VY] = ay - ays
-    dsdt[I_OMEGA] = theta_dd
-    dsdt[I_PHIDOT] = phi_dd
-    dsdt[I_XS] = vxs
-    dsdt[I_YS] = vys
-    dsdt[I_VXS] = axs
-    dsdt[I_VYS] = ays
-
-
 #: The partials ``jacobian`` needs from the contact: rows of ``contact_partials``' output.
 JACOBIAN_WORK_SHAPE = (4, 5)
 
@@ -217,6 +171,15 @@ def _contact_column(j):
     if j == I_OMEGA or j == I_PHIDOT:
         return DV_ALPHA_DOT
     return -1
+
+
+@hot(inline="always")
+def contact_force_partials(work, j):
+    """(dF_x, dF_y) along the rotor's state variable j, from ``contact_partials``' output ``work``."""
+    col = _contact_column(j)
+    if col < 0:
+        return 0.0, 0.0
+    return work[DL_FX, col], work[DL_FY, col]
 
 
 @hot
@@ -273,68 +236,6 @@ def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_co
         jac[row0 + I_VY, j] = (dr2 - dm3 * alpha_dd - m3 * d_alpha_dd) * inv_m1
         jac[row0 + I_OMEGA, j] = d_theta_dd
         jac[row0 + I_PHIDOT, j] = d_alpha_dd - d_theta_dd
-
-
-#: ``ring_jacobian``'s scratch: the contact's partials in its first rows, the shaft's block after them.
-RING_JACOBIAN_WORK_SHAPE = (4 + N_STATE, N_STATE)
-
-
-@hot
-def ring_jacobian(t, s, p, jac, work):
-    """The Jacobian of ``ring_rhs`` (shape (N_STATE_RING, N_STATE_RING)); ``work`` has shape
-    ``RING_JACOBIAN_WORK_SHAPE``.
-
-    The rotor's absolute accelerations A depend on the relative coordinates through the contact and
-    the shaft (x = relative + ring): d A / d(relative) is the fixed-ring Jacobian, and
-    d A / d(ring) its shaft share alone (``rotor_jacobian`` without the contact).  The ring's
-    accelerations a_s = (-k_s x_s - c_s x_s' - F) / m_s depend on the relative state through F;
-    the relative accelerations are A - a_s.
-    """
-    xs = s[I_XS]
-    ys = s[I_YS]
-    vxs = s[I_VXS]
-    vys = s[I_VYS]
-    load = contact(s, p)
-    contact_partials(s, p, work)
-    ax, ay, th, ph = s[I_X] + xs, s[I_Y] + ys, s[I_THETA], s[I_PHI]
-    vx, vy, om, pd = s[I_VX] + vxs, s[I_VY] + vys, s[I_OMEGA], s[I_PHIDOT]
-    rotor_jacobian(ax, ay, th, ph, vx, vy, om, pd, load, work, True, p, jac, 0)
-    rotor_jacobian(ax, ay, th, ph, vx, vy, om, pd, load, work, False, p, work, 4)
-    n = N_STATE
-    for i in range(n):
-        # The rotor's rows along the ring's coordinates: the shaft's share (rows 4.. of work).
-        jac[i, I_XS] = work[4 + i, I_X]
-        jac[i, I_YS] = work[4 + i, I_Y]
-        jac[i, I_VXS] = work[4 + i, I_VX]
-        jac[i, I_VYS] = work[4 + i, I_VY]
-    inv_m_s = 1.0 / p[P_M_S]
-    for r in range(4):
-        # a_xs (r = 0, F_x) and a_ys (r = 1, F_y); rows 2, 3 are the positions' rates.
-        for j in range(N_STATE_RING):
-            jac[N_STATE + r, j] = 0.0
-    for j in range(n):
-        col = _contact_column(j)
-        dfx = work[DL_FX, col] if col >= 0 else 0.0
-        dfy = work[DL_FY, col] if col >= 0 else 0.0
-        jac[I_VXS, j] = -dfx * inv_m_s
-        jac[I_VYS, j] = -dfy * inv_m_s
-    jac[I_XS, I_VXS] = 1.0
-    jac[I_YS, I_VYS] = 1.0
-    jac[I_VXS, I_XS] = -p[P_K_S] * inv_m_s
-    jac[I_VXS, I_VXS] = -p[P_C_S] * inv_m_s
-    jac[I_VYS, I_YS] = -p[P_K_S] * inv_m_s
-    jac[I_VYS, I_VYS] = -p[P_C_S] * inv_m_s
-    for i in range(n):
-        # The first 8 rows' remaining columns: the position rows have none; the relative
-        # accelerations subtract the ring's (rows I_VX, I_VY).
-        if i < N_COORDS:
-            jac[i, I_XS] = 0.0
-            jac[i, I_YS] = 0.0
-            jac[i, I_VXS] = 0.0
-            jac[i, I_VYS] = 0.0
-    for j in range(N_STATE_RING):
-        jac[I_VX, j] -= jac[I_VXS, j]
-        jac[I_VY, j] -= jac[I_VYS, j]
 
 
 @hot

@@ -1,12 +1,13 @@
 """The state vector: its layout, named, and the names its recorded columns carry.
 
 The rotor's: y = [x, y, theta, phi, x', y', theta', phi'], its generalised coordinates, then
-their rates in the same order.  With a flexible ring (``ring = "flexible"``) the state is 12
-long: those 8, with x and y the disk centre's displacement *relative to the ring*, then the
-ring's own [x_s, y_s, x_s', y_s'].  So every kernel that looks at the contact or the orbit (the
-contact law, the touch-down guard, every metric) reads the first 8 as it does with a fixed ring,
-and sees the relative orbit; only the right-hand side knows the ring moves.  Rodas4 and BDF are told which
-entries are coordinates and which their rates (``POSITIONS``, ``VELOCITIES``).  Kernels index the
+their rates in the same order.  A stator that moves adds its own states after them
+(``engine.model.stator``; a flexible ring, ``ring = "flexible"``, its [x_s, y_s, x_s', y_s']), and x
+and y are then the disk centre's displacement *relative to the stator*.  So every kernel that looks
+at the contact or the orbit (the contact law, the touch-down guard, every metric) reads the first 8
+as it does with a fixed ring, and sees the relative orbit; only the right-hand side knows the ring
+moves.  Rodas4 and BDF are told which entries are coordinates and which their rates
+(``POSITIONS``, ``VELOCITIES``, and the stator's after them).  Kernels index the
 state by these constants, never by a literal.
 """
 from __future__ import annotations
@@ -32,19 +33,7 @@ N_COORDS = N_STATE // 2
 I_X, I_Y, I_THETA, I_PHI, I_VX, I_VY, I_OMEGA, I_PHIDOT = range(N_STATE)
 check_indices(globals(), "I_", ("x", "y", "theta", "phi", "vx", "vy", "omega", "phidot"))
 
-#: The flexible ring's coordinates and rates, after the rotor's 8.
-RING_STATE = (
-    ("xs_m", "ring centre x"),
-    ("ys_m", "ring centre y"),
-    ("vxs_m_s", "ring centre x'"),
-    ("vys_m_s", "ring centre y'"),
-)
-RING_STATE_NAMES = STATE_NAMES + tuple(name for name, _ in RING_STATE)
-N_STATE_RING = N_STATE + len(RING_STATE)
-I_XS, I_YS, I_VXS, I_VYS = range(N_STATE, N_STATE_RING)
-check_indices(globals(), "I_", ("xs", "ys", "vxs", "vys"), offset=N_STATE)
-#: Which entries of each model's state are coordinates, and which their rates, pairwise.
+#: Which entries of the rotor's state are coordinates, and which their rates, pairwise.  A stator's
+#: own states follow, its coordinates and then their rates (``engine.model.stator``).
 POSITIONS = (I_X, I_Y, I_THETA, I_PHI)
 VELOCITIES = (I_VX, I_VY, I_OMEGA, I_PHIDOT)
-RING_POSITIONS = POSITIONS + (I_XS, I_YS)
-RING_VELOCITIES = VELOCITIES + (I_VXS, I_VYS)

@@ -35,7 +35,6 @@ from ..params import (
     P_GAP_M,
     P_M_D,
     P_M_E,
-    P_M_S,
     P_MU,
     P_R_D_M,
     P_RING,
@@ -44,7 +43,6 @@ from ..params import (
     P_V_EPS_M_S,
     P_V_STRIBECK_M_S,
     FRICTION_STRIBECK,
-    RING_FLEXIBLE,
 )
 from ..state import I_OMEGA, I_PHIDOT, I_VX, I_VY, I_X, I_Y
 from .registry import LAWS
@@ -132,11 +130,16 @@ def lift_off(p):
 
 @hot
 def contact_mass(p):
-    """The mass a head-on impact moves: the disk's m1 = m_d + m_e against a fixed ring, the
-    reduced mass m1 m_s / (m1 + m_s) of the pair against a flexible one."""
-    m1 = p[P_M_D] + p[P_M_E]
-    if p[P_RING] == RING_FLEXIBLE:
-        return m1 * p[P_M_S] / (m1 + p[P_M_S])
+    """The mass a head-on impact moves: the disk's m1 = m_d + m_e against the stator
+    (``impact_mass``)."""
+    return impact_mass(p[P_M_D] + p[P_M_E], p)
+
+
+@hot
+def impact_mass(m1, p):
+    """The mass a head-on impact of the disk (mass ``m1``) moves: ``m1`` itself against a fixed
+    ring.  A stator that moves replaces it (``engine.model.stator``: a flexible ring's is the reduced
+    mass of the pair)."""
     return m1
 
 
