@@ -1,4 +1,5 @@
-"""Statistics of a map's cells: survival of the wait for backward whirl, and binomial intervals.
+"""Statistics of a map's cells: where a regime sets in along an axis (``onset``), survival of the
+wait for backward whirl, and binomial intervals.
 
 An ensemble's replicas each wait for backward whirl to set in (``backward_onset_s``), and a
 replica that stops first (a run-up on its speed target, a diverged case, the end of the run) is
@@ -141,6 +142,79 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
                    valid=bool(cell["valid"].astype(bool).all()) if "valid" in cell else True)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: Parameters that place a start, not a cell: an ensemble's replicas differ in them.
+_START_FIELDS = ("x0_m", "y0_m", "vx0_m_s", "vy0_m_s", "theta0_rad", "phi0_rad", "phidot0_rad_s")
+
+
+def map_axes(df: pd.DataFrame, axis: str | None = None) -> list[str]:
+    """The columns along which a map's cells differ: the parameters that take more than one value
+    (the grid's axes and any parameter a grid fixes differently), then ``grid``, ``initial`` and
+    ``replica`` where they do; ``axis`` left out.  The starts' own coordinates are not axes (the
+    replicas and initial states say which start a row is)."""
+    from .model.params import NAMES
+
+    varying = [name for name in NAMES if name in df and name != axis and name not in _START_FIELDS
+               and df[name].nunique(dropna=True) > 1]
+    labels = [name for name in ("grid", "initial", "replica") if name in df and df[name].nunique(dropna=True) > 1]
+    return varying + labels
+
+
+def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backward'", by=None) -> pd.DataFrame:
+    """Where, along ``axis``, the predicate ``where`` first holds, per combination of the other
+    axes ``by`` (default ``map_axes(df, axis)``): the core question of a map, "at which mu does
+    backward whirl start, per gap and speed", with whether the map can vouch for the answer.
+
+    ``where`` is a ``DataFrame.eval`` expression, a callable taking the DataFrame, or a boolean
+    Series aligned with it.  It is evaluated on every cell, valid or not: dropping the invalid
+    cells first (``df[df.valid]``) would move the onset silently to the next valid cell above an
+    invalid one.  Instead each row says:
+
+    * ``onset``: the first value of ``axis`` where the predicate holds (NaN: nowhere on the grid);
+      ``below``: the value before it (NaN at the grid's first value, or without an onset);
+    * ``onset_valid``, ``below_valid``: whether those two cells are valid physics (``valid``);
+    * ``trusted``: both valid, so the onset lies in (below, onset] by the model's own account.  An
+      onset at the grid's first value is not trusted (it may lie lower), nor is "no onset" unless
+      every cell along the axis is valid;
+    * ``monotonic``: the predicate holds at every value above the onset too;
+    * ``n_cells``, ``n_invalid``: the cells along the axis, and how many are invalid.
+
+    >>> from engine.analysis import onset
+    >>> first = onset(df[df.grid == "constant_speed"], axis="mu", by=["gap_m", "speed_hz"])
+    >>> first[first.trusted].pivot(index="gap_m", columns="speed_hz", values="onset")
+    """
+    if callable(where):
+        holds = where(df)
+    elif isinstance(where, str):
+        holds = df.eval(where)
+    else:
+        holds = where
+    holds = pd.Series(np.asarray(holds, dtype=bool), index=df.index)
+    by = list(map_axes(df, axis) if by is None else by)
+    valid = df["valid"].astype(bool) if "valid" in df else pd.Series(True, index=df.index)
+    frame = pd.DataFrame({"axis": df[axis].astype(float), "holds": holds, "valid": valid})
+    for name in by:
+        frame[name] = df[name]
+    rows = []
+    groups = frame.groupby(by, observed=True, sort=True) if by else [((), frame)]
+    for key, cells in groups:
+        cells = cells.sort_values("axis")
+        values, hold, ok = cells["axis"].to_numpy(), cells["holds"].to_numpy(), cells["valid"].to_numpy()
+        row = dict(zip(by, key if isinstance(key, tuple) else (key,)))
+        first = int(np.argmax(hold)) if hold.any() else None
+        if first is None:
+            row.update(onset=np.nan, below=np.nan, onset_valid=False, below_valid=False, trusted=bool(ok.all()),
+                       monotonic=True)
+        else:
+            below_ok = bool(ok[first - 1]) if first > 0 else False
+            row.update(onset=values[first], below=values[first - 1] if first > 0 else np.nan,
+                       onset_valid=bool(ok[first]), below_valid=below_ok, trusted=bool(ok[first]) and below_ok,
+                       monotonic=bool(hold[first:].all()))
+        row.update(n_cells=len(cells), n_invalid=int((~ok).sum()))
+        rows.append(row)
+    columns = [*by, "onset", "below", "onset_valid", "below_valid", "trusted", "monotonic", "n_cells", "n_invalid"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 #: The columns that place a cell on a map: the same cell in two sweeps of the same grids.

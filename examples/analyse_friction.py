@@ -10,6 +10,8 @@ import sys
 
 import pandas as pd
 
+from engine.analysis import onset
+
 path = sys.argv[1] if len(sys.argv) > 1 else "results/friction"
 df = pd.read_parquet(path)
 print(f"{len(df)} cases from {path}; statuses: {df['_status'].value_counts().to_dict()}")
@@ -18,15 +20,13 @@ print("\nregime counts per mu (all grids):")
 print(pd.crosstab(df["mu"].round(4), df["regime"]).to_string())
 
 cs = df[df["grid"] == "constant_speed"]
-backward = cs[cs["whirl_direction"] == "backward"]
-onset = (
-    backward.groupby(["gap_m", "speed_hz"], observed=True)["mu"].min()
-    .rename("mu_backward_onset")
-    .reset_index()
-)
-onset["gap_mm"] = onset.pop("gap_m") * 1e3
-print("\nsmallest mu with backward whirl, per gap (mm, rows) and speed (Hz, columns); blank: none up to the largest mu:")
-table = onset.pivot(index="gap_mm", columns="speed_hz", values="mu_backward_onset")
+# Every cell, valid or not: dropping the invalid ones first would move an onset whose cell is invalid.
+first = onset(cs, axis="mu", where="whirl_direction == 'backward'", by=["gap_m", "speed_hz"])
+first["gap_mm"] = first.pop("gap_m") * 1e3
+print("\nsmallest mu with backward whirl, per gap (mm, rows) and speed (Hz, columns); blank: none up to the largest mu;"
+      " * where the onset cell or the one below it is invalid:")
+first["shown"] = [("" if pd.isna(m) else f"{m:.3f}") + ("" if t else "*") for m, t in zip(first.onset, first.trusted)]
+table = first.pivot(index="gap_mm", columns="speed_hz", values="shown")
 table.columns = [f"{c:.2f}" for c in table.columns]
 print(table.to_string(na_rep=""))
 

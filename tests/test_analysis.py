@@ -111,3 +111,55 @@ def test_onset_probability_can_count_valid_replicas_only():
     valid = onset_probability(cell, ["mu"], valid_only=True).iloc[0]
     assert (every["n_replicas"], every["p_backward"], every["valid"]) == (4, 0.5, False)
     assert (valid["n_replicas"], valid["p_backward"], valid["valid"]) == (3, pytest.approx(1 / 3), True)
+
+
+def _line(regimes, valid, **axes):
+    """One line of cells along mu (0, 0.1, ...), with its regimes and validity."""
+    mu = np.round(np.arange(len(regimes)) * 0.1, 10)
+    return pd.DataFrame({"mu": mu, "whirl_direction": regimes, "valid": valid,
+                         **{k: np.full(len(regimes), v) for k, v in axes.items()}})
+
+
+def test_the_onset_is_the_first_cell_that_holds_and_says_whether_the_map_vouches_for_it():
+    from engine.analysis import onset
+
+    f, b = "forward", "backward"
+    df = pd.concat([
+        _line([f, f, b, b], [True] * 4, gap_m=0.5e-3, speed_hz=2.0),  # clean: onset 0.2, in (0.1, 0.2]
+        _line([f, f, b, b], [True, True, False, True], gap_m=0.9e-3, speed_hz=2.0),  # the onset cell invalid
+        _line([f, f, b, b], [True, False, True, True], gap_m=1.2e-3, speed_hz=2.0),  # the cell below invalid
+        _line([b, b, b, b], [True] * 4, gap_m=1.6e-3, speed_hz=2.0),  # at the grid's first value
+        _line([f, f, f, f], [True] * 4, gap_m=2.0e-3, speed_hz=2.0),  # none, all valid
+        _line([f, f, f, f], [True, True, False, True], gap_m=0.5e-3, speed_hz=5.0),  # none, one invalid
+        _line([f, b, f, b], [True] * 4, gap_m=0.9e-3, speed_hz=5.0),  # not monotonic
+    ], ignore_index=True)
+    first = onset(df).set_index(["gap_m", "speed_hz"])
+    assert list(onset(df).columns[:2]) == ["gap_m", "speed_hz"]  # by: the axes that vary
+    row = first.loc[(0.5e-3, 2.0)]
+    assert (row.onset, row.below, row.trusted, row.monotonic) == (0.2, 0.1, True, True)
+    # An invalid onset cell keeps its place (df[df.valid] would move the onset to 0.3) and is not trusted.
+    row = first.loc[(0.9e-3, 2.0)]
+    assert (row.onset, row.onset_valid, row.trusted, row.n_invalid) == (0.2, False, False, 1)
+    naive = df[df.valid & (df.whirl_direction == b)].groupby(["gap_m", "speed_hz"])["mu"].min()
+    assert naive[(0.9e-3, 2.0)] == 0.3
+    assert first.loc[(1.2e-3, 2.0)].below_valid == False and not first.loc[(1.2e-3, 2.0)].trusted  # noqa: E712
+    row = first.loc[(1.6e-3, 2.0)]
+    assert row.onset == 0.0 and np.isnan(row.below) and not row.trusted  # it may lie below the grid
+    assert np.isnan(first.loc[(2.0e-3, 2.0)].onset) and first.loc[(2.0e-3, 2.0)].trusted
+    assert np.isnan(first.loc[(0.5e-3, 5.0)].onset) and not first.loc[(0.5e-3, 5.0)].trusted
+    row = first.loc[(0.9e-3, 5.0)]
+    assert (row.onset, row.monotonic) == (0.1, False)
+    # The predicate as a callable and as a mask give the same; another axis and predicate too.
+    same = onset(df, where=lambda d: d.whirl_direction == b, by=["gap_m", "speed_hz"])
+    assert same.equals(onset(df, where=df.whirl_direction == b, by=["gap_m", "speed_hz"]))
+    assert same.set_index(["gap_m", "speed_hz"])["onset"].equals(first["onset"])
+    along_gap = onset(df[df.speed_hz == 2.0], axis="gap_m", where="mu >= 0.2", by=["mu"])
+    assert along_gap.set_index("mu").loc[0.2, "onset"] == 0.5e-3
+
+
+def test_the_map_axes_are_the_parameters_that_vary_not_the_starts():
+    from engine.analysis import map_axes
+
+    df = pd.DataFrame({"mu": [0.1, 0.2, 0.1, 0.2], "gap_m": [1e-3] * 4, "x0_m": [0.0, 1e-9, 2e-9, 3e-9],
+                       "replica": [0, 0, 1, 1], "grid": ["cs"] * 4})
+    assert map_axes(df) == ["mu", "replica"] and map_axes(df, "mu") == ["replica"]

@@ -6,6 +6,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
@@ -186,6 +187,19 @@ def test_the_pandas_example_runs_on_the_smoke_map(tmp_path):
     assert "regime counts per mu" in proc.stdout
     assert "smallest mu with backward whirl" in proc.stdout
     assert "share of cases in contact" in proc.stdout
+    # The README's analysis example, on the same map: its onset table is the one onset() computes.
+    from test_docs import _blocks
+
+    code = next(b for b in _blocks("python") if "from engine.analysis import onset" in b)
+    namespace = {}
+    exec(code.replace('"results/friction"', repr(str(tmp_path / "smoke"))), namespace)
+    first = namespace["first"]
+    assert len(first) == 4 and set(first.columns) >= {"onset", "below", "trusted", "monotonic"}
+    cs = namespace["cs"]
+    for _, row in first.iterrows():
+        line = cs[(cs.gap_m == row.gap_m) & (cs.speed_hz == row.speed_hz)].sort_values("mu")
+        backward = line[line.whirl_direction == "backward"]
+        assert (np.isnan(row.onset) and backward.empty) or row.onset == backward.mu.min()
 
 
 MULTISTABLE = """
