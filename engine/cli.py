@@ -1,4 +1,4 @@
-"""Command line: ``python -m engine <command>`` (or the ``rubmap`` console script)."""
+"""Command line: the ``rubmap`` console script (``python -m engine`` is the same command)."""
 from __future__ import annotations
 
 import argparse
@@ -139,6 +139,25 @@ def _metric_table(row: dict) -> str:
     return "\n".join(lines)
 
 
+def _metric_json(row: dict) -> str:
+    """One case's row as a JSON object: numbers as numbers, NaN and infinities as null (JSON has
+    neither), labels as strings."""
+    import json
+    import math
+
+    import numpy as np
+
+    def plain(value):
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        if isinstance(value, (int, float, np.integer, np.floating)):
+            value = float(value) if isinstance(value, (float, np.floating)) else int(value)
+            return value if not isinstance(value, float) or math.isfinite(value) else None
+        return str(value)
+
+    return json.dumps({key: plain(value) for key, value in row.items()})
+
+
 def cmd_run(args) -> int:
     import hashlib
     from pathlib import Path
@@ -168,8 +187,11 @@ def cmd_run(args) -> int:
         return EXIT_BAD_INPUT
     row, traj = result if record else (result, None)
     title = f"case {label}" if label else "case " + " ".join(args.params) if args.params else "default case"
-    print(title)
-    print(_metric_table(row))
+    if args.json:
+        print(_metric_json(row))
+    else:
+        print(title)
+        print(_metric_table(row))
     if traj is not None:
         from .cases import resolve_params, resolve_settings
         from .figures import write_case_figure
@@ -193,12 +215,12 @@ def cmd_plot(args) -> int:
     try:
         report = inspect_folder(sweep, verify=False)
     except FolderError as exc:
-        return _refused(f"{exc} (run `python -m engine sweep CONFIG` first)")
+        return _refused(f"{exc} (run `rubmap sweep CONFIG` first)")
     kind = report.manifest.get("kind")
     if kind not in ("sweep", "hysteresis"):
-        return _refused(f"{sweep} holds a {kind} run: its figures are drawn by `python -m engine {kind}`")
+        return _refused(f"{sweep} holds a {kind} run: its figures are drawn by `rubmap {kind}`")
     if report.n_rows == 0:
-        return _refused(f"{sweep} holds no cases yet (rerun its `python -m engine {kind}` command)")
+        return _refused(f"{sweep} holds no cases yet (rerun its `rubmap {kind}` command)")
     if report.problems or not report.complete:
         print("note: " + "; ".join(report.lines()[1:]), file=sys.stderr)
     try:
@@ -313,7 +335,7 @@ def cmd_hysteresis(args) -> int:
     try:
         config = load_config(resolve_config_path(args.config))
         out, differ = run_hysteresis(config, out=args.out, workers=args.workers, force=args.force,
-                                     progress=not args.quiet)
+                                     progress=not args.quiet, scheduler=args.scheduler)
     except _refusals() as exc:
         return _refused(exc)
     except KeyboardInterrupt:
@@ -329,12 +351,11 @@ def cmd_hysteresis(args) -> int:
     return 0
 
 
-def _add_job_options(p, what: str, scheduler: bool = True) -> None:
+def _add_job_options(p, what: str) -> None:
     """The options shared by the commands that run many cases: sweep, boundary, hysteresis."""
     p.add_argument("config", help=f"TOML file{what}; a bare name is looked up in sweeps/")
     p.add_argument("--workers", type=_positive_int, help="local worker threads (default: one per core)")
-    if scheduler:
-        p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--scheduler", metavar="ADDR", help="dask.distributed scheduler, e.g. tcp://host:8786")
     p.add_argument("--out", metavar="DIR", help="output folder (default: results/<name>)")
     p.add_argument("--force", action="store_true",
                    help="start over in an output folder that holds another config's, command's or engine's results "
@@ -342,8 +363,32 @@ def _add_job_options(p, what: str, scheduler: bool = True) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
+class _Version(argparse.Action):
+    """``--version``: the release and the engine's fingerprint, which a results folder's manifest
+    must match for its parts to be reused (the fingerprint needs numba: computed only when asked)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import platform
+
+        import numba
+        import numpy
+
+        from .io.folder import engine_identity
+
+        identity = engine_identity()
+        print(f"rubmap {identity['version']} (engine fingerprint {identity['fingerprint']}, output schema "
+              f"{identity['schema']}; python {platform.python_version()}, numba {numba.__version__}, "
+              f"numpy {numpy.__version__})")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m engine", description="Regime maps of a rubbing overhung rotor.")
+    parser = argparse.ArgumentParser(prog="rubmap", description="Regime maps of a rubbing overhung rotor.")
+    parser.add_argument("--version", action=_Version,
+                        help="print the version and the engine fingerprint results are checked against, and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("sweep", help="run a sweep config into a Parquet map",
@@ -364,6 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record-dt", type=float, default=2.5e-4, help="sampling interval of the plotted trajectory (s)")
     p.add_argument("--out", default="results/cases", help="folder for the figure (default results/cases)")
     p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (NaN as null) instead "
+                                                       "of the table")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("plot", help="draw a sweep's maps",
@@ -395,7 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="For every point of the grid's axes, run the [hysteresis] speed_hz steps up and "
                                    "then down, each case starting where the previous one ended; report where the "
                                    "branches differ.")
-    _add_job_options(p, " with a [hysteresis] table", scheduler=False)
+    _add_job_options(p, " with a [hysteresis] table")
     p.set_defaults(func=cmd_hysteresis)
 
     for name, text in (("status", "say whether a results folder is complete or partial (N of M cases), and who holds it"),

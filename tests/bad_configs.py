@@ -435,8 +435,8 @@ CORPUS = [
         'predicate = "backward"', 'predicate = "p_backward"') + "[ensemble]\nreplicas = 4\nperturb_mm = 0.01\n",
         "boundary.predicate", ("boundary",)),
     # -- a config meant for another command
-    Bad("sweep-of-a-boundary-config", BOUNDARY, "python -m engine boundary", ("sweep", "hysteresis")),
-    Bad("sweep-of-a-hysteresis-config", HYSTERESIS, "python -m engine hysteresis", ("sweep", "boundary")),
+    Bad("sweep-of-a-boundary-config", BOUNDARY, "rubmap boundary", ("sweep", "hysteresis")),
+    Bad("sweep-of-a-hysteresis-config", HYSTERESIS, "rubmap hysteresis", ("sweep", "boundary")),
     Bad("boundary-without-table", no_initial(), "needs a [boundary] table", ("boundary",)),
     Bad("hysteresis-without-table", no_initial(), "needs a [hysteresis] table", ("hysteresis",)),
 ]

@@ -239,3 +239,32 @@ def test_the_run_command_refuses_what_a_config_refuses(capsys):
     assert cli.main(["run", "drive=motor", "speed_hz=3", "t_end_s=0.05"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: parameter 'speed_hz' is ignored under drive = 'motor'") and err.count("\n") == 1
+
+
+def test_the_command_names_itself_and_its_engine(capsys):
+    from engine import cli
+    from engine.io.folder import engine_identity
+
+    with pytest.raises(SystemExit) as stopped:
+        cli.main(["--version"])
+    assert stopped.value.code == 0
+    identity = engine_identity()
+    out = capsys.readouterr().out
+    assert out.startswith(f"rubmap {engine.__version__} (engine fingerprint {identity['fingerprint']}, output schema "
+                          f"{identity['schema']}")
+    assert cli.build_parser().format_usage().startswith("usage: rubmap ")
+
+
+def test_run_prints_the_row_as_json(capsys):
+    import json
+    import math
+
+    from engine import cli
+
+    assert cli.main(["run", "mu=0.2", "t_end_s=0.05", "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    direct = engine.simulate(mu=0.2, t_end_s=0.05)
+    assert row["regime"] == direct["regime"] and row["peak_amp_m"] == direct["peak_amp_m"]
+    nan = [k for k, v in direct.items() if isinstance(v, float) and math.isnan(v)]
+    assert nan and all(row[k] is None for k in nan)  # JSON has no NaN: null
+    assert set(row) == set(direct)

@@ -217,6 +217,35 @@ def test_cluster_parts_land_in_the_clients_folder(tmp_path, cluster):
     pd.testing.assert_frame_equal(frame(out), frame(local))
 
 
+HYSTERESIS = """
+name = "hyst"
+[solver]
+t_end_s = 1.0
+[[grid]]
+name = "cs"
+drive = "constant_speed"
+[grid.axes]
+mu = [0.02, 0.3]
+[hysteresis]
+speed_hz = [2.29, 3.0]
+"""
+
+
+def test_a_hysteresis_run_on_a_cluster_is_the_local_one(tmp_path, cluster):
+    """``hysteresis --scheduler``: each chain a task on the workers, its part written by the client."""
+    from engine.sweep.hysteresis import run_hysteresis
+
+    address, home, _ = cluster
+    config = write(tmp_path, HYSTERESIS, "hyst.toml")
+    proc = subprocess.run([sys.executable, "-m", "engine", "hysteresis", str(config), "--scheduler", address,
+                           "--out", str(tmp_path / "remote"), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert inspect_folder(tmp_path / "remote").complete
+    run_hysteresis(load_config(config), out=tmp_path / "local", workers=2, progress=False)
+    pd.testing.assert_frame_equal(frame(tmp_path / "remote"), frame(tmp_path / "local"))
+    assert len(frame(tmp_path / "local")) == 2 * 4  # two chains of two speeds up and down
+
+
 # --------------------------------------------------------------------------- another engine
 
 

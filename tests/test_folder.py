@@ -122,9 +122,9 @@ def test_each_command_refuses_another_commands_folder(tmp_path, capsys):
 def test_a_config_for_another_command_is_refused(tmp_path, capsys):
     for text, other in ((HYST, "hysteresis"), (BOUNDARY, "boundary")):
         assert run_cli("sweep", write(tmp_path, text, "x.toml"), "--out", tmp_path / "out") == 2
-        assert f"python -m engine {other}" in capsys.readouterr().err
+        assert f"rubmap {other}" in capsys.readouterr().err
     assert run_cli("boundary", write(tmp_path, HYST, "x.toml"), "--out", tmp_path / "out") == 2
-    assert "this config is for `python -m engine hysteresis`, not `boundary`" in capsys.readouterr().err
+    assert "this config is for `rubmap hysteresis`, not `boundary`" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

@@ -25,14 +25,24 @@ from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
 from ..integrator.status import OK, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import METADATA_KEY, OutputFolder
+from ..io.folder import METADATA_KEY, OutputFolder, engine_identity
 from ..io.parquet import block_table, part_metadata, part_name
 from ..metrics.online import N_METRICS
 from ..model.params import NAMES
 from ..model.state import N_STATE
 from .grid import Plan, case_id
 from .progress import Progress
-from .run import default_workers, folder_header, on_summary, output_dir, refuse_other_tables, warm_up
+from .run import (
+    as_completed_checked,
+    check_engine,
+    connect,
+    default_workers,
+    folder_header,
+    on_summary,
+    output_dir,
+    refuse_other_tables,
+    warm_up,
+)
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
 _STATE_INDEX = (0, 1, 2, 3, 4, 5, 7)  # the state components the CARRIED parameters start
@@ -91,7 +101,7 @@ def run_chain(config: SweepConfig, chain: int, speeds):
     table = table.append_column("step", pa.array(step, type=pa.int32()))
     table = table.replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
     return table, {"chain": chain, "n": len(steps), "failed": len(steps) - counts.get("ok", 0),
-                   "status_counts": counts}
+                   "status_counts": counts, "engine": engine_identity()}
 
 
 def _run_and_commit(config, chain, speeds, folder):
@@ -100,16 +110,17 @@ def _run_and_commit(config, chain, speeds, folder):
     return summary
 
 
-def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, progress=True, stream=None):
+def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, progress=True, stream=None,
+                   scheduler=None):
     """Run (or resume) every chain; return the folder and the differences between the branches.
+    A chain is one task: on local threads, or on a dask.distributed ``scheduler`` (an address or
+    a client, as ``run_sweep`` takes), the parts written here by the client.
 
     Raises
     ------
-    ConfigError, FolderError
+    ConfigError, FolderError, SchedulerError
         As ``run_sweep`` does, before anything is written.
     """
-    import dask
-
     stream = stream or sys.stderr
     refuse_other_tables(config, "hysteresis")
     speeds = hysteresis_speeds(config)
@@ -117,26 +128,49 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     n_steps = 2 * len(speeds)
     Plan(config).digests()  # every case of the first step checked before anything is written
     out_dir = output_dir(config, out)
-    folder = OutputFolder(out_dir, "hysteresis", folder_header(config)[1], force,
-                          command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream))
-    with folder:
-        done = {e["unit"] for e in folder.committed(
-            lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
-        ).values()}
-        pending = [c for c in range(grid.n_cases) if c not in done]
-        bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
-
-        warm_up()
-        cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
-        tasks = [dask.delayed(_run_and_commit, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), fld)
-                 for c in pending]
-        try:
-            with on_summary("chain", lambda summary: bar.update(summary["n"], summary["failed"])):
-                dask.compute(*tasks, scheduler="threads", num_workers=workers or default_workers())
-        finally:
-            bar.close()
-        folder.finish(status_counts=folder.status_counts())
+    client, own_client = connect(scheduler) if scheduler is not None else (None, False)
+    try:
+        folder = OutputFolder(out_dir, "hysteresis", folder_header(config)[1], force,
+                              command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream))
+        with folder:
+            done = {e["unit"] for e in folder.committed(
+                lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
+            ).values()}
+            pending = [c for c in range(grid.n_cases) if c not in done]
+            bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
+            try:
+                if client is not None:
+                    _chains_distributed(config, pending, speeds, folder, client, bar)
+                else:
+                    _chains_threads(config, pending, speeds, folder, workers or default_workers(), bar)
+            finally:
+                bar.close()
+            folder.finish(status_counts=folder.status_counts())
+    finally:
+        if own_client:
+            client.close()
     return out_dir, branch_differences(out_dir)
+
+
+def _chains_threads(config, pending, speeds, folder, workers, bar):
+    import dask
+
+    warm_up()
+    cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
+    tasks = [dask.delayed(_run_and_commit, pure=False)(cfg, c, dask.delayed(speeds, traverse=False), fld)
+             for c in pending]
+    with on_summary("chain", lambda summary: bar.update(summary["n"], summary["failed"])):
+        dask.compute(*tasks, scheduler="threads", num_workers=workers)
+
+
+def _chains_distributed(config, pending, speeds, folder, client, bar):
+    futures = [client.submit(run_chain, config, c, speeds, pure=False) for c in pending]
+    for future in as_completed_checked(client, futures, set()):
+        table, summary = future.result()
+        future.release()
+        check_engine(summary)
+        folder.commit(table, part_name(summary["chain"]))
+        bar.update(summary["n"], summary["failed"])
 
 
 def branch_differences(out_dir):

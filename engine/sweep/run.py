@@ -236,11 +236,16 @@ def compute_block(config: SweepConfig, block):
     return table, summary
 
 
-def commit_block(folder: OutputFolder, table, summary: dict, digest: str) -> dict:
-    """Check a computed block against the plan and this engine, then write its part."""
+def check_engine(summary: dict) -> None:
+    """Refuse a part computed by another engine than this process's (a worker of a cluster)."""
     if summary["engine"] != engine_identity():
         raise SchedulerError(f"a worker runs another engine ({summary['engine']}, this client "
                              f"{engine_identity()}): install the same rubmap on every worker")
+
+
+def commit_block(folder: OutputFolder, table, summary: dict, digest: str) -> dict:
+    """Check a computed block against the plan and this engine, then write its part."""
+    check_engine(summary)
     if summary["digest"] != digest or table.num_rows != summary["n"]:
         raise RuntimeError(f"block {summary['block']} came back with other cases than planned")
     folder.commit(table, part_name(summary["block"]))
@@ -310,7 +315,7 @@ def refuse_other_tables(config: SweepConfig, command: str) -> None:
     """A config with a table meant for another command is not silently run as this one."""
     owner = command_of(config)
     if owner != "sweep" and owner != command:  # the table is named as its command is
-        raise ConfigError(f"{config.path}: {owner}: this config is for `python -m engine {owner}`, "
+        raise ConfigError(f"{config.path}: {owner}: this config is for `rubmap {owner}`, "
                           f"not `{command}` (a [{owner}] table is there)")
 
 
