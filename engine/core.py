@@ -702,6 +702,20 @@ def compile_loops(P, s) -> list[str]:
     return tags
 
 
+def loops_cached(P, s) -> bool:
+    """Whether every loop the rows of ``P`` need under settings ``s`` has compiled code in the
+    cache already (loading it takes about a second; compiling it, tens of seconds).  Reads
+    Numba's cache index file of each loop; where that cannot be found, says False."""
+    import os
+
+    for rows in _rows_by_model(P) if len(P) else ():
+        loop = loop_of(P[rows[0]], s)
+        index = getattr(getattr(getattr(loop.run_block, "_cache", None), "_cache_file", None), "_index_path", None)
+        if not (index and os.path.exists(index)):
+            return False
+    return True
+
+
 def derived_channels(rec_y, n_state, p, out):
     """Per-sample channels of a recorded trajectory (``derived_channels_template``), computed with
     the case's law."""

@@ -229,3 +229,38 @@ def test_the_initial_state_decides_the_whirl_where_the_rotor_is_multistable(tmp_
     assert df.loc[(0.02, "rolling_back"), "regime"] == "backward_rolling"
     # High friction: backward rolling either way.
     assert df.loc[(0.3, "rest"), "regime"] == df.loc[(0.3, "rolling_back"), "regime"] == "backward_rolling"
+
+
+def test_the_progress_rate_starts_at_the_first_block_and_follows_the_recent_pace():
+    import io
+
+    from engine.sweep.progress import Progress
+
+    now = [100.0]  # a start-up of any length before the first block finishes is not in the rate
+
+    def advance(seconds, n_blocks, cases):
+        for _ in range(n_blocks):
+            now[0] += seconds
+            bar.update(cases)
+
+    bar = Progress(100_000, stream=io.StringIO(), clock=lambda: now[0], window_s=60.0)
+    bar.update(10)
+    assert bar.rate == 0.0 and "-- cases/s" in bar.line() and "ETA --:--" in bar.line()
+    advance(10.0, 4, 100)
+    assert bar.rate == pytest.approx(10.0)  # from the first block on, not from the start
+    advance(10.0, 8, 0)  # a stall longer than the window
+    assert bar.rate == 0.0
+    advance(1.0, 120, 20)  # then 20 cases/s for longer than the window: the rate is that pace alone
+    assert bar.rate == pytest.approx(20.0)
+    assert "20.0 cases/s" in bar.line() and "ETA 1:21:00" in bar.line()  # (100000 - 2810) / 20 s
+
+
+def test_a_fresh_cache_holds_no_compiled_loop(tmp_path):
+    """What decides whether a sweep says "compiling kernels (the first run ...)" before its bar."""
+    env = dict(os.environ, RUBMAP_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = ("from engine.io.config import load_config; from engine.sweep.grid import Plan; "
+            "from engine.core import loops_cached; import sys; rows = Plan(load_config('sweeps/smoke.toml')).model_rows(); "
+            "print([loops_cached(P, s) for P, s in rows])")
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert first.stdout.strip() == "[False, False, False]"

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import compile_loops, run_block, run_case
+from ..core import compile_loops, loops_cached, run_block, run_case
 from ..integrator.status import FAILED, status_counts
 from ..io.config import ConfigError, SweepConfig
 from ..io.folder import (
@@ -371,7 +371,11 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
     pending = [b for b in plan.blocks if b.index not in done]
     already = sum(b.n_cases for b in plan.blocks if b.index in done)
     bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
-    load_s = warm_up(workers or default_workers(), plan.model_rows() if pending else ())
+    models = plan.model_rows() if pending else ()
+    if not all(loops_cached(P, s) for P, s in models):
+        bar.note("compiling kernels (the first run on this machine only: up to a minute; later runs load them "
+                 "in about a second)")
+    load_s = warm_up(workers or default_workers(), models)
     results: list[dict] = []
     start = time.perf_counter()
     try:
