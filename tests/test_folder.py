@@ -347,3 +347,25 @@ def test_output_paths_in_kernel_file_systems_are_refused_but_a_ram_disk_is_not()
         with pytest.raises(F.FolderError, match="kernel file system"):
             F.check_output_path(path, "--out")
     assert F.check_output_path("/dev/shm/rubmap-results", "--out") == Path("/dev/shm/rubmap-results")
+
+
+def test_the_manifest_records_every_run_that_worked_on_the_folder(tmp_path):
+    import numba
+    import pyarrow
+
+    config = write(tmp_path)
+    out = tmp_path / "out"
+    subprocess.run([sys.executable, "-m", "engine", "sweep", str(config), "--out", str(out), "--workers", "1",
+                    "--quiet"], capture_output=True, text=True, check=True)
+    run_sweep(load_config(config), out=out, workers=2, progress=False)  # a rerun: resumes, computes nothing
+    runs = json.loads((out / F.MANIFEST).read_text())["runs"]
+    assert len(runs) == 2 and [r["workers"] for r in runs] == [1, 2]
+    first = runs[0]
+    assert first["command_line"] == ["rubmap", "sweep", str(config), "--out", str(out), "--workers", "1", "--quiet"]
+    assert first["host"] == socket.gethostname() and first["started_utc"] <= first["finished_utc"]
+    software = runs[1]["software"]
+    assert software["numba"] == numba.__version__ and software["pyarrow"] == pyarrow.__version__
+    assert software["rubmap"] == engine.__version__ and software["python"] == sys.version.split()[0]
+    head = subprocess.run(["git", "-C", str(Path(engine.__file__).parents[1]), "rev-parse", "HEAD"],
+                          capture_output=True, text=True, check=False)
+    assert software["git_commit"] == (head.stdout.strip() if head.returncode == 0 else None)

@@ -104,6 +104,43 @@ def engine_identity() -> dict:
     return {"version": __version__, "fingerprint": digest.hexdigest()[:16], "schema": schema_fingerprint()}
 
 
+@functools.cache
+def software() -> dict:
+    """The versions a run's results depend on, and the engine's git commit where its source is a
+    checkout (``git_dirty``: with uncommitted changes): what a reader needs to reproduce it."""
+    import importlib.metadata
+    import platform
+    import subprocess
+
+    versions = {"python": platform.python_version()}
+    for package in ("rubmap", "numba", "numpy", "pandas", "pyarrow", "dask", "distributed"):
+        try:
+            versions[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            versions[package] = None
+    source = Path(__file__).resolve().parents[2]
+    commit = dirty = None
+    try:
+        found = subprocess.run(["git", "-C", str(source), "rev-parse", "HEAD"], capture_output=True, text=True,
+                               timeout=10, check=False)
+        if found.returncode == 0:
+            commit = found.stdout.strip()
+            status = subprocess.run(["git", "-C", str(source), "status", "--porcelain", "--untracked-files=no"],
+                                    capture_output=True, text=True, timeout=10, check=False)
+            dirty = bool(status.stdout.strip()) if status.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):  # no git on this machine
+        pass
+    return {**versions, "git_commit": commit, "git_dirty": dirty}
+
+
+def this_run(**fields) -> dict:
+    """One run's record in a manifest's ``runs``: when it started, where, by which command line,
+    and ``fields`` (its workers or scheduler)."""
+    argv = ["rubmap", *sys.argv[1:]] if sys.argv and sys.argv[0].endswith(("rubmap", "__main__.py")) else sys.argv
+    return {"started_utc": utc_now(), "host": socket.gethostname(), "pid": os.getpid(), "command_line": argv,
+            **fields, "software": software()}
+
+
 def new_manifest(kind: str, header: dict) -> dict:
     """The manifest of a run of command ``kind`` that starts now: its ``header`` (the config and
     the counts, ``engine.io.parquet.header``) and this engine."""
@@ -545,6 +582,8 @@ class OutputFolder:
         Replace the results of another command, config or engine (only what they list).
     command : str
         Written into the lock, so a second run can name the holder.
+    run : dict
+        What the manifest's ``runs`` records of this run beyond ``this_run``'s own (its workers).
     """
 
     path: Path
@@ -553,6 +592,7 @@ class OutputFolder:
     force: bool = False
     command: str = ""
     log: object = None
+    run: dict = field(default_factory=dict)
     manifest: dict = field(default_factory=dict)
     entries: dict = field(default_factory=dict)
 
@@ -653,7 +693,9 @@ class OutputFolder:
                 os.close(fd)
         if manifest is None:
             manifest = new_manifest(self.kind, self.header)
-            self._write_manifest(manifest)
+        # Every run that worked on the folder, a resumed one too: who, where, with what, and when.
+        manifest.setdefault("runs", []).append(this_run(**self.run))
+        self._write_manifest(manifest)
         self.manifest = manifest
         self.entries = entries
 
@@ -785,6 +827,8 @@ class OutputFolder:
     def finish(self, **fields) -> None:
         """Record the end of the run (and ``fields``) in the manifest."""
         self.manifest.update(fields, finished_utc=utc_now())
+        if self.manifest.get("runs"):
+            self.manifest["runs"][-1]["finished_utc"] = self.manifest["finished_utc"]
         try:
             self._write_manifest(self.manifest)
         except OSError as exc:

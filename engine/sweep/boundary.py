@@ -36,6 +36,7 @@ from .run import (
     output_dir,
     refuse_other_tables,
     warm_up,
+    where_it_runs,
 )
 CASES_DIR = "_cases"
 #: The labels a predicate reads, as the boundary's parts store them.
@@ -260,7 +261,8 @@ class BoundarySearch:
             self.client, own_client = connect(self.scheduler)
         self.folder = OutputFolder(self.out, "boundary", folder_header(self.config)[1], self.force,
                                    command=f"boundary {self.config.path}",
-                                   log=lambda line: print(line, file=self.stream))
+                                   log=lambda line: print(line, file=self.stream),
+                                   run=where_it_runs(self.workers, self.client))
         try:
             with self.folder:
                 self._load_cache()

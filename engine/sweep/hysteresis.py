@@ -42,6 +42,7 @@ from .run import (
     output_dir,
     refuse_other_tables,
     warm_up,
+    where_it_runs,
 )
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
@@ -131,7 +132,8 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     client, own_client = connect(scheduler) if scheduler is not None else (None, False)
     try:
         folder = OutputFolder(out_dir, "hysteresis", folder_header(config)[1], force,
-                              command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream))
+                              command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream),
+                              run=where_it_runs(workers, client))
         with folder:
             done = {e["unit"] for e in folder.committed(
                 lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps

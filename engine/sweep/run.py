@@ -294,6 +294,18 @@ def _run_distributed(config, pending, digests, folder, client, progress, results
         progress.update(summary["n"], summary["failed"])
 
 
+def where_it_runs(workers, client) -> dict:
+    """What a manifest's run record says of where the cases ran: the scheduler's address and its
+    workers, or the number of local worker threads."""
+    if client is None:
+        return {"workers": workers or default_workers()}
+    try:
+        n_workers = len(client.scheduler_info().get("workers", {}))
+    except Exception:  # the record is for the reader: a scheduler that will not say is not an error
+        n_workers = None
+    return {"scheduler": str(client.scheduler.address), "workers": n_workers}
+
+
 def command_of(config: SweepConfig) -> str:
     """The command a config is for: a [boundary] or [hysteresis] table makes it that command's."""
     return "boundary" if config.boundary is not None else "hysteresis" if config.hysteresis is not None else "sweep"
@@ -351,7 +363,8 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
     client, own_client = connect(scheduler) if scheduler is not None else (None, False)
     try:
         folder = OutputFolder(out_dir, "sweep", folder_header(config)[1], force,
-                              command=f"sweep {config.path}", log=lambda line: print(line, file=stream))
+                              command=f"sweep {config.path}", log=lambda line: print(line, file=stream),
+                              run=where_it_runs(workers, client))
         with folder:
             by_index = {b.index: b for b in plan.blocks}
 
