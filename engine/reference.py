@@ -37,5 +37,21 @@ def parameter_tables() -> str:
     return "\n".join(parts)
 
 
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m engine.reference", description=__doc__.splitlines()[0])
+    parser.add_argument("--columns", action="store_true",
+                        help="print the data dictionary of a map's columns (docs/columns.md) instead")
+    args = parser.parse_args(argv)
+    if args.columns:
+        from .io.parquet import data_dictionary
+
+        print(data_dictionary(), end="")
+    else:
+        print(parameter_tables(), end="")
+    return 0
+
+
 if __name__ == "__main__":
-    print(parameter_tables(), end="")
+    raise SystemExit(main())

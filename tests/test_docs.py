@@ -10,7 +10,8 @@ from engine.metrics.online import METRIC_NAMES
 from engine.metrics.predict import PREDICTED_NAMES
 from engine.model.params import NAMES
 
-README = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+ROOT = pathlib.Path(__file__).parents[1]
+README = (ROOT / "README.md").read_text()
 
 
 @pytest.mark.parametrize("name", [*NAMES, *SETTING_NAMES, *THRESHOLDS, *(d[0] for d in DERIVED), *LABELS,
@@ -79,3 +80,26 @@ def test_the_readmes_flagship_figures_are_the_generated_ones():
     assert len(quoted) == 2
     for line in quoted:
         assert f"> {line}" in README, line
+
+
+def test_the_data_dictionary_is_the_generated_one():
+    from engine.io.parquet import data_dictionary
+
+    text = (ROOT / "docs" / "columns.md").read_text()
+    assert text == data_dictionary(), "run python -m engine.reference --columns > docs/columns.md"
+    assert "docs/columns.md" in README
+
+
+def test_every_column_of_a_part_carries_its_unit_and_meaning(tmp_path):
+    """In the Parquet file itself, for a reader without the README: a map's every column."""
+    import pyarrow.parquet as pq
+
+    from engine.io.config import load_config
+    from engine.sweep.run import run_sweep
+
+    run_sweep(load_config(ROOT / "sweeps" / "smoke.toml"), out=tmp_path / "smoke", workers=1, progress=False)
+    schema = pq.read_schema(sorted((tmp_path / "smoke").glob("part-*.parquet"))[0])
+    bare = [f.name for f in schema if not (f.metadata or {}).get(b"description")]
+    assert not bare
+    assert schema.field("gap_m").metadata[b"unit"] == b"m" and schema.field("win_fn_mean_n").metadata[b"unit"] == b"N"
+    assert b"backward_rolling" in schema.field("regime").metadata[b"description"]
