@@ -103,3 +103,14 @@ def test_every_column_of_a_part_carries_its_unit_and_meaning(tmp_path):
     assert not bare
     assert schema.field("gap_m").metadata[b"unit"] == b"m" and schema.field("win_fn_mean_n").metadata[b"unit"] == b"N"
     assert b"backward_rolling" in schema.field("regime").metadata[b"description"]
+    # Flags as pandas' nullable booleans (run-ups reach their target or not; constant speed has none),
+    # and the regime an ordered categorical in the order of its labels.
+    import pandas as pd
+
+    from engine.metrics.classify import REGIMES
+
+    df = pd.read_parquet(tmp_path / "smoke")
+    assert str(df["target_reached"].dtype) == "boolean" and str(df["settled"].dtype) == "boolean"
+    runup = df["grid"] != "constant_speed"
+    assert df.loc[~runup, "target_reached"].isna().all() and df.loc[runup, "target_reached"].notna().all()
+    assert df["regime"].cat.ordered and list(df["regime"].cat.categories) == list(REGIMES)

@@ -42,6 +42,11 @@ BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n
                         "n_jacobians": "_n_jacobians", "implicit_steps": "_implicit_steps",
                         "implicit_time_s": "_implicit_time_s", "n_switches": "_n_switches"}
 _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
+#: Flags the kernel keeps as 1.0 / 0.0 / NaN (not judged): true / false / null in a map, which pandas
+#: reads as its nullable boolean.
+_FLAG_METRICS = {"settled", "target_reached"}
+#: Labels whose categories have an order a reader can sort and compare by.
+_ORDERED_LABELS = {"regime"}
 _ENUM_COLUMNS = ENUMS
 LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES,
           "invalid_reason": INVALID_REASONS, "runup_outcome": RUNUP_OUTCOMES}
@@ -119,9 +124,9 @@ def part_name(index: int) -> str:
     return f"part-{index:05d}.parquet"
 
 
-def _categorical(values, categories) -> pa.DictionaryArray:
+def _categorical(values, categories, ordered: bool = False) -> pa.DictionaryArray:
     lookup = {c: i for i, c in enumerate(categories)}
-    return _dictionary(np.array([lookup[v] for v in values], dtype=np.int8), categories)
+    return _dictionary(np.array([lookup[v] for v in values], dtype=np.int8), categories, ordered)
 
 
 def _categorical_codes(codes, names: dict) -> pa.DictionaryArray:
@@ -132,9 +137,9 @@ def _categorical_codes(codes, names: dict) -> pa.DictionaryArray:
     return _dictionary(position[np.asarray(codes).astype(np.int64)], list(names))
 
 
-def _dictionary(indices: np.ndarray, categories) -> pa.DictionaryArray:
-    return pa.DictionaryArray.from_arrays(pa.array(indices, type=pa.int8()), pa.array(list(categories),
-                                                                                      type=pa.string()))
+def _dictionary(indices: np.ndarray, categories, ordered: bool = False) -> pa.DictionaryArray:
+    return pa.DictionaryArray.from_arrays(pa.array(indices, type=pa.int8()),
+                                          pa.array(list(categories), type=pa.string()), ordered=ordered)
 
 
 def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata,
@@ -180,14 +185,17 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     for j, name in enumerate(METRIC_NAMES):
         if name in BOOKKEEPING_METRICS:
             continue
-        cols[name] = pa.array(OUT[:, j].astype(np.int64) if name in _COUNT_METRICS else OUT[:, j])
+        if name in _FLAG_METRICS:  # 1 / 0 / NaN in the kernel: a nullable boolean in the map
+            cols[name] = pa.array(OUT[:, j] == 1.0, mask=np.isnan(OUT[:, j]), type=pa.bool_())
+        else:
+            cols[name] = pa.array(OUT[:, j].astype(np.int64) if name in _COUNT_METRICS else OUT[:, j])
     for name, values in derived_columns(P, OUT).items():
         cols[name] = pa.array(values)
     labels = classify(P, OUT, status, thresholds)
     for name, values in predicted_columns(P, OUT, status, labels["regime"]).items():
         cols[name] = pa.array(values)
     for name, categories in LABELS.items():
-        cols[name] = _categorical(labels[name], categories)
+        cols[name] = _categorical(labels[name], categories, ordered=name in _ORDERED_LABELS)
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
     cols["valid"] = pa.array(labels["valid"])
     cols["in_model_range"] = pa.array(labels["in_model_range"])
@@ -197,7 +205,23 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         cols[column] = pa.array(values if name.endswith("_s") else values.astype(np.int64))
     cols["_runtime_s"] = pa.array(np.asarray(runtime, dtype=np.float64))
     table = with_column_metadata(pa.table(cols))
-    return table.replace_schema_metadata({METADATA_KEY: json.dumps(metadata).encode()})
+    return table.replace_schema_metadata(part_schema_metadata(metadata))
+
+
+@functools.cache
+def _pandas_metadata() -> bytes:
+    """pandas' own schema metadata for the flag columns alone: it tells ``to_pandas`` (and
+    ``pandas.read_parquet``) to read them as its nullable ``boolean``, not as objects."""
+    import pandas as pd
+
+    flags = pd.DataFrame({name: pd.array([], dtype="boolean") for name in sorted(_FLAG_METRICS)})
+    return pa.Schema.from_pandas(flags, preserve_index=False).metadata[b"pandas"]
+
+
+def part_schema_metadata(metadata: dict) -> dict:
+    """A part's schema metadata: what it says of itself (JSON under ``METADATA_KEY``) and pandas'
+    reading of its flag columns."""
+    return {METADATA_KEY: json.dumps(metadata).encode(), b"pandas": _pandas_metadata()}
 
 
 def empty_table() -> pa.Table:

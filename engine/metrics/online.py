@@ -108,12 +108,11 @@ METRICS = (
      "disk centre never turned forward by more than a quarter turn, if it whirled onset_revolutions backward in it; "
      "NaN if not (right-censored at t_final_s)"),
     ("backward_revs", "rev", "backward revolutions whirled in that last stretch"),
-    ("target_reached", "-", "1 if a run-up with a speed target (stop_speed_ratio or stop_speed_hz) ended on it, 0 "
-     "if it ran out of t_end_s first; "
-     "NaN without a target"),
+    ("target_reached", "-", "1 (true in a map) if a run-up with a speed target (stop_speed_ratio or stop_speed_hz) "
+     "ended on it, 0 (false) if it ran out of t_end_s first; NaN (null) without a target"),
     ("win_start_s", "s", "time at which the analysis window opened (NaN if it never did)"),
-    ("settled", "-", "1 if the last three settle windows agree (the motion has settled), 0 if not; NaN when "
-     "settle_window_s is 0"),
+    ("settled", "-", "1 (true in a map) if the last three settle windows agree (the motion has settled), 0 "
+     "(false) if not; NaN (null) when settle_window_s is 0"),
     ("t_settled_s", "s", "start of the run of agreeing settle windows the case ended in (NaN if not settled)"),
     ("settle_saved_s", "s", "simulated time a settled case saved by stopping early (settle_stop = 1)"),
     ("ring_amp_max_m", "m", "flexible ring: the largest displacement |(x_s, y_s)| of the ring over the run (NaN with a "

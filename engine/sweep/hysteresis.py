@@ -13,7 +13,6 @@ by chain.
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -25,8 +24,8 @@ from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
 from ..integrator.status import OK, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import METADATA_KEY, OutputFolder, engine_identity
-from ..io.parquet import block_table, part_metadata, part_name, with_column_metadata
+from ..io.folder import OutputFolder, engine_identity
+from ..io.parquet import block_table, part_metadata, part_name, part_schema_metadata, with_column_metadata
 from ..metrics.online import N_METRICS
 from ..model.params import NAMES
 from ..model.state import N_STATE
@@ -100,7 +99,7 @@ def run_chain(config: SweepConfig, chain: int, speeds):
                         initial_names=[*config.initial, "carried"])
     table = table.append_column("branch", pa.array(branch).dictionary_encode())
     table = with_column_metadata(table.append_column("step", pa.array(step, type=pa.int32())))
-    table = table.replace_schema_metadata({METADATA_KEY: json.dumps(meta).encode()})
+    table = table.replace_schema_metadata(part_schema_metadata(meta))
     return table, {"chain": chain, "n": len(steps), "failed": len(steps) - counts.get("ok", 0),
                    "status_counts": counts, "engine": engine_identity()}
 
