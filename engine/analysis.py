@@ -125,7 +125,7 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
     if t_s is None:
         t_s = float(ok["t_final_s"].max())
     rows = []
-    for key, cell in ok.groupby(list(by), observed=True):
+    for key, cell in ok.groupby(list(by), observed=True, dropna=False):  # NaN: a parameter the cell never reads
         times, switched = cell_survival(cell)
         curve = kaplan_meier(times, switched)
         at = survival_at(curve, t_s)
@@ -197,7 +197,8 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     for name in by:
         frame[name] = df[name]
     rows = []
-    groups = frame.groupby(by, observed=True, sort=True) if by else [((), frame)]
+    # dropna=False: a parameter a grid's cases never read is missing (NaN), and is still a cell key.
+    groups = frame.groupby(by, observed=True, sort=True, dropna=False) if by else [((), frame)]
     for key, cells in groups:
         cells = cells.sort_values("axis")
         values, hold, ok = cells["axis"].to_numpy(), cells["holds"].to_numpy(), cells["valid"].to_numpy()

@@ -7,6 +7,7 @@ coefficients, and every value is checked before anything runs.  Errors are
 """
 from __future__ import annotations
 
+import decimal
 import difflib
 import functools
 import math
@@ -121,6 +122,15 @@ def refuse_ignored(given: Mapping[str, object], params: Mapping[str, float]) -> 
                              f"case id: leave it out (or choose what reads it)")
 
 
+def to_si(value: float, factor: float) -> float:
+    """``value`` in a named unit times its ``factor`` to SI, rounded once from the decimals as written:
+    ``gap_mm = 0.9`` is ``gap_m`` 0.0009, the double ``float("0.0009")``, which ``df.gap_m == 0.0009``
+    finds; ``0.9 * 1e-3`` would be 0.0009000000000000001."""
+    if factor == 1.0:
+        return value
+    return float(decimal.Decimal(repr(float(value))) * decimal.Decimal(repr(factor)))
+
+
 def _number(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"parameter {name!r} must be a number, got {value!r}")
@@ -164,7 +174,7 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         if name in ENUMS:
             values[name] = _enum_code("parameter", raw, value, ENUMS[name])
             continue
-        values[name] = _number(raw, value) * factor
+        values[name] = to_si(_number(raw, value), factor)
     for ratio, coeff in (("zeta_b", "c_b"), ("zeta_t", "c_t")):
         if ratio in values and coeff in values:
             raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")

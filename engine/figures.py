@@ -247,8 +247,9 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     if len(hits) != 1:
         raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")
     row = hits.iloc[0]
-    params = {name: (str(row[name]) if name in ENUMS else float(row[name])) for name in NAMES}
-    ignored = ignored_parameters(resolve_params(params))  # a row holds every column, read or not
+    # A parameter the case never reads is missing in its row; the rest are the case's own values.
+    params = {name: (str(row[name]) if name in ENUMS else float(row[name])) for name in NAMES if pd.notna(row[name])}
+    ignored = ignored_parameters(resolve_params(params))
     params = {name: value for name, value in params.items() if name not in ignored}
     manifest = read_manifest(Path(sweep_dir))
     config = parse_config(manifest["config_text"], manifest.get("config_path", "<manifest>"))

@@ -11,6 +11,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+import engine
 from engine.io.config import load_config
 from engine.io.folder import MANIFEST, FolderError, engine_identity, read_manifest
 from engine.sweep.run import run_sweep
@@ -264,3 +265,25 @@ def test_a_fresh_cache_holds_no_compiled_loop(tmp_path):
             "print([loops_cached(P, s) for P, s in rows])")
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert first.stdout.strip() == "[False, False, False]"
+
+
+def test_a_map_row_holds_only_what_its_case_reads_and_the_axis_values_as_written(tmp_path):
+    from engine.figures import case_from_sweep
+
+    out = tmp_path / "smoke"
+    run_sweep(load_config("sweeps/smoke.toml"), out=out, workers=2, progress=False)
+    df = pd.read_parquet(out)
+    runup = df["grid"] != "constant_speed"
+    # A run-up's drive ignores speed_hz, a constant-speed one torque_scale and J_m, a fixed ring m_s.
+    assert df.loc[runup, "speed_hz"].isna().all() and df.loc[~runup, "speed_hz"].notna().all()
+    assert df.loc[~runup, ["torque_scale", "J_m"]].isna().all().all() and df.loc[runup, "torque_scale"].notna().all()
+    assert df["m_s"].isna().all() and df["ring"].notna().all()
+    assert (df["speed_hz"] == 2.29).sum() == (~runup).sum() / 2  # the constant-speed cells at 2.29 Hz, no run-up
+    # gap_mm = 0.9 is stored as 0.0009 exactly, so the filter the plot's hint gives finds it.
+    assert (df["gap_m"] == 0.0009).sum() == (df["gap_m"] < 1e-3).sum() > 0
+    # A row still reruns as its case: the missing parameters are the ones it never read.
+    row = df[runup].iloc[0]
+    params, settings = case_from_sweep(out, row["_case_id"])
+    assert "speed_hz" not in params and params["torque_scale"] == row["torque_scale"]
+    again = engine.simulate(**params, **{k: v for k, v in settings.items() if not k.startswith("_")})
+    assert again["regime"] == row["regime"] and again["peak_amp_m"] == row["peak_amp_m"]

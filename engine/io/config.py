@@ -51,6 +51,7 @@ from ..cases import (
     resolve_params,
     resolve_settings,
     run_up_target_hz,
+    to_si,
 )
 from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS, check_thresholds
@@ -360,7 +361,7 @@ def _initial_states(path, raw) -> dict:
             numbers[key] = float(value)
         if ("radius_mm" in numbers) == ("radius_m" in numbers):
             _fail(path, where, "give the start radius once, as radius_mm or radius_m")
-        radius = numbers.get("radius_m", numbers.get("radius_mm", 0.0) * 1e-3)
+        radius = numbers.get("radius_m", to_si(numbers.get("radius_mm", 0.0), 1e-3))
         if radius <= 0:
             key = "radius_mm" if "radius_mm" in numbers else "radius_m"
             _fail(path, f"{where}.{key}", f"must be > 0, got {spec[key]!r}")
@@ -386,7 +387,7 @@ def _ensemble(path, raw) -> Ensemble:
     value = raw[given[0]]
     if not _is_number(value) or not value > 0:
         _fail(path, f"ensemble.{given[0]}", f"must be a finite number > 0, got {_show(value)}")
-    return Ensemble(replicas, float(value) * (1e-3 if given[0] == "perturb_mm" else 1.0), given[0])
+    return Ensemble(replicas, to_si(float(value), 1e-3 if given[0] == "perturb_mm" else 1.0), given[0])
 
 
 def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
@@ -486,13 +487,13 @@ def _field_values(name: str, grid: Grid, boundary: BoundarySpec | None = None) -
     """Every value (SI) a grid's cases give parameter ``name``: its axis, its fixed value, or the default."""
     for axis in grid.axes:
         if axis.field == name:
-            return [float(v) * canonical_name(axis.key)[1] for v in axis.values]
+            return [to_si(float(v), canonical_name(axis.key)[1]) for v in axis.values]
     if boundary is not None and boundary.field == name:
         factor = canonical_name(boundary.key)[1]
-        return [boundary.start * factor, boundary.stop * factor]
+        return [to_si(boundary.start, factor), to_si(boundary.stop, factor)]
     for key, value in grid.fixed.items():
         if canonical_name(key)[0] == name:
-            return [float(value) * canonical_name(key)[1]]
+            return [to_si(float(value), canonical_name(key)[1])]
     return [DEFAULTS[name]]
 
 

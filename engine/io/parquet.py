@@ -14,6 +14,7 @@ import json
 import numpy as np
 import pyarrow as pa
 
+from ..cases import STRUCTURAL, ignored_parameters
 from ..integrator.status import STATUS_NAMES
 from ..metrics.classify import (
     CONTACT_REGIMES,
@@ -129,17 +130,30 @@ def _categorical(values, categories, ordered: bool = False) -> pa.DictionaryArra
     return _dictionary(np.array([lookup[v] for v in values], dtype=np.int8), categories, ordered)
 
 
-def _categorical_codes(codes, names: dict) -> pa.DictionaryArray:
+def _categorical_codes(codes, names: dict, missing=None) -> pa.DictionaryArray:
     """A categorical column from an enumeration's codes (floats, as a parameter row holds them);
-    ``names`` maps each category to its code."""
+    ``names`` maps each category to its code; null where ``missing``."""
     position = np.zeros(max(names.values()) + 1, dtype=np.int8)
     position[list(names.values())] = np.arange(len(names))
-    return _dictionary(position[np.asarray(codes).astype(np.int64)], list(names))
+    return _dictionary(position[np.asarray(codes).astype(np.int64)], list(names), missing=missing)
 
 
-def _dictionary(indices: np.ndarray, categories, ordered: bool = False) -> pa.DictionaryArray:
-    return pa.DictionaryArray.from_arrays(pa.array(indices, type=pa.int8()),
+def _dictionary(indices: np.ndarray, categories, ordered: bool = False, missing=None) -> pa.DictionaryArray:
+    return pa.DictionaryArray.from_arrays(pa.array(indices, type=pa.int8(), mask=missing),
                                           pa.array(list(categories), type=pa.string()), ordered=ordered)
+
+
+def unread_parameters(P) -> dict[str, np.ndarray]:
+    """Per parameter, the rows of ``P`` whose case never reads it (``engine.cases.ignored_parameters``:
+    a run-up's ``speed_hz``, a fixed ring's ``m_s``, another law's fields): those are missing
+    (null) in a map, so that a filter on the parameter finds only the cases it applies to."""
+    choices = P[:, [NAMES.index(name) for name in STRUCTURAL]]
+    unread: dict[str, np.ndarray] = {}
+    for combination in np.unique(choices, axis=0):
+        rows = (choices == combination).all(axis=1)
+        for name in ignored_parameters(dict(zip(STRUCTURAL, combination))):
+            unread.setdefault(name, np.zeros(len(P), dtype=bool))[rows] = True
+    return unread
 
 
 def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names, thresholds, metadata,
@@ -177,11 +191,13 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         "initial": _categorical(list(initial) if initial is not None else ["rest"] * n, initial_names),
         "replica": pa.array(np.asarray(replica if replica is not None else np.zeros(n), dtype=np.int32)),
     }
+    unread = unread_parameters(P)
     for j, name in enumerate(NAMES):
+        missing = unread.get(name)
         if name in _ENUM_COLUMNS:
-            cols[name] = _categorical_codes(P[:, j], _ENUM_COLUMNS[name])
+            cols[name] = _categorical_codes(P[:, j], _ENUM_COLUMNS[name], missing)
         else:
-            cols[name] = pa.array(P[:, j])
+            cols[name] = pa.array(P[:, j], mask=missing)
     for j, name in enumerate(METRIC_NAMES):
         if name in BOOKKEEPING_METRICS:
             continue
