@@ -218,6 +218,59 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     return pd.DataFrame(rows, columns=columns)
 
 
+def to_xarray(df: pd.DataFrame, grid: str | None = None, dims=None):
+    """One sub-grid of a map as an ``xarray.Dataset``: the grid's axes as dimensions (default
+    ``map_axes``), every other column a variable over them, each with its ``units`` and
+    ``description`` as attributes (the map's own, ``engine.io.parquet.column_info``); parameters the
+    grid holds constant are the Dataset's attributes.  Needs xarray (``pip install rubmap[xarray]``).
+
+    Categorical labels become strings, nullable booleans (``settled``, ``target_reached``) floats
+    1 / 0 / NaN.
+
+    >>> ds = to_xarray(df, grid="constant_speed")
+    >>> ds["whirl_ratio"].sel(gap_m=0.0009).plot(x="mu", y="speed_hz")
+
+    Raises
+    ------
+    ValueError
+        Without ``grid`` for a map of several sub-grids, or where two rows share the dimensions'
+        values (an axis left out of ``dims``).
+    """
+    import xarray as xr
+
+    from .io.parquet import column_info
+    from .model.params import NAMES
+
+    grids = df["grid"].astype(str).unique() if "grid" in df else np.array([])
+    if grid is None and len(grids) > 1:
+        raise ValueError(f"the map has {len(grids)} sub-grids ({', '.join(grids)}): give grid=")
+    part = df[df["grid"].astype(str) == grid] if grid is not None else df
+    if not len(part):
+        raise ValueError(f"no rows of grid {grid!r} (the map's grids: {', '.join(grids)})")
+    dims = list(map_axes(part) if dims is None else dims)
+    twins = part.duplicated(dims)
+    if twins.any():
+        raise ValueError(f"{int(twins.sum())} rows share their values of {dims}: give every axis that varies in dims=")
+    info = column_info()
+    constant = {name: part[name].iloc[0] for name in NAMES if name in part and name not in dims
+                and part[name].nunique(dropna=False) == 1}
+    frame = part.drop(columns=[c for c in (*constant, "grid") if c in part])
+    for name in frame.columns:
+        if isinstance(frame[name].dtype, pd.CategoricalDtype):
+            frame[name] = frame[name].astype(str)
+        elif str(frame[name].dtype) == "boolean":
+            frame[name] = frame[name].astype("Float64").astype(float)
+    ds = frame.set_index(dims).to_xarray()
+    for name in [*ds.data_vars, *ds.coords]:
+        unit, doc = info.get(str(name), ("", ""))
+        ds[name].attrs.update(units=unit, description=doc)
+    ds.attrs.update({name: (str(value) if not isinstance(value, (int, float, np.number)) else value)
+                     for name, value in constant.items() if not pd.isna(value)})
+    if grid is not None:
+        ds.attrs["grid"] = grid
+    return ds
+
+
 #: The columns that place a cell on a map: the same cell in two sweeps of the same grids.
 CELL_KEYS = ("grid", "initial", "mu", "gap_m", "speed_hz", "torque_scale")
 

@@ -163,3 +163,29 @@ def test_the_map_axes_are_the_parameters_that_vary_not_the_starts():
     df = pd.DataFrame({"mu": [0.1, 0.2, 0.1, 0.2], "gap_m": [1e-3] * 4, "x0_m": [0.0, 1e-9, 2e-9, 3e-9],
                        "replica": [0, 0, 1, 1], "grid": ["cs"] * 4})
     assert map_axes(df) == ["mu", "replica"] and map_axes(df, "mu") == ["replica"]
+
+
+def test_a_grid_of_a_map_as_an_xarray_dataset(tmp_path):
+    from engine.analysis import to_xarray
+    from engine.io.config import load_config
+    from engine.sweep.run import run_sweep
+
+    run_sweep(load_config("sweeps/smoke.toml"), out=tmp_path / "smoke", workers=2, progress=False)
+    df = pd.read_parquet(tmp_path / "smoke")
+    with pytest.raises(ValueError, match="give grid="):
+        to_xarray(df)
+    ds = to_xarray(df, grid="constant_speed")
+    assert dict(ds.sizes) == {"gap_m": 2, "mu": 2, "speed_hz": 2}
+    cs = df[df.grid == "constant_speed"]
+    for _, row in cs.iterrows():  # every cell is its row
+        cell = ds.sel(mu=row.mu, gap_m=row.gap_m, speed_hz=row.speed_hz)
+        assert cell["whirl_ratio"].item() == row.whirl_ratio or np.isnan(row.whirl_ratio)
+        assert cell["regime"].item() == row.regime and bool(cell["valid"].item()) == row.valid
+    assert ds["win_amp_max_m"].attrs["units"] == "m" and ds["gap_m"].attrs["units"] == "m"
+    assert "critical speed" in ds["omega_c_hz"].attrs["description"]
+    assert ds.attrs["drive"] == "constant_speed" and ds.attrs["K_c"] == cs.K_c.iloc[0]
+    assert "torque_scale" not in ds and "torque_scale" not in ds.attrs  # a constant-speed grid never reads it
+    runups = to_xarray(df, grid="runup")
+    assert "torque_scale" in runups.dims and np.isnan(runups["target_reached"]).sum() == 0
+    with pytest.raises(ValueError, match="share their values"):
+        to_xarray(df, grid="constant_speed", dims=["mu", "gap_m"])
