@@ -235,9 +235,13 @@ def to_xarray(df: pd.DataFrame, grid: str | None = None, dims=None):
     ValueError
         Without ``grid`` for a map of several sub-grids, or where two rows share the dimensions'
         values (an axis left out of ``dims``).
+    ImportError
+        Without xarray.
     """
-    import xarray as xr
-
+    try:
+        import xarray  # noqa: F401  (pandas' DataFrame.to_xarray builds on it)
+    except ImportError:
+        raise ImportError("engine.analysis.to_xarray needs xarray: pip install \"rubmap[xarray]\"") from None
     from .io.parquet import column_info
     from .model.params import NAMES
 
