@@ -105,7 +105,8 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
             else:
                 fig = plots.metric_map(grid_df, x, y, metric, valid_only=valid_only)
             fig.suptitle(f"{sweep_dir.name}: {label} {metric}")
-            written += save_figure(fig, out / f"{stem}_{metric}", svg)
+            # Its own name: a figure without the invalid cells' colours does not replace the one with them.
+            written += save_figure(fig, out / f"{stem}_{metric}{'_valid_only' if valid_only else ''}", svg)
     if df["replica"].nunique() > 1:
         written += ensemble_figures(df, out, sweep_dir.name, svg)
     runups = df[df["drive"] == "motor"]

@@ -44,8 +44,15 @@ _SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_hz", "Hz"), ("_mm", "mm"), ("_m", "m"),
                  ("_j", "J"), ("_s", "s"))
 
 
+#: Axis labels in the notation of the physics notes, where the column name is not it.
+_LABELS = {"mu": "friction coefficient μ", "speed_hz": "spin speed Ω (Hz)", "gap_m": "radial gap δ (m)",
+           "torque_scale": "motor-torque scale s", "whirl_ratio": "whirl ratio ψ'/Ω"}
+
+
 def label(column: str) -> str:
-    """'gap_m' -> 'gap (m)', 'whirl_ratio' -> 'whirl ratio'."""
+    """'gap_m' -> 'radial gap δ (m)', 'win_fn_mean_n' -> 'win fn mean (N)'."""
+    if column in _LABELS:
+        return _LABELS[column]
     for suffix, unit in _SUFFIX_UNITS:
         if column.endswith(suffix):
             return f"{column[: -len(suffix)].replace('_', ' ')} ({unit})"
@@ -81,9 +88,19 @@ def _edges(v):
 
 
 def _set_scale(ax, x, y, xs, ys):
-    for values, setter in ((xs, ax.set_xscale), (ys, ax.set_yscale)):
+    """Log axes for values spread over more than a factor 5, with plain-number ticks at 1-2-5
+    steps (a log axis's own ticks are its decades alone, 10^0 and 10^1, which cannot be read
+    2.29 Hz off)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
+    for values, setter, axis in ((xs, ax.set_xscale, ax.xaxis), (ys, ax.set_yscale, ax.yaxis)):
         if len(values) > 1 and np.all(values > 0) and values[-1] / values[0] > 5:
             setter("log")
+            lo, hi = np.floor(np.log10(values[0])), np.ceil(np.log10(values[-1]))
+            ticks = [m * 10.0 ** e for e in np.arange(lo, hi + 1) for m in (1, 2, 5)]
+            axis.set_major_locator(FixedLocator([t for t in ticks if values[0] * 0.8 <= t <= values[-1] * 1.25]))
+            axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
 
@@ -129,6 +146,7 @@ def category_map(df, x: str, y: str, column: str, colours: dict, ax=None, legend
         ax.scatter(bad[x], bad[y], marker="x", color="white", s=25, linewidths=1.2, zorder=3)
     n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
     _set_scale(ax, x, y, xs, ys)
+    mark_critical_speed(ax, df, x, y)
     if title:
         ax.set_title(title, fontsize=10)
     if legend:
@@ -240,13 +258,51 @@ def regime_legend(ax, regimes) -> None:
     category_legend(ax, regimes, REGIME_COLOURS)
 
 
-def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str = "viridis",
-               valid_only: bool = False):
+#: Metrics whose sign means something (backward < 0 < forward, below < 0 < above a closed form):
+#: drawn on a diverging scale centred at 0.
+SIGNED_METRICS = ("whirl_ratio", "whirl_freq_hz", "whirl_speed_rad_s")
+
+
+def is_signed(metric: str) -> bool:
+    return metric in SIGNED_METRICS or metric.startswith("dev_")
+
+
+def metric_label(metric: str) -> str:
+    """A colour bar's label: the metric and its unit, and for a ``dev_*`` column what it is, a
+    relative deviation from its closed form (``engine.metrics.predict``)."""
+    if metric.startswith("dev_"):
+        return f"{metric}: relative deviation from the closed form (0: as predicted)"
+    return label(metric)
+
+
+def metric_norm(df, metric: str, valid_only: bool = False):
+    """One colour scale for every panel of a figure: from the finite values of the whole frame
+    (its valid cells only, with ``valid_only``), symmetric about 0 for a signed metric."""
+    from matplotlib.colors import Normalize, TwoSlopeNorm
+
+    values = df[metric].to_numpy(dtype=float)
+    if valid_only and "valid" in df.columns:
+        values = values[df["valid"].astype(bool).to_numpy()]
+    values = values[np.isfinite(values)]
+    if not len(values):
+        return Normalize()
+    lo, hi = float(values.min()), float(values.max())
+    if is_signed(metric):
+        # Each side its own slope: a forward whirl ratio of +1 beside backward ones of -55 is still red.
+        reach = max(abs(lo), abs(hi)) or 1.0
+        return TwoSlopeNorm(vcenter=0.0, vmin=min(lo, -1e-3 * reach), vmax=max(hi, 1e-3 * reach))
+    return Normalize(vmin=lo, vmax=hi if hi > lo else lo + (abs(lo) or 1.0))
+
+
+def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str | None = None,
+               valid_only: bool = False, norm=None, colorbar: bool = True):
     """A metric column as continuous colour over two axes, with a colour bar in its unit.
 
     Cells whose ``valid`` is false are hatched and counted in the colour bar's label;
     ``valid_only`` also leaves their colour blank, so that a colour scale is not set by values
-    the contact model cannot vouch for.
+    the contact model cannot vouch for.  ``norm`` (default ``metric_norm`` of ``df``) is the colour
+    scale: ``faceted`` gives every panel the figure's one.  A signed metric (``is_signed``) takes a
+    diverging map centred at 0.
     """
     _check_single_valued(df, x, y)
     fig, ax = _new_axes(ax)
@@ -255,14 +311,31 @@ def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = Non
     if hidden:
         values = np.where(df["valid"].astype(bool).to_numpy(), values, np.nan)
     xs, ys, image = _grid_image(df, x, y, values)
-    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, shading="flat")
+    cmap = cmap or ("RdBu_r" if is_signed(metric) else "viridis")
+    norm = norm or metric_norm(df, metric, valid_only)
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, norm=norm, shading="flat")
     n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
-    note = (" (valid cells only)" if hidden else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
-    fig.colorbar(mesh, ax=ax, label=label(metric) + note)
+    if colorbar:
+        note = (" (valid cells only)" if hidden else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
+        fig.colorbar(mesh, ax=ax, label=metric_label(metric) + note)
     _set_scale(ax, x, y, xs, ys)
+    mark_critical_speed(ax, df, x, y)
     if title:
         ax.set_title(title, fontsize=10)
     return fig
+
+
+def mark_critical_speed(ax, df, x: str, y: str) -> None:
+    """A dashed line at the model's critical speed (``omega_c_hz``) on a spin-speed axis."""
+    if "omega_c_hz" not in df.columns or not len(df):
+        return
+    omega_c = float(np.nanmedian(df["omega_c_hz"].to_numpy(dtype=float)))
+    for axis, line in ((x, ax.axvline), (y, ax.axhline)):
+        if axis == "speed_hz" and np.isfinite(omega_c):
+            line(omega_c, color="k", ls="--", lw=0.8, zorder=4)
+            ax.annotate(f"ω_c {omega_c:.2f} Hz", xy=(1.0, omega_c) if axis == y else (omega_c, 1.0),
+                        xycoords=("axes fraction", "data") if axis == y else ("data", "axes fraction"),
+                        fontsize=6, ha="right" if axis == y else "left", va="bottom")
 
 
 def probability_map(cells, x: str, y: str, column: str = "p_backward", ax=None, title: str | None = None,
@@ -323,11 +396,15 @@ def survival_curves(curves, t_end_s: float, ax=None, title: str | None = None):
 
 
 def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
-    """One panel of ``plot`` (``regime_map`` or ``metric_map``) per value of ``facet``."""
+    """One panel of ``plot`` (``regime_map`` or ``metric_map``) per value of ``facet``.  A metric's
+    panels share one colour scale and one colour bar, so that panels that look alike are alike."""
     values = np.sort(df[facet].unique())
     nrows = math.ceil(len(values) / ncols)
     fig, axes = plt.subplots(nrows, min(ncols, len(values)), figsize=(4.2 * min(ncols, len(values)) + 1.5, 3.4 * nrows),
                              layout="constrained", squeeze=False)
+    if plot is metric_map:
+        kwargs = {**kwargs, "norm": metric_norm(df, kwargs["metric"], kwargs.get("valid_only", False)),
+                  "colorbar": False}
     for k, value in enumerate(values):
         ax = axes.flat[k]
         scale = 1e3 if facet.endswith("_m") else 1.0
@@ -337,6 +414,13 @@ def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
         plot(df[df[facet] == value], x, y, ax=ax, title=f"{name} = {value * scale:g}", **extra, **kwargs)
     for ax in list(axes.flat)[len(values):]:
         ax.set_visible(False)
+    if plot is metric_map:
+        metric, valid_only = kwargs["metric"], kwargs.get("valid_only", False)
+        n_invalid = int((~df["valid"].astype(bool)).sum()) if "valid" in df.columns else 0
+        note = (" (valid cells only)" if valid_only else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
+        mappable = plt.cm.ScalarMappable(norm=kwargs["norm"], cmap=kwargs.get("cmap") or
+                                         ("RdBu_r" if is_signed(metric) else "viridis"))
+        fig.colorbar(mappable, ax=list(axes.flat[:len(values)]), label=metric_label(metric) + note)
     return fig
 
 
@@ -438,8 +522,9 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     ax.set_ylabel("psi'/Omega")
     ax.set_xlabel("t (s)")
     full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win)
+    validity = ("valid" if row.get("valid") else f"INVALID: {row.get('invalid_reason')}") if "valid" in row else ""
     fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
-                 f"{row.get('contact_regime')}, status {row.get('status')})")
+                 f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")
     return fig
 
 

@@ -137,3 +137,58 @@ def test_plot_compare_draws_where_two_maps_of_the_same_grids_differ(tmp_path, ca
     n = int((panel["regime_a"] != panel["regime_b"]).sum())
     assert fig.axes[0].get_title() == f"{n} of 4 cells differ"
     assert cli.main(["plot", str(stiff_dir), "--compare", str(tmp_path)]) == 2  # not a sweep folder
+
+
+def _grid_frame():
+    """A 3 x 3 x 2 constant-speed map: whirl ratios of both signs, one invalid cell."""
+    mu, speed, gap = np.meshgrid([0.0, 0.1, 0.2], [1.0, 2.29, 12.0], [0.5e-3, 0.9e-3], indexing="ij")
+    n = mu.size
+    ratio = np.where(speed.ravel() > 2, -50.0 * (1 + gap.ravel() * 1e3), 1.0)
+    return pd.DataFrame({"mu": mu.ravel(), "speed_hz": speed.ravel(), "gap_m": gap.ravel(), "whirl_ratio": ratio,
+                         "win_amp_max_m": np.linspace(1e-4, 2e-3, n), "omega_c_hz": np.full(n, 2.25),
+                         "valid": np.arange(n) != 4, "regime": ["impacting"] * n})
+
+
+def test_a_faceted_metric_figure_has_one_colour_scale_and_says_how_many_cells_are_invalid():
+    from matplotlib.collections import QuadMesh
+    from matplotlib.colors import TwoSlopeNorm
+
+    df = _grid_frame()
+    fig = plots.faceted(plots.metric_map, df, "mu", "speed_hz", "gap_m", metric="win_amp_max_m")
+    meshes = [c for ax in fig.axes[:2] for c in ax.collections if isinstance(c, QuadMesh)]  # the panels
+    assert len(meshes) == 2 and len({(m.norm.vmin, m.norm.vmax) for m in meshes}) == 1
+    assert meshes[0].norm.vmin == df.win_amp_max_m.min() and meshes[0].norm.vmax == df.win_amp_max_m.max()
+    bars = [ax for ax in fig.axes if ax.get_ylabel().startswith("win amp max (m)")]
+    assert len(bars) == 1 and "1 invalid, hatched" in bars[0].get_ylabel()
+    signed = plots.faceted(plots.metric_map, df, "mu", "speed_hz", "gap_m", metric="whirl_ratio")
+    mesh = next(c for c in signed.axes[0].collections if isinstance(c, QuadMesh))
+    assert isinstance(mesh.norm, TwoSlopeNorm) and mesh.norm.vcenter == 0.0 and mesh.cmap.name == "RdBu_r"
+    assert mesh.norm.vmin == -50.0 * 1.9 and mesh.norm.vmax == 1.0  # each side of 0 its own slope
+    one = df[df.gap_m == 0.5e-3]
+    dev = plots.metric_map(one.assign(dev_roll_fn=one.whirl_ratio / 100), "mu", "speed_hz", "dev_roll_fn")
+    assert any("relative deviation from the closed form" in ax.get_ylabel() for ax in dev.axes)
+
+
+def test_a_speed_axis_marks_the_critical_speed_and_reads_in_plain_numbers():
+    df = _grid_frame()
+    ax = plots.regime_map(df[df.gap_m == 0.5e-3], "mu", "speed_hz").axes[0]
+    assert ax.get_yscale() == "log" and {1.0, 2.0, 5.0, 10.0} <= set(ax.get_yticks())
+    assert any(list(line.get_ydata()) == [2.25, 2.25] for line in ax.lines)  # the dashed omega_c
+    assert ax.get_xlabel() == "friction coefficient μ" and ax.get_ylabel() == "spin speed Ω (Hz)"
+
+
+def test_the_case_figure_says_whether_the_case_is_valid(tmp_path):
+    import engine
+
+    row, traj = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=1.0, record=1e-3)
+    title = plots.case_figure(traj, row, 0.9e-3)._suptitle.get_text()
+    assert ("; valid" in title) == bool(row["valid"]) and (f"INVALID: {row['invalid_reason']}" in title) != row["valid"]
+
+
+def test_plot_valid_only_does_not_replace_the_full_figure(smoke):
+    from engine import cli
+
+    assert cli.main(["plot", str(smoke)]) == 0
+    assert cli.main(["plot", str(smoke), "--valid-only"]) == 0
+    names = {p.name for p in (smoke / "_figures").iterdir()}
+    assert {"constant_speed_whirl_ratio.png", "constant_speed_whirl_ratio_valid_only.png"} <= names
