@@ -112,7 +112,8 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
     runups = df[df["drive"] == "motor"]
     if len(runups):
         scales = sorted(runups["torque_scale"].unique())
-        fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring")
+        fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring",
+                           gaps_m=sorted(runups["gap_m"].dropna().unique()))
         written += save_figure(fig, out / "runup_curves", svg)
     return written
 
@@ -216,9 +217,9 @@ def runup_curves_data(scales, record_dt: float = 2e-3, **params) -> tuple[pd.Dat
     return pd.concat(curves, ignore_index=True), pd.DataFrame(peaks), omega_c
 
 
-def runup_figure(scales, title: str = "", **params):
+def runup_figure(scales, title: str = "", gaps_m=(), **params):
     curves, peaks, omega_c = runup_curves_data(scales, **params)
-    fig = plots.runup_curves(curves, omega_c, peaks=peaks)
+    fig = plots.runup_curves(curves, omega_c, peaks=peaks, gaps_m=gaps_m)
     fig.axes[0].set_xlim(0, max(6.0, 1.3 * peaks["peak_speed_ratio"].max()))
     if title:
         fig.axes[0].set_title(title, fontsize=10)

@@ -46,7 +46,7 @@ _SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_hz", "Hz"), ("_mm", "mm"), ("_m", "m"),
 
 #: Axis labels in the notation of the physics notes, where the column name is not it.
 _LABELS = {"mu": "friction coefficient μ", "speed_hz": "spin speed Ω (Hz)", "gap_m": "radial gap δ (m)",
-           "torque_scale": "motor-torque scale s", "whirl_ratio": "whirl ratio ψ'/Ω"}
+           "torque_scale": "motor-torque scale s (%)", "whirl_ratio": "whirl ratio ψ'/Ω"}
 
 
 def label(column: str) -> str:
@@ -91,7 +91,7 @@ def _set_scale(ax, x, y, xs, ys):
     """Log axes for values spread over more than a factor 5, with plain-number ticks at 1-2-5
     steps (a log axis's own ticks are its decades alone, 10^0 and 10^1, which cannot be read
     2.29 Hz off)."""
-    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    from matplotlib.ticker import FixedFormatter, FixedLocator, NullFormatter, ScalarFormatter
 
     for values, setter, axis in ((xs, ax.set_xscale, ax.xaxis), (ys, ax.set_yscale, ax.yaxis)):
         if len(values) > 1 and np.all(values > 0) and values[-1] / values[0] > 5:
@@ -100,6 +100,11 @@ def _set_scale(ax, x, y, xs, ys):
             ticks = [m * 10.0 ** e for e in np.arange(lo, hi + 1) for m in (1, 2, 5)]
             axis.set_major_locator(FixedLocator([t for t in ticks if values[0] * 0.8 <= t <= values[-1] * 1.25]))
             axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(NullFormatter())
+    for column, values, axis in ((x, xs, ax.xaxis), (y, ys, ax.yaxis)):
+        if column == "torque_scale":  # a few set values: each one a tick, in per cent
+            axis.set_major_locator(FixedLocator(list(values)))
+            axis.set_major_formatter(FixedFormatter([f"{v * 100:g} %" for v in values]))
             axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel(label(x))
     ax.set_ylabel(label(y))
@@ -424,7 +429,7 @@ def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
     return fig
 
 
-def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None):
+def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None, gaps_m=()):
     """Amplitude against spin speed for several run-ups, with the critical speed marked.
 
     Parameters
@@ -434,8 +439,15 @@ def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None):
     omega_c_hz : float
     peaks : DataFrame, optional
         Columns ``torque_scale``, ``peak_speed_hz``, ``peak_amp_m``: marked with a dot.
+    gaps_m : sequence of float
+        The sweep's gaps, drawn as horizontal lines: where a free run-up's orbit crosses one, the
+        ring is struck.
     """
     fig, ax = _new_axes(ax)
+    for k, gap in enumerate(sorted(gaps_m)):
+        ax.axhline(gap * 1e3, color="0.55", lw=0.6, ls=":", label="the sweep's gaps" if k == 0 else None)
+        ax.annotate(f"{gap * 1e3:g} mm", xy=(1.0, gap * 1e3), xycoords=("axes fraction", "data"), fontsize=6,
+                    ha="right", va="bottom", color="0.4")
     for scale, one in curves.groupby("torque_scale"):
         ax.plot(one["speed_hz"] / omega_c_hz, one["r_m"] * 1e3, lw=0.8, label=f"{scale:.0%} torque")
     if peaks is not None:
@@ -465,8 +477,9 @@ def orbit(traj, gap_m: float, ax=None, title: str | None = None, t_from: float =
     return fig
 
 
-def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = None):
-    """|FFT of x + iy| over positive (forward) and negative (backward) frequencies."""
+def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = None, marks=None):
+    """|FFT of x + iy| over positive (forward) and negative (backward) frequencies, with the spin's
+    +1X and -1X lines marked, and ``marks`` (name -> Hz: a measured frequency to compare with)."""
     fig, ax = _new_axes(ax)
     part = traj[traj["t_s"] >= t_from]
     t = part["t_s"].to_numpy()
@@ -477,8 +490,15 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
     freq = np.fft.fftshift(np.fft.fftfreq(len(z), dt))
     ax.plot(freq, spec * 1e3, lw=0.7)
     ax.axvline(0, color="0.5", lw=0.5)
-    if max_hz is None:  # zoom on the content: twice the strongest line, at least 5 Hz
-        max_hz = min(float(freq.max()), max(5.0, 2.0 * abs(float(freq[np.argmax(spec)]))))
+    spin_hz = float(np.mean(part["omega_rad_s"])) / (2 * np.pi) if "omega_rad_s" in part else np.nan
+    marks = [("+1X", spin_hz), ("-1X", -spin_hz)] + [(name, f) for name, f in (marks or {}).items()]
+    if max_hz is None:  # zoom on the content: the strongest line, the 1X lines and any marked one, with room
+        reach = [abs(float(freq[np.argmax(spec)]))] + [abs(f) for _, f in marks if np.isfinite(f)]
+        max_hz = min(float(freq.max()), max(5.0, 1.3 * max(reach)))
+    for name, f in marks:
+        if np.isfinite(f) and abs(f) <= max_hz:
+            ax.axvline(f, color="C3" if "X" in name else "C2", ls="--", lw=0.7)
+            ax.annotate(name, xy=(f, 1.0), xycoords=("data", "axes fraction"), fontsize=7, ha="center", va="bottom")
     ax.set_xlim(-max_hz, max_hz)
     ax.set_xlabel("frequency (Hz): < 0 backward, > 0 forward")
     ax.set_ylabel("|X + iY| (mm)")

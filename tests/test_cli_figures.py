@@ -192,3 +192,25 @@ def test_plot_valid_only_does_not_replace_the_full_figure(smoke):
     assert cli.main(["plot", str(smoke), "--valid-only"]) == 0
     names = {p.name for p in (smoke / "_figures").iterdir()}
     assert {"constant_speed_whirl_ratio.png", "constant_speed_whirl_ratio_valid_only.png"} <= names
+
+
+def test_the_spectrum_shows_the_spin_lines_and_the_run_up_curves_the_gaps():
+    t = np.arange(0, 4.0, 1e-3)
+    spin_hz, whirl_hz = 7.0, -3.0  # the strongest line at -3 Hz: "twice it" would have cut 1X off
+    z = 1e-4 * np.exp(2j * np.pi * whirl_hz * t) + 2e-5 * np.exp(2j * np.pi * spin_hz * t)
+    traj = pd.DataFrame({"t_s": t, "x_m": z.real, "y_m": z.imag, "omega_rad_s": 2 * np.pi * spin_hz})
+    ax = plots.full_spectrum(traj, marks={"rig": -23.0}).axes[0]
+    lo, hi = ax.get_xlim()
+    assert hi >= 1.2 * spin_hz and lo <= -23.0  # both 1X lines and the marked frequency in view
+    assert {round(line.get_xdata()[0], 6) for line in ax.lines[1:]} >= {0.0, spin_hz, -spin_hz, -23.0}
+    curves = pd.DataFrame({"torque_scale": 0.1, "speed_hz": np.linspace(0, 8, 50), "r_m": np.linspace(0, 1e-3, 50)})
+    ax = plots.runup_curves(curves, 2.25, gaps_m=[0.9e-3, 0.5e-3]).axes[0]
+    assert {line.get_ydata()[0] for line in ax.lines if line.get_linestyle() == ":"} == {0.5, 0.9}
+
+
+def test_a_torque_axis_reads_in_per_cent():
+    df = pd.DataFrame({"mu": np.repeat([0.0, 0.2], 2), "torque_scale": np.tile([0.01, 0.03], 2),
+                       "regime": "impacting", "valid": True})
+    ax = plots.regime_map(df, "mu", "torque_scale").axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["1 %", "3 %"]
+    assert ax.get_ylabel() == "motor-torque scale s (%)"
