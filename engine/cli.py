@@ -326,6 +326,25 @@ def _check_over(over):
     return report.path
 
 
+def cmd_explore(args) -> int:
+    """``explore``: the map of a results folder as a page to click, on 127.0.0.1."""
+    from .io.report import FolderError, inspect_folder
+
+    try:
+        report = inspect_folder(args.folder, verify=False)
+    except FolderError as exc:
+        return _refused(f"{exc} (run `rubmap sweep CONFIG` first)")
+    if report.manifest.get("kind") != "sweep" or report.n_rows == 0:
+        return _refused(f"{args.folder}: explore shows a sweep's map; this folder holds "
+                        f"{'no cases yet' if report.n_rows == 0 else 'a ' + str(report.manifest.get('kind')) + ' run'}")
+    try:
+        from .explore import serve
+    except ImportError as exc:
+        return _refused(f"explore needs bokeh ({exc}): pip install \"rubmap[explore]\"")
+    serve(report.path, port=args.port)
+    return 0
+
+
 def cmd_hysteresis(args) -> int:
     import pandas as pd
 
@@ -444,6 +463,14 @@ def build_parser() -> argparse.ArgumentParser:
                                    "branches differ.")
     _add_job_options(p, " with a [hysteresis] table")
     p.set_defaults(func=cmd_hysteresis)
+
+    p = sub.add_parser("explore", help="serve a sweep's map as a page to click (a cell runs its case again)",
+                       description="Serve the regime and metric maps of a sweep folder on http://127.0.0.1:PORT/ "
+                                   "(this machine only). Clicking a cell runs that case again from its row's "
+                                   "parameters and shows its orbit, radius, force, whirl ratio, spectrum and validity.")
+    p.add_argument("folder", help="a sweep's results folder, e.g. results/friction")
+    p.add_argument("--port", type=_positive_int, help="the port (default: a free one)")
+    p.set_defaults(func=cmd_explore)
 
     for name, text in (("status", "say whether a results folder is complete or partial (N of M cases), and who holds it"),
                        ("verify", "as status, and check every part against the SHA-256 in its manifest")):

@@ -477,10 +477,11 @@ def orbit(traj, gap_m: float, ax=None, title: str | None = None, t_from: float =
     return fig
 
 
-def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = None, marks=None):
-    """|FFT of x + iy| over positive (forward) and negative (backward) frequencies, with the spin's
-    +1X and -1X lines marked, and ``marks`` (name -> Hz: a measured frequency to compare with)."""
-    fig, ax = _new_axes(ax)
+def spectrum(traj, t_from: float = 0.0, max_hz: float | None = None, marks=None):
+    """The full spectrum of the orbit x + iy from ``t_from`` on (Hann window): (frequencies in Hz,
+    amplitudes in m, the mean spin in Hz, the range to show, and the lines to mark: the spin's
+    +1X and -1X, then ``marks``, name -> Hz).  The range holds the strongest line, the 1X lines
+    and every mark, with room."""
     part = traj[traj["t_s"] >= t_from]
     t = part["t_s"].to_numpy()
     z = (part["x_m"].to_numpy() + 1j * part["y_m"].to_numpy())
@@ -488,13 +489,21 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
     dt = float(np.median(np.diff(t)))
     spec = np.fft.fftshift(np.abs(np.fft.fft(z))) * 2 / len(z)
     freq = np.fft.fftshift(np.fft.fftfreq(len(z), dt))
+    spin_hz = float(np.mean(part["omega_rad_s"])) / (2 * np.pi) if "omega_rad_s" in part else np.nan
+    lines = [("+1X", spin_hz), ("-1X", -spin_hz)] + [(name, f) for name, f in (marks or {}).items()]
+    if max_hz is None:
+        reach = [abs(float(freq[np.argmax(spec)]))] + [abs(f) for _, f in lines if np.isfinite(f)]
+        max_hz = min(float(freq.max()), max(5.0, 1.3 * max(reach)))
+    return freq, spec, spin_hz, max_hz, lines
+
+
+def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = None, marks=None):
+    """|FFT of x + iy| over positive (forward) and negative (backward) frequencies, with the spin's
+    +1X and -1X lines marked, and ``marks`` (name -> Hz: a measured frequency to compare with)."""
+    fig, ax = _new_axes(ax)
+    freq, spec, spin_hz, max_hz, marks = spectrum(traj, t_from, max_hz, marks)
     ax.plot(freq, spec * 1e3, lw=0.7)
     ax.axvline(0, color="0.5", lw=0.5)
-    spin_hz = float(np.mean(part["omega_rad_s"])) / (2 * np.pi) if "omega_rad_s" in part else np.nan
-    marks = [("+1X", spin_hz), ("-1X", -spin_hz)] + [(name, f) for name, f in (marks or {}).items()]
-    if max_hz is None:  # zoom on the content: the strongest line, the 1X lines and any marked one, with room
-        reach = [abs(float(freq[np.argmax(spec)]))] + [abs(f) for _, f in marks if np.isfinite(f)]
-        max_hz = min(float(freq.max()), max(5.0, 1.3 * max(reach)))
     for name, f in marks:
         if np.isfinite(f) and abs(f) <= max_hz:
             ax.axvline(f, color="C3" if "X" in name else "C2", ls="--", lw=0.7)
