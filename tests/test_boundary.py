@@ -154,6 +154,14 @@ def test_a_valid_only_search_never_crosses_on_an_invalid_case(tmp_path):
     edge = counted.iloc[1]
     assert cases.loc[edge["lower"], "valid"] and not cases.loc[edge["upper"], "valid"]
     assert (cases.loc[edge["upper"]:, "invalid_reason"] == "penetration").all()  # beyond it, every case sinks in
+    # Each crossing says whether its bracket's ends are valid: the plain search's turn lies where the
+    # cases it rests on are what the valid-only one counts.
+    for found, folder in ((crossed, "plain"), (counted, "valid")):
+        ends = pd.read_parquet(tmp_path / folder / B.CASES_DIR).set_index("mu")["valid"]
+        assert list(found["valid_below"]) == [bool(ends[v]) for v in found["lower"]]
+        assert list(found["valid_above"]) == [bool(ends[v]) for v in found["upper"]]
+        assert list(found["trusted"]) == list(found["valid_below"] & found["valid_above"])
+    assert list(counted["trusted"]) == [True, False]  # the validity edge rests on an invalid case
 
 
 def test_boundaries_from_two_starts_are_drawn_side_by_side(tmp_path):

@@ -99,12 +99,18 @@ def column_info() -> dict[str, tuple[str, str]]:
 def with_column_metadata(table: pa.Table) -> pa.Table:
     """``table`` with each column's unit and meaning in its schema field's metadata (``unit``,
     ``description``): what a reader of the Parquet file alone can learn of the column."""
+    key = tuple((name, column.type) for name, column in zip(table.column_names, table.columns))
+    schema = _described_schema(key)
+    if table.schema.metadata:
+        schema = schema.with_metadata(table.schema.metadata)
+    return pa.Table.from_arrays(table.columns, schema=schema)
+
+
+@functools.lru_cache(maxsize=16)  # every part of a run has the same columns: built once, not per block
+def _described_schema(columns: tuple) -> pa.Schema:
     info = column_info()
-    fields = []
-    for field in table.schema:
-        unit, doc = info.get(field.name, ("", ""))
-        fields.append(field.with_metadata({"unit": unit, "description": doc}))
-    return pa.Table.from_arrays(table.columns, schema=pa.schema(fields, metadata=table.schema.metadata))
+    return pa.schema([pa.field(name, kind).with_metadata(dict(zip(("unit", "description"), info.get(name, ("", "")))))
+                      for name, kind in columns])
 
 
 def data_dictionary() -> str:

@@ -165,7 +165,7 @@ class BoundarySearch:
         self.progress = progress
         self.stream = stream or sys.stderr
         self.folder: OutputFolder | None = None
-        self.known: dict[str, tuple[str, str]] = {}  # case id -> (predicate value, regime)
+        self.known: dict[str, tuple[str, str, bool]] = {}  # case id -> (predicate value, regime, valid)
         self.replicas = config.ensemble.replicas if self.spec.predicate == "p_backward" else 1
         self.n_computed = 0
         self.round = 0
@@ -181,7 +181,7 @@ class BoundarySearch:
             labels = {k: table[k] for k in LABELS_READ}
             for i, cid in enumerate(table["_case_id"]):
                 status = STATUS_NAMES.index(table["_status"][i])
-                self.known[cid] = (self._value(labels, status, i), table["regime"][i])
+                self.known[cid] = (self._value(labels, status, i), table["regime"][i], bool(table["valid"][i]))
 
     def _value(self, labels: dict, status: int, i: int) -> str:
         return predicate_value(self.spec.predicate, labels, status, i, self.spec.valid_only)
@@ -209,7 +209,8 @@ class BoundarySearch:
                                 replica=[t % k for t in todo])
             self.folder.commit(table, _round_name(self.round))
             for j, t in enumerate(todo):
-                self.known[ids[t]] = (self._value(labels, int(status[j]), j), labels["regime"][j])
+                self.known[ids[t]] = (self._value(labels, int(status[j]), j), labels["regime"][j],
+                                      bool(labels["valid"][j]))
             self.n_computed += len(todo)
             self.round += 1
         values = [self.known[i][0] for i in ids]
@@ -291,10 +292,13 @@ class BoundarySearch:
             row.update({"crossing": per_outer[b.outer], "axis": self.spec.key, "lower": b.lo, "upper": b.hi,
                         "estimate": 0.5 * (b.lo + b.hi), "predicate": self.spec.predicate,
                         "below": b.p_lo, "above": b.p_hi, "regime_below": self.known[lo_id][1],
-                        "regime_above": self.known[hi_id][1], "n_cases": counts[b.outer] * self.replicas})
+                        "regime_above": self.known[hi_id][1], "valid_below": self.known[lo_id][2],
+                        "valid_above": self.known[hi_id][2], "n_cases": counts[b.outer] * self.replicas})
+            row["trusted"] = row["valid_below"] and row["valid_above"]  # the bracket's both ends are valid physics
             rows.append(row)
         columns = [a.key for a in self.grid.axes] + ["crossing", "axis", "lower", "upper", "estimate", "predicate",
-                                                     "below", "above", "regime_below", "regime_above", "n_cases"]
+                                                     "below", "above", "regime_below", "regime_above", "valid_below",
+                                                     "valid_above", "trusted", "n_cases"]
         frame = pd.DataFrame(rows, columns=columns)
         table = pa.Table.from_pandas(frame, preserve_index=False)
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: json.dumps(
