@@ -91,7 +91,9 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
             if grid_df[c].nunique() > 1:
                 grid_df = grid_df[grid_df[c] == grid_df[c].min()]
         stem = f"{grid_name}_{start}" if start else grid_name
-        label = f"{grid_name} ({drive}{', from ' + start if start else ''})"
+        about = [drive] if drive != grid_name else []  # a grid named for its drive says it once
+        about += [f"from {start}"] if start else []
+        label = grid_name + (f" ({', '.join(about)})" if about else "")
         if facet:
             fig = plots.faceted(plots.regime_map, grid_df, x, y, facet)
         else:

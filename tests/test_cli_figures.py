@@ -214,3 +214,19 @@ def test_a_torque_axis_reads_in_per_cent():
     ax = plots.regime_map(df, "mu", "torque_scale").axes[0]
     assert [t.get_text() for t in ax.get_yticklabels()] == ["1 %", "3 %"]
     assert ax.get_ylabel() == "motor-torque scale s (%)"
+
+
+def test_a_grid_named_for_its_drive_is_named_once(smoke):
+    from engine.figures import standard_figures
+
+    import matplotlib.pyplot as plt
+
+    titles = []
+    original = plt.Figure.suptitle
+    try:
+        plt.Figure.suptitle = lambda self, text, **kw: titles.append(text) or original(self, text, **kw)
+        standard_figures(smoke)
+    finally:
+        plt.Figure.suptitle = original
+    assert "smoke: constant_speed regimes" in titles and not any("(constant_speed)" in t for t in titles)
+    assert any(t.startswith("smoke: runup (motor) ") for t in titles)

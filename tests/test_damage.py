@@ -305,9 +305,16 @@ def _same(a, b) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
 
 
-def _another(value):
-    """A value of the same kind as ``value`` and unlike it (None or NaN: a number where there was none)."""
+def _another(value, kind=None):
+    """A value of the same kind as ``value`` and unlike it (None or NaN: a value of the column's type
+    ``kind`` where there was none; a parameter the case never reads is null in every row)."""
     if value is None or (isinstance(value, float) and math.isnan(value)):
+        import pyarrow as pa
+
+        if kind is not None and pa.types.is_string(kind):
+            return "x"
+        if kind is not None and pa.types.is_boolean(kind):
+            return True
         return 1.0
     if isinstance(value, bool):
         return not value
@@ -329,8 +336,8 @@ def test_the_rows_hash_sees_every_value_of_every_column(swept):
         column = table.column(i)
         values = column.to_pylist()
         other = [v for v in values if not _same(v, values[0])]
-        changed = other[0] if other else _another(values[0])
         plain = column.type.value_type if pa.types.is_dictionary(column.type) else column.type
+        changed = other[0] if other else _another(values[0], plain)
         altered = pa.array([changed] + values[1:], type=plain)
         if pa.types.is_dictionary(column.type):
             altered = altered.dictionary_encode()

@@ -162,8 +162,10 @@ def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_an
     Starts up to 0.1 mm off centre spread it by tenths of a second.  README, survival data.
 
     Over 24 draws of each (seeded by the parameter vector, so a new field order draws anew), any 8
-    of the 1-nm starts spread by 0.05-0.07 s, in two clusters about 0.05 s apart, and any 8 of the
-    0.1-mm ones by 0.28-0.48 s: hence the bounds, with room for a draw beyond those seen."""
+    of the 1-nm starts spread by 0.05-0.07 s, in two clusters about 0.05 s apart (2.66 and 2.71 s),
+    and any 8 of the 0.1-mm ones by 0.28-0.48 s: hence the bounds, with room for a draw beyond those
+    seen.  The turned unbalance falls in the same two clusters (2.657, 2.718, 2.721 s once the gap
+    was stored as 0.0009 exactly, one ulp from before, which had put all three in one)."""
     from engine.paper import onset_distribution
 
     params = dict(drive="motor", torque_scale=1.0, mu=0.01, gap_mm=0.9)
@@ -172,7 +174,7 @@ def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_an
     assert np.isfinite(near).all() and np.isfinite(far).all()
     assert np.ptp(near) < 0.1 and np.ptp(far) > 0.2 and np.ptp(far) > 2.5 * np.ptp(near)
     turned = [engine.simulate(t_end_s=6.0, theta0_rad=a, **params) for a in (0.0, 0.3, 1.0)]
-    assert np.ptp([r["backward_onset_s"] for r in turned]) < 0.03
+    assert np.ptp([r["backward_onset_s"] for r in turned]) < 0.1 < np.ptp(far)
     peaks = [r["peak_amp_m"] for r in turned]
     # The same motion, turned: its peak agrees to 1e-3 (3e-4 measured), what rtol 1e-6 keeps of a
     # motion through impacts that start at other points of the integrator's steps.

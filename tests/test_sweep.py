@@ -287,3 +287,22 @@ def test_a_map_row_holds_only_what_its_case_reads_and_the_axis_values_as_written
     assert "speed_hz" not in params and params["torque_scale"] == row["torque_scale"]
     again = engine.simulate(**params, **{k: v for k, v in settings.items() if not k.startswith("_")})
     assert again["regime"] == row["regime"] and again["peak_amp_m"] == row["peak_amp_m"]
+
+
+def test_the_dry_run_estimate_samples_every_grid():
+    from engine.integrator.settings import S_T_END_S
+    from engine.sweep import run as R
+
+    config = load_config("sweeps/smoke.toml")
+    timed = []
+    real = R.run_case
+    try:
+        R.run_case = lambda p, s, *rest: timed.append(float(s[S_T_END_S])) or real(p, s, *rest)
+        seconds, n = R.estimate(config, workers=2)
+    finally:
+        R.run_case = real
+    assert n == len(timed) and seconds > 0
+    ends = [g.solver["t_end_s"] for g in config.grids]
+    assert len(set(ends)) == len(ends)  # the smoke grids' run lengths tell their cases apart
+    for grid in config.grids:  # each grid timed min(4, its size) times at least
+        assert timed.count(grid.solver["t_end_s"]) >= min(4, grid.n_cases)

@@ -441,25 +441,37 @@ def warm_up(workers: int = 1, blocks=()) -> float:
     return time.perf_counter() - t0
 
 
-def estimate(config: SweepConfig, workers: int, samples: int = 12) -> tuple[float, int]:
+def estimate(config: SweepConfig, workers: int, samples: int = 24, per_grid: int = 4) -> tuple[float, int]:
     """Seconds the sweep should take on ``workers`` workers, from a few timed cases.
 
-    The cases are spread evenly over the sweep, so every grid and axis range is sampled;
-    the figure is rough where a few cases (rolling contact) cost far more than the rest.
+    Each grid is sampled on its own (``samples`` shared by size, at least ``per_grid`` each, spread
+    evenly over the grid) and its mean cost weighted by its size: a grid of long run-ups and one of
+    short constant-speed cases differ several times in cost, and one sample of the small grid
+    said little.  The figure is still rough where a few cases (rolling contact) cost far more
+    than the rest.
     """
     plan = Plan(config)
-    picks = np.unique(np.linspace(0, plan.n_cases - 1, min(samples, plan.n_cases)).astype(int))
+    rows_by_grid: list[list] = []
+    start = 0
+    for gi, grid in enumerate(config.grids):
+        k = min(grid.n_cases, max(per_grid, round(samples * grid.n_cases / max(plan.n_cases, 1))))
+        picks = np.unique(np.linspace(0, grid.n_cases - 1, k).astype(int))
+        rows = []
+        for row in picks:
+            block = next(b for b in plan.blocks if b.start <= start + row < b.stop)
+            P, _ = plan.block_cases(block)
+            rows.append((P[start + row - block.start], plan.settings[gi]))
+        rows_by_grid.append(rows)
+        start += grid.n_cases
+    for rows in rows_by_grid:
+        for p, s in rows:
+            compile_loops(p[None, :], s)  # compile or load each model's loop before the clock
     out = np.zeros(N_METRICS)
     empty_t, empty_y = np.zeros(0), np.zeros((0, N_STATE))
-    rows = []
-    for i in picks:
-        block = next(b for b in plan.blocks if b.start <= i < b.stop)
-        P, _ = plan.block_cases(block)
-        rows.append((P[i - block.start], plan.settings[block.grid]))
-    for p, s in rows:
-        run_case(p, s, out, 0.0, empty_t, empty_y)  # compile or load each model's loop first
-    t0 = time.perf_counter()
-    for p, s in rows:
-        run_case(p, s, out, 0.0, empty_t, empty_y)
-    per_case = (time.perf_counter() - t0) / len(rows)
-    return per_case * plan.n_cases / max(1, workers), len(rows)
+    total = 0.0
+    for grid, rows in zip(config.grids, rows_by_grid):
+        t0 = time.perf_counter()
+        for p, s in rows:
+            run_case(p, s, out, 0.0, empty_t, empty_y)
+        total += (time.perf_counter() - t0) / len(rows) * grid.n_cases
+    return total / max(1, workers), sum(len(rows) for rows in rows_by_grid)
