@@ -177,6 +177,7 @@ def cmd_run(args) -> int:
             label = settings.pop("_case_id")
             thresholds = settings.pop("_classify") or None
             given = {**params, **settings, **given}
+        formats = _formats(args)
         kwargs = dict(given)
         record = None
         if args.plot:
@@ -201,7 +202,7 @@ def cmd_run(args) -> int:
         name = label or hashlib.sha256(repr(sorted(kwargs.items())).encode()).hexdigest()[:12]
         path = Path(args.out) / f"case_{name}"
         figure_row = {**row, "window_start_fraction": settings["window_start_fraction"]}
-        written = write_case_figure(figure_row, traj, params["gap_m"], path, svg=args.svg)
+        written = write_case_figure(figure_row, traj, params["gap_m"], path, formats)
         print("figure: " + ", ".join(str(p) for p in written))
     return 0
 
@@ -245,9 +246,9 @@ def _draw(args, sweep) -> list:
     if args.compare:
         other = Path(args.compare)
         inspect_folder(other, verify=False)  # another sweep folder of this engine's, or a FolderError
-        return figures.comparison_figures(sweep, other, svg=args.svg)
+        return figures.comparison_figures(sweep, other, _formats(args), out=args.out)
     if not args.x:
-        return figures.standard_figures(sweep, svg=args.svg, valid_only=args.valid_only)
+        return figures.standard_figures(sweep, _formats(args), valid_only=args.valid_only, out=args.out)
     df = pd.read_parquet(sweep)
     if args.grid:
         df = df[df["grid"] == args.grid]
@@ -258,7 +259,7 @@ def _draw(args, sweep) -> list:
     draw = plots.metric_map if args.metric else plots.regime_map
     fig = plots.faceted(draw, df, args.x, args.y, args.facet, **kind) if args.facet else draw(df, args.x, args.y, **kind)
     name = "_".join(filter(None, ["map", args.grid, args.metric or "regimes", args.x, args.y, args.facet]))
-    return figures.save_figure(fig, sweep / "_figures" / name, args.svg)
+    return figures.save_figure(fig, Path(args.out or sweep / "_figures") / name, _formats(args))
 
 
 def cmd_boundary(args) -> int:
@@ -276,7 +277,8 @@ def cmd_boundary(args) -> int:
         search = BoundarySearch(config, out=args.out, workers=args.workers, scheduler=args.scheduler,
                                 force=args.force, progress=not args.quiet)
         over = _check_over(args.over)
-    except _refusals() as exc:
+        formats = _formats(args)
+    except (*_refusals(), ValueError) as exc:
         return _refused(exc)
     spec = search.spec
     print(f"boundary {config.name!r}: {search.n_outer} outer points, {spec.key} in [{spec.start:g}, {spec.stop:g}], "
@@ -300,7 +302,7 @@ def cmd_boundary(args) -> int:
         others = [a for a in axes if a != x]
         by = next((a for a in others if a != "initial"), None)
         fig = plots.boundary_curves(crossings, x, others)
-        written = figures.save_figure(fig, Path(search.out) / "_figures" / "boundary", args.svg)
+        written = figures.save_figure(fig, Path(search.out) / "_figures" / "boundary", formats)
         if over is not None:
             sweep_df = pd.read_parquet(over)
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
@@ -308,7 +310,7 @@ def cmd_boundary(args) -> int:
             facet_col = canonical_name(by)[0] if by else None
             shown = crossings[crossings["initial"] == "rest"] if "initial" in crossings else crossings
             fig = plots.boundary_over_map(sweep_df, shown, spec.field, y_col, facet_col, facet_key=by)
-            written += figures.save_figure(fig, Path(search.out) / "_figures" / "boundary_over_map", args.svg)
+            written += figures.save_figure(fig, Path(search.out) / "_figures" / "boundary_over_map", formats)
         for path in written:
             print(f"figure: {path}")
     return 0
@@ -324,6 +326,20 @@ def _check_over(over):
     if report.manifest.get("kind") != "sweep":
         raise FolderError(f"--over {over}: holds a {report.manifest.get('kind')} run, not a sweep")
     return report.path
+
+
+def _formats(args) -> tuple[str, ...]:
+    """The figure formats asked for: ``--format`` (repeatable, or comma-separated; default png),
+    and svg with ``--svg``."""
+    from .figures import FORMATS
+
+    asked = [kind for given in (args.format or ["png"]) for kind in given.split(",") if kind]
+    if args.svg:
+        asked.append("svg")
+    unknown = [kind for kind in asked if kind not in FORMATS]
+    if unknown:
+        raise ValueError(f"--format {unknown[0]!r}: one of {', '.join(FORMATS)}")
+    return tuple(dict.fromkeys(asked))
 
 
 def cmd_explore(args) -> int:
@@ -427,7 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="write the orbit, time series and full spectrum figure")
     p.add_argument("--record-dt", type=float, default=2.5e-4, help="sampling interval of the plotted trajectory (s)")
     p.add_argument("--out", default="results/cases", help="folder for the figure (default results/cases)")
-    p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
+    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
+                                                                    "repeat or separate by commas")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (NaN as null) instead "
                                                        "of the table")
     p.set_defaults(func=cmd_run)
@@ -444,9 +462,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compare", metavar="OTHER",
                    help="draw, for every grid, where this sweep's regimes differ from OTHER's (a sweep of the same "
                         "grids, e.g. results/paper_friction), in _figures/compare_<other>_<grid>")
+    p.add_argument("--out", metavar="DIR", help="write the figures here (default <sweep>/_figures)")
     p.add_argument("--valid-only", action="store_true",
                    help="leave invalid cells (see the valid and invalid_reason columns) blank on metric maps")
-    p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
+    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
+                                                                    "repeat or separate by commas")
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("boundary", help="find regime boundaries adaptively (coarse scan + bisection)",
@@ -454,7 +475,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "every point of its grid's axes. Resumable like a sweep.")
     _add_job_options(p, " with a [boundary] table")
     p.add_argument("--over", metavar="SWEEP", help="also draw the boundary over this sweep's regime maps")
-    p.add_argument("--svg", action="store_true", help="also write SVG")
+    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
+    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
+                                                                    "repeat or separate by commas")
     p.set_defaults(func=cmd_boundary)
 
     p = sub.add_parser("hysteresis", help="step the speed up then down, carrying each end state on",

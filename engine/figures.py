@@ -22,8 +22,13 @@ METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_ma
 DEVIATIONS_TO_MAP = ("dev_roll_whirl_ratio", "dev_roll_fn", "dev_free_amp")
 
 
-def save_figure(fig, path: Path, svg: bool, dpi: int = 130) -> list[Path]:
-    """Write ``fig`` as ``path``.png (and .svg), close it, and return the files written.
+#: The file formats a figure can be written in (``plot --format``).
+FORMATS = ("png", "svg", "pdf")
+
+
+def save_figure(fig, path: Path, formats=("png",), dpi: int = 130) -> list[Path]:
+    """Write ``fig`` as ``path`` in each of ``formats`` (``FORMATS``: .png, .svg, .pdf), close it,
+    and return the files written.
 
     The figure is drawn in memory and written by ``engine.io.folder.write_outputs``, so a
     ``_figures`` folder or a figure file that someone replaced by a link is refused, never
@@ -34,10 +39,10 @@ def save_figure(fig, path: Path, svg: bool, dpi: int = 130) -> list[Path]:
     import matplotlib.pyplot as plt
 
     files = {}
-    for suffix in (".png", ".svg") if svg else (".png",):
+    for kind in formats:
         buffer = io.BytesIO()
-        fig.savefig(buffer, format=suffix[1:], dpi=dpi)
-        files[Path(path).with_suffix(suffix).name] = buffer.getvalue()
+        fig.savefig(buffer, format=kind, dpi=dpi)
+        files[Path(path).with_suffix("." + kind).name] = buffer.getvalue()
     plt.close(fig)
     return write_outputs(Path(path).parent, files)
 
@@ -69,17 +74,18 @@ def _map_groups(df: pd.DataFrame):
             yield (str(grid_name), ""), grid_df
 
 
-def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None,
-                     valid_only: bool = False) -> list[Path]:
-    """Regime and metric maps of every grid, and run-up curves, under ``<sweep>/_figures/``.
+def standard_figures(sweep_dir, formats=("png",), runup_mu: float | None = None,
+                     valid_only: bool = False, out=None) -> list[Path]:
+    """Regime and metric maps of every grid, and run-up curves, under ``out`` (default
+    ``<sweep>/_figures/``).
 
     Regime maps hatch the cells that are not ``valid``; with ``valid_only`` the metric maps
     leave them blank."""
     sweep_dir = Path(sweep_dir)
     df = pd.read_parquet(sweep_dir)
-    out = sweep_dir / "_figures"
+    out = Path(out) if out is not None else sweep_dir / "_figures"
     if "branch" in df.columns:  # a hysteresis run: both branches side by side
-        return hysteresis_figures(df, out, sweep_dir.name, svg)
+        return hysteresis_figures(df, out, sweep_dir.name, formats)
     written: list[Path] = []
     for (grid_name, start), grid_df in _map_groups(df):
         drive = str(grid_df["drive"].iloc[0])
@@ -99,7 +105,7 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
         else:
             fig = plots.regime_map(grid_df, x, y)
         fig.suptitle(f"{sweep_dir.name}: {label} regimes")
-        written += save_figure(fig, out / f"{stem}_regimes", svg)
+        written += save_figure(fig, out / f"{stem}_regimes", formats)
         deviations = tuple(d for d in DEVIATIONS_TO_MAP if d in grid_df.columns and grid_df[d].notna().any())
         for metric in METRICS_TO_MAP + deviations:
             if facet:
@@ -108,19 +114,19 @@ def standard_figures(sweep_dir, svg: bool = False, runup_mu: float | None = None
                 fig = plots.metric_map(grid_df, x, y, metric, valid_only=valid_only)
             fig.suptitle(f"{sweep_dir.name}: {label} {metric}")
             # Its own name: a figure without the invalid cells' colours does not replace the one with them.
-            written += save_figure(fig, out / f"{stem}_{metric}{'_valid_only' if valid_only else ''}", svg)
+            written += save_figure(fig, out / f"{stem}_{metric}{'_valid_only' if valid_only else ''}", formats)
     if df["replica"].nunique() > 1:
-        written += ensemble_figures(df, out, sweep_dir.name, svg)
+        written += ensemble_figures(df, out, sweep_dir.name, formats)
     runups = df[df["drive"] == "motor"]
     if len(runups):
         scales = sorted(runups["torque_scale"].unique())
         fig = runup_figure(scales, title=f"{sweep_dir.name}: run-ups without the ring",
                            gaps_m=sorted(runups["gap_m"].dropna().unique()))
-        written += save_figure(fig, out / "runup_curves", svg)
+        written += save_figure(fig, out / "runup_curves", formats)
     return written
 
 
-def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
+def comparison_figures(sweep_dir, other_dir, formats=("png",), out=None) -> list[Path]:
     """``plot SWEEP --compare OTHER``: for every grid, where the regimes of OTHER and SWEEP
     differ, in ``<sweep>/_figures/compare_<other>_<grid>``."""
     sweep_dir, other_dir = Path(sweep_dir), Path(other_dir)
@@ -140,11 +146,12 @@ def comparison_figures(sweep_dir, other_dir, svg: bool = False) -> list[Path]:
             fig = plots.difference_map(grid_pairs, x, y, names=names, legend_regimes=shown)
         fig.suptitle(f"{grid_name}: regimes of {sweep_dir.name} where they differ from {other_dir.name} "
                      f"({len(changed)} of {len(grid_pairs)} cells)")
-        written += save_figure(fig, sweep_dir / "_figures" / f"compare_{other_dir.name}_{grid_name}", svg)
+        written += save_figure(fig, (Path(out) if out is not None else sweep_dir / "_figures")
+                               / f"compare_{other_dir.name}_{grid_name}", formats)
     return written
 
 
-def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells: int = 4) -> list[Path]:
+def ensemble_figures(df: pd.DataFrame, out: Path, name: str, formats, n_cells: int = 4) -> list[Path]:
     """For each grid of an ensemble: the map of the probability of backward whirl by t_end with
     its 10/50/90 % contours, and survival curves of the ``n_cells`` cells nearest 50 %."""
     written = []
@@ -168,7 +175,7 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells:
         fig.suptitle(f"{name}/{grid_name}: P(backward by {t_s:g} s), Kaplan-Meier over {int(cells['n_replicas'].max())} "
                      f"replicas" + (f"; {one_draw} cell(s) one draw (all onsets alike)" if one_draw else ""),
                      fontsize=10)
-        written += save_figure(fig, out / f"{grid_name}_p_backward", svg)
+        written += save_figure(fig, out / f"{grid_name}_p_backward", formats)
         uncertain = cells.iloc[(cells["p_backward"] - 0.5).abs().argsort()[:n_cells]]
         keys = uncertain[by].to_dict("records")
         curves = []
@@ -178,11 +185,11 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, svg: bool, n_cells:
             curves.append(kaplan_meier(*cell_survival(part[mask])).assign(cell=label))
         fig = plots.survival_curves(pd.concat(curves, ignore_index=True), t_s,
                                     title=f"{name}/{grid_name}: the {len(keys)} cells nearest 50 %")
-        written += save_figure(fig, out / f"{grid_name}_survival", svg)
+        written += save_figure(fig, out / f"{grid_name}_survival", formats)
     return written
 
 
-def hysteresis_figures(df: pd.DataFrame, out: Path, name: str, svg: bool) -> list[Path]:
+def hysteresis_figures(df: pd.DataFrame, out: Path, name: str, formats) -> list[Path]:
     """Regime maps of the up and the down branch of a hysteresis run, speed across, one row per
     other varying parameter value (for example mu), one figure per gap."""
     import matplotlib.pyplot as plt
@@ -200,7 +207,7 @@ def hysteresis_figures(df: pd.DataFrame, out: Path, name: str, svg: bool) -> lis
         plots.regime_legend(axes[-1], part["regime"])
         suffix = f"_gap{gap * 1e3:g}mm" if gap is not None else ""
         fig.suptitle(f"{name}: hysteresis" + (f", gap {gap * 1e3:g} mm" if gap is not None else ""))
-        written += save_figure(fig, out / f"hysteresis_regimes{suffix}", svg)
+        written += save_figure(fig, out / f"hysteresis_regimes{suffix}", formats)
     return written
 
 
@@ -262,6 +269,6 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     return params, {**settings, "_case_id": row["_case_id"], "_classify": config.classify}
 
 
-def write_case_figure(row: dict, traj: pd.DataFrame, gap_m: float, path: Path, svg: bool = False) -> list[Path]:
+def write_case_figure(row: dict, traj: pd.DataFrame, gap_m: float, path: Path, formats=("png",)) -> list[Path]:
     fig = plots.case_figure(traj, row, gap_m)
-    return save_figure(fig, path, svg)
+    return save_figure(fig, path, formats)

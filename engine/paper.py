@@ -198,7 +198,7 @@ def _figure_orbits(cases: list[Case], path: Path, title: str) -> None:
             plots.orbit(finite, gap, ax=axes[i, j], t_from=t_from,
                         title=f"{model}: mu={case.params['mu']}\n{_direction_cell(row).replace('**', '')}"[:70])
     fig.suptitle(title)
-    save_figure(fig, path, svg=False, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def _figure_spectra(cases: list[Case], path: Path) -> None:
@@ -212,7 +212,7 @@ def _figure_spectra(cases: list[Case], path: Path) -> None:
         row, traj = case.results["consistent"]
         plots.full_spectrum(traj, ax=axes[0, j], t_from=0.5 * row["t_final_s"])
         axes[0, j].set_title(f"{case.key} (consistent): {row['regime']}", fontsize=9)
-    save_figure(fig, path, svg=False, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def write_report(out: Path, reduced: bool = False) -> Path:
@@ -229,7 +229,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     scales = (0.01, 0.1, 1.0)
     _, peaks, omega_c = runup_curves_data(scales)
     fig = runup_figure(scales, title="Fig. 5: run-up without the ring")
-    save_figure(fig, out / "fig5_runup", svg=False)
+    save_figure(fig, out / "fig5_runup")
     rows = []
     for _, p in peaks.iterrows():
         paper_hz = PAPER_PEAKS[p["torque_scale"]] * PAPER_OMEGA_C_HZ
@@ -599,7 +599,7 @@ def figure_dry_whip(df: pd.DataFrame, path: Path) -> None:
     handles = [plots.invalid_handle()] if not rest["valid"].all() else []
     plots.category_legend(axes.flat[-1], rest["class"], WHIP_COLOURS, handles)
     fig.suptitle(f"12 Hz from rest on a flexible ring (m_s {rest['m_s'].min():g} kg): where the rotor whips")
-    save_figure(fig, path, svg=False, dpi=120)
+    save_figure(fig, path, dpi=120)
 
 
 def _span(values: pd.Series, fmt: str, unit: str = "") -> str:

@@ -230,3 +230,15 @@ def test_a_grid_named_for_its_drive_is_named_once(smoke):
         plt.Figure.suptitle = original
     assert "smoke: constant_speed regimes" in titles and not any("(constant_speed)" in t for t in titles)
     assert any(t.startswith("smoke: runup (motor) ") for t in titles)
+
+
+def test_plot_writes_where_and_in_the_formats_asked(smoke, tmp_path, capsys):
+    from engine import cli
+
+    out = tmp_path / "figs"
+    assert cli.main(["plot", str(smoke), "--grid", "constant_speed", "--x", "mu", "--y", "speed_hz", "--facet",
+                     "gap_m", "--out", str(out), "--format", "pdf,svg"]) == 0
+    assert sorted(p.suffix for p in out.iterdir()) == [".pdf", ".svg"]
+    assert (out / "map_constant_speed_regimes_mu_speed_hz_gap_m.pdf").read_bytes()[:4] == b"%PDF"
+    assert cli.main(["plot", str(smoke), "--format", "gif"]) == 2
+    assert "--format 'gif': one of png, svg, pdf" in capsys.readouterr().err

@@ -74,5 +74,5 @@ def test_plot_shows_both_branches(chain, tmp_path):
     from engine.figures import hysteresis_figures
 
     df, _ = chain
-    written = hysteresis_figures(df, tmp_path, "hyst", svg=False)
+    written = hysteresis_figures(df, tmp_path, "hyst", ("png",))
     assert len(written) == 1 and written[0].stat().st_size > 10_000
