@@ -358,10 +358,15 @@ def probability_map(cells, x: str, y: str, column: str = "p_backward", ax=None, 
     xs, ys, image = _grid_image(cells, x, y, cells[column].to_numpy(dtype=float))
     mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap="RdBu_r", vmin=0.0, vmax=1.0,
                          shading="flat")
-    fig.colorbar(mesh, ax=ax, label=label(column))
+    bar = fig.colorbar(mesh, ax=ax, label=label(column))
     if len(xs) > 1 and len(ys) > 1 and np.isfinite(image).all():
-        lines = ax.contour(xs, ys, image, levels=list(levels), colors="k", linewidths=0.8)
-        ax.clabel(lines, fmt=lambda v: f"{v:.0%}", fontsize=7)
+        styles = ["--" if abs(v - 0.5) > 1e-9 else "-" for v in levels]
+        lines = ax.contour(xs, ys, image, levels=list(levels), colors="k", linewidths=0.8, linestyles=styles)
+        # Every level is read off the colour bar, where its line is drawn; only the median is labelled on
+        # the map, as close levels' inline labels collide where the contours bunch together.
+        bar.add_lines(lines)
+        if 0.5 in levels:
+            ax.clabel(lines, levels=[0.5], fmt=lambda v: f"{v:.0%}", fontsize=7)
     _hatch_invalid(ax, cells, x, y, xs, ys)  # a cell with any replica the model cannot vouch for
     _set_scale(ax, x, y, xs, ys)
     if title:

@@ -133,9 +133,16 @@ def test_survival_curves_step_down_at_each_onset_and_tick_the_censored():
 def test_the_probability_map_draws_its_contours():
     cells = pd.DataFrame({"mu": np.repeat([0.0, 0.1, 0.2], 3), "speed_hz": np.tile([1.0, 2.0, 3.0], 3),
                           "p_backward": [0.0, 0.0, 0.2, 0.0, 0.4, 0.8, 0.3, 1.0, 1.0]})
-    ax = plots.probability_map(cells, "mu", "speed_hz").axes[0]
+    fig = plots.probability_map(cells, "mu", "speed_hz")
+    ax, bar = fig.axes
     assert len(ax.collections) >= 2  # the mesh and the contour set
-    assert {t.get_text() for t in ax.texts} >= {"50%"}
+    # Only the median is labelled on the map (close levels' labels collided); every level is a line
+    # on the colour bar, at its value.
+    assert {t.get_text() for t in ax.texts} == {"50%"}
+    from matplotlib.collections import LineCollection
+
+    drawn = [seg for c in bar.collections if isinstance(c, LineCollection) for seg in c.get_segments()]
+    assert sorted(round(seg[0][1], 6) for seg in drawn) == [0.1, 0.5, 0.9]
 
 
 def test_an_ensemble_sweep_gets_probability_and_survival_figures(tmp_path):
