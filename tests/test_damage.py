@@ -402,3 +402,24 @@ def test_force_starts_over_where_both_the_manifest_and_the_list_are_lost(tmp_pat
     assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
     assert "--force: removed 4 listed file(s)" in capsys.readouterr().err
     pd.testing.assert_frame_equal(frame(out), reference)
+
+
+def test_the_rows_hash_sees_pandas_reading_and_each_columns_unit(swept):
+    """The footer's key-value metadata has no CRC: a bit flipped in pandas' reading of the flag
+    columns (boolean -> object) or in a column's unit gives the same values and another DataFrame,
+    or another unit, so the rows' hash covers both (a flip there once passed the random test's
+    check of the DataFrame read back)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out, _, _ = swept
+    table = pq.read_table(out / "part-00001.parquet")
+    sealed = F.content_sha256(table)
+    meta = table.schema.metadata
+    other_reading = meta[b"pandas"].replace(b'"numpy_type": "boolean"', b'"numpy_type": "object"', 1)
+    assert other_reading != meta[b"pandas"]
+    assert F.content_sha256(table.replace_schema_metadata({**meta, b"pandas": other_reading})) != sealed
+    i = table.column_names.index("gap_m")
+    field = table.schema.field(i)
+    renamed = table.schema.set(i, field.with_metadata({**field.metadata, b"unit": b"mm"}))
+    assert F.content_sha256(pa.Table.from_arrays(table.columns, schema=renamed)) != sealed

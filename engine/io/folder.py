@@ -479,17 +479,23 @@ def part_metadata(table) -> dict | None:
 
 
 def content_sha256(table) -> str:
-    """A hash of a table's column names and values, the same for a table and its Parquet file read
-    back: what a part's metadata records of its own rows, since a page's CRC leaves its header
-    (and so the values it decodes to) unchecked."""
+    """A hash of a table's column names, types, values and descriptions, and of pandas' reading of
+    them, the same for a table and its Parquet file read back: what a part's metadata records of
+    its own rows, since a page's CRC leaves its header (and so the values it decodes to), and the
+    footer's key-value metadata, unchecked."""
     import numpy as np
     import pyarrow as pa
 
     digest = hashlib.sha256()
-    for name, column in zip(table.column_names, table.columns):
+    # pandas' reading of the columns (which are its nullable booleans) and each column's unit and
+    # meaning: a flipped bit there gives the same values and another DataFrame, or another unit.
+    digest.update((table.schema.metadata or {}).get(b"pandas", b""))
+    for name, column, described in zip(table.column_names, table.columns, table.schema):
         # The type as stored, dictionary and all: a flipped bit that turns a categorical column into
         # a plain one gives the same values and another DataFrame.
         digest.update(f"{name}\0{column.type}\0".encode())
+        for key, value in sorted((described.metadata or {}).items()):
+            digest.update(key + b"\0" + value + b"\0")
         if pa.types.is_dictionary(column.type):
             column = column.cast(column.type.value_type)
         values = column.to_numpy(zero_copy_only=False) if column.null_count == 0 else None
