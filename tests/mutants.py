@@ -73,8 +73,8 @@ MUTATIONS = (
              "events / (at_risk * (at_risk - events))", "events / (at_risk * at_risk)",
              ("tests/test_analysis.py",)),
     Mutation("row-hash-skips-a-column", "engine/io/folder.py",
-             "for name, column in zip(table.column_names, table.columns):",
-             "for name, column in zip(table.column_names[1:], table.columns[1:]):",
+             "for name, column, described in zip(table.column_names, table.columns, table.schema):",
+             "for name, column, described in zip(table.column_names[1:], table.columns[1:], table.schema):",
              ("tests/test_damage.py",)),
 )
 
