@@ -340,8 +340,10 @@ def test_the_rows_hash_sees_every_value_of_every_column(swept):
         changed = other[0] if other else _another(values[0], plain)
         altered = pa.array([changed] + values[1:], type=plain)
         if pa.types.is_dictionary(column.type):
-            altered = altered.dictionary_encode()
-        assert F.content_sha256(table.set_column(i, name, altered)) != sealed, name
+            altered = altered.dictionary_encode().cast(column.type)
+        # The column's own field, type and metadata and all: only its values differ.
+        assert altered.type == column.type
+        assert F.content_sha256(table.set_column(i, table.schema.field(i), altered)) != sealed, name
     assert F.content_sha256(table.rename_columns([f"{n}_" for n in table.column_names])) != sealed
 
 
