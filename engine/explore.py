@@ -18,7 +18,7 @@ import sys
 import numpy as np
 import pandas as pd
 
-from .plots import REGIME_COLOURS, is_signed, label, spectrum
+from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, spectrum
 
 #: The metrics the page offers to colour by, after the regime.
 METRIC_CHOICES = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "win_fn_mean_n", "fn_max_n",
@@ -39,7 +39,7 @@ def _cells(df: pd.DataFrame, x: str, y: str, colour: str) -> dict:
     if colour == "regime":
         fill = [REGIME_COLOURS.get(str(r), "#ffffff") for r in df["regime"]]
     else:
-        fill = _metric_colours(df[colour].to_numpy(dtype=float), signed=is_signed(colour))
+        fill = _metric_colours(df, colour)
     valid = df["valid"].astype(bool).to_numpy()
     return {"x": 0.5 * (ex[ix] + ex[ix + 1]), "y": 0.5 * (ey[iy] + ey[iy + 1]), "w": ex[ix + 1] - ex[ix],
             "h": ey[iy + 1] - ey[iy], "fill": fill, "hatch": np.where(valid, " ", "/").tolist(),
@@ -49,21 +49,14 @@ def _cells(df: pd.DataFrame, x: str, y: str, colour: str) -> dict:
             if colour == "regime" else df[colour].to_numpy(dtype=float)}
 
 
-def _metric_colours(values: np.ndarray, signed: bool) -> list[str]:
-    """Hex colours of a metric over the whole panel: viridis, or a diverging map about 0."""
+def _metric_colours(df: pd.DataFrame, metric: str) -> list[str]:
+    """Hex colours of a metric over the panel, on the static maps' own scale (``plots.metric_norm``,
+    ``plots.metric_cmap``); white where it is not finite."""
     from matplotlib import colormaps
-    from matplotlib.colors import Normalize, TwoSlopeNorm, to_hex
+    from matplotlib.colors import to_hex
 
-    finite = values[np.isfinite(values)]
-    if not len(finite):
-        return ["#ffffff"] * len(values)
-    lo, hi = float(finite.min()), float(finite.max())
-    if signed:
-        reach = max(abs(lo), abs(hi)) or 1.0
-        norm, cmap = TwoSlopeNorm(0.0, min(lo, -1e-3 * reach), max(hi, 1e-3 * reach)), colormaps["RdBu_r"]
-    else:
-        norm, cmap = Normalize(lo, hi if hi > lo else lo + 1.0), colormaps["viridis"]
-    return [to_hex(cmap(norm(v))) if np.isfinite(v) else "#ffffff" for v in values]
+    norm, cmap = metric_norm(df, metric), colormaps[metric_cmap(metric)]
+    return [to_hex(cmap(norm(v))) if np.isfinite(v) else "#ffffff" for v in df[metric].to_numpy(dtype=float)]
 
 
 def _case_summary(row: pd.Series, params: dict) -> str:

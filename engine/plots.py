@@ -272,6 +272,11 @@ def is_signed(metric: str) -> bool:
     return metric in SIGNED_METRICS or metric.startswith("dev_")
 
 
+def metric_cmap(metric: str) -> str:
+    """The colour map of a metric: diverging for a signed one (``is_signed``), viridis otherwise."""
+    return "RdBu_r" if is_signed(metric) else "viridis"
+
+
 def metric_label(metric: str) -> str:
     """A colour bar's label: the metric and its unit, and for a ``dev_*`` column what it is, a
     relative deviation from its closed form (``engine.metrics.predict``)."""
@@ -316,7 +321,7 @@ def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = Non
     if hidden:
         values = np.where(df["valid"].astype(bool).to_numpy(), values, np.nan)
     xs, ys, image = _grid_image(df, x, y, values)
-    cmap = cmap or ("RdBu_r" if is_signed(metric) else "viridis")
+    cmap = cmap or metric_cmap(metric)
     norm = norm or metric_norm(df, metric, valid_only)
     mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, norm=norm, shading="flat")
     n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
@@ -428,8 +433,7 @@ def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
         metric, valid_only = kwargs["metric"], kwargs.get("valid_only", False)
         n_invalid = int((~df["valid"].astype(bool)).sum()) if "valid" in df.columns else 0
         note = (" (valid cells only)" if valid_only else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
-        mappable = plt.cm.ScalarMappable(norm=kwargs["norm"], cmap=kwargs.get("cmap") or
-                                         ("RdBu_r" if is_signed(metric) else "viridis"))
+        mappable = plt.cm.ScalarMappable(norm=kwargs["norm"], cmap=kwargs.get("cmap") or metric_cmap(metric))
         fig.colorbar(mappable, ax=list(axes.flat[:len(values)]), label=metric_label(metric) + note)
     return fig
 
