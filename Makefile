@@ -12,11 +12,11 @@ ARGS ?=
 # A bare config name is looked up in sweeps/.
 CONFIG_PATH := $(if $(findstring /,$(CONFIG)),$(CONFIG),sweeps/$(CONFIG))
 
-.PHONY: help venv test sweep smoke bench figures paper mutants clean
+.PHONY: help venv test sweep smoke bench figures paper mutants docs clean
 
 help:
 	@echo "make sweep CONFIG=friction.toml [WORKERS=N] [SCHEDULER=tcp://host:port] [ARGS=...]"
-	@echo "make test | make smoke | make bench | make figures SWEEP=friction | make paper | make mutants"
+	@echo "make test | make smoke | make bench | make figures SWEEP=friction | make paper | make mutants | make docs"
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -46,6 +46,10 @@ figures: $(STAMP)
 
 paper: $(STAMP)
 	$(PY) -m engine paper $(ARGS)
+
+# The generated reference pages: docs/parameters.md and docs/columns.md.
+docs: $(STAMP)
+	$(PY) -m engine.reference --write docs
 
 clean:
 	rm -rf $(VENV) .pytest_cache

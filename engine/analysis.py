@@ -93,7 +93,7 @@ def cell_survival(cell: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 
 #: How finely the onset rule tells two onsets apart: it is applied at the integrator's steps, and in
 #: the last bounces before rolling sets in an onset moves by a few hundredths of a second with them
-#: (README, survival data).
+#: (docs/analysis.md, survival data).
 ONSET_RESOLUTION_S = 0.05
 
 

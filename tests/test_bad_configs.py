@@ -14,7 +14,7 @@ RUNS = [(bad, command) for bad in CORPUS for command in bad.commands]
 
 
 def test_the_corpus_is_large_and_each_entry_named_once():
-    assert len(CORPUS) >= 250  # the README says "about 250"
+    assert len(CORPUS) >= 250  # docs/configs.md says "about 250"
     assert len({bad.id for bad in CORPUS}) == len(CORPUS)
 
 

@@ -148,7 +148,7 @@ def test_a_valid_only_search_never_crosses_on_an_invalid_case(tmp_path):
     assert list(zip(crossed["below"], crossed["above"])) == [("not_backward", "backward")]
     assert list(zip(counted["below"], counted["above"])) == [("not_backward", "backward"), ("backward", B.INVALID)]
     assert counted["estimate"][0] == pytest.approx(crossed["estimate"][0], abs=0.02)  # the same turn
-    # The README quotes the turn's bracket: between mu 0.0875 and 0.1.
+    # docs/boundaries.md quotes the turn's bracket: between mu 0.0875 and 0.1.
     assert (counted["lower"][0], counted["upper"][0]) == pytest.approx((0.0875, 0.1), abs=1e-12)
     cases = pd.read_parquet(tmp_path / "valid" / B.CASES_DIR).set_index("mu").sort_index()
     edge = counted.iloc[1]

@@ -1,7 +1,7 @@
-"""On a cluster: real ``dask scheduler`` and ``dask worker`` processes started with the README's
+"""On a cluster: real ``dask scheduler`` and ``dask worker`` processes started with the docs/running.md's
 recipe, what they listen on, where the parts land, and workers that run another engine.
 
-The recipe is read out of the README, so the commands a user copies are the ones tested.
+The recipe is read out of docs/running.md, so the commands a user copies are the ones tested.
 """
 import os
 import re
@@ -49,9 +49,9 @@ def free_port() -> int:
 
 
 def readme_recipe() -> dict[str, list[str]]:
-    """The ``dask scheduler`` and ``dask worker`` commands of the README's one-machine recipe."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("### On a cluster"):]
+    """The ``dask scheduler`` and ``dask worker`` commands of docs/running.md's one-machine recipe."""
+    text = (ROOT / "docs" / "running.md").read_text()
+    section = text[text.index("## On a cluster"):]
     block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
     commands = {}
     for line in block.splitlines():
@@ -99,7 +99,7 @@ def stop(procs):
 
 @pytest.fixture
 def cluster(tmp_path):
-    """The README's recipe: a scheduler and two workers, started in a folder of their own."""
+    """The docs/running.md's recipe: a scheduler and two workers, started in a folder of their own."""
     recipe = readme_recipe()
     home = tmp_path / "cluster_home"
     home.mkdir()
@@ -179,7 +179,7 @@ def test_the_readme_recipe_listens_on_loopback_only(tmp_path, cluster):
 
 
 def test_without_the_dashboard_address_the_scheduler_would_listen_everywhere(tmp_path):
-    """What the README's flag is for, shown on a real scheduler: the check above can fail."""
+    """What the docs/running.md's flag is for, shown on a real scheduler: the check above can fail."""
     recipe = readme_recipe()["scheduler"]
     at = recipe.index("--dashboard-address")
     bare = recipe[:at] + recipe[at + 2:]

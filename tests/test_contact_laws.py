@@ -180,10 +180,10 @@ def test_energy_balance_holds_to_the_integrators_tolerance_over_a_rolling_window
     assert tight < loose / 20
 
 
-def test_the_readmes_restitutions_of_the_published_forms_are_computed():
+def test_the_model_pages_restitutions_of_the_published_forms_are_computed():
     import pathlib
 
-    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    readme = (pathlib.Path(__file__).parents[1] / "docs" / "model.md").read_text()
     hc, ln = hunt_crossley.restitution(1.5 * (1 - 0.8)), hunt_crossley.restitution(0.75 * (1 - 0.8**2))
     assert f"give {hc:.3f} and {ln:.3f} for e = 0.8" in readme
 

@@ -1,5 +1,7 @@
-"""The README documents what the code has: every parameter, setting, threshold and column."""
+"""The README and docs/ document what the code has: every parameter, setting, threshold and column,
+in pages generated from the lists the code uses, with examples that run and links that resolve."""
 import pathlib
+import re
 
 import pytest
 
@@ -12,17 +14,54 @@ from engine.model.params import NAMES
 
 ROOT = pathlib.Path(__file__).parents[1]
 README = (ROOT / "README.md").read_text()
+PAGES = {path.name: path.read_text() for path in sorted((ROOT / "docs").glob("*.md"))}
 
 
-@pytest.mark.parametrize("name", [*NAMES, *SETTING_NAMES, *THRESHOLDS, *(d[0] for d in DERIVED), *LABELS,
-                                  *PREDICTED_NAMES])
-def test_readme_documents(name):
-    assert f"`{name}`" in README
+@pytest.mark.parametrize("name", [*NAMES, *SETTING_NAMES, *THRESHOLDS])
+def test_the_parameter_page_documents(name):
+    assert f"| `{name}` |" in PAGES["parameters.md"]
 
 
-@pytest.mark.parametrize("name", [BOOKKEEPING_METRICS.get(m, m) for m in METRIC_NAMES])
-def test_readme_documents_every_metric_column(name):
-    assert f"`{name}`" in README
+@pytest.mark.parametrize("name", [*(d[0] for d in DERIVED), *LABELS, *PREDICTED_NAMES,
+                                  *(BOOKKEEPING_METRICS.get(m, m) for m in METRIC_NAMES)])
+def test_the_column_page_documents(name):
+    assert f"| `{name}` |" in PAGES["columns.md"]
+
+
+def test_the_generated_pages_are_what_the_code_writes():
+    """docs/parameters.md and docs/columns.md: every rotor, stator and contact-law field, run setting,
+    threshold and column, with its default, unit, bounds and meaning, as engine.reference writes them."""
+    from engine.reference import pages
+
+    for name, text in pages().items():
+        assert PAGES[name] == text, f"run make docs (python -m engine.reference --write docs): {name}"
+
+
+def test_the_readme_is_a_short_path():
+    """About 200 lines; the references live in docs/, and the README links each of them."""
+    assert len(README.splitlines()) <= 220
+    for name in PAGES:
+        assert f"(docs/{name})" in README, name
+
+
+def _anchors(text):
+    """GitHub's heading anchors: lower case, punctuation dropped, spaces to hyphens."""
+    heads = re.findall(r"^#+ (.*)$", re.sub(r"```.*?```", "", text, flags=re.S), flags=re.M)
+    return {re.sub(r"[^\w\- ]", "", h.lower().replace("`", "")).replace(" ", "-") for h in heads}
+
+
+@pytest.mark.parametrize("page", ["README.md", *(f"docs/{name}" for name in PAGES)])
+def test_every_link_resolves(page):
+    path = ROOT / page
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if target.startswith(("http://", "https://")):
+            continue
+        file, _, anchor = target.partition("#")
+        linked = (path.parent / file).resolve() if file else path
+        assert linked.exists(), f"{page}: {target}"
+        if anchor:
+            assert anchor in _anchors(linked.read_text()), f"{page}: {target}"
 
 
 def test_readme_shows_the_two_commands():
@@ -45,6 +84,7 @@ def test_the_readme_config_example_is_valid(tmp_path):
     plan = Plan(load_config(path))
     assert plan.n_cases == 17 * 3 * 16
     plan.digests()  # every case checks out
+    assert f"# {plan.n_cases} cases" in README  # the count the README's command line quotes
 
 
 def test_the_readme_python_example_runs():
@@ -63,14 +103,6 @@ def test_the_readme_python_example_runs():
     assert paper["invalid_reason"] == "penetration" and f"sinks {paper['pen_ratio']:.2f} gaps" in code
 
 
-def test_the_readme_parameter_reference_is_the_generated_one():
-    # Every rotor field and every registered contact law's fields, with their defaults, units,
-    # bounds and docs, as engine.reference writes them from the field lists.
-    from engine.reference import parameter_tables
-
-    assert parameter_tables() in README, "run python -m engine.reference and paste its output into the README"
-
-
 def test_the_readmes_flagship_figures_are_the_generated_ones():
     """The README quotes docs/flagship.md (written by python -m engine.analysis from the maps), word
     for word, so a rerun that changes the numbers changes both or fails here."""
@@ -80,14 +112,10 @@ def test_the_readmes_flagship_figures_are_the_generated_ones():
     assert len(quoted) == 2
     for line in quoted:
         assert f"> {line}" in README, line
-
-
-def test_the_data_dictionary_is_the_generated_one():
-    from engine.io.parquet import data_dictionary
-
-    text = (ROOT / "docs" / "columns.md").read_text()
-    assert text == data_dictionary(), "run python -m engine.reference --columns > docs/columns.md"
-    assert "docs/columns.md" in README
+    # "almost every backward-rolling cell whirls faster than the planar model can vouch for": the
+    # quoted share inside the range is small.
+    inside, rolling = map(int, re.search(r"(\d+) of (\d+) \([\d.]+%\) of the backward-rolling", quoted[1]).groups())
+    assert "almost every backward-rolling cell whirls faster" in README and inside < 0.05 * rolling
 
 
 def test_every_column_of_a_part_carries_its_unit_and_meaning(tmp_path):

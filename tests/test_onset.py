@@ -166,7 +166,7 @@ def test_what_spreads_a_run_ups_onset_is_a_start_off_centre_not_the_unbalance_an
     resonance, at a time the passage sets: starts within 1 nm of the centre, or with the unbalance
     turned (which only turns the whole motion, the ring being round and centred), switch within a
     few hundredths of a second of each other (the onset rule's own resolution at the steps).
-    Starts up to 0.1 mm off centre spread it by tenths of a second.  README, survival data.
+    Starts up to 0.1 mm off centre spread it by tenths of a second.  docs/analysis.md, survival data.
 
     Over 24 draws of each (seeded by the parameter vector, so a new field order draws anew), any 8
     of the 1-nm starts spread by 0.05-0.07 s, in two clusters about 0.05 s apart (2.66 and 2.71 s),

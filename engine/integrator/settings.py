@@ -24,7 +24,7 @@ SETTINGS: tuple[Field, ...] = (
         "rkf45 (the paper's explicit method throughout), dop853 (Dormand-Prince's explicit 8th-order "
         "method throughout), rodas4 (the L-stable Rosenbrock method throughout), bdf (the variable-order "
         "BDF/NDF method throughout) or auto (DOP853, switching to BDF where a stiffness test fires or the "
-        "contact lasts, for as long as BDF advances more time per attempt; see Numerics)",
+        "contact lasts, for as long as BDF advances more time per attempt; see docs/numerics.md)",
     ),
     Field("rtol", 1e-6, "-", "relative tolerance"),
     Field("atol_pos", 1e-9, "m, rad", "absolute tolerance on x, y and phi"),

@@ -14,7 +14,7 @@ class Field(NamedTuple):
     unit: str
     doc: str
     #: The values allowed: "" (any finite number), "> 0", ">= 0", "0 or 1", or an interval such as
-    #: "in (0, 1]".  ``cases.resolve_params`` enforces it, and the README's tables show it.
+    #: "in (0, 1]".  ``cases.resolve_params`` enforces it, and docs/parameters.md shows it.
     bound: str = ""
 
 

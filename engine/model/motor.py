@@ -47,7 +47,7 @@ def motor_torque(w, scale):
     no-load speed it is extrapolated *linearly* with the cubic's slope there: a braking
     torque that grows with overspeed, as an induction motor's does, instead of the
     cubic's own runaway.  Below rest (the rotor driven backwards) it is held at the
-    stall torque T_m(0).  Both are choices, documented in the README.
+    stall torque T_m(0).  Both are choices, documented in docs/model.md.
     """
     if w <= 0.0:
         return scale * _STALL_TORQUE

@@ -27,7 +27,7 @@ from .field import Field as Field  # re-exported: the settings' fields are decla
 
 #: The motor-rotor inertia J_m is not in the paper.  This value is calibrated so that
 #: the 100 % run-up without the ring peaks at 3.10 x omega_c (the model's own
-#: omega_c), see ``engine/calibration.py`` and the README.
+#: omega_c), see ``engine/calibration.py`` and docs/model.md.
 J_M_CALIBRATED = 2.4e-4
 
 CORE_FIELDS: tuple[Field, ...] = (

@@ -7,7 +7,7 @@ case loop of a model with that law is built on them (``engine.core.model``).  Th
 * ``NAME``: the value of the ``contact_law`` parameter that chooses it;
 * ``FIELDS``: its parameters as ``engine.model.field.Field`` s.  They join the parameter vector
   after the rotor's own (``engine.model.params``), are validated against their bounds, and are
-  listed in the README's parameter table, all from this tuple;
+  listed in docs/parameters.md, all from this tuple;
 * ``MEMORY``: the names of slots it keeps (``()`` for none), at the end of the parameter vector:
   constants it derives from its fields, and what it remembers between steps;
 * the kernels, each taking the law's first field index ``base`` and first memory index ``mem``:
