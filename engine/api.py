@@ -19,7 +19,7 @@ from .core import DERIVED_CHANNELS, derived_channels, record_width, run_case, st
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
 from .metrics.classify import check_thresholds, classify, derived_columns
-from .metrics.online import METRIC_NAMES, N_METRICS
+from .metrics.online import FLAG_METRICS, METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
 from .model.params import DRIVE_CONSTANT_SPEED, MEMORY_NAMES, P_RING
 from .model.state import STATE_NAMES
@@ -37,6 +37,12 @@ def split_settings(kwargs: dict) -> tuple[dict, dict]:
     return params, settings
 
 
+def _flag(value: float) -> bool | None:
+    """A kernel flag (1 / 0 / NaN: not judged) as the row gives it, True / False / None: the map's
+    nullable boolean, in plain Python."""
+    return None if np.isnan(value) else bool(value == 1.0)
+
+
 def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> list[dict]:
     """Metrics, derived ratios and labels of a block, one dict per case."""
     labels = classify(P, OUT, status, thresholds)
@@ -44,7 +50,8 @@ def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=N
     rows = []
     for i in range(OUT.shape[0]):
         row = {"status": STATUS_NAMES[int(status[i])]}
-        row.update({name: float(OUT[i, j]) for j, name in enumerate(METRIC_NAMES)})
+        row.update({name: _flag(OUT[i, j]) if name in FLAG_METRICS else float(OUT[i, j])
+                    for j, name in enumerate(METRIC_NAMES)})
         row.update({name: (bool(v[i]) if v.dtype == bool else float(v[i])) for name, v in derived.items()})
         row.update({name: (bool(v[i]) if v.dtype == bool else v[i]) for name, v in labels.items()})
         rows.append(row)

@@ -134,20 +134,22 @@ def _metric_table(row: dict) -> str:
     units = {name: unit for name, unit, _ in (*METRICS, *DERIVED)}
     lines = []
     for key, value in row.items():
-        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        text = f"{value:.6g}" if isinstance(value, float) else "not judged" if value is None else str(value)
         lines.append(f"  {key:<22} {text:>14}  {units.get(key, '')}")
     return "\n".join(lines)
 
 
 def _metric_json(row: dict) -> str:
     """One case's row as a JSON object: numbers as numbers, NaN and infinities as null (JSON has
-    neither), labels as strings."""
+    neither), flags as true / false / null, labels as strings."""
     import json
     import math
 
     import numpy as np
 
     def plain(value):
+        if value is None:  # a flag not judged (settled without a settle window)
+            return None
         if isinstance(value, (bool, np.bool_)):
             return bool(value)
         if isinstance(value, (int, float, np.integer, np.floating)):
@@ -308,8 +310,11 @@ def cmd_boundary(args) -> int:
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
             y_col = "speed_hz" if x.startswith("speed") else x
             facet_col = canonical_name(by)[0] if by else None
-            shown = crossings[crossings["initial"] == "rest"] if "initial" in crossings else crossings
-            fig = plots.boundary_over_map(sweep_df, shown, spec.field, y_col, facet_col, facet_key=by)
+            outer = search.outer_points()
+            if "initial" in crossings:
+                crossings, outer = crossings[crossings["initial"] == "rest"], outer[outer["initial"] == "rest"]
+            fig = plots.boundary_over_map(sweep_df, crossings, spec.field, y_col, facet_col, facet_key=by,
+                                          outer=outer, x_range=(spec.start, spec.stop))
             written += figures.save_figure(fig, Path(search.out) / "_figures" / "boundary_over_map", formats)
         for path in written:
             print(f"figure: {path}")

@@ -597,7 +597,23 @@ def boundary_curves(crossings, x: str, by=None, ax=None, axis_label: str | None 
     return fig
 
 
-def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, facet_key: str | None = None):
+def _adjacent_runs(ys, grid_ys):
+    """Split the sorted outer values ``ys`` into runs of neighbours on ``grid_ys`` (the search's
+    outer grid): a boundary is drawn as a line only between outer points that both have it."""
+    position = {float(v): i for i, v in enumerate(np.sort(np.asarray(grid_ys, dtype=float)))}
+    runs, last = [], None
+    for i, v in enumerate(ys):
+        at = position.get(float(v))
+        if runs and at is not None and last is not None and at == last + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+        last = at
+    return runs
+
+
+def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, facet_key: str | None = None,
+                      outer=None, x_range=None):
     """A sweep's map of the boundary's own quantity (``x`` across, ``y`` up, one panel per
     ``facet``) with the boundary drawn on.
 
@@ -608,23 +624,48 @@ def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, fa
     ``x`` (their ``estimate``) at each ``y``; ``facet_key`` is the crossings' column holding the
     facet value in the units the sweep uses (e.g. ``gap_mm`` against a sweep's ``gap_m``: the
     values are matched after converting mm to m).
+
+    ``outer`` (a DataFrame of the search's outer points, in the crossings' columns) breaks a
+    line where an outer point between two crossings has none (a no-contact band, say): the line
+    joins only neighbouring outer points.  A panel without a line says why: the search did not
+    look at its facet value (given ``outer``), or found no crossing over ``x_range`` (the search's
+    axis range) when given.
     """
     predicate = str(crossings["predicate"].iloc[0]) if len(crossings) else "regime"
     column, colours = PREDICATE_MAPS[predicate]
     line = Line2D([], [], color="k", marker=".", lw=1, label=f"boundary of predicate '{predicate}'")
     if facet is None:
         fig = category_map(sweep_df, x, y, column, colours, extra_handles=[line])
-        panels = [(fig.axes[0], crossings)]
+        panels = [(fig.axes[0], crossings, outer)]
     else:
         fig = faceted(category_map, sweep_df, x, y, facet, column=column, colours=colours, extra_handles=[line])
         values = np.sort(sweep_df[facet].unique())
         key = facet_key or facet
         scale = 1e-3 if key.endswith("_mm") and facet.endswith("_m") else 1.0
-        panels = [(ax, crossings[np.isclose(crossings[key] * scale, v)]) for ax, v in zip(fig.axes, values)]
-    fig.suptitle(f"{label(column)} beneath, boundary of predicate '{predicate}' on top", fontsize=10)
-    for ax, part in panels:
+        panels = [(ax, crossings[np.isclose(crossings[key] * scale, v)],
+                   None if outer is None else outer[np.isclose(outer[key] * scale, v)])
+                  for ax, v in zip(fig.axes, values)]
+    fig.suptitle(f"{label(column)} beneath, boundary of predicate '{predicate}' on top"
+                 + ("; a line breaks where an outer point has no crossing" if outer is not None else ""), fontsize=10)
+    searched = None
+    if outer is not None and facet is not None:
+        key = facet_key or facet
+        searched = ", ".join(f"{v:g}" for v in np.sort(outer[key].unique()))
+    for ax, part, points in panels:
+        if part.empty:
+            if points is not None and points.empty:  # the search did not look at this panel's facet value
+                note = f"not searched: the boundary's {label(facet_key or facet)} are {searched}"
+            else:
+                span = f" in {label(x)} {x_range[0]:g} to {x_range[1]:g}" if x_range is not None else ""
+                note = f"no crossing{span}:\n'{predicate}' does not change along it"
+            ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=8,
+                    bbox=dict(boxstyle="round", fc="white", ec="0.5", alpha=0.85))
+            continue
+        grid_ys = part[y].unique() if points is None else points[y].unique()
         for _, one in part.groupby("crossing"):
             one = one.sort_values(y)
-            ax.plot(one["estimate"], one[y], "w-", lw=2.2)
-            ax.plot(one["estimate"], one[y], "k.-", lw=1, ms=4)
+            for run in _adjacent_runs(one[y].to_numpy(), grid_ys) if points is not None else [range(len(one))]:
+                piece = one.iloc[list(run)]
+                ax.plot(piece["estimate"], piece[y], "w-", lw=2.2)
+                ax.plot(piece["estimate"], piece[y], "k.-", lw=1, ms=4)
     return fig

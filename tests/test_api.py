@@ -267,4 +267,5 @@ def test_run_prints_the_row_as_json(capsys):
     assert row["regime"] == direct["regime"] and row["peak_amp_m"] == direct["peak_amp_m"]
     nan = [k for k, v in direct.items() if isinstance(v, float) and math.isnan(v)]
     assert nan and all(row[k] is None for k in nan)  # JSON has no NaN: null
+    assert direct["settled"] is None and row["settled"] is None  # a flag not judged: null, not "None"
     assert set(row) == set(direct)

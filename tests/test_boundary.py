@@ -176,6 +176,30 @@ def test_boundaries_from_two_starts_are_drawn_side_by_side(tmp_path):
     assert labels == ["gap (mm) = 0.9, initial = rest", "gap (mm) = 0.9, initial = rolling"]
 
 
+def test_the_command_draws_the_boundary_over_a_sweeps_map_on_the_search_grid(tmp_path, monkeypatch):
+    """``rubmap boundary --over``: the overlay gets the search's outer points, so a line can break
+    where one of them has no crossing."""
+    from engine import cli, plots
+    from engine.sweep.run import run_sweep
+
+    sweep = write(tmp_path, CONFIG.split("[boundary]")[0].replace('name = "bnd"', 'name = "map"')
+                  .replace("speed_hz = [2.29, 4.0]", "speed_hz = [2.29, 4.0]\nmu = [0.0, 0.15, 0.3]"), "map.toml")
+    run_sweep(sweep, out=tmp_path / "map", workers=2, progress=False)
+    write(tmp_path, CONFIG)
+    seen = {}
+    drawn = plots.boundary_over_map
+
+    def spy(*args, **kwargs):
+        seen.update(kwargs)
+        return drawn(*args, **kwargs)
+
+    monkeypatch.setattr(plots, "boundary_over_map", spy)
+    assert cli.main(["boundary", str(tmp_path / "bnd.toml"), "--out", str(tmp_path / "b"), "--workers", "2",
+                     "--over", str(tmp_path / "map"), "--quiet"]) == 0
+    assert list(seen["outer"]["speed_hz"]) == [2.29, 4.0] and seen["x_range"] == (0.0, 0.3)
+    assert (tmp_path / "b" / "_figures" / "boundary_over_map.png").is_file()
+
+
 def test_a_changed_boundary_config_refuses_to_mix_results(tmp_path):
     from engine.io.folder import FolderError
 

@@ -119,11 +119,42 @@ def test_a_boundary_overlay_colours_its_own_quantity_and_names_it(predicate, col
     assert drawn == set(df[column].astype(str))
 
 
+def test_a_boundary_line_breaks_where_an_outer_point_has_no_crossing_and_an_empty_panel_says_why():
+    """At 2 Hz (a no-contact band, say) the search found no crossing: the line joins 1 Hz to
+    nothing and goes on from 4 Hz, instead of drawing a straight line across the band; the gap
+    whose search found no crossing at all says so on its panel."""
+    one = _map_frame()
+    df = pd.concat([one.assign(gap_m=0.5e-3), one.assign(gap_m=0.9e-3)], ignore_index=True)
+    df["speed_hz"] = df["speed_hz"].replace({2.0: 4.0, 4.0: 8.0})  # the map at 1, 4 and 8 Hz
+    speeds = [1.0, 2.0, 4.0, 8.0]
+    outer = pd.DataFrame([{"gap_mm": g, "speed_hz": v} for g in (0.5, 0.9) for v in speeds])
+    crossings = pd.DataFrame({"gap_mm": [0.5, 0.5, 0.5], "speed_hz": [1.0, 4.0, 8.0], "crossing": [0, 0, 0],
+                              "estimate": [0.15, 0.12, 0.1], "predicate": ["backward"] * 3})
+    fig = plots.boundary_over_map(df, crossings, "mu", "speed_hz", "gap_m", facet_key="gap_mm", outer=outer,
+                                  x_range=(0.0, 0.4))
+    first, second = fig.axes[0], fig.axes[1]
+    pieces = [list(line.get_ydata()) for line in first.get_lines() if line.get_color() == "k"]
+    assert sorted(pieces) == [[1.0], [4.0, 8.0]]  # broken across 2 Hz, not one line 1-4-8
+    assert not [line for line in second.get_lines() if line.get_color() == "k"]
+    (note,) = [t.get_text() for t in second.texts]
+    assert "no crossing" in note and "0.4" in note and "'backward' does not change" in note
+    assert "breaks where an outer point has no crossing" in fig._suptitle.get_text()
+    # A gap the search never looked at says that instead.
+    searched = plots.boundary_over_map(df, crossings, "mu", "speed_hz", "gap_m", facet_key="gap_mm",
+                                       outer=outer[outer.gap_mm == 0.5], x_range=(0.0, 0.4))
+    (note,) = [t.get_text() for t in searched.axes[1].texts]
+    assert note.startswith("not searched") and "0.5" in note
+    # Without the outer grid (a caller that has none) the line joins every crossing, as before.
+    plain = plots.boundary_over_map(df, crossings, "mu", "speed_hz", "gap_m", facet_key="gap_mm")
+    assert [list(line.get_ydata()) for line in plain.axes[0].get_lines() if line.get_color() == "k"] == [
+        [1.0, 4.0, 8.0]]
+
+
 def test_a_run_up_ends_on_its_speed_target_and_its_window_opens_at_a_speed():
     row, traj = engine.simulate(drive="motor", ring=0, torque_scale=1.0, t_end_s=8.0, stop_speed_ratio=4.0,
                                 window_start_fraction=0.5, record=1e-3)
     target = 4.0 * row["omega_c_hz"]
-    assert row["target_reached"] == 1.0 and row["t_final_s"] < 1.0  # not the 8 s cap
+    assert row["target_reached"] is True and row["t_final_s"] < 1.0  # not the 8 s cap
     assert target <= row["speed_final_hz"] < 1.01 * target
     # The window is the part of the run above half the target speed.
     spin = traj["omega_rad_s"] / (2 * np.pi)
@@ -136,10 +167,10 @@ def test_a_run_up_ends_on_its_speed_target_and_its_window_opens_at_a_speed():
 
 def test_a_run_up_that_runs_out_of_time_before_its_target_is_short():
     row = engine.simulate(drive="motor", ring=0, torque_scale=0.01, t_end_s=5.0, stop_speed_ratio=2.0)
-    assert row["target_reached"] == 0.0 and row["t_final_s"] == 5.0
+    assert row["target_reached"] is False and row["t_final_s"] == 5.0
     assert not row["valid"] and row["invalid_reason"] == "short"
     plain = engine.simulate(drive="motor", ring=0, torque_scale=0.01, t_end_s=5.0)
-    assert np.isnan(plain["target_reached"]) and plain["invalid_reason"] == "none"
+    assert plain["target_reached"] is None and plain["invalid_reason"] == "none"  # no target: not judged
 
 
 def test_a_speed_target_is_refused_at_constant_speed(tmp_path):
@@ -190,7 +221,7 @@ def test_a_case_that_settles_only_after_its_window_opened_is_not_settled(t_settl
 
 def test_settling_off_leaves_the_columns_neutral_and_bad_settings_are_refused():
     row = engine.simulate(t_end_s=1.0)
-    assert np.isnan(row["settled"]) and np.isnan(row["t_settled_s"]) and row["settle_saved_s"] == 0.0
+    assert row["settled"] is None and np.isnan(row["t_settled_s"]) and row["settle_saved_s"] == 0.0
     with pytest.raises(ValueError, match="settle_stop"):
         engine.simulate(settle_stop=1)
     with pytest.raises(ValueError, match="stop_speed_ratio"):

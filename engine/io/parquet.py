@@ -26,7 +26,7 @@ from ..metrics.classify import (
     classify,
     derived_columns,
 )
-from ..metrics.online import METRIC_NAMES
+from ..metrics.online import FLAG_METRICS, METRIC_NAMES
 from ..metrics.predict import PREDICTED_NAMES, predicted_columns
 from ..model.params import ENUMS, NAMES
 from .folder import METADATA_KEY, engine_identity, utc_now
@@ -43,9 +43,6 @@ BOOKKEEPING_METRICS = {"n_accepted": "_n_steps", "n_rejected": "_n_rejected", "n
                         "n_jacobians": "_n_jacobians", "implicit_steps": "_implicit_steps",
                         "implicit_time_s": "_implicit_time_s", "n_switches": "_n_switches"}
 _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
-#: Flags the kernel keeps as 1.0 / 0.0 / NaN (not judged): true / false / null in a map, which pandas
-#: reads as its nullable boolean.
-_FLAG_METRICS = {"settled", "target_reached"}
 #: Labels whose categories have an order a reader can sort and compare by.
 _ORDERED_LABELS = {"regime"}
 _ENUM_COLUMNS = ENUMS
@@ -207,7 +204,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     for j, name in enumerate(METRIC_NAMES):
         if name in BOOKKEEPING_METRICS:
             continue
-        if name in _FLAG_METRICS:  # 1 / 0 / NaN in the kernel: a nullable boolean in the map
+        if name in FLAG_METRICS:  # 1 / 0 / NaN in the kernel: a nullable boolean in the map
             cols[name] = pa.array(OUT[:, j] == 1.0, mask=np.isnan(OUT[:, j]), type=pa.bool_())
         else:
             cols[name] = pa.array(OUT[:, j].astype(np.int64) if name in _COUNT_METRICS else OUT[:, j])
@@ -236,7 +233,7 @@ def _pandas_metadata() -> bytes:
     ``pandas.read_parquet``) to read them as its nullable ``boolean``, not as objects."""
     import pandas as pd
 
-    flags = pd.DataFrame({name: pd.array([], dtype="boolean") for name in sorted(_FLAG_METRICS)})
+    flags = pd.DataFrame({name: pd.array([], dtype="boolean") for name in sorted(FLAG_METRICS)})
     return pa.Schema.from_pandas(flags, preserve_index=False).metadata[b"pandas"]
 
 

@@ -108,11 +108,11 @@ METRICS = (
      "disk centre never turned forward by more than a quarter turn, if it whirled onset_revolutions backward in it; "
      "NaN if not (right-censored at t_final_s)"),
     ("backward_revs", "rev", "backward revolutions whirled in that last stretch"),
-    ("target_reached", "-", "1 (true in a map) if a run-up with a speed target (stop_speed_ratio or stop_speed_hz) "
-     "ended on it, 0 (false) if it ran out of t_end_s first; NaN (null) without a target"),
+    ("target_reached", "-", "true if a run-up with a speed target (stop_speed_ratio or stop_speed_hz) ended on it, "
+     "false if it ran out of t_end_s first; null (None from engine.simulate) without a target"),
     ("win_start_s", "s", "time at which the analysis window opened (NaN if it never did)"),
-    ("settled", "-", "1 (true in a map) if the last three settle windows agree (the motion has settled), 0 "
-     "(false) if not; NaN (null) when settle_window_s is 0"),
+    ("settled", "-", "true if the last three settle windows agree (the motion has settled), false if not; null "
+     "(None from engine.simulate) when settle_window_s is 0"),
     ("t_settled_s", "s", "start of the run of agreeing settle windows the case ended in (NaN if not settled)"),
     ("settle_saved_s", "s", "simulated time a settled case saved by stopping early (settle_stop = 1)"),
     ("ring_amp_max_m", "m", "flexible ring: the largest displacement |(x_s, y_s)| of the ring over the run (NaN with a "
@@ -131,6 +131,9 @@ METRICS = (
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
+#: Flags kept as 1.0 / 0.0 / NaN (not judged): true / false / null in a map, which pandas reads as
+#: its nullable boolean, and True / False / None in ``engine.simulate``'s row.
+FLAG_METRICS = frozenset({"settled", "target_reached"})
 (
     M_T_FINAL_S, M_N_ACCEPTED, M_N_REJECTED, M_N_RHS, M_N_JACOBIANS, M_IMPLICIT_STEPS,
     M_IMPLICIT_TIME_S, M_N_SWITCHES, M_AMP_MAX_M, M_AMP_MAX_TIME_S, M_AMP_MAX_SPEED_HZ,

@@ -170,6 +170,14 @@ class BoundarySearch:
         self.n_computed = 0
         self.round = 0
 
+    def outer_points(self):
+        """The search's outer points, one row each, in the crossings' columns (its grid's axes)."""
+        import pandas as pd
+
+        keys = [a.key for a in self.grid.axes]
+        return pd.DataFrame([{k: case[k] for k in keys} for case in self.plan.grid_cases(0, range(self.n_outer))],
+                            columns=keys)
+
     # -- the output folder and the cache of cases computed before
     def _load_cache(self) -> None:
         rounds = self.folder.committed(lambda e: e["file"] == CROSSINGS or e["file"] == _round_name(e["unit"]))
