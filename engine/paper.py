@@ -201,6 +201,15 @@ def _figure_orbits(cases: list[Case], path: Path, title: str) -> None:
     save_figure(fig, path, dpi=120)
 
 
+def _measured_marks(case: Case) -> dict:
+    """The rig's measured whirl frequency that the report compares the case with, signed as the
+    spectrum's axis is (backward negative), for the spectrum to mark beside the spin's +-1X."""
+    if not case.paper_freq_hz:
+        return {}
+    sign = -1.0 if case.paper_direction == "backward" else 1.0
+    return {f"rig {case.paper_freq_hz:g} Hz": sign * case.paper_freq_hz}
+
+
 def _figure_spectra(cases: list[Case], path: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -210,7 +219,7 @@ def _figure_spectra(cases: list[Case], path: Path) -> None:
     fig, axes = plt.subplots(1, len(cases), figsize=(4.5 * len(cases), 3.6), layout="constrained", squeeze=False)
     for j, case in enumerate(cases):
         row, traj = case.results["consistent"]
-        plots.full_spectrum(traj, ax=axes[0, j], t_from=0.5 * row["t_final_s"])
+        plots.full_spectrum(traj, ax=axes[0, j], t_from=0.5 * row["t_final_s"], marks=_measured_marks(case))
         axes[0, j].set_title(f"{case.key} (consistent): {row['regime']}", fontsize=9)
     save_figure(fig, path, dpi=120)
 

@@ -143,3 +143,24 @@ def test_the_reduced_dry_whip_config_is_the_studys_own_cut_down():
             assert kept.values == tuple(REDUCED_AXES[axis.key]) and set(kept.values) <= set(axis.values)
         assert grid.fixed == cut.fixed and grid.solver == cut.solver
     assert reduced.name == "dry_whip_reduced" and reduced.n_cases == 6
+
+def test_the_experiments_spectrum_marks_the_rigs_measured_whirl_beside_1x(cases, tmp_path, monkeypatch):
+    """The report compares the 12 Hz dry case with the rig's 23 Hz backward whirl: its spectrum
+    marks that line at -23 Hz, where the comparison is read, beside the spin's +-1X."""
+    from engine import paper, plots
+
+    (dry,) = [c for c in cases if c.key == "exp_12hz"]
+    drawn = []
+    full = plots.full_spectrum
+
+    def spy(*args, **kwargs):
+        fig = full(*args, **kwargs)
+        drawn.append({t.get_text(): t.xy[0] for t in kwargs["ax"].texts})
+        return fig
+
+    monkeypatch.setattr(plots, "full_spectrum", spy)
+    paper._figure_spectra([dry], tmp_path / "spectra.png")
+    (marks,) = drawn
+    assert marks["rig 23 Hz"] == -paper.MEASURED_WHIP_HZ
+    assert abs(marks["+1X"] - 12.0) < 0.05 and abs(marks["-1X"] + 12.0) < 0.05
+    assert paper._measured_marks(next(c for c in cases if c.key.startswith("fig7"))) == {}  # no rig figure
