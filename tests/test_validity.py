@@ -148,10 +148,6 @@ def test_a_boundary_line_breaks_where_an_outer_point_has_no_crossing_and_an_empt
     plain = plots.boundary_over_map(df, crossings, "mu", "speed_hz", "gap_m", facet_key="gap_mm")
     assert [list(line.get_ydata()) for line in plain.axes[0].get_lines() if line.get_color() == "k"] == [
         [1.0, 4.0, 8.0]]
-    import matplotlib.pyplot as plt
-
-    for figure in (fig, searched, plain):
-        plt.close(figure)
 
 
 def test_a_run_up_ends_on_its_speed_target_and_its_window_opens_at_a_speed():
