@@ -208,6 +208,23 @@ def test_settling_is_judged_on_consecutive_windows_and_a_settled_case_may_stop_e
         assert early["t_final_s"] == 20.0 and early["settle_saved_s"] == 0.0
 
 
+def test_a_case_that_moves_on_within_its_early_window_runs_on_as_if_it_had_never_stopped():
+    """Rolling at 12 Hz and mu 0.3 agrees over three 0.2-s windows by 0.8 s, so settle_stop opens its
+    window there to stop at 1.2 s; the next window disagrees. The stop is then off and the window the
+    configured one again: the row is the full run's (which settles for good at 1.6 s, after the
+    window opened at 2 s would have let an early stop happen). Before the stop was cancelled, this
+    case ended at 1.2 s labelled not_settled, its window metrics over 0.4 s of a moving state."""
+    import math
+
+    full = engine.simulate(mu=0.3, speed_hz=12.0, t_end_s=4.0, settle_window_s=0.2)
+    early = engine.simulate(mu=0.3, speed_hz=12.0, t_end_s=4.0, settle_window_s=0.2, settle_stop=1)
+    assert full["settled"] is True and 1.0 < full["t_settled_s"] < 2.0
+    assert early["t_final_s"] == 4.0 and early["settle_saved_s"] == 0.0
+    differ = [k for k, v in full.items() if k != "runtime_s" and not (
+        v == early[k] or (isinstance(v, float) and math.isnan(v) and math.isnan(early[k])))]
+    assert not differ
+
+
 @pytest.mark.parametrize("t_settled, reason", [(1.5, "none"), (2.0, "none"), (2.5, "not_settled"), (np.nan, "not_settled")])
 def test_a_case_that_settles_only_after_its_window_opened_is_not_settled(t_settled, reason):
     """Settled means settled before the window opened (at 2 s here): a window that holds the

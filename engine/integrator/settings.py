@@ -57,7 +57,8 @@ SETTINGS: tuple[Field, ...] = (
         0.0,
         "0/1",
         "1: a case that settles before its analysis window stops early: the window then opens where it "
-        "settled and lasts two settle windows (t_end_s is the most time it may take)",
+        "settled and lasts two settle windows (t_end_s is the most time it may take); if a later settle window "
+        "disagrees, the stop is off and the window the configured one again",
     ),
     Field(
         "stop_speed_ratio",

@@ -436,7 +436,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     acc[A_PREV_SLIP] = slip
 
     if s[S_SETTLE_WINDOW_S] > 0.0:
-        _settle_update(acc, t1, y1, r, in_contact, dt, s)
+        _settle_update(acc, out, t1, y1, r, in_contact, dt, s)
     if acc[A_STOP_SPEED] > 0.0 and y1[I_OMEGA] >= acc[A_STOP_SPEED] and acc[A_HOLD_T0] < 0.0:
         if s[S_HOLD_S] == 0.0:
             return True
@@ -451,16 +451,22 @@ WINDOW_EXTREMES = (M_WIN_AMP_MAX_M, M_WIN_N_IMPACTS, M_WIN_FN_MAX_N, M_WIN_PEN_M
 
 
 @hot
-def _open_hold_window(acc, out, t_hold, s):
-    """A run-up reached its target at ``t_hold`` and is held there for ``hold_s``: it is judged on the
-    hold, so the analysis window starts again, at ``window_start_fraction`` of the hold."""
+def _restart_window(acc, out, t_win):
+    """Forget the analysis window's sums and extremes: it opens afresh at ``t_win``."""
     for i in WINDOW_SUMS:
         acc[i] = 0.0
     for i in WINDOW_EXTREMES:
         out[i] = 0.0
     out[M_TORQUE_MAX_NM] = -math.inf
+    acc[A_T_WIN] = t_win
+
+
+@hot
+def _open_hold_window(acc, out, t_hold, s):
+    """A run-up reached its target at ``t_hold`` and is held there for ``hold_s``: it is judged on the
+    hold, so the analysis window starts again, at ``window_start_fraction`` of the hold."""
+    _restart_window(acc, out, t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S])
     acc[A_WIN_SPEED] = -1.0
-    acc[A_T_WIN] = t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S]
     acc[A_HOLD_T0] = t_hold
 
 
@@ -492,9 +498,10 @@ def _runup_update(acc, out, t0, omega0, t1, omega1):
 
 
 @hot
-def _settle_update(acc, t1, y1, r, in_contact, dt, s):
+def _settle_update(acc, out, t1, y1, r, in_contact, dt, s):
     """Close a settle window when it is full, compare it with the one before, and track the run
-    of agreeing windows; with ``settle_stop``, open the analysis window where the motion settled."""
+    of agreeing windows; with ``settle_stop``, open the analysis window where the motion settled, and
+    put it back (and the stop off) if a later window disagrees."""
     window = s[S_SETTLE_WINDOW_S]
     acc[A_ST_R_DT] += r * dt
     if in_contact:
@@ -523,6 +530,12 @@ def _settle_update(acc, t1, y1, r, in_contact, dt, s):
         else:
             acc[A_AGREE_N] = 0.0
             acc[A_SETTLED_T] = -1.0  # settled only if it stays so
+            if acc[A_STOP_T] < math.inf:
+                # It had settled, and the early stop opened the window there; the motion moved on
+                # within that window, so the stop is off and the window is the configured one again
+                # (from now, if that has passed), judged as if it had never settled.
+                acc[A_STOP_T] = math.inf
+                _restart_window(acc, out, max(t1, s[S_WINDOW_START_FRACTION] * s[S_T_END_S]))
     acc[A_PREV_R] = mean_r
     acc[A_PREV_C] = share
     acc[A_PREV_W] = ratio
