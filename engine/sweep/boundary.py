@@ -30,13 +30,11 @@ from ..metrics.online import N_METRICS
 from .grid import Plan, case_id
 from .run import (
     as_completed_checked,
-    connect,
     default_workers,
-    folder_header,
     output_dir,
     refuse_other_tables,
+    run_folder,
     warm_up,
-    where_it_runs,
 )
 CASES_DIR = "_cases"
 #: The labels a predicate reads, as the boundary's parts store them.
@@ -265,20 +263,12 @@ class BoundarySearch:
             As ``run_sweep`` does, before anything is written.
         """
         self.plan.digests()  # every outer point checked before anything is written
-        own_client = False
-        if self.scheduler is not None:
-            self.client, own_client = connect(self.scheduler)
-        self.folder = OutputFolder(self.out, "boundary", folder_header(self.config)[1], self.force,
-                                   command=f"boundary {self.config.path}",
-                                   log=lambda line: print(line, file=self.stream),
-                                   run=where_it_runs(self.workers, self.client))
         try:
-            with self.folder:
+            with run_folder(self.config, "boundary", self.out, self.workers, self.scheduler, self.force,
+                            self.stream) as (self.folder, self.client):
                 self._load_cache()
                 return self._search()
         finally:
-            if own_client:
-                self.client.close()
             self.client = None
 
     def _search(self):

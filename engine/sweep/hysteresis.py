@@ -24,7 +24,7 @@ from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
 from ..integrator.status import OK, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import OutputFolder, engine_identity
+from ..io.folder import engine_identity
 from ..io.parquet import block_table, part_metadata, part_name, part_schema_metadata, with_column_metadata
 from ..metrics.online import N_METRICS
 from ..model.params import NAMES
@@ -34,14 +34,12 @@ from .progress import Progress
 from .run import (
     as_completed_checked,
     check_engine,
-    connect,
     default_workers,
-    folder_header,
     on_summary,
     output_dir,
     refuse_other_tables,
+    run_folder,
     warm_up,
-    where_it_runs,
 )
 
 CARRIED = ("x0_m", "y0_m", "theta0_rad", "phi0_rad", "vx0_m_s", "vy0_m_s", "phidot0_rad_s")
@@ -128,28 +126,20 @@ def run_hysteresis(config: SweepConfig, out=None, workers=None, force=False, pro
     n_steps = 2 * len(speeds)
     Plan(config).digests()  # every case of the first step checked before anything is written
     out_dir = output_dir(config, out)
-    client, own_client = connect(scheduler) if scheduler is not None else (None, False)
-    try:
-        folder = OutputFolder(out_dir, "hysteresis", folder_header(config)[1], force,
-                              command=f"hysteresis {config.path}", log=lambda line: print(line, file=stream),
-                              run=where_it_runs(workers, client))
-        with folder:
-            done = {e["unit"] for e in folder.committed(
-                lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
-            ).values()}
-            pending = [c for c in range(grid.n_cases) if c not in done]
-            bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
-            try:
-                if client is not None:
-                    _chains_distributed(config, pending, speeds, folder, client, bar)
-                else:
-                    _chains_threads(config, pending, speeds, folder, workers or default_workers(), bar)
-            finally:
-                bar.close()
-            folder.finish(status_counts=folder.status_counts())
-    finally:
-        if own_client:
-            client.close()
+    with run_folder(config, "hysteresis", out_dir, workers, scheduler, force, stream) as (folder, client):
+        done = {e["unit"] for e in folder.committed(
+            lambda e: e["file"] == part_name(e["unit"]) and e["unit"] < grid.n_cases and e["rows"] == n_steps
+        ).values()}
+        pending = [c for c in range(grid.n_cases) if c not in done]
+        bar = Progress(grid.n_cases * n_steps, already=len(done) * n_steps, stream=stream, enabled=progress)
+        try:
+            if client is not None:
+                _chains_distributed(config, pending, speeds, folder, client, bar)
+            else:
+                _chains_threads(config, pending, speeds, folder, workers or default_workers(), bar)
+        finally:
+            bar.close()
+        folder.finish(status_counts=folder.status_counts())
     return out_dir, branch_differences(out_dir)
 
 

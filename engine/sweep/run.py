@@ -10,6 +10,7 @@ path means the client's folder, and no block counts as done before its part is o
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import sys
@@ -306,6 +307,30 @@ def where_it_runs(workers, client) -> dict:
     return {"scheduler": str(client.scheduler.address), "workers": n_workers}
 
 
+@contextlib.contextmanager
+def run_folder(config: SweepConfig, command: str, out_dir, workers, scheduler, force, stream):
+    """The client of ``scheduler`` (None for local threads) and the output folder a command's run
+    writes into, held for the run: ``with run_folder(...) as (folder, client):``.  The folder is
+    locked and checked on entry and released on exit, and a client made here is closed, however
+    the run ends.
+
+    Raises
+    ------
+    SchedulerError, FolderError
+        For an unusable scheduler or folder, before anything is written.
+    """
+    client, own_client = connect(scheduler) if scheduler is not None else (None, False)
+    try:
+        folder = OutputFolder(out_dir, command, folder_header(config)[1], force,
+                              command=f"{command} {config.path}", log=lambda line: print(line, file=stream),
+                              run=where_it_runs(workers, client))
+        with folder:
+            yield folder, client
+    finally:
+        if own_client:
+            client.close()
+
+
 def command_of(config: SweepConfig) -> str:
     """The command a config is for: a [boundary] or [hysteresis] table makes it that command's."""
     return "boundary" if config.boundary is not None else "hysteresis" if config.hysteresis is not None else "sweep"
@@ -360,24 +385,16 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
     plan = Plan(config)
     out_dir = output_dir(config, out)
     digests = plan.digests()  # raises ConfigError before anything is written
-    client, own_client = connect(scheduler) if scheduler is not None else (None, False)
-    try:
-        folder = OutputFolder(out_dir, "sweep", folder_header(config)[1], force,
-                              command=f"sweep {config.path}", log=lambda line: print(line, file=stream),
-                              run=where_it_runs(workers, client))
-        with folder:
-            by_index = {b.index: b for b in plan.blocks}
+    with run_folder(config, "sweep", out_dir, workers, scheduler, force, stream) as (folder, client):
+        by_index = {b.index: b for b in plan.blocks}
 
-            def valid(entry):
-                block = by_index.get(entry.get("unit"))
-                return (block is not None and entry["file"] == part_name(block.index)
-                        and entry.get("digest") == digests[block.index] and entry["rows"] == block.n_cases)
+        def valid(entry):
+            block = by_index.get(entry.get("unit"))
+            return (block is not None and entry["file"] == part_name(block.index)
+                    and entry.get("digest") == digests[block.index] and entry["rows"] == block.n_cases)
 
-            done = {e["unit"]: e for e in folder.committed(valid).values()}
-            return _run(config, plan, digests, folder, done, workers, client, progress, stream)
-    finally:
-        if own_client:
-            client.close()
+        done = {e["unit"]: e for e in folder.committed(valid).values()}
+        return _run(config, plan, digests, folder, done, workers, client, progress, stream)
 
 
 def _run(config, plan, digests, folder, done, workers, client, progress, stream) -> SweepResult:
