@@ -294,14 +294,23 @@ def test_the_dry_run_estimate_samples_every_grid():
     from engine.sweep import run as R
 
     config = load_config("sweeps/smoke.toml")
-    timed = []
+    timed, vectors = [], []
     real = R.run_case
     try:
-        R.run_case = lambda p, s, *rest: timed.append(float(s[S_T_END_S])) or real(p, s, *rest)
+        def timing(p, s, *rest):
+            vectors.append(p.copy())
+            timed.append(float(s[S_T_END_S]))
+            return real(p, s, *rest)
+
+        R.run_case = timing
         seconds, n = R.estimate(config, workers=2)
     finally:
         R.run_case = real
     assert n == len(timed) and seconds > 0
+    # Each timed case is one the sweep runs: its vector is a row of a block, as the block makes it.
+    plan = R.Plan(config)
+    rows = np.concatenate([plan.block_cases(b)[0] for b in plan.blocks])
+    assert all((rows == v).all(axis=1).any() for v in vectors)
     ends = [g.solver["t_end_s"] for g in config.grids]
     assert len(set(ends)) == len(ends)  # the smoke grids' run lengths tell their cases apart
     for grid in config.grids:  # each grid timed min(4, its size) times at least

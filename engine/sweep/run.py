@@ -469,17 +469,11 @@ def estimate(config: SweepConfig, workers: int, samples: int = 24, per_grid: int
     """
     plan = Plan(config)
     rows_by_grid: list[list] = []
-    start = 0
     for gi, grid in enumerate(config.grids):
         k = min(grid.n_cases, max(per_grid, round(samples * grid.n_cases / max(plan.n_cases, 1))))
         picks = np.unique(np.linspace(0, grid.n_cases - 1, k).astype(int))
-        rows = []
-        for row in picks:
-            block = next(b for b in plan.blocks if b.start <= start + row < b.stop)
-            P, _ = plan.block_cases(block)
-            rows.append((P[start + row - block.start], plan.settings[gi]))
-        rows_by_grid.append(rows)
-        start += grid.n_cases
+        # Each sampled case alone (its block's other cases are not built): the vector a block makes.
+        rows_by_grid.append([(plan.resolve_case(plan.grid_case(gi, int(row)))[0], plan.settings[gi]) for row in picks])
     for rows in rows_by_grid:
         for p, s in rows:
             compile_loops(p[None, :], s)  # compile or load each model's loop before the clock
