@@ -142,3 +142,10 @@ def test_every_column_of_a_part_carries_its_unit_and_meaning(tmp_path):
     runup = df["grid"] != "constant_speed"
     assert df.loc[~runup, "target_reached"].isna().all() and df.loc[runup, "target_reached"].notna().all()
     assert df["regime"].cat.ordered and list(df["regime"].cat.categories) == list(REGIMES)
+
+
+def test_the_first_run_note_the_docs_quote_is_the_one_a_sweep_prints():
+    source = (ROOT / "engine" / "sweep" / "run.py").read_text()
+    for page in (README, PAGES["running.md"], PAGES["performance.md"]):
+        quoted = re.search(r'"(compiling kernels \(the first\s+run on this machine only) \.\.\.\)"', page).group(1)
+        assert " ".join(quoted.split()) in source
