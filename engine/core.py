@@ -318,7 +318,7 @@ def _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p
         return n_rec
     if n_rec == 0 and rec_t.shape[0] > 0:
         rec_t[0] = 0.0
-        _record(rec_y, 0, y, p)
+        _record(rec_y, n_rec, y, p)  # n_rec, not a literal 0: one compiled _record for both calls
         n_rec = 1
     while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new:
         rec_t[n_rec] = n_rec * rec_dt
@@ -411,14 +411,17 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
     metrics_init(acc, out, y, p, s)
     h, n_rhs = _first_step(y, f, p, s, atol, y_scratch, f_scratch)
     method_start(w, 0.0, y, f, h)
-    n_rec = _record_samples(rec_dt, rec_t, rec_y, 0, 0.0, y, f, 0.0, y, f, p)
+    # The loop's counters and flags start as typed values, not literals: Numba types a loop in
+    # rounds, and a callee it first sees with a literal 0 or False it compiles once for the literal
+    # and again for the loop's int or bool, which cost a cold start a tenth of its time.
+    n_rec = _record_samples(rec_dt, rec_t, rec_y, np.int64(0), 0.0, y, f, 0.0, y, f, p)
     t = 0.0
-    n_acc = n_rej = n_jac = n_implicit = n_switches = 0
+    n_acc = n_rej = n_jac = n_implicit = n_switches = np.int64(0)
     implicit_time = 0.0
-    status = OK
-    rejected = False
-    last_nonfinite = False
-    landed = False  # f is already the derivative on the ring's side of a touch-down
+    status = np.int64(OK)
+    rejected = bool(False)
+    last_nonfinite = bool(False)
+    landed = bool(False)  # f is already the derivative on the ring's side of a touch-down
     implicit, lands = method_implicit(w), model_lands and method_lands(w)
     while t < t_end:
         if n_acc + n_rej >= max_steps:

@@ -300,7 +300,7 @@ def explicit_reject(norm, exponent):
     controller's ``exponent``, and whether the attempt was not finite (``engine.integrator.protocol``)."""
     if not math.isfinite(norm):
         return MIN_FACTOR, True
-    return controller_factor(norm, True, exponent), False
+    return controller_factor(norm, bool(True), exponent), False  # bool(), not a literal: one compiled controller
 
 
 # The step protocol (``engine.integrator.protocol``): the workspace holds the five later stages,

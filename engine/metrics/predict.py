@@ -293,7 +293,7 @@ def _routh_hurwitz_stable(jac):
 def _rub_stable_at(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, jac):
     """1.0 if the forward-rub fixed point at friction ``mu`` is stable, 0.0 if not, NaN if it does
     not exist (``jac``: 4 x 4 scratch)."""
-    if not _rub_jacobian(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, False, jac):
+    if not _rub_jacobian(omega, m1, c_b, k_b, unbalance, k_c, c_c, gap, mu, bool(False), jac):  # not a literal
         return math.nan
     return 1.0 if _routh_hurwitz_stable(jac) else 0.0
 
