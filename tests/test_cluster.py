@@ -1,4 +1,4 @@
-"""On a cluster: real ``dask scheduler`` and ``dask worker`` processes started with the docs/running.md's
+"""On a cluster: real ``dask scheduler`` and ``dask worker`` processes started with the recipe of docs/running.md
 recipe, what they listen on, where the parts land, and workers that run another engine.
 
 The recipe is read out of docs/running.md, so the commands a user copies are the ones tested.
@@ -49,7 +49,7 @@ def free_port() -> int:
 
 
 def readme_recipe() -> dict[str, list[str]]:
-    """The ``dask scheduler`` and ``dask worker`` commands of docs/running.md's one-machine recipe."""
+    """The ``dask scheduler`` and ``dask worker`` commands of the one-machine recipe in docs/running.md."""
     text = (ROOT / "docs" / "running.md").read_text()
     section = text[text.index("## On a cluster"):]
     block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
@@ -65,7 +65,9 @@ def readme_recipe() -> dict[str, list[str]]:
 def start(words, port, env=None, cwd=None):
     dask = str(Path(sys.executable).parent / "dask")
     argv = [dask, *[w.replace(RECIPE_PORT, str(port)) for w in words[1:]]]
-    return subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # A session of its own, so that stop() reaches a worker's nanny and the worker process it spawned.
+    return subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
 
 
 def wait_for_port(port, timeout=60):
@@ -87,19 +89,20 @@ def wait_for_workers(address, n, timeout=90):
 
 
 def stop(procs):
+    """Kill the test's scheduler and workers with everything they started: a graceful shutdown
+    took 8 s a cluster (the nannies' close timeouts), and nothing of theirs needs to survive."""
     for proc in reversed(procs):
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-    for proc in procs:
         try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:  # gone already
+            pass
+    for proc in procs:
+        proc.wait(timeout=20)
 
 
 @pytest.fixture
 def cluster(tmp_path):
-    """The docs/running.md's recipe: a scheduler and two workers, started in a folder of their own."""
+    """The recipe of docs/running.md: a scheduler and two workers, started in a folder of their own."""
     recipe = readme_recipe()
     home = tmp_path / "cluster_home"
     home.mkdir()
@@ -179,7 +182,7 @@ def test_the_readme_recipe_listens_on_loopback_only(tmp_path, cluster):
 
 
 def test_without_the_dashboard_address_the_scheduler_would_listen_everywhere(tmp_path):
-    """What the docs/running.md's flag is for, shown on a real scheduler: the check above can fail."""
+    """What the recipe's flag is for, shown on a real scheduler: the check above can fail."""
     recipe = readme_recipe()["scheduler"]
     at = recipe.index("--dashboard-address")
     bare = recipe[:at] + recipe[at + 2:]
