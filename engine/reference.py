@@ -44,8 +44,8 @@ def parameter_tables() -> str:
     return "\n".join(parts)
 
 
-#: Said once, above the tables, of the damping fields the tables list as coefficients.
-DAMPING_RATIOS = """Damping may be given as a ratio instead of a coefficient: `zeta_b` (c_b = 2 ζ_b √(k_b m1))
+#: Said once, above the tables: the other forms a value may be given in than the one they list.
+OTHER_FORMS = """Damping may be given as a ratio instead of a coefficient: `zeta_b` (c_b = 2 ζ_b √(k_b m1))
 and `zeta_t` (c_t = 2 ζ_t √(k_t (J + m_e e²))). The paper's "damping factor 0.01" has no
 unit; the default reads it as a coefficient (N·s/m), the alternative is `zeta_b = 0.01`.
 Any parameter ending in `_m` may be given in `_mm` instead (`gap_mm = 0.9`).
@@ -79,8 +79,9 @@ def parameters_page() -> str:
             "engine validates against; `tests/test_docs.py` fails when this page is not what it writes. "
             "A config gives parameters in `[fixed]`, `[grid.fixed]` or as axes, run settings in `[solver]` "
             "and thresholds in `[classify]` ([configs.md](configs.md)); `engine.simulate` and `rubmap run` "
-            "take all three by name.\n\n"
-            "## Model parameters\n\n" + DAMPING_RATIOS + "\n"
+            "take parameters and run settings by name, and `engine.simulate` thresholds as "
+            "`thresholds={...}`.\n\n"
+            "## Model parameters\n\n" + OTHER_FORMS + "\n"
             + re.sub(r"^####", "###", parameter_tables(), flags=re.M)
             + "\n## Run settings\n\n" + settings_table()
             + "\n## Classification thresholds\n\n" + thresholds_table())
