@@ -191,13 +191,38 @@ def test_the_version_is_one_number(tmp_path):
     assert project["version"] == engine.__version__
 
 
-def test_a_second_process_compiles_nothing(tmp_path):
+#: The first, cold process also records what Numba compiles: a kernel compiled for the same
+#: argument types twice, once with a literal among them (a constant 0 or False seen in a loop's
+#: first round of typing) and once without, is compile time spent twice.
+COMPILED_TWICE = """
+import json
+from numba.core import event, types
+with event.install_recorder("numba:compile") as rec:
+    import engine
+    engine.simulate(mu=0.2, t_end_s=0.2)
+variants = {}
+for _, e in rec.buffer:
+    if e.is_start and "dispatcher" in e.data:
+        func = e.data["dispatcher"].py_func
+        args = tuple(e.data["args"])
+        key = (id(e.data["dispatcher"]), tuple(types.unliteral(a) for a in args))
+        variants.setdefault(key, (f"{func.__module__}.{func.__qualname__}", set()))[1].add(args)
+print(json.dumps(sorted(name for name, seen in variants.values() if len(seen) > 1)))
+"""
+
+
+def test_a_second_process_compiles_nothing_and_the_first_compiles_each_kernel_once(tmp_path):
+    import json
+
     env = dict(os.environ, NUMBA_DEBUG_CACHE="1", RUBMAP_CACHE_DIR=str(tmp_path))
     env.pop("NUMBA_CACHE_DIR", None)
     code = "import engine; engine.simulate(mu=0.2, t_end_s=0.2)"
-    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    first = subprocess.run([sys.executable, "-c", COMPILED_TWICE], env=env, capture_output=True, text=True,
+                           check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert "data saved" in first.stdout + first.stderr
+    # Before the case loop's counters and flags started as typed values, seven kernels were here.
+    assert json.loads(first.stdout.strip().splitlines()[-1]) == []
     log = second.stdout + second.stderr
     assert "data loaded" in log
     assert "data saved" not in log, log[-2000:]
