@@ -391,6 +391,13 @@ def cmd_hysteresis(args) -> int:
     return 0
 
 
+def _add_figure_options(p) -> None:
+    """The options of the commands that write figures: run, plot, boundary (read by ``_formats``)."""
+    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
+    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
+                                                                    "repeat or separate by commas")
+
+
 def _add_job_options(p, what: str) -> None:
     """The options shared by the commands that run many cases: sweep, boundary, hysteresis."""
     p.add_argument("config", help=f"TOML file{what}; a bare name is looked up in sweeps/")
@@ -448,9 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="write the orbit, time series and full spectrum figure")
     p.add_argument("--record-dt", type=float, default=2.5e-4, help="sampling interval of the plotted trajectory (s)")
     p.add_argument("--out", default="results/cases", help="folder for the figure (default results/cases)")
-    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
-    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
-                                                                    "repeat or separate by commas")
+    _add_figure_options(p)
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (NaN as null) instead "
                                                        "of the table")
     p.set_defaults(func=cmd_run)
@@ -470,9 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="write the figures here (default <sweep>/_figures)")
     p.add_argument("--valid-only", action="store_true",
                    help="leave invalid cells (see the valid and invalid_reason columns) blank on metric maps")
-    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
-    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
-                                                                    "repeat or separate by commas")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("boundary", help="find regime boundaries adaptively (coarse scan + bisection)",
@@ -480,9 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "every point of its grid's axes. Resumable like a sweep.")
     _add_job_options(p, " with a [boundary] table")
     p.add_argument("--over", metavar="SWEEP", help="also draw the boundary over this sweep's regime maps")
-    p.add_argument("--svg", action="store_true", help="also write SVG (as --format png,svg)")
-    p.add_argument("--format", action="append", metavar="FMT", help="figure formats: png (default), svg, pdf; "
-                                                                    "repeat or separate by commas")
+    _add_figure_options(p)
     p.set_defaults(func=cmd_boundary)
 
     p = sub.add_parser("hysteresis", help="step the speed up then down, carrying each end state on",

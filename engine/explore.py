@@ -18,7 +18,7 @@ import sys
 import numpy as np
 import pandas as pd
 
-from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, spectrum
+from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, spectrum, validity_text
 
 #: The metrics the page offers to colour by, after the regime.
 METRIC_CHOICES = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "win_fn_mean_n", "fn_max_n",
@@ -63,9 +63,8 @@ def _case_summary(row: pd.Series, params: dict) -> str:
     """The case view's heading: its id, the map's axes and labels, and whether it is valid."""
     shown = ", ".join(f"{name} = {params[name]:g}" for name in ("mu", "gap_m", "speed_hz", "torque_scale")
                       if name in params and isinstance(params[name], float))
-    validity = "valid" if bool(row["valid"]) else f"INVALID: {row['invalid_reason']}"
     return (f"<b>case {row['_case_id']}</b> ({row['grid']}): {shown}<br>regime <b>{row['regime']}</b>, "
-            f"whirl {row['whirl_direction']}, {row['contact_regime']}; <b>{validity}</b>")
+            f"whirl {row['whirl_direction']}, {row['contact_regime']}; <b>{validity_text(row)}</b>")
 
 
 def make_document(folder):

@@ -326,13 +326,17 @@ def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = Non
     mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, norm=norm, shading="flat")
     n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
     if colorbar:
-        note = (" (valid cells only)" if hidden else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
-        fig.colorbar(mesh, ax=ax, label=metric_label(metric) + note)
+        fig.colorbar(mesh, ax=ax, label=metric_label(metric) + _invalid_note(hidden, n_invalid))
     _set_scale(ax, x, y, xs, ys)
     mark_critical_speed(ax, df, x, y)
     if title:
         ax.set_title(title, fontsize=10)
     return fig
+
+
+def _invalid_note(hidden: bool, n_invalid: int) -> str:
+    """What a metric's colour bar says of the invalid cells: left blank, and how many are hatched."""
+    return (" (valid cells only)" if hidden else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
 
 
 def mark_critical_speed(ax, df, x: str, y: str) -> None:
@@ -432,9 +436,9 @@ def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
     if plot is metric_map:
         metric, valid_only = kwargs["metric"], kwargs.get("valid_only", False)
         n_invalid = int((~df["valid"].astype(bool)).sum()) if "valid" in df.columns else 0
-        note = (" (valid cells only)" if valid_only else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
         mappable = plt.cm.ScalarMappable(norm=kwargs["norm"], cmap=kwargs.get("cmap") or metric_cmap(metric))
-        fig.colorbar(mappable, ax=list(axes.flat[:len(values)]), label=metric_label(metric) + note)
+        fig.colorbar(mappable, ax=list(axes.flat[:len(values)]),
+                     label=metric_label(metric) + _invalid_note(valid_only, n_invalid))
     return fig
 
 
@@ -523,6 +527,11 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
     return fig
 
 
+def validity_text(row) -> str:
+    """A row's validity in words: "valid", or "INVALID: " and its ``invalid_reason``."""
+    return "valid" if bool(row["valid"]) else f"INVALID: {row['invalid_reason']}"
+
+
 def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     """One case in detail: orbit, R, F_n, spin speed, whirl ratio over time, full spectrum.
 
@@ -560,7 +569,7 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     ax.set_ylabel("psi'/Omega")
     ax.set_xlabel("t (s)")
     full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win)
-    validity = ("valid" if row.get("valid") else f"INVALID: {row.get('invalid_reason')}") if "valid" in row else ""
+    validity = validity_text(row) if "valid" in row else ""
     fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
                  f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")
     return fig
@@ -634,6 +643,7 @@ def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, fa
     predicate = str(crossings["predicate"].iloc[0]) if len(crossings) else "regime"
     column, colours = PREDICATE_MAPS[predicate]
     line = Line2D([], [], color="k", marker=".", lw=1, label=f"boundary of predicate '{predicate}'")
+    searched = None  # the facet values the search looked at
     if facet is None:
         fig = category_map(sweep_df, x, y, column, colours, extra_handles=[line])
         panels = [(fig.axes[0], crossings, outer)]
@@ -645,12 +655,10 @@ def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, fa
         panels = [(ax, crossings[np.isclose(crossings[key] * scale, v)],
                    None if outer is None else outer[np.isclose(outer[key] * scale, v)])
                   for ax, v in zip(fig.axes, values)]
+        if outer is not None:
+            searched = ", ".join(f"{v:g}" for v in np.sort(outer[key].unique()))
     fig.suptitle(f"{label(column)} beneath, boundary of predicate '{predicate}' on top"
                  + ("; a line breaks where an outer point has no crossing" if outer is not None else ""), fontsize=10)
-    searched = None
-    if outer is not None and facet is not None:
-        key = facet_key or facet
-        searched = ", ".join(f"{v:g}" for v in np.sort(outer[key].unique()))
     for ax, part, points in panels:
         if part.empty:
             if points is not None and points.empty:  # the search did not look at this panel's facet value
@@ -661,10 +669,10 @@ def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, fa
             ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=8,
                     bbox=dict(boxstyle="round", fc="white", ec="0.5", alpha=0.85))
             continue
-        grid_ys = part[y].unique() if points is None else points[y].unique()
         for _, one in part.groupby("crossing"):
             one = one.sort_values(y)
-            for run in _adjacent_runs(one[y].to_numpy(), grid_ys) if points is not None else [range(len(one))]:
+            runs = [range(len(one))] if points is None else _adjacent_runs(one[y].to_numpy(), points[y].unique())
+            for run in runs:
                 piece = one.iloc[list(run)]
                 ax.plot(piece["estimate"], piece[y], "w-", lw=2.2)
                 ax.plot(piece["estimate"], piece[y], "k.-", lw=1, ms=4)
