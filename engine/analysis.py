@@ -1,5 +1,6 @@
 """Statistics of a map's cells: where a regime sets in along an axis (``onset``), survival of the
-wait for backward whirl, and binomial intervals.
+wait for backward whirl, binomial intervals, and where a row's analysis window opened
+(``window_start``).
 
 An ensemble's replicas each wait for backward whirl to set in (``backward_onset_s``), and a
 replica that stops first (a run-up on its speed target, a diverged case, the end of the run) is
@@ -16,6 +17,15 @@ import pandas as pd
 
 #: The normal quantile of a two-sided 95 % interval.
 Z_95 = 1.959963984540054
+
+
+def window_start(row) -> float | None:
+    """When the row's analysis window opened (its ``win_start_s``): the labels and window metrics
+    were judged on the run from there on, whether the window opened at ``window_start_fraction`` of
+    the run, at a run-up's speed mark or early for a settled case.  None where it never opened (a
+    case that failed, or stopped, first)."""
+    start = row.get("win_start_s", math.nan)
+    return None if start is None or not math.isfinite(float(start)) else float(start)
 
 
 def kaplan_meier(time_s, event, z: float = Z_95) -> pd.DataFrame:

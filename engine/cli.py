@@ -196,15 +196,13 @@ def cmd_run(args) -> int:
         print(title)
         print(_metric_table(row))
     if traj is not None:
-        from .cases import resolve_params, resolve_settings
+        from .cases import resolve_params
         from .figures import write_case_figure
 
         params = resolve_params({k: v for k, v in kwargs.items() if k not in SETTING_NAMES})
-        settings = resolve_settings({k: v for k, v in kwargs.items() if k in SETTING_NAMES})
         name = label or hashlib.sha256(repr(sorted(kwargs.items())).encode()).hexdigest()[:12]
         path = Path(args.out) / f"case_{name}"
-        figure_row = {**row, "window_start_fraction": settings["window_start_fraction"]}
-        written = write_case_figure(figure_row, traj, params["gap_m"], path, formats)
+        written = write_case_figure(row, traj, params["gap_m"], path, formats)
         print("figure: " + ", ".join(str(p) for p in written))
     return 0
 

@@ -18,6 +18,7 @@ import sys
 import numpy as np
 import pandas as pd
 
+from .analysis import window_start
 from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, spectrum, validity_text
 
 #: The metrics the page offers to colour by, after the regime.
@@ -123,7 +124,8 @@ def make_document(folder):
             t_end = float(settings.get("t_end_s", 0.0) or row["t_final_s"])
             result, traj = simulate(record=t_end / CASE_SAMPLES, **params, **settings)
             gap = float(row["gap_m"])
-            t_win = float(row["t_final_s"]) * float(settings.get("window_start_fraction", 0.5))
+            # The window the map's labels were judged on; the whole run where it never opened.
+            t_win = window_start(row) or 0.0
             window = traj[traj["t_s"] >= t_win]
             orbit_src.data = dict(x=window["x_m"] * 1e3, y=window["y_m"] * 1e3)
             angle = np.linspace(0.0, 2.0 * math.pi, 200)

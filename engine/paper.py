@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .analysis import ONSET_RESOLUTION_S, is_one_draw
+from .analysis import ONSET_RESOLUTION_S, is_one_draw, window_start
 from .metrics.classify import fastest_frequency_hz
 from .api import simulate
 from .calibration import runup_peak_ratio
@@ -193,7 +193,7 @@ def _figure_orbits(cases: list[Case], path: Path, title: str) -> None:
         for i, model in enumerate(MODELS):
             row, traj = case.results[model]
             gap = case.params.get("gap_mm", 0.9) * 1e-3
-            t_from = 0.0 if row["status"] != "ok" else 0.5 * row["t_final_s"]
+            t_from = window_start(row) or 0.0
             finite = traj[np.isfinite(traj["r_m"]) & (traj["r_m"] < 20 * gap)]
             plots.orbit(finite, gap, ax=axes[i, j], t_from=t_from,
                         title=f"{model}: mu={case.params['mu']}\n{_direction_cell(row).replace('**', '')}"[:70])
@@ -219,7 +219,7 @@ def _figure_spectra(cases: list[Case], path: Path) -> None:
     fig, axes = plt.subplots(1, len(cases), figsize=(4.5 * len(cases), 3.6), layout="constrained", squeeze=False)
     for j, case in enumerate(cases):
         row, traj = case.results["consistent"]
-        plots.full_spectrum(traj, ax=axes[0, j], t_from=0.5 * row["t_final_s"], marks=_measured_marks(case))
+        plots.full_spectrum(traj, ax=axes[0, j], t_from=window_start(row) or 0.0, marks=_measured_marks(case))
         axes[0, j].set_title(f"{case.key} (consistent): {row['regime']}", fontsize=9)
     save_figure(fig, path, dpi=120)
 
@@ -258,7 +258,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
         said = case.paper_direction + (f", FFT {case.paper_freq_hz:g} Hz" if case.paper_freq_hz else "")
         c_cell, p_cell = _direction_cell(c_row), _direction_cell(p_row)
         if case.paper_freq_hz:
-            fp, ap, fn, an = spectrum_lines(c_traj, 0.5 * c_row["t_final_s"])
+            fp, ap, fn, an = spectrum_lines(c_traj, window_start(c_row) or 0.0)
             c_cell += f"; spectrum +{fp:.1f} Hz ({ap * 1e3:.2f} mm), {fn:.1f} Hz ({an * 1e3:.2f} mm)"
         agrees = agreement_cell(direction_verdict(c_row, case.paper_direction))
         if case.paper_freq_hz:  # the experiment: contact and the measured frequency matter too
@@ -274,7 +274,8 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     lines += ["| case | paper says | consistent gives | paper-model gives | agrees? |", "|---|---|---|---|---|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     lines += ["", "'agrees?' judges the `consistent` model, which must reproduce the paper's whirl directions; "
-              "the window is the last half of each run.", ""]
+              "each run is judged, and its spectrum read, on its analysis window: the last half of a constant-speed run; a "
+              "run-up's opens where it passes half its target speed.", ""]
     lines += _damping_table(cases)
 
     by_key = {c.key: c for c in cases}
@@ -488,8 +489,8 @@ def _explain_experiment(by_key: dict) -> list[str]:
     m1 = EXPERIMENT_M1
     om = 2 * math.pi * 7.0
     forced = EXPERIMENT_M_E * math.hypot(0.0282, 0.0282) * om**2 / abs(506.1 - m1 * om**2)
-    fp, ap, fn, an = spectrum_lines(tt, 0.5 * rt["t_final_s"])
-    f12 = spectrum_lines(t12, 0.5 * r12["t_final_s"])
+    fp, ap, fn, an = spectrum_lines(tt, window_start(rt) or 0.0)
+    f12 = spectrum_lines(t12, window_start(r12) or 0.0)
     radius = 0.05 / abs(r12["whirl_ratio"]) if r12["whirl_ratio"] else math.nan
     touches = r7["contact_fraction"] > 0
     lines_7 = [line for line in (fp, abs(fn)) if math.isfinite(line)]

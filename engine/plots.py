@@ -19,6 +19,8 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
+from .analysis import window_start  # noqa: E402
+
 REGIME_COLOURS = {
     "no_contact": "#d9d9d9",
     "impacting": "#fdb863",
@@ -540,13 +542,16 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     traj : DataFrame
         A recorded trajectory (``engine.simulate(..., record=dt)``).
     row : dict
-        The case's metrics (for the title and the analysis window).
+        The case's metrics (for the title, and ``win_start_s`` for the analysis window).
     gap_m : float
     """
     fig = plt.figure(figsize=(12, 7.5), layout="constrained")
     grid = fig.add_gridspec(4, 3)
-    t_win = row.get("t_final_s", traj["t_s"].iloc[-1]) * row.get("window_start_fraction", 0.5)
-    orbit(traj, gap_m, ax=fig.add_subplot(grid[0:2, 0]), title="orbit (analysis window)", t_from=t_win)
+    t_win = window_start(row)
+    where = (f"analysis window, from {t_win:.3g} s" if t_win is not None
+             else "whole run: the analysis window never opened")
+    t_win = t_win if t_win is not None else 0.0
+    orbit(traj, gap_m, ax=fig.add_subplot(grid[0:2, 0]), title=f"orbit ({where})", t_from=t_win)
     t = traj["t_s"]
     ax = fig.add_subplot(grid[0, 1:])
     ax.plot(t, traj["r_m"] * 1e3, lw=0.6)

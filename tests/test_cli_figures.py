@@ -185,6 +185,22 @@ def test_the_case_figure_says_whether_the_case_is_valid(tmp_path):
     assert ("; valid" in title) == bool(row["valid"]) and (f"INVALID: {row['invalid_reason']}" in title) != row["valid"]
 
 
+def test_the_case_figure_draws_the_window_the_labels_were_judged_on():
+    import engine
+
+    # A settled case that stopped early: its window opened where it settled (4.0 s), not at half
+    # of its 5-s run, where a fraction of t_final would put it.
+    row, traj = engine.simulate(mu=0.2, speed_hz=2.29, t_end_s=20.0, settle_window_s=0.5, settle_stop=1, record=2e-3)
+    assert row["win_start_s"] > 0.7 * row["t_final_s"]
+    orbit_ax = plots.case_figure(traj, row, 0.9e-3).axes[0]
+    assert len(orbit_ax.lines[0].get_xdata()) == int((traj["t_s"] >= row["win_start_s"]).sum())
+    assert orbit_ax.get_title() == f"orbit (analysis window, from {row['win_start_s']:.3g} s)"
+    # Where the window never opened, the orbit is the whole run and says so.
+    orbit_ax = plots.case_figure(traj, {**row, "win_start_s": float("nan")}, 0.9e-3).axes[0]
+    assert len(orbit_ax.lines[0].get_xdata()) == len(traj)
+    assert "never opened" in orbit_ax.get_title()
+
+
 def test_plot_valid_only_does_not_replace_the_full_figure(smoke):
     from engine import cli
 
