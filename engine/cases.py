@@ -17,6 +17,7 @@ import numpy as np
 
 from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
 from .metrics.online import SETTLE_PAIRS
+from ._jit import entry
 from .model.contact.forces import prepare
 from .model.field import bound_check
 from .model.motor import NO_LOAD_SPEED
@@ -215,7 +216,7 @@ def param_vector(params: Mapping[str, float]) -> np.ndarray:
     """Vector of a resolved parameter dict (``resolve_params``), in field order, with the contact
     law's memory slots after the fields, as a case starts."""
     p = np.array([params[name] for name in NAMES] + [MEMORY_START] * N_MEMORY, dtype=np.float64)
-    prepare(p)
+    entry(prepare)(p)
     return p
 
 

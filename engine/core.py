@@ -20,7 +20,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ._jit import hot, jit, monotonic_s, rebind, specialise, unbound
+from ._jit import entry, hot, jit, monotonic_s, rebind, specialise, unbound
 from .integrator.interpolate import crossing_time, hermite
 from .integrator.rkf45 import min_step
 from .integrator.settings import (
@@ -598,7 +598,7 @@ def case_loop(stator: int, law: int, integrator: int) -> SimpleNamespace:
     template = specialise(run_case_template, tag, {"MODEL_N_STATE": m.n_state, "MODEL_LANDS": m.lands})
     case = m.bind(rebind(template, protocol, tag))
     block = specialise(run_block_template, tag, {"MODEL_N_STATE": m.n_state, "run_case_of_model": case})
-    return SimpleNamespace(run_case=case, run_block=block, model=m, integrator=name)
+    return SimpleNamespace(run_case=entry(case), run_block=entry(block), model=m, integrator=name)
 
 
 def model_of(p) -> Model:
@@ -722,4 +722,4 @@ def loops_cached(P, s) -> bool:
 def derived_channels(rec_y, n_state, p, out):
     """Per-sample channels of a recorded trajectory (``derived_channels_template``), computed with
     the case's law."""
-    model_of(p).bind(derived_channels_template)(rec_y, n_state, p, out)
+    entry(model_of(p).bind(derived_channels_template))(rec_y, n_state, p, out)

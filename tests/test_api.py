@@ -193,21 +193,26 @@ def test_the_version_is_one_number(tmp_path):
 
 #: The first, cold process also records what Numba compiles: a kernel compiled for the same
 #: argument types twice, once with a literal among them (a constant 0 or False seen in a loop's
-#: first round of typing) and once without, is compile time spent twice.
+#: first round of typing) and once without, is compile time spent twice; and so is a kernel that
+#: only compiled code calls compiled with the wrappers that let Python call it (``_jit.inner``).
 COMPILED_TWICE = """
 import json
 from numba.core import event, types
 with event.install_recorder("numba:compile") as rec:
     import engine
     engine.simulate(mu=0.2, t_end_s=0.2)
-variants = {}
+variants, wrapped = {}, set()
 for _, e in rec.buffer:
     if e.is_start and "dispatcher" in e.data:
         func = e.data["dispatcher"].py_func
         args = tuple(e.data["args"])
         key = (id(e.data["dispatcher"]), tuple(types.unliteral(a) for a in args))
-        variants.setdefault(key, (f"{func.__module__}.{func.__qualname__}", set()))[1].add(args)
-print(json.dumps(sorted(name for name, seen in variants.values() if len(seen) > 1)))
+        name = f"{func.__module__}.{func.__qualname__}"
+        variants.setdefault(key, (name, set()))[1].add(args)
+        if func.__module__.startswith("engine") and not e.data["dispatcher"].targetoptions.get("no_cpython_wrapper"):
+            wrapped.add(name)
+print(json.dumps({"twice": sorted(name for name, seen in variants.values() if len(seen) > 1),
+                  "wrapped": sorted(wrapped)}))
 """
 
 
@@ -221,8 +226,14 @@ def test_a_second_process_compiles_nothing_and_the_first_compiles_each_kernel_on
                            check=True)
     second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert "data saved" in first.stdout + first.stderr
+    compiled = json.loads(first.stdout.strip().splitlines()[-1])
     # Before the case loop's counters and flags started as typed values, seven kernels were here.
-    assert json.loads(first.stdout.strip().splitlines()[-1]) == []
+    assert compiled["twice"] == []
+    # Only what Python calls has its Python entry: the case loop, the contact law's preparation of a
+    # case's parameters and the closed forms' one pass.
+    assert compiled["wrapped"] == ["engine.core.run_case_template__fixed_rkf45__fixed_rkf45__entry",
+                                   "engine.metrics.predict._forward_rub_rows__entry",
+                                   "engine.model.contact.forces.prepare__entry"]
     log = second.stdout + second.stderr
     assert "data loaded" in log
     assert "data saved" not in log, log[-2000:]

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import entry, jit
 from ..integrator.status import OK
 from ..model.params import (
     DRIVE_CONSTANT_SPEED,
@@ -200,7 +200,7 @@ def forward_rub(P: np.ndarray, omega: np.ndarray, mu=None, root: str = "radius",
                                                unbalance_moment(P), k_c, c_c, P[:, P_GAP_M],
                                                P[:, P_MU] if mu is None else mu)).astype(np.float64)
     out, jac = np.empty((len(P), 6)), np.empty((len(P), 4, 4))
-    _forward_rub_rows(rows, root == "radius_lower", float(mu_top), int(rounds) if mu_max else -1, out, jac)
+    entry(_forward_rub_rows)(rows, root == "radius_lower", float(mu_top), int(rounds) if mu_max else -1, out, jac)
     return ForwardRub(out[:, 0], out[:, 1], out[:, 2], jac, out[:, 3] == 1.0, out[:, 4], out[:, 5])
 
 
