@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import threading
 import time
 import types
 import warnings
@@ -260,6 +261,9 @@ _TWINS: dict[int, tuple] = {}
 _ENTRIES: dict[int, tuple] = {}
 #: The twins' ids (each twin is held in ``_TWINS``, so its id is never reused): a twin is its own.
 _TWIN_IDS: set[int] = set()
+#: Held while copies are made: dask threads may ask for the same entry at once (re-entrant, as a
+#: kernel's copy makes its callees' first).
+_COPYING = threading.RLock()
 
 
 def _copy(kernel, memo: dict, tag: str, options: dict):
@@ -285,14 +289,16 @@ def _copy(kernel, memo: dict, tag: str, options: dict):
 def inner(kernel):
     """The twin of ``kernel`` that compiled code calls: no Python entry (``INNER_OPTIONS``), and its
     own kernels' twins wherever it calls them.  Named ``<name>__inner`` in the cache."""
-    if id(kernel) in _TWIN_IDS:
-        return kernel
-    twin = _copy(kernel, _TWINS, "inner", INNER_OPTIONS)
-    _TWIN_IDS.add(id(twin))
-    return twin
+    with _COPYING:
+        if id(kernel) in _TWIN_IDS:
+            return kernel
+        twin = _copy(kernel, _TWINS, "inner", INNER_OPTIONS)
+        _TWIN_IDS.add(id(twin))
+        return twin
 
 
 def entry(kernel):
     """``kernel`` as Python calls it: a copy (``<name>__entry``) with its Python entry, whose own
     kernels are their inner twins (``inner``)."""
-    return _copy(kernel, _ENTRIES, "entry", {})
+    with _COPYING:
+        return _copy(kernel, _ENTRIES, "entry", {})
