@@ -300,5 +300,8 @@ def inner(kernel):
 def entry(kernel):
     """``kernel`` as Python calls it: a copy (``<name>__entry``) with its Python entry, whose own
     kernels are their inner twins (``inner``)."""
+    made = _ENTRIES.get(id(kernel))  # the common case, a case's every call: no lock
+    if made is not None and made[0] is kernel and made[1] is not kernel:
+        return made[1]
     with _COPYING:
         return _copy(kernel, _ENTRIES, "entry", {})
