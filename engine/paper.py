@@ -275,7 +275,7 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     lines += ["", "'agrees?' judges the `consistent` model, which must reproduce the paper's whirl directions; "
               "each run is judged, and its spectrum read, on its analysis window: the last half of a constant-speed run; a "
-              "run-up's opens where it passes half its target speed.", ""]
+              "run-up's opens where it passes half its target speed, or at half its time cap if that comes first.", ""]
     lines += _damping_table(cases)
 
     by_key = {c.key: c for c in cases}
