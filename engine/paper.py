@@ -193,7 +193,8 @@ def _figure_orbits(cases: list[Case], path: Path, title: str) -> None:
         for i, model in enumerate(MODELS):
             row, traj = case.results[model]
             gap = case.params.get("gap_mm", 0.9) * 1e-3
-            t_from = window_start(row) or 0.0
+            # A failed run is drawn whole (how it failed); a finished one over its analysis window.
+            t_from = 0.0 if row["status"] != "ok" else window_start(row) or 0.0
             finite = traj[np.isfinite(traj["r_m"]) & (traj["r_m"] < 20 * gap)]
             plots.orbit(finite, gap, ax=axes[i, j], t_from=t_from,
                         title=f"{model}: mu={case.params['mu']}\n{_direction_cell(row).replace('**', '')}"[:70])
