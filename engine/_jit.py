@@ -293,7 +293,8 @@ def inner(kernel):
         if id(kernel) in _TWIN_IDS:
             return kernel
         twin = _copy(kernel, _TWINS, "inner", INNER_OPTIONS)
-        _TWIN_IDS.add(id(twin))
+        if twin is not kernel:  # not a plain function (NUMBA_DISABLE_JIT=1) or a recursion's guard
+            _TWIN_IDS.add(id(twin))
         return twin
 
 
