@@ -202,6 +202,12 @@ def _is_kernel(value) -> bool:
     return isinstance(fn, types.FunctionType) and (fn.__module__ or "").startswith("engine")
 
 
+def called_kernels(fn) -> dict:
+    """The kernels the plain function ``fn`` calls by a global name: name -> kernel."""
+    return {name: value for name in fn.__code__.co_names
+            if (value := fn.__globals__.get(name)) is not None and _is_kernel(value)}
+
+
 def rebind(kernel, replacements: Mapping[Callable, Callable], tag: str, memo: dict | None = None):
     """``kernel`` with each kernel it reaches replaced as ``replacements`` says, all the way down.
 
@@ -231,10 +237,10 @@ def rebind(kernel, replacements: Mapping[Callable, Callable], tag: str, memo: di
                 if getattr(value, attr, None) in replacements:
                     raise ValueError(f"{fn.__qualname__} reaches {value.__name__}.{attr} as a module attribute: "
                                      f"import it by name so that rebind can follow it")
-        elif value is not None and _is_kernel(value):
-            bound = rebind(value, replacements, tag, memo)
-            if bound is not value:
-                bindings[name] = bound
+    for name, value in called_kernels(fn).items():
+        bound = rebind(value, replacements, tag, memo)
+        if bound is not value:
+            bindings[name] = bound
     if bindings:
         memo[key] = (kernel, specialise(fn, tag, bindings, **kept_options(kernel)))
     return memo[key][1]
@@ -259,8 +265,6 @@ INNER_OPTIONS = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 #: compiled (or loaded) once.  Keyed by identity and holding the kernel, as ``rebind``'s memo is.
 _TWINS: dict[int, tuple] = {}
 _ENTRIES: dict[int, tuple] = {}
-#: The twins' ids (each twin is held in ``_TWINS``, so its id is never reused): a twin is its own.
-_TWIN_IDS: set[int] = set()
 #: Held while copies are made: dask threads may ask for the same entry at once (re-entrant, as a
 #: kernel's copy makes its callees' first).
 _COPYING = threading.RLock()
@@ -276,11 +280,7 @@ def _copy(kernel, memo: dict, tag: str, options: dict):
     if key in memo and memo[key][0] is kernel:
         return memo[key][1]
     memo[key] = (kernel, kernel)  # a recursion back into this kernel keeps it (jitted code has none)
-    bindings = {}
-    for name in fn.__code__.co_names:
-        value = fn.__globals__.get(name)
-        if value is not None and _is_kernel(value):
-            bindings[name] = inner(value)
+    bindings = {name: inner(value) for name, value in called_kernels(fn).items()}
     copy = specialise(fn, tag, bindings, **kept_options(kernel), **options)
     memo[key] = (kernel, copy)
     return copy
@@ -289,13 +289,10 @@ def _copy(kernel, memo: dict, tag: str, options: dict):
 def inner(kernel):
     """The twin of ``kernel`` that compiled code calls: no Python entry (``INNER_OPTIONS``), and its
     own kernels' twins wherever it calls them.  Named ``<name>__inner`` in the cache."""
+    if getattr(kernel, "targetoptions", {}).get("no_cpython_wrapper"):
+        return kernel  # a twin already (or a kernel written without its Python entry)
     with _COPYING:
-        if id(kernel) in _TWIN_IDS:
-            return kernel
-        twin = _copy(kernel, _TWINS, "inner", INNER_OPTIONS)
-        if twin is not kernel:  # not a plain function (NUMBA_DISABLE_JIT=1) or a recursion's guard
-            _TWIN_IDS.add(id(twin))
-        return twin
+        return _copy(kernel, _TWINS, "inner", INNER_OPTIONS)
 
 
 def entry(kernel):
