@@ -18,13 +18,14 @@ from .cases import (
 from .core import DERIVED_CHANNELS, derived_channels, record_width, run_case, state_length
 from .integrator.settings import SETTING_NAMES
 from .integrator.status import STATUS_NAMES
-from .metrics.classify import check_thresholds, classify, derived_columns
+from .metrics.classify import NULLABLE_LABELS, check_thresholds, classify, derived_columns
 from .metrics.online import FLAG_METRICS, METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
-from .model.params import DRIVE_CONSTANT_SPEED, MEMORY_NAMES, P_RING
+from .model.params import DRIVE_MOTOR, DRIVES, MEMORY_NAMES, P_RING
 from .model.state import STATE_NAMES
 from .model.stator.registry import stator_of
 
+DRIVE_NAMES = {float(code): name for name, code in DRIVES.items()}
 #: The most trajectory samples ``simulate(record=...)`` keeps: 10 million (0.8 GiB with the time and the contact law's memory).
 MAX_RECORD_SAMPLES = 10_000_000
 
@@ -53,7 +54,8 @@ def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=N
         row.update({name: _flag(OUT[i, j]) if name in FLAG_METRICS else float(OUT[i, j])
                     for j, name in enumerate(METRIC_NAMES)})
         row.update({name: (bool(v[i]) if v.dtype == bool else float(v[i])) for name, v in derived.items()})
-        row.update({name: (bool(v[i]) if v.dtype == bool else v[i]) for name, v in labels.items()})
+        row.update({name: (_flag(v[i]) if name in NULLABLE_LABELS else bool(v[i]) if v.dtype == bool else v[i])
+                    for name, v in labels.items()})
         rows.append(row)
     return rows
 
@@ -65,6 +67,10 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     ----------
     record : float, optional
         Also return the trajectory sampled every ``record`` seconds.
+    rig : str, optional
+        ``"paper"``: the paper's test rig as built (``engine.rig``: the experiment's unbalance, the
+        ring on its support, the contact's stiffness), under any parameter given by name; with
+        ``ring_width_mm``, a ring of that width.
     thresholds : dict, optional
         Classification thresholds (``engine.metrics.classify.THRESHOLDS``).
     **kwargs
@@ -96,8 +102,9 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     run_settings = resolve_settings(settings)
     s = settings_vector(run_settings)
     for target in ("stop_speed_ratio", "stop_speed_hz", "hold_s"):
-        if resolved["drive"] == DRIVE_CONSTANT_SPEED and s[SETTING_NAMES.index(target)] > 0:
-            raise ValueError(f"setting {target!r} is for motor run-ups; the constant_speed drive holds its speed")
+        if resolved["drive"] != DRIVE_MOTOR and s[SETTING_NAMES.index(target)] > 0:
+            raise ValueError(f"setting {target!r} is for motor run-ups; the {DRIVE_NAMES[resolved['drive']]} drive "
+                             "holds its speed_hz")
     check_run_up_target(run_settings, critical_speed_hz(resolved))
     if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
                                or not math.isfinite(record) or not record > 0):

@@ -32,6 +32,7 @@ from .model.params import (
     ENUMS,
     FRICTION_COULOMB,
     FRICTIONS,
+    MATERIAL_NONE,
     MEMORY_START,
     N_MEMORY,
     NAMES,
@@ -53,23 +54,50 @@ def _suggest(name: str, known) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+#: A rig (``engine.rig``): ``rig = "paper"`` gives a case the parameters of the paper's rig as built,
+#: under those it is given by name; ``ring_width_m`` (or ``_mm``) is an input of the rig (its ring's
+#: width, which sets the ring's mass and the contact's stiffness and width), not a parameter.
+RIG_KEYS = ("rig", "ring_width_m")
+RIGS = ("paper",)
+#: Names a case takes that are not fields of the parameter vector.
+OTHER_NAMES = DAMPING_RATIOS + RIG_KEYS
+
+
 @functools.lru_cache(maxsize=4096)  # a sweep resolves the same few names for every case
 def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
     """Resolve a name with its unit to (field name, factor to SI); ``gap_mm`` -> ("gap_m", 1e-3)."""
-    if name in known or name in DAMPING_RATIOS:
+    names = (*known, *OTHER_NAMES)
+    if name in names:
         return name, 1.0
-    if name.endswith("_mm") and name[:-3] + "_m" in known:
+    if name.endswith("_mm") and name[:-3] + "_m" in names:
         return name[:-3] + "_m", 1e-3
-    if name.endswith("_mm_s") and name[:-5] + "_m_s" in known:
+    if name.endswith("_mm_s") and name[:-5] + "_m_s" in names:
         return name[:-5] + "_m_s", 1e-3
-    raise ValueError(f"unknown parameter {name!r}{_suggest(name, list(known) + list(DAMPING_RATIOS))}")
+    raise ValueError(f"unknown parameter {name!r}{_suggest(name, names)}")
+
+
+def rig_parameters(values: Mapping[str, object]) -> dict[str, object]:
+    """The parameters a case's ``rig`` (and ``ring_width_m``, SI) gives it, by engine name: {} without a
+    rig.  ``ValueError`` for an unknown rig, or a ring width without one."""
+    from . import rig
+
+    if "rig" not in values:
+        if "ring_width_m" in values:
+            raise ValueError("parameter 'ring_width_m' is the width of a rig's ring, and no rig is given: add "
+                             f"rig = {RIGS[0]!r} (engine.rig), or give the ring's m_s and the contact's K_c yourself")
+        return {}
+    if not isinstance(values["rig"], str) or values["rig"] not in RIGS:
+        raise ValueError(f"parameter 'rig' must be one of {list(RIGS)}, got {values['rig']!r}")
+    return rig.parameters(ring_width_m=float(values.get("ring_width_m", rig.RING_WIDTH_M)))
 
 
 #: The choices that decide which other parameters a case reads (``ignored_parameters``).
-STRUCTURAL = ("drive", "ring", "contact_model", "contact_law", "friction")
+STRUCTURAL = ("drive", "ring", "contact_model", "contact_law", "friction", "material")
 _SLIP_FRICTION_FIELDS = ("friction", "mu_static", "v_stribeck_m_s", "v_eps_m_s")
 _STRIBECK_FIELDS = ("mu_static", "v_stribeck_m_s")
-_CONTACT_FIELDS = ("mu", "contact_model", "contact_law", *_SLIP_FRICTION_FIELDS,
+#: What the rig's strength limits read, and only they (``engine.metrics.limits``).
+_MATERIAL_FIELDS = ("youngs_modulus_pa", "poisson_ratio", "yield_strength_pa", "shaft_diameter_m", "contact_width_m")
+_CONTACT_FIELDS = ("mu", "contact_model", "contact_law", "contact_width_m", *_SLIP_FRICTION_FIELDS,
                    *(field.name for law in LAWS for field in law.FIELDS), *(key for law in LAWS for key in law.ENUMS))
 
 
@@ -93,9 +121,11 @@ def ignored_parameters(values: Mapping[str, float]) -> dict[str, str]:
             ignored.setdefault(name, why)
 
     if choice["drive"] == DRIVE_MOTOR:
-        ignore(("speed_hz",), _choice("drive", choice["drive"]))
-    else:
-        ignore(("torque_scale", "J_m"), _choice("drive", choice["drive"]))
+        ignore(("speed_hz", "drive_response_s"), _choice("drive", choice["drive"]))
+    elif choice["drive"] == DRIVE_CONSTANT_SPEED:
+        ignore(("torque_scale", "J_m", "drive_response_s"), _choice("drive", choice["drive"]))
+    if choice["material"] == MATERIAL_NONE:
+        ignore(_MATERIAL_FIELDS, _choice("material", MATERIAL_NONE) + " (the rig's strength is not judged)")
     stator_fields = tuple(field.name for stator in STATORS for field in stator.FIELDS)
     if choice["ring"] == RING_NONE:
         ignore((*_CONTACT_FIELDS, *stator_fields), _choice("ring", RING_NONE) + " (no contact at all)")
@@ -167,11 +197,21 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
     """
     values: dict[str, float] = {}
     source: dict[str, str] = {}
+    rig_given: dict[str, object] = {}
     for raw, value in given.items():
         name, factor = canonical_name(raw)
         if name in source:
             raise ValueError(f"parameter {name!r} given twice: as {source[name]!r} and as {raw!r}")
         source[name] = raw
+        if name == "ring_width_m":
+            width = _number(raw, value)
+            if not 0.0 < to_si(width, factor) <= 1.0:
+                raise ValueError(f"parameter {raw!r} must be a width in (0, 1] m, got {value!r}")
+            rig_given[name] = to_si(width, factor)
+            continue
+        if name == "rig":
+            rig_given[name] = value
+            continue
         if name in ENUMS:
             values[name] = _enum_code("parameter", raw, value, ENUMS[name])
             continue
@@ -179,14 +219,24 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
     for ratio, coeff in (("zeta_b", "c_b"), ("zeta_t", "c_t")):
         if ratio in values and coeff in values:
             raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")
+    from_rig = rig_parameters(rig_given)
+    if from_rig:
+        # The rig's values sit under the case's own, and a value the case's choices never read is left
+        # out, so that it changes no case id.
+        chosen = {k: values[k] if k in values else _enum_code("parameter", k, from_rig.get(k, DEFAULTS[k]), ENUMS[k])
+                  for k in STRUCTURAL}
+        unread = ignored_parameters(chosen)
+        for name, value in from_rig.items():
+            if name not in values and name not in unread:
+                values[name] = _enum_code("parameter", name, value, ENUMS[name]) if name in ENUMS else float(value)
+                source[name] = name
     params = {**DEFAULTS, **{k: v for k, v in values.items() if k in DEFAULTS}}
     for name, value in values.items():  # the defaults meet their bounds (tests/test_params.py)
         if name in _CHECKS and not _CHECKS[name](value):
-            raise ValueError(f"parameter {source[name]!r} must be {_BOUNDS[name]}, got {given[source[name]]!r}")
-    if params["drive"] == DRIVE_CONSTANT_SPEED and not params["speed_hz"] > 0.0:
-        raise ValueError(
-            f"parameter 'speed_hz' must be > 0 in constant_speed mode, got {given.get('speed_hz', params['speed_hz'])!r}"
-        )
+            raise ValueError(f"parameter {source[name]!r} must be {_BOUNDS[name]}, got {given.get(source[name], value)!r}")
+    if params["drive"] != DRIVE_MOTOR and not params["speed_hz"] > 0.0:
+        raise ValueError(f"parameter 'speed_hz' must be > 0 under {_choice('drive', params['drive'])}, got "
+                         f"{given.get('speed_hz', params['speed_hz'])!r}")
     if params["friction"] == FRICTIONS["stribeck"] and params["contact_model"] == CONTACT_MODELS["paper"]:
         raise ValueError("parameter 'friction' = 'stribeck' needs contact_model = 'consistent': the printed law's "
                          "friction does not depend on the slip speed")

@@ -65,6 +65,7 @@ from .model.contact.registry import LAWS
 from .model.params import (
     CONTACT_PAPER,
     DRIVE_CONSTANT_SPEED,
+    DRIVE_MOTOR,
     N_FIELDS,
     MEMORY_START,
     N_MEMORY,
@@ -128,7 +129,8 @@ LANDED_FRACTION = 1e-9
 def initial_state(p, y):
     """The state at t = 0 from the initial-state parameters (all zero: the paper's rest).
 
-    In ``constant_speed`` mode theta' starts (and stays) at 2 pi speed_hz; a run-up starts
+    At ``constant_speed`` theta' starts (and stays) at 2 pi speed_hz, and so does it under the
+    ``controlled`` drive (which holds it there while the motor's torque allows); a run-up starts
     with the motor at rest.
     """
     y[:] = 0.0
@@ -139,7 +141,7 @@ def initial_state(p, y):
     y[I_VX] = p[P_VX0_M_S]
     y[I_VY] = p[P_VY0_M_S]
     y[I_PHIDOT] = p[P_PHIDOT0_RAD_S]
-    if p[P_DRIVE] == DRIVE_CONSTANT_SPEED:
+    if p[P_DRIVE] != DRIVE_MOTOR:
         y[I_OMEGA] = 2.0 * math.pi * p[P_SPEED_HZ]
 
 

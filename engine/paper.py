@@ -15,7 +15,6 @@ import numpy as np
 import pandas as pd
 
 from .analysis import ONSET_RESOLUTION_S, is_one_draw, window_start
-from .metrics.classify import fastest_frequency_hz
 from .api import simulate
 from .calibration import runup_peak_ratio
 from .model.params import DEFAULTS, J_M_CALIBRATED
@@ -100,8 +99,7 @@ def direction_verdict(row: dict, paper_direction: str) -> str:
     if not row["valid"]:
         return f"{OUTSIDE_VALIDITY} ({_invalid_detail(row)})"
     if not row["in_model_range"]:
-        fastest = fastest_frequency_hz(row["whirl_freq_hz"], row["win_impact_rate_hz"], row["win_ring_whirl_freq_hz"])
-        return f"{BEYOND_RANGE} ({fastest:.0f} Hz against model_max_hz {row['model_max_hz']:.1f} Hz)"
+        return f"{BEYOND_RANGE} ({row['range_freq_hz']:.0f} Hz against model_max_hz {row['model_max_hz']:.1f} Hz)"
     return "reproduced"
 
 

@@ -17,7 +17,7 @@ thresholds and one or more sub-grids (``[[grid]]``), each the product of its axe
 
     [[grid]]
     name = "constant_speed"
-    drive = "constant_speed"          # or "motor" (run-up from rest)
+    drive = "constant_speed"          # or "controlled" (within the motor's torque), "motor" (run-up from rest)
     [grid.fixed]                      # overrides of [fixed] for this grid
     [grid.solver]                     # overrides of [solver] for this grid
     [grid.axes]
@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cases import (
+    RIG_KEYS,
     STRUCTURAL,
     canonical_name,
     check_run_up_target,
@@ -50,6 +51,7 @@ from ..cases import (
     ignored_parameters,
     resolve_params,
     resolve_settings,
+    rig_parameters,
     run_up_target_hz,
     to_si,
 )
@@ -399,6 +401,7 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         _fail(path, f"{where}.drive", f"must be one of {sorted(DRIVES)}, got {_show(drive)}")
     gfixed = _table(path, f"{where}.fixed", g.get("fixed", {}))
     merged_fixed = _check_fixed(path, drive, [("fixed", fixed), (f"{where}.fixed", gfixed)])
+    merged_fixed = _with_rig(path, where, drive, merged_fixed, g.get("axes"))
     gsolver = g.get("solver", {})
     _check_keys(path, f"{where}.solver", gsolver, set(SETTING_NAMES))
     try:
@@ -410,10 +413,10 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         layer = f"{where}.solver" if name in gsolver or (not name and gsolver) else "solver"
         _fail(path, f"{layer}.{name}" if name else layer, str(exc))
     for target in ("stop_speed_ratio", "stop_speed_hz", "hold_s"):
-        if drive == "constant_speed" and resolved_solver[target] > 0:
+        if drive != "motor" and resolved_solver[target] > 0:
             layer = f"{where}.solver" if target in gsolver else "solver"
-            _fail(path, f"{layer}.{target}", "the constant_speed drive holds its speed; a speed target is for "
-                                             f"motor run-ups, got {resolved_solver[target]!r}")
+            _fail(path, f"{layer}.{target}", f"the {drive} drive holds its speed_hz; a speed target is for motor "
+                                             f"run-ups (drive = \"motor\"), got {resolved_solver[target]!r}")
     axes_raw = g.get("axes")
     if not isinstance(axes_raw, dict) or not axes_raw:
         _fail(path, f"{where}.axes", f"a grid needs at least one axis (a table of them), got {_show(axes_raw)}")
@@ -481,6 +484,38 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
             _fail(path, f"{where}.fixed.{key}", f"{ignored_everywhere[fname]} ignores {key!r} in every case of this grid, "
                                                 f"so it would change nothing: leave it out")
     return Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
+
+
+def _with_rig(path, where, drive: str, fixed: dict, axes_raw) -> dict:
+    """A grid's fixed parameters with its ``rig`` (``engine.rig``, ``engine.cases.rig_parameters``) written
+    out: the rig's parameters under those the grid gives by name, fixed or as axes, without the ones no
+    case of the grid reads; ``rig`` and ``ring_width_mm`` themselves are gone.  The rig is one per grid, so
+    neither is an axis, and its ring is its own."""
+    axes_raw = axes_raw if isinstance(axes_raw, dict) else {}
+    axis_fields = {}
+    for key in axes_raw:
+        try:
+            axis_fields[canonical_name(key)[0]] = key
+        except ValueError:
+            continue  # named at fault by the axes' own check
+    for name in RIG_KEYS:
+        if name in axis_fields:
+            _fail(path, f"{where}.axes.{axis_fields[name]}", "a rig is one per grid: give it in fixed (one [[grid]] "
+                                                              "per rig or ring width)")
+    keys = {canonical_name(k)[0]: k for k in fixed}
+    if "rig" not in keys:
+        return fixed
+    if "ring" in keys or "ring" in axis_fields:
+        at = f"{where}.axes.{axis_fields['ring']}" if "ring" in axis_fields else f"fixed.{keys['ring']}"
+        _fail(path, at, "the rig's ring is its own (flexible, on its support: engine.rig); a grid of another ring "
+                        "takes no rig")
+    rig = rig_parameters({name: to_si(float(fixed[keys[name]]), canonical_name(keys[name])[1])
+                          if name == "ring_width_m" else fixed[keys[name]] for name in RIG_KEYS if name in keys})
+    given = {k: v for k, v in fixed.items() if canonical_name(k)[0] not in RIG_KEYS}
+    taken = set(keys) | set(axis_fields)
+    added = {name: value for name, value in rig.items() if name not in taken}
+    _, everywhere = grid_ignored(drive, {**given, **added}, [])
+    return {**{name: value for name, value in added.items() if name not in everywhere}, **given}
 
 
 def _field_values(name: str, grid: Grid, boundary: BoundarySpec | None = None) -> list[float]:

@@ -20,7 +20,9 @@ from ..metrics.classify import (
     CONTACT_REGIMES,
     DERIVED,
     INVALID_REASONS,
+    NULLABLE_LABELS,
     REGIMES,
+    RIG_LIMIT_REASONS,
     RUNUP_OUTCOMES,
     WHIRL_DIRECTIONS,
     classify,
@@ -47,7 +49,7 @@ _COUNT_METRICS = {"n_impacts", "win_n_impacts"}
 _ORDERED_LABELS = {"regime"}
 _ENUM_COLUMNS = ENUMS
 LABELS = {"whirl_direction": WHIRL_DIRECTIONS, "contact_regime": CONTACT_REGIMES, "regime": REGIMES,
-          "invalid_reason": INVALID_REASONS, "runup_outcome": RUNUP_OUTCOMES}
+          "invalid_reason": INVALID_REASONS, "runup_outcome": RUNUP_OUTCOMES, "rig_limit": RIG_LIMIT_REASONS}
 
 
 #: The columns that are neither parameters nor metrics: (name, unit, meaning).
@@ -64,7 +66,12 @@ OTHER_COLUMNS = (
     ("runup_outcome", "-", "how a run-up ended (none at constant speed): " + ", ".join(RUNUP_OUTCOMES)),
     ("pen_exceeded", "-", "the penetration exceeded the penalty model's validity (pen_max_m > pen_max_ratio gap)"),
     ("valid", "-", "the cell is valid physics of the model (invalid_reason = none)"),
-    ("in_model_range", "-", "its frequencies lie at or below model_max_hz, the highest the planar model represents"),
+    ("in_model_range", "-", "its frequencies (range_freq_hz) lie at or below model_max_hz, the highest the planar "
+     "model represents"),
+    ("within_rig_limits", "-", "the rig's steel bears the case: shaft_shear_ratio, shaft_bending_ratio and "
+     "contact_pressure_ratio all at most 1; null where not judged (material = none, or the solver failed)"),
+    ("rig_limit", "-", "which of the rig's strength limits the case breaks, the furthest beyond: "
+     + ", ".join(RIG_LIMIT_REASONS)),
     ("_status", "-", "how the integration ended: " + ", ".join(STATUS_NAMES)),
     ("_n_steps", "-", "accepted steps"),
     ("_n_rejected", "-", "rejected steps"),
@@ -218,6 +225,8 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
     cols["valid"] = pa.array(labels["valid"])
     cols["in_model_range"] = pa.array(labels["in_model_range"])
+    for name in sorted(NULLABLE_LABELS):  # 1 / 0 / NaN: a nullable boolean, as the flag metrics
+        cols[name] = pa.array(labels[name] == 1.0, mask=np.isnan(labels[name]), type=pa.bool_())
     cols["_status"] = _categorical_codes(status, {name: code for code, name in enumerate(STATUS_NAMES)})
     for name, column in BOOKKEEPING_METRICS.items():
         values = OUT[:, METRIC_NAMES.index(name)]
@@ -233,7 +242,7 @@ def _pandas_metadata() -> bytes:
     ``pandas.read_parquet``) to read them as its nullable ``boolean``, not as objects."""
     import pandas as pd
 
-    flags = pd.DataFrame({name: pd.array([], dtype="boolean") for name in sorted(FLAG_METRICS)})
+    flags = pd.DataFrame({name: pd.array([], dtype="boolean") for name in sorted(FLAG_METRICS | NULLABLE_LABELS)})
     return pa.Schema.from_pandas(flags, preserve_index=False).metadata[b"pandas"]
 
 
@@ -283,6 +292,6 @@ def header(config, n_cases: int, n_units: int) -> dict:
             "metrics": [m for m in METRIC_NAMES if m not in BOOKKEEPING_METRICS],
             "derived": [d[0] for d in DERIVED],
             "predicted": list(PREDICTED_NAMES),
-            "labels": [*LABELS, "pen_exceeded", "valid", "in_model_range"],
+            "labels": [*LABELS, "pen_exceeded", "valid", "in_model_range", *sorted(NULLABLE_LABELS)],
         },
     }

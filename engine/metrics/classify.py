@@ -34,11 +34,20 @@ ring_travel
     an ``invalid_reason``: a flexible ring moved further than its support's travel
     (``ring_amp_max_m`` > ``ring_travel_m``) at some time of the run.
 in_model_range
-    a flag of its own, beside ``valid``: the window's whirl frequency, impact rate and ring
-    whirl all lie at or below the highest frequency the planar model represents
-    (``model_max_hz``, or the ``model_max_hz`` threshold where it is set).  The model has no
-    tilt, no gyroscopics and no higher shaft mode: a cell above it describes the equations,
-    not the rig.  False for a case that did not end ok.
+    a flag of its own, beside ``valid``: the window's frequencies (``range_freq_hz``: its whirl, its
+    impact rate less one impact over the window, and the ring's whirl where the ring moves by more
+    than ``RING_WHIRL_MIN_FRACTION`` of the gap) lie at or below the highest frequency the planar
+    model represents (``model_max_hz``, the shaft and disk's coupled mode at the case's spin and
+    whirl direction, or the ``model_max_hz`` threshold where it is set).  The model has no tilt, no
+    gyroscopics and no higher shaft mode: a cell above it describes the equations, not the rig.
+    False for a case that did not end ok.
+within_rig_limits, rig_limit
+    a nullable flag of its own: whether the rig's material bears the case (``engine.metrics.limits``:
+    the shaft's torsional shear and bending stresses and the contact's peak pressure, each at its
+    largest over the run, at most the stress at which the steel first yields); ``rig_limit`` names the
+    limit broken (the furthest beyond), ``none``, or ``not_judged`` (null flag: ``material = none``,
+    or a case whose solver failed).  A cell beyond a limit keeps its physics: the rig would have
+    yielded on the way there.
 runup_outcome
     ``none`` at constant speed; for a motor run-up ``reached`` (it ended on its speed target),
     ``held`` (it ran out of ``t_end_s`` below the target with its speed neither rising nor
@@ -56,6 +65,7 @@ import numpy as np
 
 from .._jit import python_of
 from ..integrator.status import DIVERGED, OK
+from .limits import RIG_LIMITS, drive_torque_ratio, model_frequency_limit_hz, rig_limits, strength_ratios
 from ..model.motor import motor_torque
 from ..model.params import (
     DRIVE_MOTOR,
@@ -64,15 +74,12 @@ from ..model.params import (
     P_EY_M,
     P_GAP_M,
     P_J,
-    P_J_D,
     P_J_M,
     P_K_B,
     P_M_D,
     P_M_E,
     P_RING,
     P_RING_TRAVEL_M,
-    P_SHAFT_LENGTH_M,
-    P_SHAFT_MASS_KG,
     P_TORQUE_SCALE,
     RING_FLEXIBLE,
 )
@@ -95,6 +102,8 @@ from .online import (
     M_WHIRL_FREQ_HZ,
     M_WIN_IMPACT_RATE_HZ,
     M_WIN_RING_WHIRL_FREQ_HZ,
+    M_T_FINAL_S,
+    M_WIN_RING_AMP_MEAN_M,
 )
 
 THRESHOLDS = {
@@ -105,7 +114,7 @@ THRESHOLDS = {
     "held_trend_fraction": (0.05, "a run-up below its target whose speed changes by less than this share of the "
                             "motor's own acceleration (free_accel_hz_s) over the last part of its run is held"),
     "model_max_hz": (0.0, "the highest whirl or impact frequency the planar model represents, Hz; 0: the "
-                     "model_max_hz column, computed from the shaft and the disk"),
+                     "model_max_hz column, computed from the shaft and the disk at each case's spin and whirl"),
 }
 DEFAULT_THRESHOLDS = {k: v[0] for k, v in THRESHOLDS.items()}
 #: The values each threshold may take: a whirl ratio of 1 is synchronous whirl, a share or
@@ -127,6 +136,11 @@ WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
 INVALID_REASONS = ("none", "penetration", "ring_travel", "not_settled", "short", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 RUNUP_OUTCOMES = ("none", "reached", "held", "short", "no_target")
+#: Which of the rig's strength limits a case breaks (``engine.metrics.limits``).
+RIG_LIMIT_REASONS = RIG_LIMITS
+#: Labels that are flags with a third value, not judged: 1.0 / 0.0 / NaN in ``classify``'s answer, a
+#: nullable boolean in a map and True / False / None from ``engine.simulate``.
+NULLABLE_LABELS = frozenset({"within_rig_limits"})
 REGIMES = (
     "no_contact", "impacting", "forward_rub", "backward_rolling", "backward_slipping",
     "diverged", "failed",
@@ -139,44 +153,55 @@ DERIVED = (
     ("pen_ratio", "-", "pen_max_m / gap_m"),
     ("backward_censored", "-", "true if backward whirl had not set in to stay by the end of the run "
      "(backward_onset_s is NaN): the onset time is right-censored at t_final_s"),
-    ("model_max_hz", "Hz", "the highest frequency the planar model represents: the lower of the shaft's next "
-     "bending mode with the disk as a node, 15.42/2pi sqrt(k_b / (3 m_shaft)), and the disk's tilt on the shaft, "
-     "sqrt(4 k_b L^2 / 3 / J_d) / 2pi (docs/closed_forms.md); a whirl or impact rate above it describes the "
+    ("model_max_hz", "Hz", "the highest frequency the planar model represents: the mode of the shaft and the disk "
+     "together above the one the model keeps (a beam clamped at the motor, EI = k_b L^3 / 3, with the disk's mass and "
+     "tilt inertia at its end), at the case's spin, for its whirl's direction (gyroscopics lower it for backward "
+     "whirl, or no whirl, and raise it forward; docs/closed_forms.md, section 7); a frequency above it describes the "
      "equations, not the rig"),
+    ("range_freq_hz", "Hz", "the frequency in_model_range holds against model_max_hz: the fastest of the window's "
+     "|whirl|, its impact rate less one impact over the window (win_impact_rate_err_hz), and the ring's |whirl| where "
+     "the ring moves (win_ring_amp_mean_m over 2 % of the gap)"),
+    ("win_impact_rate_err_hz", "Hz", "one impact over the analysis window's length: how far the window's impact rate "
+     "can be off because the window cut an impact cycle"),
+    ("shaft_shear_ratio", "-", "the shaft's largest torsional shear stress, 16 k_t |phi| / (pi d^3) at "
+     "torsion_max_rad, over the material's shear yield sigma_y / sqrt(3) (NaN with material = none)"),
+    ("shaft_bending_ratio", "-", "the shaft's largest bending stress at the motor, 32 k_b R L / (pi d^3) at "
+     "shaft_amp_max_m, over the yield strength"),
+    ("contact_pressure_ratio", "-", "the line contact's largest peak (Hertz) pressure, sqrt(F E* / (pi R' b)) at "
+     "fn_max_n, over 1.79 sigma_y, where the contact first yields beneath its surface"),
+    ("drive_torque_ratio", "-", "the window's largest drive torque (torque_max_nm) over the paper's motor curve at the "
+     "set speed (times torque_scale for the controlled drive and a held run-up): above 1 the paper's motor could not "
+     "have held that speed; NaN for a run-up the motor's curve drives throughout"),
     ("free_accel_hz_s", "Hz/s", "motor run-up: the spin acceleration the motor alone would give the rotor at its "
      "final speed, T_m(theta') / (J_m + J + m_e e^2) / 2pi: what speed_trend_hz_s is judged against (NaN at "
      "constant speed)"),
 )
 
 
-#: (beta L)^2 of a beam's first mode clamped at one end and pinned at the other (the motor's
-#: bearing, and the disk taken as a node): 3.9266^2 (Blevins, Formulas for natural frequency, table 8-1).
-CLAMPED_PINNED_BETA_L_SQ = 3.92660231**2
+#: The ring's whirl counts against the frequency range only where the ring moves by more than this
+#: share of the gap (``win_ring_amp_mean_m``): a ring that barely moves rings at its own damped
+#: frequency, which says nothing of the rig's motion.
+RING_WHIRL_MIN_FRACTION = 0.02
 
 
-def model_frequency_limit_hz(P: np.ndarray) -> np.ndarray:
-    """The highest frequency (Hz) the planar 4-DOF model represents, for each row: the lower of
-    the shaft's next bending mode with the disk as a node and the disk's tilt mode on the shaft.
-
-    The model's k_b is the cantilever's 3 EI / L^3, so EI = k_b L^3 / 3.  The clamped-pinned beam
-    of mass per length m_shaft / L has f = (beta L)^2 / (2 pi L^2) sqrt(EI L / m_shaft) =
-    (beta L)^2 / (2 pi) sqrt(k_b / (3 m_shaft)).  The disk tilting on the shaft's end, with its
-    centre held by the ring, meets the rotational stiffness 4 EI / L = 4 k_b L^2 / 3, so
-    f = sqrt(4 k_b L^2 / (3 J_d)) / 2 pi.  Gyroscopics, absent from the model, move the tilt mode
-    with the spin; the limit marks where the planar model stops describing the rig.
-    """
-    P = np.atleast_2d(P)
-    k_b = P[:, P_K_B]
-    with np.errstate(invalid="ignore", divide="ignore"):  # zero masses are refused by their bounds: NaN here
-        bending = CLAMPED_PINNED_BETA_L_SQ / (2.0 * math.pi) * np.sqrt(k_b / (3.0 * P[:, P_SHAFT_MASS_KG]))
-        tilt = np.sqrt(4.0 * k_b * P[:, P_SHAFT_LENGTH_M] ** 2 / (3.0 * P[:, P_J_D])) / (2.0 * math.pi)
-    return np.minimum(bending, tilt)
+def impact_rate_error_hz(OUT: np.ndarray) -> np.ndarray:
+    """One impact over the analysis window's length (Hz): the window's impact rate is a count over it,
+    and where it opens and closes can cut an impact cycle."""
+    OUT = np.atleast_2d(OUT)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 1.0 / (OUT[:, M_T_FINAL_S] - OUT[:, M_WIN_START_S])
 
 
-def fastest_frequency_hz(whirl_hz, impact_rate_hz, ring_whirl_hz):
-    """The fastest of a window's whirl, impact rate and ring whirl (Hz), what ``in_model_range``
-    holds against ``model_max_hz``; a frequency that was not measured (NaN) does not count."""
-    return np.fmax(np.fmax(np.abs(whirl_hz), impact_rate_hz), np.abs(ring_whirl_hz))
+def range_frequency_hz(P: np.ndarray, OUT: np.ndarray) -> np.ndarray:
+    """The frequency (Hz) ``in_model_range`` holds against the limit: the fastest of the window's |whirl|,
+    its impact rate less one impact over the window (a rate within one impact of the limit is not decided
+    by that impact), and the ring's |whirl| where the ring moves by more than ``RING_WHIRL_MIN_FRACTION``
+    of the gap; a frequency that was not measured (NaN) does not count."""
+    P, OUT = np.atleast_2d(P), np.atleast_2d(OUT)
+    impacts = OUT[:, M_WIN_IMPACT_RATE_HZ] - impact_rate_error_hz(OUT)
+    moves = OUT[:, M_WIN_RING_AMP_MEAN_M] > RING_WHIRL_MIN_FRACTION * P[:, P_GAP_M]
+    ring = np.where(moves, np.abs(OUT[:, M_WIN_RING_WHIRL_FREQ_HZ]), np.nan)
+    return np.fmax(np.fmax(np.abs(OUT[:, M_WHIRL_FREQ_HZ]), impacts), ring)
 
 
 def free_acceleration_hz_s(P: np.ndarray, speed_hz: np.ndarray) -> np.ndarray:
@@ -209,7 +234,11 @@ def derived_columns(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
         "amp_max_speed_ratio": OUT[:, M_AMP_MAX_SPEED_HZ] / f_c,
         "pen_ratio": OUT[:, M_PEN_MAX_M] / P[:, P_GAP_M],
         "backward_censored": np.isnan(OUT[:, M_BACKWARD_ONSET_S]),
-        "model_max_hz": model_frequency_limit_hz(P),
+        "model_max_hz": model_frequency_limit_hz(P, OUT),
+        "range_freq_hz": range_frequency_hz(P, OUT),
+        "win_impact_rate_err_hz": impact_rate_error_hz(OUT),
+        **strength_ratios(P, OUT),
+        "drive_torque_ratio": drive_torque_ratio(P, OUT),
         "free_accel_hz_s": free_acceleration_hz_s(P, OUT[:, M_SPEED_FINAL_HZ]),
     }
 
@@ -256,8 +285,9 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     Returns
     -------
     dict
-        ``whirl_direction``, ``contact_regime``, ``regime``, ``invalid_reason`` (object arrays
-        of labels), ``pen_exceeded`` and ``valid`` (bool).
+        ``whirl_direction``, ``contact_regime``, ``regime``, ``invalid_reason``, ``runup_outcome``,
+        ``rig_limit`` (object arrays of labels), ``pen_exceeded``, ``valid`` and ``in_model_range``
+        (bool), and ``within_rig_limits`` (1.0 / 0.0 / NaN: not judged).
     """
     th = {**DEFAULT_THRESHOLDS, **check_thresholds(thresholds or {})}
     P = np.atleast_2d(P)
@@ -296,12 +326,13 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     outcome = runup_outcome(P, OUT, th["held_trend_fraction"])
     reason[(status == OK) & (outcome == "short")] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
-    limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else model_frequency_limit_hz(P)
-    fastest = fastest_frequency_hz(OUT[:, M_WHIRL_FREQ_HZ], OUT[:, M_WIN_IMPACT_RATE_HZ],
-                                   OUT[:, M_WIN_RING_WHIRL_FREQ_HZ])
-    in_range = (status == OK) & ~(fastest > limit)  # no window, no measured frequency: nothing beyond it
+    limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else model_frequency_limit_hz(P, OUT)
+    in_range = (status == OK) & ~(range_frequency_hz(P, OUT) > limit)  # no window, no frequency: nothing beyond it
+    within, rig_limit = rig_limits(strength_ratios(P, OUT), (status == OK) | (status == DIVERGED))
     return {
         "in_model_range": in_range,
+        "within_rig_limits": within,
+        "rig_limit": rig_limit,
         "runup_outcome": outcome,
         "valid": reason == "none",
         "invalid_reason": reason,

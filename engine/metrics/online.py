@@ -36,9 +36,9 @@ from ..integrator.settings import (
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_mass, contact_time
-from ..model.params import DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.params import DRIVE_CONSTANT_SPEED, DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
-from ..model.state import I_OMEGA, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
+from ..model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
 
 #: A moving stator's centre: its first two states, after the rotor's (``engine.model.stator``).
 I_STATOR_X, I_STATOR_Y = N_STATE, N_STATE + 1
@@ -120,14 +120,19 @@ METRICS = (
     ("win_ring_amp_mean_m", "m", "flexible ring: its mean displacement in the window"),
     ("win_ring_whirl_freq_hz", "Hz", "flexible ring: the ring centre's mean whirl frequency in the window (negative: "
      "backward)"),
-    ("speed_max_hz", "Hz", "motor run-up: the largest spin speed of the disk (theta' + phi')/2pi reached (NaN at "
-     "constant speed)"),
-    ("speed_drop_max_hz", "Hz", "motor run-up: the largest drop of the disk's spin speed below its running maximum, "
-     "how far rub dragged the rotor back (NaN at constant speed)"),
-    ("speed_drop_time_s", "s", "motor run-up: time the disk's spin speed spent more than 1 % below its running "
-     "maximum (NaN at constant speed)"),
-    ("speed_trend_hz_s", "Hz/s", "motor run-up: least-squares slope of the disk's spin speed over the last 20 % of "
-     "t_end_s, whether a run-up on its cap still accelerates (NaN at constant speed, or if it ended before that part)"),
+    ("speed_max_hz", "Hz", "motor run-up or controlled drive: the largest spin speed of the disk (theta' + phi')/2pi "
+     "reached (NaN at constant speed)"),
+    ("speed_drop_max_hz", "Hz", "motor run-up or controlled drive: the largest drop of the disk's spin speed below its "
+     "running maximum, how far rub dragged the rotor back (NaN at constant speed)"),
+    ("speed_drop_time_s", "s", "motor run-up or controlled drive: time the disk's spin speed spent more than 1 % below "
+     "its running maximum (NaN at constant speed)"),
+    ("speed_trend_hz_s", "Hz/s", "motor run-up or controlled drive: least-squares slope of the disk's spin speed over "
+     "the last 20 % of t_end_s, whether a run-up on its cap still accelerates (NaN at constant speed, or if it ended "
+     "before that part)"),
+    ("torsion_max_rad", "rad", "the largest shaft torsion |phi| over the run (its torque is k_t |phi|)"),
+    ("shaft_amp_max_m", "m", "the largest deflection of the shaft's end, the disk centre's absolute |(x, y)| (with a "
+     "flexible ring, relative orbit plus ring), over the run: what bends the shaft"),
+    ("hold_start_s", "s", "motor run-up held at its speed target (hold_s): when the hold began (NaN if none)"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -145,6 +150,7 @@ FLAG_METRICS = frozenset({"settled", "target_reached"})
     M_TORQUE_MEAN_NM, M_TORQUE_MAX_NM, M_BACKWARD_ONSET_S, M_BACKWARD_REVS, M_TARGET_REACHED,
     M_WIN_START_S, M_SETTLED, M_T_SETTLED_S, M_SETTLE_SAVED_S, M_RING_AMP_MAX_M, M_WIN_RING_AMP_MEAN_M,
     M_WIN_RING_WHIRL_FREQ_HZ, M_SPEED_MAX_HZ, M_SPEED_DROP_MAX_HZ, M_SPEED_DROP_TIME_S, M_SPEED_TREND_HZ_S,
+    M_TORSION_MAX_RAD, M_SHAFT_AMP_MAX_M, M_HOLD_START_S,
 ) = range(N_METRICS)
 check_indices(globals(), "M_", METRIC_NAMES)
 
@@ -192,6 +198,8 @@ def metrics_init(acc, out, y, p, s):
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
     r = math.hypot(y[I_X], y[I_Y])
     out[M_AMP_MAX_M] = r
+    out[M_TORSION_MAX_RAD] = abs(y[I_PHI])
+    out[M_SHAFT_AMP_MAX_M] = _shaft_deflection(y, r)
     out[M_AMP_MAX_SPEED_HZ] = y[I_OMEGA] / TWO_PI
     out[M_PEAK_AMP_M] = r
     out[M_PEAK_SPEED_HZ] = y[I_OMEGA] / TWO_PI
@@ -210,6 +218,15 @@ def metrics_init(acc, out, y, p, s):
         acc[A_THETA_WIN] = y[I_THETA]
     acc[A_SPEED_MAX] = y[I_OMEGA] + y[I_PHIDOT]
     acc[A_TREND_T0] = (1.0 - TREND_FRACTION) * s[S_T_END_S]
+
+
+@hot
+def _shaft_deflection(y, r):
+    """The deflection of the shaft's end: the disk centre's absolute displacement, ``r`` (its radius
+    relative to the stator) where the stator does not move, else relative orbit plus stator."""
+    if y.shape[0] == N_STATE:
+        return r
+    return math.hypot(y[I_X] + y[I_STATOR_X], y[I_Y] + y[I_STATOR_Y])
 
 
 @hot
@@ -289,7 +306,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
             crossed = t0
         acc[A_T_WIN] = min(acc[A_T_WIN], crossed)
         acc[A_WIN_SPEED] = -1.0
-    if p[P_DRIVE] == DRIVE_MOTOR:  # the disk's spin: the motor's own speed rings torsionally against it
+    if p[P_DRIVE] != DRIVE_CONSTANT_SPEED:  # the disk's spin: the motor's own speed rings torsionally against it
         _runup_update(acc, out, t0, y0[I_OMEGA] + y0[I_PHIDOT], t1, y1[I_OMEGA] + y1[I_PHIDOT])
     dt_win = t1 - max(t0, acc[A_T_WIN])
     if dt_win < 0.0:
@@ -336,6 +353,13 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     r_peak, at = _radius_peak(y0, y1, r, dt)
     t_peak = t0 + at * dt
     pen_peak = r_peak - p[P_GAP_M]
+    # What loads the shaft: its end's deflection (inside the step where the stator does not move) and
+    # its torsion, each at its largest.
+    deflection = r_peak if not moving else _shaft_deflection(y1, r)
+    if deflection > out[M_SHAFT_AMP_MAX_M]:
+        out[M_SHAFT_AMP_MAX_M] = deflection
+    if abs(y1[I_PHI]) > out[M_TORSION_MAX_RAD]:
+        out[M_TORSION_MAX_RAD] = abs(y1[I_PHI])
 
     acc[A_TIME] += dt
     if r_peak > out[M_AMP_MAX_M]:
@@ -608,7 +632,7 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_WIN_RING_WHIRL_FREQ_HZ] = nan
     if not moving:
         out[M_RING_AMP_MAX_M] = nan
-    if p[P_DRIVE] == DRIVE_MOTOR:
+    if p[P_DRIVE] != DRIVE_CONSTANT_SPEED:
         out[M_SPEED_MAX_HZ] = acc[A_SPEED_MAX] / TWO_PI
         s0 = acc[A_TR_S0]
         det = s0 * acc[A_TR_S2] - acc[A_TR_S1] * acc[A_TR_S1]
@@ -621,6 +645,7 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     else:
         for i in (M_SPEED_MAX_HZ, M_SPEED_DROP_MAX_HZ, M_SPEED_DROP_TIME_S, M_SPEED_TREND_HZ_S):
             out[i] = nan
+    out[M_HOLD_START_S] = acc[A_HOLD_T0] if acc[A_HOLD_T0] >= 0.0 else nan
     revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
     out[M_BACKWARD_REVS] = revs
     out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan

@@ -1,4 +1,5 @@
-"""The motor's torque-speed curve (paper, section 2.2)."""
+"""The motor's torque-speed curve (paper, section 2.2), and the controlled drive that holds a set speed
+within it."""
 from __future__ import annotations
 
 from .._jit import hot, python_of
@@ -64,3 +65,34 @@ def motor_torque_slope(w, scale):
     if w >= NO_LOAD_SPEED:
         return scale * _NO_LOAD_SLOPE
     return scale * _polynomial_slope(w)
+
+
+@hot
+def torque_limit(w, scale):
+    """The most torque (N m) the motor can give at shaft speed ``w`` (rad/s): its curve, scaled by
+    ``scale``, and none beyond its no-load speed (where the curve turns to braking)."""
+    return max(motor_torque(w, scale), 0.0)
+
+
+@hot
+def controlled_torque(w, hold, set_speed, scale, inertia, response):
+    """The controlled drive's torque (N m) at shaft speed ``w`` (rad/s): the torque ``hold`` that keeps the
+    speed where it is, plus what brings it back to ``set_speed`` at the time constant ``response`` (s)
+    through the motor's inertia ``inertia``, limited to +-``torque_limit``: an ideal speed loop inside the
+    motor's curve, and the curve itself beyond (docs/model.md, "The drives")."""
+    limit = torque_limit(w, scale)
+    demand = hold + inertia * (set_speed - w) / response
+    return min(max(demand, -limit), limit)
+
+
+@hot
+def controlled_torque_slope(w, hold, set_speed, scale, inertia, response):
+    """d(controlled torque)/dw (N m s/rad) with ``hold`` held, and whether the limit is in force: 0 (the
+    speed loop's -inertia / response), 1 (at +limit) or -1 (at -limit), for the Jacobian."""
+    limit = torque_limit(w, scale)
+    demand = hold + inertia * (set_speed - w) / response
+    if demand > limit:
+        return (scale * _polynomial_slope(w) if 0.0 < w < NO_LOAD_SPEED else 0.0), 1
+    if demand < -limit:
+        return (-scale * _polynomial_slope(w) if 0.0 < w < NO_LOAD_SPEED else 0.0), -1
+    return -inertia / response, 0

@@ -47,7 +47,8 @@ CORE_FIELDS: tuple[Field, ...] = (
           "larger)", "in [0, 10]"),
     Field("speed_hz", 2.29, "Hz", "spin speed in constant_speed mode (the paper's omega_c)"),
     Field("torque_scale", 1.0, "-", "scale s of the motor torque polynomial (1.0 = 100 %)", ">= 0"),
-    Field("drive", 1.0, "code", "0 = motor (run-up from rest), 1 = constant_speed"),
+    Field("drive", 1.0, "code", "0 = motor (run-up from rest), 1 = constant_speed (an ideal speed source), 2 = "
+          "controlled (the set speed held within the motor's torque curve: where rub asks for more, the speed drops)"),
     Field("contact_model", 0.0, "code", "0 = consistent (default), 1 = paper (as printed)"),
     Field("contact_law", 0.0, "code", "the normal-force law (its own parameters below); by code: "
           + ", ".join(f"{c} = {n}" for n, c in LAW_CODES.items())),
@@ -68,12 +69,26 @@ CORE_FIELDS: tuple[Field, ...] = (
           "still resolves the turning angle to 2e-12 rad)", "in [-1e4, 1e4]"),
     Field("phi0_rad", 0.0, "rad", "initial shaft torsion"),
     Field("phidot0_rad_s", 0.0, "rad/s", "initial torsion rate"),
-    # Read by the validity flags only: the shaft and disk whose next bending and tilt modes bound the
-    # frequencies the planar model represents.
+    Field("drive_response_s", 0.02, "s", "controlled drive: the time constant at which its speed loop brings the "
+          "speed back to speed_hz once the load is within the motor's torque again", "in (0, 10]"),
+    # Read by the validity flags only: the shaft and disk whose coupled bending and tilt mode bounds the
+    # frequencies the planar model represents, and what the rig's steel can bear.
     Field("shaft_length_m", 0.620, "m", "shaft length L (Table 1; k_b = 3EI/L^3 gives its EI)", "> 0"),
     Field("shaft_mass_kg", 0.2447, "kg", "shaft mass (steel, 8 mm x 620 mm)", "> 0"),
     Field("J_d", 1.896e-3, "kg m^2", "disk's diametral (tilt) inertia, m_d (3 R_d^2 + h^2) / 12 for the 40 mm disk",
           "> 0"),
+    Field("shaft_diameter_m", 0.008, "m", "shaft diameter d (Table 1), for its torsional and bending stresses",
+          "in (0, 1]"),
+    Field("contact_width_m", 0.040, "m", "length of the line contact between disk and ring (the disk's 40 mm; the "
+          "rig's ring is narrower, engine.rig), for the contact's peak pressure", "in (0, 1]"),
+    Field("material", 0.0, "code", "what the rig is made of, for its strength limits (within_rig_limits): 0 = steel "
+          "(the constants below), 1 = none (the limits are not judged)"),
+    Field("youngs_modulus_pa", 200.0e9, "Pa", "material: Young's modulus E (steel; Table 1's k_b = 3EI/L^3 for the "
+          "8 x 620 mm shaft gives 200 GPa), for the contact's peak pressure", "in [1e8, 2e12]"),
+    Field("poisson_ratio", 0.3, "-", "material: Poisson's ratio (steel)", "in [0, 0.5)"),
+    Field("yield_strength_pa", 350.0e6, "Pa", "material: yield strength (the paper names no grade; a common shaft "
+          "steel's, AISI 1020 cold drawn: 350 MPa); shear yield is taken as sigma_y / sqrt(3) (von Mises)",
+          "in (0, 1e10]"),
 )
 
 N_CORE = len(CORE_FIELDS)
@@ -98,11 +113,12 @@ NAMES: tuple[str, ...] = tuple(f.name for f in FIELDS)
 DEFAULTS = {f.name: f.default for f in FIELDS}
 BOUNDS = {f.name: f.bound for f in FIELDS if f.bound}
 
-DRIVES = {"motor": 0, "constant_speed": 1}
+DRIVES = {"motor": 0, "constant_speed": 1, "controlled": 2}
+MATERIALS = {"steel": 0, "none": 1}
 CONTACT_MODELS = {"consistent": 0, "paper": 1}
 FRICTIONS = {"coulomb": 0, "stribeck": 1}
 ENUMS = {"drive": DRIVES, "contact_model": CONTACT_MODELS, "contact_law": LAW_CODES, "ring": RINGS,
-         "friction": FRICTIONS}
+         "friction": FRICTIONS, "material": MATERIALS}
 for _law in LAWS:
     ENUMS.update(_law.ENUMS)
 del _law
@@ -113,12 +129,16 @@ del _law
     P_SPEED_HZ, P_TORQUE_SCALE, P_DRIVE, P_CONTACT_MODEL, P_CONTACT_LAW, P_RING,
     P_V_EPS_M_S, P_FRICTION, P_MU_STATIC, P_V_STRIBECK_M_S,
     P_DIVERGE_RADIUS_M, P_X0_M, P_Y0_M, P_VX0_M_S, P_VY0_M_S, P_THETA0_RAD, P_PHI0_RAD,
-    P_PHIDOT0_RAD_S, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG, P_J_D,
+    P_PHIDOT0_RAD_S, P_DRIVE_RESPONSE_S, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG, P_J_D, P_SHAFT_DIAMETER_M,
+    P_CONTACT_WIDTH_M, P_MATERIAL, P_YOUNGS_MODULUS_PA, P_POISSON_RATIO, P_YIELD_STRENGTH_PA,
 ) = range(N_CORE)
 check_indices(globals(), "P_", NAMES[:N_CORE])
 
 DRIVE_MOTOR = DRIVES["motor"]
 DRIVE_CONSTANT_SPEED = DRIVES["constant_speed"]
+DRIVE_CONTROLLED = DRIVES["controlled"]
+MATERIAL_STEEL = MATERIALS["steel"]
+MATERIAL_NONE = MATERIALS["none"]
 CONTACT_CONSISTENT = CONTACT_MODELS["consistent"]
 CONTACT_PAPER = CONTACT_MODELS["paper"]
 RING_NONE = RINGS["none"]

@@ -8,7 +8,9 @@ acceleration alpha'' = theta'' + phi'', and eliminating x'' and y'' from them gi
 
 whose denominator is J + m_e e^2 - m_e^2 e^2 / m1 > 0 for any configuration.  In
 ``constant_speed`` mode theta'' = 0 and the same rows give x'', y'' and phi''; the theta row
-then says what torque the drive must supply (``drive_torque``).
+then says what torque the drive must supply (``drive_torque``).  The ``controlled`` drive gives that
+torque while the motor's curve allows it (theta'' = (Omega - theta') / tau, which keeps a speed that
+starts at Omega there), and the curve's torque beyond (``engine.model.motor.controlled_torque``).
 """
 from __future__ import annotations
 
@@ -28,12 +30,14 @@ from .contact.forces import (
     contact,
     contact_partials,
 )
-from .motor import motor_torque, motor_torque_slope
+from .motor import controlled_torque, controlled_torque_slope, motor_torque, motor_torque_slope
 from .params import (
+    DRIVE_CONTROLLED,
     DRIVE_MOTOR,
     P_C_B,
     P_C_T,
     P_DRIVE,
+    P_DRIVE_RESPONSE_S,
     P_EX_M,
     P_EY_M,
     P_J,
@@ -42,6 +46,7 @@ from .params import (
     P_K_T,
     P_M_D,
     P_M_E,
+    P_SPEED_HZ,
     P_TORQUE_SCALE,
 )
 from .state import (
@@ -95,11 +100,21 @@ def rotor_accelerations(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
     Inlined into each right-hand side, so the rotor's costs what it did before the ring existed.
     """
     m2, m3, inv_m1, _, _, r1, r2, r4, alpha_dd = _rotor_terms(x, y, theta, phi, vx, vy, omega, phi_dot, load, p)
-    if p[P_DRIVE] == DRIVE_MOTOR:
+    drive = p[P_DRIVE]
+    if drive == DRIVE_MOTOR:
         theta_dd = (motor_torque(omega, p[P_TORQUE_SCALE]) + load.q_theta - r4) / p[P_J_M]
+    elif drive == DRIVE_CONTROLLED:
+        theta_dd = (_controlled(omega, r4 - load.q_theta, p) + load.q_theta - r4) / p[P_J_M]
     else:
         theta_dd = 0.0
     return (r1 - m2 * alpha_dd) * inv_m1, (r2 - m3 * alpha_dd) * inv_m1, theta_dd, alpha_dd - theta_dd
+
+
+@hot(inline="always")
+def _controlled(omega, hold, p):
+    """The controlled drive's torque at motor speed ``omega`` when ``hold`` would keep the speed."""
+    return controlled_torque(omega, hold, 2.0 * math.pi * p[P_SPEED_HZ], p[P_TORQUE_SCALE], p[P_J_M],
+                             p[P_DRIVE_RESPONSE_S])
 
 
 @hot
@@ -188,14 +203,22 @@ def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_co
     (x, y, ...) under the contact ``load``, whose partials along the contact variables are in
     ``work`` (``contact_partials``); ``with_contact`` False leaves them out: the shaft's share alone,
     which is what the ring's own coordinates move."""
-    m2, m3, inv_m1, inv_pivot, alpha_dot, r1, r2, _, alpha_dd = _rotor_terms(x, y, theta, phi, vx, vy, omega,
-                                                                              phi_dot, load, p)
+    m2, m3, inv_m1, inv_pivot, alpha_dot, r1, r2, r4, alpha_dd = _rotor_terms(x, y, theta, phi, vx, vy, omega,
+                                                                               phi_dot, load, p)
     ad2 = alpha_dot * alpha_dot
     c_b = p[P_C_B]
     k_b = p[P_K_B]
     motor = p[P_DRIVE] == DRIVE_MOTOR
     inv_j_m = 1.0 / p[P_J_M]
     torque_slope = motor_torque_slope(omega, p[P_TORQUE_SCALE]) if motor else 0.0
+    # The controlled drive: the motor's curve where its limit is in force (as the motor drive), else
+    # the speed loop alone, theta'' = (Omega - theta') / tau.
+    loop_only = False
+    if p[P_DRIVE] == DRIVE_CONTROLLED:
+        torque_slope, limited = controlled_torque_slope(omega, r4 - load.q_theta, 2.0 * math.pi * p[P_SPEED_HZ],
+                                                        p[P_TORQUE_SCALE], p[P_J_M], p[P_DRIVE_RESPONSE_S])
+        motor = limited != 0
+        loop_only = not motor
     for i in range(N_COORDS):
         for j in range(N_STATE):
             jac[row0 + i, j] = 1.0 if j == i + N_COORDS else 0.0
@@ -230,6 +253,8 @@ def rotor_jacobian(x, y, theta, phi, vx, vy, omega, phi_dot, load, work, with_co
         d_alpha_dd = (dr4 - (dm2 * r1 + m2 * dr1 + dm3 * r2 + m3 * dr2) * inv_m1) * inv_pivot
         if motor:
             d_theta_dd = ((torque_slope if j == I_OMEGA else 0.0) + dq_theta - dr4) * inv_j_m
+        elif loop_only:
+            d_theta_dd = -1.0 / p[P_DRIVE_RESPONSE_S] if j == I_OMEGA else 0.0
         else:
             d_theta_dd = 0.0
         jac[row0 + I_VX, j] = (dr1 - dm2 * alpha_dd - m2 * d_alpha_dd) * inv_m1
@@ -244,11 +269,15 @@ def drive_torque_from_contact(s, p, q_theta, q_phi):
 
     ``motor``: the motor curve at the current speed.  ``constant_speed``: the torque that
     holds theta'' = 0.  Row 3 minus row 4 of Eq. (11) reads J_m theta'' = T + q_theta - r4,
-    so T = r4 - q_theta = q_phi - c_t phi' - k_t phi - q_theta.
+    so T = r4 - q_theta = q_phi - c_t phi' - k_t phi - q_theta.  ``controlled``: that torque
+    within the motor's curve (``engine.model.motor.controlled_torque``).
     """
     if p[P_DRIVE] == DRIVE_MOTOR:
         return motor_torque(s[I_OMEGA], p[P_TORQUE_SCALE])
-    return q_phi - p[P_C_T] * s[I_PHIDOT] - p[P_K_T] * s[I_PHI] - q_theta
+    hold = q_phi - p[P_C_T] * s[I_PHIDOT] - p[P_K_T] * s[I_PHI] - q_theta
+    if p[P_DRIVE] == DRIVE_CONTROLLED:
+        return _controlled(s[I_OMEGA], hold, p)
+    return hold
 
 
 @hot
