@@ -253,26 +253,78 @@ def test_a_speed_target_in_hz_is_the_same_target():
         engine.simulate(drive="motor", stop_speed_ratio=4.0, stop_speed_hz=9.0)
 
 
-def test_the_models_frequency_limit_is_the_rigs_next_bending_and_tilt_modes():
-    """From the rig's geometry, not the engine's k_b: an 8 x 620 mm steel shaft (E = 200 GPa gives
-    Table 1's k_b), clamped at the motor and pinned at the disk, and the 100 x 40 mm disk tilting
-    on it."""
+def _beam_whirl_modes(E, d, L, rho, tip_mass, j_d, j_p, spin_hz, n=80, pinned=False):
+    """Whirl frequencies (Hz, forward > 0, backward < 0) of a shaft clamped at the motor with a disk at
+    its end: an independent finite-element model (Hermite-cubic beam elements, consistent mass; the
+    disk's mass, diametral inertia and gyroscopic term at the tip), in the complex coordinate
+    u = w_x + i w_y, M u'' - i Omega G u' + K u = 0, solved as a first-order eigenproblem."""
     import math
 
-    from engine.metrics.classify import model_frequency_limit_hz
+    inertia, area = math.pi * d**4 / 64, math.pi * d**2 / 4
+    le, ei, rho_a = L / n, E * inertia, rho * area
+    k = ei / le**3 * np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+                               [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
+    m = rho_a * le / 420 * np.array([[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
+                                     [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]])
+    size = 2 * (n + 1)
+    K, M, G = np.zeros((size, size)), np.zeros((size, size)), np.zeros((size, size))
+    for e in range(n):
+        K[2 * e:2 * e + 4, 2 * e:2 * e + 4] += k
+        M[2 * e:2 * e + 4, 2 * e:2 * e + 4] += m
+    M[-2, -2] += tip_mass
+    M[-1, -1] += j_d
+    G[-1, -1] = j_p
+    keep = [i for i in range(2, size) if not (pinned and i == size - 2)]  # clamped: w = w' = 0 at the motor
+    K, M, G = (A[np.ix_(keep, keep)] for A in (K, M, G))
+    omega = 2 * math.pi * spin_hz
+    z = np.zeros_like(K)
+    state = np.block([[z, np.eye(len(K))], [-np.linalg.solve(M, K), np.linalg.solve(M, 1j * omega * G)]])
+    return np.sort((np.linalg.eigvals(state) / 1j).real) / (2 * math.pi)
+
+
+@pytest.mark.parametrize("spin_hz", [0.0, 2.29, 6.0, 12.0])
+def test_the_models_frequency_limit_is_the_shaft_and_disks_coupled_mode(spin_hz):
+    """From the rig's geometry, not the engine's k_b: an 8 x 620 mm steel shaft (E = 200 GPa gives
+    Table 1's k_b), clamped at the motor, with the 100 x 40 mm disk at its end, against a finite-element
+    beam; backward whirl lowers the mode, forward whirl raises it."""
+    import math
+
     from engine.cases import param_vector, resolve_params
+    from engine.metrics.limits import coupled_mode_hz
 
     E, d, L, rho = 200e9, 8e-3, 0.620, 7850.0
-    inertia, A = math.pi * d**4 / 64, math.pi * d**2 / 4
-    assert 3 * E * inertia / L**3 == pytest.approx(506.1, rel=1e-3)  # Table 1's k_b
-    bending = 3.92660231**2 / (2 * math.pi * L**2) * math.sqrt(E * inertia / (rho * A))
-    j_d = 2.5 * (3 * 0.05**2 + 0.04**2) / 12
-    tilt = math.sqrt(4 * E * inertia / L / j_d) / (2 * math.pi)
-    assert bending == pytest.approx(64.4, abs=0.1) and tilt == pytest.approx(58.8, abs=0.2)
+    assert 3 * E * math.pi * d**4 / 64 / L**3 == pytest.approx(506.1, rel=1e-3)  # Table 1's k_b
+    m_d, r_d, h = 2.5, 0.05, 0.04
+    j_d, j_p = m_d * (3 * r_d**2 + h**2) / 12, m_d * r_d**2 / 2
+    modes = _beam_whirl_modes(E, d, L, rho, m_d + 0.03, j_d, j_p, spin_hz)
+    forward, backward = modes[modes > 0.5], -modes[modes < -0.5][::-1]
+    assert forward[0] == pytest.approx(math.sqrt(506.1 / 2.53) / (2 * math.pi), rel=0.02)  # the mode the model keeps
+    assert resolve_params({})["shaft_mass_kg"] == pytest.approx(rho * math.pi * d**2 / 4 * L, rel=1e-3)
     p = param_vector(resolve_params({}))
-    assert model_frequency_limit_hz(p[None, :])[0] == pytest.approx(min(bending, tilt), rel=2e-3)
-    softer = param_vector(resolve_params({"shaft_mass_kg": 1.0, "J_d": 1e-1}))  # both modes lower
-    assert model_frequency_limit_hz(softer[None, :])[0] < 15.0
+    back = coupled_mode_hz(p[None, :], spin_hz, True)[0]
+    fwd = coupled_mode_hz(p[None, :], spin_hz, False)[0]
+    # 1e-3: the FE model's discretisation error at 80 elements is below 1e-4 for this mode.
+    assert back == pytest.approx(backward[1], rel=1e-3) and fwd == pytest.approx(forward[1], rel=1e-3)
+    assert back <= fwd and (back < fwd) == (spin_hz > 0)
+    pinned = _beam_whirl_modes(E, d, L, rho, m_d + 0.03, j_d, j_p, spin_hz, pinned=True)
+    assert back == pytest.approx(-pinned[pinned < -0.5][::-1][0], abs=0.1)  # the heavy disk is nearly a node
+
+
+def test_the_models_frequency_limit_for_the_paper_rig_and_its_branch():
+    """46.5 Hz at rest, 41.1 Hz backward and 52.2 Hz forward at 12 Hz (docs/closed_forms.md, section 5);
+    a case takes the branch of its window's whirl and its spin, the backward one without a whirl."""
+    from engine.cases import param_vector, resolve_params
+    from engine.metrics.limits import model_frequency_limit_hz
+    from engine.metrics.online import M_SPEED_MEAN_HZ, M_WHIRL_FREQ_HZ, N_METRICS
+
+    p = param_vector(resolve_params({}))
+    out = np.zeros((4, N_METRICS))
+    out[:, M_SPEED_MEAN_HZ] = [0.0, 12.0, 12.0, 12.0]
+    out[:, M_WHIRL_FREQ_HZ] = [0.0, -20.0, 20.0, np.nan]
+    limit = model_frequency_limit_hz(np.tile(p, (4, 1)), out)
+    assert limit == pytest.approx([46.5, 41.1, 52.2, 41.1], abs=0.05)
+    softer = param_vector(resolve_params({"shaft_mass_kg": 1.0, "J_d": 1e-1}))  # a heavier shaft, a thicker disk
+    assert model_frequency_limit_hz(softer[None, :], out[:1])[0] < 15.0
 
 
 def test_a_cell_whirling_beyond_the_models_frequencies_is_flagged_and_the_limit_can_be_set():

@@ -156,7 +156,7 @@ DERIVED = (
     ("model_max_hz", "Hz", "the highest frequency the planar model represents: the mode of the shaft and the disk "
      "together above the one the model keeps (a beam clamped at the motor, EI = k_b L^3 / 3, with the disk's mass and "
      "tilt inertia at its end), at the case's spin, for its whirl's direction (gyroscopics lower it for backward "
-     "whirl, or no whirl, and raise it forward; docs/closed_forms.md, section 7); a frequency above it describes the "
+     "whirl, or no whirl, and raise it forward; docs/closed_forms.md, section 5); a frequency above it describes the "
      "equations, not the rig"),
     ("range_freq_hz", "Hz", "the frequency in_model_range holds against model_max_hz: the fastest of the window's "
      "|whirl|, its impact rate less one impact over the window (win_impact_rate_err_hz), and the ring's |whirl| where "

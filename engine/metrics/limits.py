@@ -9,7 +9,7 @@ the case's own motion decides, its metrics ``OUT`` (n, N_METRICS).
   next mode, bending and tilt together, is the first the model does not have (46.5 Hz for the
   paper's rig at rest).  Gyroscopics split it with spin: the disk's tilt meets J_d - J_p Omega / w at
   a whirl w (negative backward), lower for backward whirl (41.1 Hz at 12 Hz), higher forward.
-  docs/closed_forms.md, section 7, derives it.
+  docs/closed_forms.md, section 5, derives it.
 * **The rig's strength** (``strength_ratios``): the shaft's torsional shear and bending stresses and
   the contact's peak (Hertz) pressure, each at its largest over the run, over the stress at which the
   rig's material first yields.
