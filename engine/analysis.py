@@ -171,6 +171,20 @@ def map_axes(df: pd.DataFrame, axis: str | None = None) -> list[str]:
     return varying + labels
 
 
+def trusted_cells(df: pd.DataFrame) -> pd.Series:
+    """Per row, whether the cell can be trusted as the rig's: valid physics (``valid``), inside the planar
+    model's frequency range (``in_model_range``) and within the rig's strength (``within_rig_limits``:
+    false where a limit is broken; not judged, without a material, does not count against it).  A
+    column a map does not have does not count against it either."""
+    trust = pd.Series(True, index=df.index)
+    for name in ("valid", "in_model_range"):
+        if name in df:
+            trust &= df[name].astype(bool)
+    if "within_rig_limits" in df:
+        trust &= df["within_rig_limits"].astype("boolean").fillna(True).astype(bool)
+    return trust
+
+
 def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backward'", by=None) -> pd.DataFrame:
     """Where, along ``axis``, the predicate ``where`` first holds, per combination of the other
     axes ``by`` (default ``map_axes(df, axis)``): the core question of a map, "at which mu does
@@ -184,9 +198,10 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     * ``onset``: the first value of ``axis`` where the predicate holds (NaN: nowhere on the grid);
       ``below``: the value before it (NaN at the grid's first value, or without an onset);
     * ``onset_valid``, ``below_valid``: whether those two cells are valid physics (``valid``);
-    * ``trusted``: both valid, so the onset lies in (below, onset] by the model's own account.  An
-      onset at the grid's first value is not trusted (it may lie lower), nor is "no onset" unless
-      every cell along the axis is valid;
+    * ``trusted``: both cells trusted (``trusted_cells``: valid, inside the planar model's frequency
+      range and within the rig's strength), so the onset lies in (below, onset] by the model's own
+      account and on a rig that could be there.  An onset at the grid's first value is not trusted
+      (it may lie lower), nor is "no onset" unless every cell along the axis is trusted;
     * ``monotonic``: the predicate holds at every value above the onset too;
     * ``n_cells``, ``n_invalid``: the cells along the axis, and how many are invalid.
 
@@ -203,7 +218,7 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     holds = pd.Series(np.asarray(holds, dtype=bool), index=df.index)
     by = list(map_axes(df, axis) if by is None else by)
     valid = df["valid"].astype(bool) if "valid" in df else pd.Series(True, index=df.index)
-    frame = pd.DataFrame({"axis": df[axis].astype(float), "holds": holds, "valid": valid})
+    frame = pd.DataFrame({"axis": df[axis].astype(float), "holds": holds, "valid": valid, "trust": trusted_cells(df)})
     for name in by:
         frame[name] = df[name]
     rows = []
@@ -212,15 +227,17 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     for key, cells in groups:
         cells = cells.sort_values("axis")
         values, hold, ok = cells["axis"].to_numpy(), cells["holds"].to_numpy(), cells["valid"].to_numpy()
+        trust = cells["trust"].to_numpy()
         row = dict(zip(by, key if isinstance(key, tuple) else (key,)))
         first = int(np.argmax(hold)) if hold.any() else None
         if first is None:
-            row.update(onset=np.nan, below=np.nan, onset_valid=False, below_valid=False, trusted=bool(ok.all()),
+            row.update(onset=np.nan, below=np.nan, onset_valid=False, below_valid=False, trusted=bool(trust.all()),
                        monotonic=True)
         else:
             below_ok = bool(ok[first - 1]) if first > 0 else False
             row.update(onset=values[first], below=values[first - 1] if first > 0 else np.nan,
-                       onset_valid=bool(ok[first]), below_valid=below_ok, trusted=bool(ok[first]) and below_ok,
+                       onset_valid=bool(ok[first]), below_valid=below_ok,
+                       trusted=bool(trust[first]) and first > 0 and bool(trust[first - 1]),
                        monotonic=bool(hold[first:].all()))
         row.update(n_cells=len(cells), n_invalid=int((~ok).sum()))
         rows.append(row)
@@ -319,21 +336,73 @@ def naive_share(time_s, event, t_s: float) -> float:
 
 # --------------------------------------------------------------------------- a map in sentences
 
-#: The share of valid cells a flagship map is held to.
+#: The share of valid cells a flagship map is held to, and of cells inside the model's frequency range.
 VALID_TARGET = 0.95
+IN_RANGE_TARGET = 0.90
+#: The dry experiment's cell (paper, section 4.3): 12 Hz, 0.9 mm, mu 0.3, at constant speed; and its whirl.
+DRY_CELL = {"speed_hz": 12.0, "gap_m": 0.9e-3, "mu": 0.3}
+DRY_WHIRL_HZ, DRY_WHIRL_BAND_HZ = -23.0, 2.0
+
+
+def _dry_cell(df: pd.DataFrame):
+    """The dry experiment's cell of a map's constant-speed cells, or None."""
+    if not all(name in df for name in DRY_CELL):
+        return None
+    at = np.ones(len(df), dtype=bool)
+    for name, value in DRY_CELL.items():
+        at &= np.isclose(df[name].astype(float), value, rtol=1e-9, atol=0.0)
+    rows = df[at & (df["drive"].astype(str) == "constant_speed")]
+    return rows.iloc[0] if len(rows) else None
+
+
+def _contact_departure(df: pd.DataFrame):
+    """Where a map's K_c is the rig's line contact in series with its ring (``engine.rig``, at its ring's
+    width): (K_c, the reference force, the largest force, the largest departure of the force-dependent
+    value from K_c over the map's forces); None for another contact."""
+    from . import rig
+
+    if "K_c" not in df or df["K_c"].nunique() != 1 or "contact_width_m" not in df:
+        return None
+    k_c, width = float(df["K_c"].iloc[0]), float(df["contact_width_m"].iloc[0])
+    if not (width <= rig.DISK_THICKNESS_M and math.isclose(k_c, rig.contact_stiffness(ring_width_m=width),
+                                                           rel_tol=1e-9)):
+        return None
+    forces = pd.concat([df["fn_max_n"], df["fn_mean_n"]]).astype(float)
+    forces = forces[forces > 0]
+    if forces.empty:
+        return None
+    lo, hi = float(forces.min()), float(forces.max())
+    departure = max(abs(rig.contact_stiffness(f, ring_width_m=width) / k_c - 1.0) for f in (lo, hi))
+    return k_c, rig.REFERENCE_FORCE_N, hi, departure
+
+
+def onset_table(df: pd.DataFrame) -> pd.DataFrame | None:
+    """Where backward whirl sets in along mu at constant speed: ``onset`` per gap and speed, its
+    ``trusted`` and the cell below it; None without a constant-speed grid along mu."""
+    constant = df[(df["drive"].astype(str) == "constant_speed") & (df["replica"] == 0)]
+    if constant.empty or "mu" not in constant or constant["mu"].nunique() < 2:
+        return None
+    by = [name for name in ("gap_m", "speed_hz") if constant[name].nunique() > 1]
+    return onset(constant, axis="mu", where="whirl_direction == 'backward'", by=by)
 
 
 def map_summary(df: pd.DataFrame) -> dict:
-    """What a map holds, counted: cells, valid ones and why the rest are not, backward rolling,
-    the planar model's frequency range, run-up outcomes and forward rub (replica 0 only)."""
+    """What a map holds, counted: cells, valid ones and why the rest are not, the planar model's
+    frequency range, the rig's strength, backward whirl and the dry experiment's cell, the drive's
+    torque against the paper's motor, run-up outcomes and forward rub (replica 0 only)."""
     df = df[df["replica"] == 0]
     regime = df["regime"].astype(str)
     rolling = regime == "backward_rolling"
+    backward = df["whirl_direction"].astype(str) == "backward"
     runups = df[df["drive"].astype(str) == "motor"]
     constant = df[df["drive"].astype(str) == "constant_speed"]
     rub_exists = constant["pred_fwd_rub_radius_m"].notna()
     rub_stable = rub_exists & (constant["pred_fwd_rub_growth_per_s"] < 0)
     out_rolling = df[rolling & ~df["in_model_range"].astype(bool)]
+    within = df["within_rig_limits"].astype("boolean") if "within_rig_limits" in df else pd.Series(pd.NA, index=df.index,
+                                                                                                      dtype="boolean")
+    ratio = constant["drive_torque_ratio"].astype(float) if "drive_torque_ratio" in constant else pd.Series(dtype=float)
+    back_ratio = ratio[backward.reindex(ratio.index, fill_value=False)]
     return {
         "n": len(df),
         "valid": int(df["valid"].sum()),
@@ -343,11 +412,30 @@ def map_summary(df: pd.DataFrame) -> dict:
         "in_range": int(df["in_model_range"].sum()),
         "rolling_in_range": int((rolling & df["in_model_range"]).sum()),
         "model_max_hz": float(df["model_max_hz"].median()),
+        "model_max_lo_hz": float(df["model_max_hz"].min()),
+        "model_max_hi_hz": float(df["model_max_hz"].max()),
         "rolling_whirl_ratio": float(df.loc[rolling, "whirl_ratio"].abs().median()) if rolling.any() else math.nan,
         "rolling_out_min_speed_hz": float(out_rolling["speed_mean_hz"].min()) if len(out_rolling) else math.nan,
+        "judged": int(within.notna().sum()),
+        "within": int(within.fillna(False).sum()),
+        "limits": ({k: int(v) for k, v in df["rig_limit"].astype(str).value_counts().items()
+                    if k not in ("none", "not_judged")} if "rig_limit" in df else {}),
+        "trusted": int(trusted_cells(df).sum()),
+        "backward": int(backward.sum()),
+        "slipping": int((regime == "backward_slipping").sum()),
+        "backward_whirl_hz": (float(df.loc[backward, "whirl_freq_hz"].min()), float(df.loc[backward, "whirl_freq_hz"].max()))
+        if backward.any() else (math.nan, math.nan),
+        "dry": _dry_cell(df),
+        "contact": _contact_departure(df),
+        "constant": len(constant),
+        "torque_over": int((ratio > 1.0).sum()),
+        "torque_ratio_max": float(ratio.max()) if len(ratio) else math.nan,
+        "torque_ratio_backward": (float(back_ratio.min()), float(back_ratio.median())) if len(back_ratio) else None,
+        "torque_over_backward": int((back_ratio > 1.0).sum()),
         "runups": len(runups),
         "outcomes": {k: int(v) for k, v in runups["runup_outcome"].astype(str).value_counts().items()},
         "forward_rub": int((regime == "forward_rub").sum()),
+        "fixed_ring": int((constant["ring"].astype(str) == "fixed").sum()) if "ring" in constant else len(constant),
         "fwd_rub_exists": int(rub_exists.sum()),
         "fwd_rub_stable": int(rub_stable.sum()),
         "fwd_rub_stable_mu_max": float(constant.loc[rub_stable, "mu"].max()) if rub_stable.any() else math.nan,
@@ -360,28 +448,125 @@ def _share(k: int, n: int) -> str:
     return f"{k} of {n} ({k / n:.1%})" if n else "0 of 0"
 
 
-def summary_lines(name: str, s: dict, other: tuple[str, dict, int, int] | None = None) -> list[str]:
-    """Sentences about a map, each computed from ``map_summary`` (and, with ``other``, a second
-    map's summary, with the cells the two share and how many of those differ in regime)."""
+def _verdict(k: int, n: int, target: float) -> str:
+    return "met" if n and k / n >= target else "not met"
+
+
+def _range_sentence(s: dict) -> str:
+    limit = (f"{s['model_max_hz']:.1f} Hz" if math.isclose(s["model_max_lo_hz"], s["model_max_hi_hz"], rel_tol=1e-3)
+             else f"{s['model_max_lo_hz']:.1f}-{s['model_max_hi_hz']:.1f} Hz, the shaft and disk's coupled mode at each "
+                  "cell's spin and whirl")
+    rolling = (f"{_share(s['rolling_in_range'], s['rolling'])} of the backward-rolling ones" if s["rolling"]
+               else "and no cell rolls backward")
+    return (f"Inside the planar model's frequency range (model_max_hz = {limit}): {_share(s['in_range'], s['n'])} of the "
+            f"cells (the target of {IN_RANGE_TARGET:.0%}: {_verdict(s['in_range'], s['n'], IN_RANGE_TARGET)}), {rolling}.")
+
+
+def _limits_sentence(s: dict) -> str:
+    if not s["judged"]:
+        return "The rig's strength is not judged (material = none)."
+    broken = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in sorted(s["limits"].items(), key=lambda kv: -kv[1]))
+    return (f"Within the rig's strength (the shaft's torsional shear and bending, the contact's peak pressure, against "
+            f"the steel's yield): {_share(s['within'], s['judged'])} of the judged cells"
+            + (f"; beyond it: {broken}." if broken else "; none beyond it.")
+            + f" Trusted (valid, in range and within the rig's strength): {_share(s['trusted'], s['n'])}.")
+
+
+def _dry_sentence(s: dict) -> str | None:
+    dry = s["dry"]
+    if dry is None:
+        return None
+    whips = (str(dry["regime"]) == "backward_slipping" and bool(dry["valid"]) and bool(dry["in_model_range"])
+             and abs(float(dry["whirl_freq_hz"]) - DRY_WHIRL_HZ) <= DRY_WHIRL_BAND_HZ)
+    return (f"The dry experiment's cell (12 Hz, 0.9 mm, mu 0.3, from rest) is {str(dry['regime']).replace('_', ' ')} at "
+            f"{float(dry['whirl_freq_hz']):.1f} Hz (slip ratio {float(dry['slip_ratio']):.3f}), "
+            f"{'valid' if dry['valid'] else 'not valid'}, {'in' if dry['in_model_range'] else 'beyond'} the model's "
+            f"range: {'as' if whips else 'not as'} the rig whirled (backward, slipping, 23 +- 2 Hz).")
+
+
+def _torque_sentence(s: dict) -> str | None:
+    if not s["constant"] or not math.isfinite(s["torque_ratio_max"]):
+        return None
+    said = (f"Drive torque (the window's largest, over the paper's motor curve at the set speed): "
+            f"{_share(s['torque_over'], s['constant'])} constant-speed cells took more than the paper's motor gives "
+            f"there, up to {s['torque_ratio_max']:.3g} times")
+    if s["torque_ratio_backward"] is not None:
+        lo, median = s["torque_ratio_backward"]
+        said += (f"; {s['torque_over_backward']} of the {s['backward']} backward-whirling ones, at {lo:.3g} to "
+                 f"{s['torque_ratio_max']:.3g} times (median {median:.3g})")
+    return said + ": an ideal speed source held them, as the rig's inverter held its dry whip at 12 Hz."
+
+
+def onset_lines(df: pd.DataFrame) -> list[str]:
+    """The onset of backward whirl along mu, per gap (rows) and speed (columns), as a Markdown table: the
+    onset mu, '-' where none sets in up to the grid's largest mu, '*' where it is not trusted."""
+    table = onset_table(df)
+    if table is None or not {"gap_m", "speed_hz"} <= set(table.columns):
+        return []
+    speeds = sorted(table["speed_hz"].unique())
+    lines = ["| gap (mm) \\ speed (Hz) | " + " | ".join(f"{v:.3g}" for v in speeds) + " |",
+             "|---|" + "---|" * len(speeds)]
+    for gap, rows in table.groupby("gap_m"):
+        cells = rows.set_index("speed_hz")
+        entries = []
+        for speed in speeds:
+            row = cells.loc[speed]
+            value = "-" if math.isnan(row["onset"]) else f"{row['onset']:g}"
+            entries.append(value + ("" if row["trusted"] else "*"))
+        lines.append(f"| {gap * 1e3:g} | " + " | ".join(entries) + " |")
+    trusted = table[table["onset"].notna()]
+    return [f"Backward whirl sets in along mu at constant speed ({int(table['onset'].notna().sum())} of the "
+            f"{len(table)} gap and speed pairs, {int(trusted['trusted'].sum())} of those onsets trusted: the onset cell "
+            "and the one below it valid, in range and within the rig's strength; '-': none up to the grid's largest "
+            "mu, '*': not trusted, an onset at the grid's first mu among them):", "", *lines]
+
+
+def comparison(a: pd.DataFrame, b: pd.DataFrame) -> dict:
+    """Two maps of the same grids, cell by cell: per grid the cells they share and how many differ in
+    regime, and the commonest changes of regime (``a``'s to ``b``'s)."""
+    pairs = paired_cells(a, b)
+    per_grid = {str(g): (len(rows), int((rows["regime_a"] != rows["regime_b"]).sum()))
+                for g, rows in pairs.groupby("grid", observed=True)}
+    changed = pairs[pairs["regime_a"] != pairs["regime_b"]]
+    moves = changed.groupby(["regime_a", "regime_b"], observed=True).size().sort_values(ascending=False)
+    return {"per_grid": per_grid, "moves": [(str(x), str(y), int(n)) for (x, y), n in moves.head(3).items()]}
+
+
+def summary_lines(name: str, s: dict, others=()) -> list[str]:
+    """Sentences about a map, each computed from ``map_summary``; ``others``: (name, summary, comparison)
+    of maps of the same grids (``comparison`` of the other map to this one)."""
     lines = [f"`{name}`: {s['n']} cells."]
-    verdict = "met" if s["n"] and s["valid"] / s["n"] >= VALID_TARGET else "not met"
     reasons = ", ".join(f"{v} {k}" for k, v in sorted(s["reasons"].items(), key=lambda kv: -kv[1])) or "none"
-    lines.append(f"Valid physics: {_share(s['valid'], s['n'])} (the target of {VALID_TARGET:.0%}: {verdict}); "
-                 f"invalid: {reasons}.")
+    lines.append(f"Valid physics: {_share(s['valid'], s['n'])} (the target of {VALID_TARGET:.0%}: "
+                 f"{_verdict(s['valid'], s['n'], VALID_TARGET)}); invalid: {reasons}.")
     if s["rolling"]:
         lines.append(f"Backward rolling: {s['rolling']} cells, {_share(s['rolling_valid'], s['rolling'])} valid.")
-    lines.append(f"Inside the planar model's frequency range (model_max_hz = {s['model_max_hz']:.1f} Hz): "
-                 f"{_share(s['in_range'], s['n'])} of the cells, {_share(s['rolling_in_range'], s['rolling'])} of "
-                 f"the backward-rolling ones.")
+    lines.append(_range_sentence(s))
     if s["rolling"] and s["rolling_in_range"] < 0.5 * s["rolling"]:
         lines.append(f"Most backward-rolling cells whirl beyond that range: rolling whirls at about R_d / gap times "
                      f"the spin (a median |whirl ratio| of {s['rolling_whirl_ratio']:.1f} here), so from a spin of "
                      f"{s['rolling_out_min_speed_hz']:.2f} Hz on, backward rolling on this rig lies beyond what the "
                      f"planar model represents: those cells are the equations' physics, not the rig's.")
+    lines.append(_limits_sentence(s))
+    if s["backward"]:
+        lo, hi = s["backward_whirl_hz"]
+        lines.append(f"Backward whirl: {s['backward']} cells, {s['slipping']} of them slipping (dry whip) and "
+                     f"{s['rolling']} rolling, at {lo:.1f} to {hi:.1f} Hz.")
+    for line in (_dry_sentence(s), _torque_sentence(s)):
+        if line:
+            lines.append(line)
+    if s["contact"] is not None:
+        k_c, force, top, departure = s["contact"]
+        lines.append(f"The contact stiffness K_c = {k_c:.3g} N/m is the rig's line contact in series with its ring's "
+                     f"wall at {force:g} N (engine.rig); over the map's contact forces, up to {top:.3g} N, the "
+                     f"force-dependent value departs from it by at most {departure:.2%}.")
     if s["runups"]:
         o = s["outcomes"]
         lines.append(f"Run-ups: {s['runups']}; {o.get('reached', 0)} reached their speed target, {o.get('held', 0)} "
                      f"were held below it by rub (valid), {o.get('short', 0)} ended short on their cap (invalid).")
+    if not s["fixed_ring"]:
+        lines.append(f"Forward full rub: {s['forward_rub']} cells (its closed form, pred_fwd_rub_*, is for a fixed ring).")
+        return lines + _comparison_lines(others)
     where = ""
     if s["fwd_rub_stable"]:
         where = (f" (at mu = 0 only: its friction limit, pred_fwd_rub_mu_max, is {s['fwd_rub_mu_limit']:.2g} in the "
@@ -390,16 +575,26 @@ def summary_lines(name: str, s: dict, other: tuple[str, dict, int, int] | None =
            f"{s['fwd_rub_stable']} of them{where}")
     lines.append(f"Forward full rub: {s['forward_rub']} cells; {why}."
                  + (" Started from rest, no cell settles onto it within its run." if not s["forward_rub"] else ""))
-    if other is not None:
-        other_name, o, shared, differ = other
-        lines.append(f"Against `{other_name}`: {differ} of the {shared} cells the two share differ in regime; there "
-                     f"{_share(o['valid'], o['n'])} cells are valid, and {_share(o['rolling_valid'], o['rolling'])} "
-                     f"of its backward-rolling ones.")
+    return lines + _comparison_lines(others)
+
+
+def _comparison_lines(others) -> list[str]:
+    lines = []
+    for other_name, o, compared in others:
+        grids = "; ".join(f"{grid} {differ} of {shared}" for grid, (shared, differ) in compared["per_grid"].items())
+        moves = ", ".join(f"{n} {x.replace('_', ' ')} there are {y.replace('_', ' ')} here"
+                          for x, y, n in compared["moves"])
+        lines.append(f"Against `{other_name}`, the cells that differ in regime, per grid: {grids}"
+                     + (f" (the most: {moves})" if moves else "") + f". There {_share(o['valid'], o['n'])} cells are "
+                     f"valid, {_share(o['in_range'], o['n'])} in the model's range, "
+                     + (f"{_share(o['within'], o['judged'])} within the rig's strength" if o["judged"] else
+                        "the rig's strength not judged")
+                     + f", and {o['rolling']} roll backward.")
     return lines
 
 
 def main(argv=None) -> int:
-    """``python -m engine.analysis DIR [--compare OTHER] [--write FILE]``: a map's summary, computed."""
+    """``python -m engine.analysis DIR [--compare OTHER ...] [--write FILE]``: a map's summary, computed."""
     import argparse
     import sys
     from pathlib import Path
@@ -407,22 +602,23 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="python -m engine.analysis", description=main.__doc__)
     parser.add_argument("sweep")
-    parser.add_argument("--compare", metavar="OTHER")
+    parser.add_argument("--compare", metavar="OTHER", action="append", default=[],
+                        help="another map of the same grids (may be given more than once)")
     parser.add_argument("--write", metavar="FILE", help="write the summary as Markdown to FILE")
     args = parser.parse_args(argv)
     df = pd.read_parquet(args.sweep)
-    other = None
-    if args.compare:
-        odf = pd.read_parquet(args.compare)
-        pairs = paired_cells(odf, df)
-        other = (Path(args.compare).name, map_summary(odf), len(pairs),
-                 int((pairs["regime_a"] != pairs["regime_b"]).sum()))
-    lines = summary_lines(Path(args.sweep).name, map_summary(df), other)
+    others = []
+    for other in args.compare:
+        odf = pd.read_parquet(other)
+        others.append((Path(other).name, map_summary(odf), comparison(odf, df)))
+    lines = summary_lines(Path(args.sweep).name, map_summary(df), others)
+    onsets = onset_lines(df)
     text = "\n".join(lines) + "\n"
     if args.write:
         Path(args.write).write_text(f"# The map `{Path(args.sweep).name}`, counted\n\nGenerated by `python -m "
                                     f"engine.analysis {' '.join(argv)}`; every number below is computed "
-                                    f"from the map.\n\n" + "\n\n".join(lines) + "\n")
+                                    f"from the map.\n\n" + "\n\n".join(lines) + "\n"
+                                    + ("\n" + "\n".join(onsets) + "\n" if onsets else ""))
     print(text, end="")
     return 0
 

@@ -209,6 +209,19 @@ def _measured_marks(case: Case) -> dict:
     return {f"rig {case.paper_freq_hz:g} Hz": sign * case.paper_freq_hz}
 
 
+def _figure_rig(res: dict, path: Path) -> None:
+    """The rig's dry point and its greased point started touching the ring: full spectra with the rig's
+    measured whirl marked."""
+    cases = []
+    for key, title, direction, hz in (("dry", "rig: 12 Hz, dry (mu 0.3)", "backward", MEASURED_WHIP_HZ),
+                                      ("touching", "rig: 7 Hz, greased, started touching", "forward",
+                                       GREASED_WHIRL_HZ)):
+        case = Case(f"rig_{key}", "rig", title, {}, 0.0, direction, hz)
+        case.results["consistent"] = res[key]
+        cases.append(case)
+    _figure_spectra(cases, path)
+
+
 def _figure_spectra(cases: list[Case], path: Path) -> None:
     import matplotlib.pyplot as plt
 
@@ -295,6 +308,11 @@ def write_report(out: Path, reduced: bool = False) -> Path:
     whip = dry_whip_study(out, reduced)
     figure_dry_whip(whip, out / "dry_whip_map.png")
     lines += explain_dry_whip(whip) + ["![dry whip](dry_whip_map.png)", ""]
+    rig_runs = rig_experiment(reduced)
+    lines += explain_rig(rig_runs)
+    _figure_rig(rig_runs, out / "rig_spectra.png")
+    lines += ["![the rig's spectra](rig_spectra.png)", ""]
+    lines += explain_maps(rig_maps(out, reduced))
     return write_outputs(out, {"report.md": ("\n".join(lines) + "\n").encode()})[0]
 
 
@@ -520,6 +538,231 @@ def _explain_experiment(by_key: dict) -> list[str]:
     ]
 
 
+#: The rig as built (``engine.rig``) at the dry measurement's point, under the flagship map's solver.
+RIG_SOLVER = dict(integrator="auto", rtol=1e-8, atol_pos=1e-13, atol_vel=1e-10)
+RIG_DRY = dict(rig="paper", mu=0.3, gap_mm=0.9, speed_hz=12.0)
+#: The greased measurement (paper, section 4.3): forward whirl at 12.5 Hz with the motor at 7 Hz, at a
+#: friction the paper does not give (grease: a few hundredths).
+GREASED_WHIRL_HZ, GREASED_SPEED_HZ, GREASED_MU = 12.5, 7.0, (0.01, 0.03, 0.05)
+#: The paper's section 3 gives the rig's shaft as 8 x 1000 mm; Table 1's k_b is 620 mm's.
+SECTION_3_SHAFT_M = 1.0
+
+
+def _touching_start(speed_hz: float) -> dict:
+    """A start touching the ring (0.95 mm out, the gap 0.9 mm) in synchronous forward whirl at ``speed_hz``."""
+    return dict(x0_mm=0.95, vy0_m_s=0.95e-3 * 2 * math.pi * speed_hz)
+
+
+def forward_mode_support(target_hz: float = GREASED_WHIRL_HZ) -> float:
+    """The support stiffness (N/m) at which rotor and ring in contact, moving together, have their natural
+    frequency sqrt((k_b + k_s) / (m1 + m_s)) at ``target_hz``: what a forward whirl at that frequency needs."""
+    from . import rig
+
+    ring = rig.parameters()
+    m1 = DEFAULTS["m_d"] + ring["m_e"]
+    return (2 * math.pi * target_hz) ** 2 * (m1 + ring["m_s"]) - DEFAULTS["k_b"]
+
+
+def unbalance_to_reach(gap_m: float, speed_hz: float) -> float:
+    """The unbalance mass (kg, at the paper's 28.2 mm x 28.2 mm) whose free orbit at ``speed_hz`` reaches
+    ``gap_m``: m_e e W^2 = gap ((m_d + m_e) W^2 - k_b) above the critical speed, solved for m_e."""
+    omega2 = (2 * math.pi * speed_hz) ** 2
+    e = math.hypot(DEFAULTS["ex_m"], DEFAULTS["ey_m"])
+    return gap_m * (DEFAULTS["m_d"] * omega2 - DEFAULTS["k_b"]) / (omega2 * (e - gap_m))
+
+
+def section_3_shaft_mode() -> tuple[float, float, float]:
+    """The coupled mode (Hz) of the shaft and disk had the shaft been section 3's 8 x 1000 mm of steel:
+    (at rest, backward at 12 Hz, k_b (N/m)); Table 1's k_b = 3 E I / L^3 at 620 mm gives E."""
+    from .cases import param_vector, resolve_params
+    from .metrics.limits import coupled_mode_hz
+
+    length = SECTION_3_SHAFT_M
+    ei = DEFAULTS["k_b"] * DEFAULTS["shaft_length_m"] ** 3 / 3.0
+    k_b = 3.0 * ei / length**3
+    mass = DEFAULTS["shaft_mass_kg"] * length / DEFAULTS["shaft_length_m"]
+    p = param_vector(resolve_params({"k_b": k_b, "shaft_length_m": length, "shaft_mass_kg": mass,
+                                     "m_e": EXPERIMENT_M_E}))[None, :]
+    return float(coupled_mode_hz(p, 0.0, True)[0]), float(coupled_mode_hz(p, 12.0, True)[0]), k_b
+
+
+def rig_experiment(reduced: bool = False) -> dict:
+    """The experiment on the rig as built: the dry point (constant speed, and the controlled drive), the
+    greased point (from rest at a few frictions, and started touching the ring in forward whirl), and both on
+    the support a 12.5 Hz forward whirl would need; each a (row, trajectory) or a row."""
+    t_end = 2.0 if reduced else 4.0
+    k_fwd = forward_mode_support()
+    greased = dict(rig="paper", gap_mm=0.9, speed_hz=GREASED_SPEED_HZ, t_end_s=t_end, **RIG_SOLVER)
+    return {
+        "dry": simulate(**RIG_DRY, t_end_s=t_end, record=RECORD_DT, **RIG_SOLVER),
+        "controlled": simulate(**RIG_DRY, drive="controlled", t_end_s=t_end, record=1e-3, **RIG_SOLVER),
+        "greased": {mu: simulate(mu=mu, **greased) for mu in GREASED_MU},
+        "touching": simulate(mu=GREASED_MU[0], record=RECORD_DT, **_touching_start(GREASED_SPEED_HZ), **greased),
+        "k_forward": k_fwd,
+        "touching_forward": simulate(mu=GREASED_MU[0], k_s=k_fwd, record=RECORD_DT,
+                                     **_touching_start(GREASED_SPEED_HZ), **greased),
+        "dry_forward": simulate(**RIG_DRY, k_s=k_fwd, t_end_s=t_end, **RIG_SOLVER),
+    }
+
+
+def _time_below(traj: pd.DataFrame, level_hz: float) -> float:
+    """The first time (s) the motor's speed is below ``level_hz`` (NaN if never)."""
+    below = traj["omega_rad_s"].to_numpy() < 2 * math.pi * level_hz
+    return float(traj["t_s"].to_numpy()[np.argmax(below)]) if below.any() else math.nan
+
+
+def explain_rig(res: dict) -> list[str]:
+    """The report's section on the rig as built, every number and verdict from ``rig_experiment``."""
+    from . import rig
+    from ._jit import python_of
+    from .model.motor import motor_torque
+
+    curve = python_of(motor_torque)
+    ring = rig.parameters()
+    dry, dry_traj = res["dry"]
+    line = spectrum_lines(dry_traj, window_start(dry) or 0.0)[2]
+    whips = (dry["regime"] == "backward_slipping" and dry["valid"] and dry["in_model_range"]
+             and abs(abs(dry["whirl_freq_hz"]) - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ)
+    lines = ["## The rig as built", "",
+             f"`engine.rig` puts the paper's rotor on its test rig: the experiment's {ring['m_e'] * 1e3:g} g unbalance, "
+             f"the ring of {ring['m_s']:.2f} kg (Table 1's mass: {rig.RING_WIDTH_M * 1e3:.1f} mm wide) on a support of "
+             f"k_s = {ring['k_s']:.3g} N/m and c_s = {ring['c_s']:.3g} N s/m (`python -m engine.calibration support` "
+             f"fits it to the dry measurement), and the contact K_c = {ring['K_c']:.3g} N/m (the steel line contact in "
+             "series with the ring's wall). This is the flagship map's rig (`sweeps/friction.toml`).", "",
+             f"**The dry point on the rig** (12 Hz, gap 0.9 mm, mu 0.3, from rest): "
+             f"{dry['regime'].replace('_', ' ')} at {dry['whirl_freq_hz']:.2f} Hz (full-spectrum line {line:.1f} Hz), "
+             f"slip ratio {dry['slip_ratio']:.3f}, {'valid' if dry['valid'] else 'not valid'}, "
+             f"{'inside' if dry['in_model_range'] else 'beyond'} the model's range (model_max_hz "
+             f"{dry['model_max_hz']:.1f} Hz): the rig's backward whirl at {MEASURED_WHIP_HZ:g} +- {WHIP_BAND_HZ:g} Hz "
+             f"with slip is {'reproduced' if whips else 'not reproduced'}.", ""]
+    friction_torque = 0.3 * dry["win_fn_mean_n"] * DEFAULTS["R_d_m"]
+    at_speed, stall = curve(2 * math.pi * 12.0, 1.0), curve(0.0, 1.0)
+    holds = dry["torque_max_nm"] <= at_speed
+    ctl, ctl_traj = res["controlled"]
+    fell = _time_below(ctl_traj, 0.5 * 12.0)
+    lines += [f"**Could the paper's motor have held 12 Hz against that whip?** Its friction torque mu F_n R_d = 0.3 x "
+              f"{dry['win_fn_mean_n']:.1f} N x 0.05 m = {friction_torque:.2f} N m is what the ideal constant-speed "
+              f"drive supplies (its mean torque {dry['torque_mean_nm']:.2f} N m, largest {dry['torque_max_nm']:.2f} N m). "
+              f"The paper's motor curve gives {at_speed:.3f} N m at 12 Hz and {stall:.3f} N m at stall: "
+              + ("yes, it could." if holds else
+                 f"no, the whip takes {dry['drive_torque_ratio']:.2f} times what the curve gives at 12 Hz "
+                 f"(drive_torque_ratio), {dry['torque_max_nm'] / stall:.2f} times its stall torque.")
+              + f" Under the controlled drive, which holds 12 Hz while the curve allows it and gives the curve's torque "
+              f"beyond, the speed {'falls below 6 Hz at %.2f s' % fell if math.isfinite(fell) else 'stays above 6 Hz'} "
+              f"and ends at {ctl['speed_final_hz']:.2f} Hz, the rotor {ctl['regime'].replace('_', ' ')} at "
+              f"{ctl['whirl_freq_hz']:.1f} Hz"
+              + (". The rig ran at 12 Hz through its whip, so its inverter-fed drive gave more than the printed curve, "
+                 "or its whip pressed less: a whip the curve could hold at 12 Hz presses mu F_n <= "
+                 f"{at_speed / DEFAULTS['R_d_m']:.1f} N. The flagship therefore keeps the paper's ideal constant-speed "
+                 "drive and says, cell by cell, how much of the paper's motor each speed took." if not holds else "."),
+              ""]
+    g = res["greased"]
+    free_amp = EXPERIMENT_M_E * math.hypot(DEFAULTS["ex_m"], DEFAULTS["ey_m"]) * (2 * math.pi * GREASED_SPEED_HZ) ** 2         / abs(DEFAULTS["k_b"] - (DEFAULTS["m_d"] + EXPERIMENT_M_E) * (2 * math.pi * GREASED_SPEED_HZ) ** 2)
+    ends = ", ".join(f"mu {mu:g}: {row['regime'].replace('_', ' ')} (largest R {row['amp_max_m'] * 1e3:.2f} mm)"
+                     for mu, row in g.items())
+    touch, touch_traj = res["touching"]
+    tp, _, tn, _ = spectrum_lines(touch_traj, window_start(touch) or 0.0)
+    fwd, fwd_traj = res["touching_forward"]
+    fp, _, fn, _ = spectrum_lines(fwd_traj, window_start(fwd) or 0.0)
+    dry_fwd = res["dry_forward"]
+    k_fwd = res["k_forward"]
+
+    def shows(row, f_plus):
+        return (row["whirl_direction"] == "forward" and row["contact_regime"] != "no_contact"
+                and abs(f_plus - GREASED_WHIRL_HZ) <= 0.2 * GREASED_WHIRL_HZ)
+
+    greased_here = shows(touch, tp) or any(shows(row, math.nan) for row in g.values())
+    both = shows(fwd, fp) and dry_fwd["regime"] == "backward_slipping" and         abs(abs(dry_fwd["whirl_freq_hz"]) - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ
+    reach = unbalance_to_reach(0.9e-3, GREASED_SPEED_HZ)
+    lines += [f"**The greased point on the rig** (7 Hz, gap 0.9 mm, mu {GREASED_MU[0]:g}-{GREASED_MU[-1]:g}, from rest): "
+              f"{ends}. The free orbit of the 9.3 g unbalance at 7 Hz is {free_amp * 1e3:.2f} mm, inside the 0.9 mm gap; "
+              f"reaching the gap at 7 Hz takes an unbalance of {reach * 1e3:.0f} g. Started touching the ring in forward "
+              f"whirl, the rig ends {touch['regime'].replace('_', ' ')} (whirl ratio {touch['whirl_ratio']:+.2f}), its "
+              f"full spectrum's lines at +{tp:.1f} and {tn:.1f} Hz. The rig's greased whirl, forward at "
+              f"{GREASED_WHIRL_HZ:g} Hz with the motor at 7 Hz, is "
+              f"{'reproduced' if greased_here else 'not reproduced'} on the rig as fitted to the dry one.", "",
+              f"A forward whirl at {GREASED_WHIRL_HZ:g} Hz, faster than the spin, needs a forward mode there: rotor and "
+              f"ring in contact, moving together, have theirs at sqrt((k_b + k_s) / (m1 + m_s)), {GREASED_WHIRL_HZ:g} Hz "
+              f"on a support of k_s = {k_fwd:.3g} N/m, {ring['k_s'] / k_fwd:.1f} times softer than the dry whip's. On "
+              f"that support, started touching in forward whirl, the greased point ends "
+              f"{fwd['regime'].replace('_', ' ')} (lines +{fp:.1f} and {fn:.1f} Hz), and the dry point "
+              f"{dry_fwd['regime'].replace('_', ' ')} at {dry_fwd['whirl_freq_hz']:.1f} Hz. "
+              + ("Both measurements hold on that one support." if both else
+                 "Both measurements do not hold on one support of this model: the dry whip's k_s and the greased "
+                 "whirl's differ, so the rig's unbalance, gap or support differed between the two tests, or one of "
+                 "them is not the model's motion."), ""]
+    rest, backward_12, k_b = section_3_shaft_mode()
+    lines += [f"**The shaft of section 3.** The paper's section 3 gives the rig's shaft as 8 x 1000 mm; Table 1's k_b "
+              "is the 620 mm shaft's (docs/closed_forms.md, section 5). Had the shaft been 1000 mm long (k_b = "
+              f"{k_b:.0f} N/m), its coupled bending and tilt mode would lie at {rest:.1f} Hz at rest and "
+              f"{backward_12:.1f} Hz backward at 12 Hz"
+              + (f": the measured {MEASURED_WHIP_HZ:g} Hz would then be near a mode the planar model does not have, a "
+                 "coincidence the model can neither confirm nor rule out."
+                 if abs(rest - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ or abs(backward_12 - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ
+                 else "."), ""]
+    return lines
+
+
+#: The maps ``make paper`` reports on: the flagship (the rig as built) and the two of the same grids.
+MAPS = ("friction", "rigid_ring", "paper_friction")
+#: What ``make paper --reduced`` keeps of the maps' axes.
+REDUCED_MAP_AXES = {"mu": [0.0, 0.3], "gap_mm": [0.9], "speed_hz": [2.29, 12.0], "torque_scale": [1.0]}
+
+
+def map_config(name: str, reduced: bool = False):
+    """``sweeps/<name>.toml``, or with ``reduced`` the same config with each axis cut to ``REDUCED_MAP_AXES``."""
+    return _reduced_config(f"{name}.toml", REDUCED_MAP_AXES if reduced else None)
+
+
+def _reduced_config(file_name: str, axes: dict | None):
+    """A shipped config, or a copy of it (text and all, named ``<name>_reduced``, so its folder describes
+    itself) with each axis named in ``axes`` cut to those values."""
+    from .io.config import load_config, parse_config, resolve_config_path
+
+    config = load_config(resolve_config_path(file_name))
+    if axes is None:
+        return config
+    text = config.text.replace(f'name = "{config.name}"', f'name = "{config.name}_reduced"')
+    for key, values in axes.items():
+        # An axis is a list or a range table; a fixed value of the same name stays.
+        text = re.sub(rf"^{key} = (\[.*\]|\{{.*\}})$", f"{key} = {values!r}", text, flags=re.MULTILINE)
+    return parse_config(text, config.path)
+
+
+def rig_maps(out: Path, reduced: bool = False) -> dict[str, pd.DataFrame]:
+    """Run (or resume, where this engine wrote them) the flagship and the two maps of its grids in
+    ``out / "maps"``, and return them by name."""
+    from .io.safedir import FolderError
+    from .sweep.run import run_sweep
+
+    maps = {}
+    for name in MAPS:
+        folder = out / "maps" / name
+        config = map_config(name, reduced)
+        try:
+            run_sweep(config, out=folder, progress=not reduced)
+        except FolderError:  # another engine's or config's map: the report is this engine's
+            run_sweep(config, out=folder, force=True, progress=not reduced)
+        maps[name] = pd.read_parquet(folder)
+    return maps
+
+
+def explain_maps(maps: dict[str, pd.DataFrame]) -> list[str]:
+    """The flagship's sentences (``engine.analysis.summary_lines``) against the two other maps, and where
+    backward whirl sets in on it, from the maps."""
+    from .analysis import comparison, map_summary, onset_lines, summary_lines
+
+    flagship = maps[MAPS[0]]
+    others = [(name, map_summary(maps[name]), comparison(maps[name], flagship)) for name in MAPS[1:]]
+    return (["## The rig map", "",
+             "The flagship map (`sweeps/friction.toml`) is the rig as built over the grids of `sweeps/rigid_ring.toml` "
+             "(Table 1 on a rigid steel ring) and `sweeps/paper_friction.toml` (Table 1 as printed); `make paper` runs "
+             "all three into `maps/`. Every sentence below is computed from them (`engine.analysis.summary_lines`, as "
+             "docs/flagship.md):", ""]
+            + [line for sentence in summary_lines(MAPS[0], map_summary(flagship), others) for line in (sentence, "")]
+            + onset_lines(flagship) + [""])
+
+
 #: The dry-whip study is a sweep anyone can rerun on its own (``make sweep CONFIG=dry_whip.toml``).
 DRY_WHIP_CONFIG = "dry_whip.toml"
 #: How close to the rig's 23 Hz a simulated whip must whirl to count as the measured one.
@@ -545,15 +788,7 @@ def near_the_rig(whirl_hz: pd.Series) -> pd.Series:
 def dry_whip_config(reduced: bool = False):
     """``sweeps/dry_whip.toml``, or with ``reduced`` the same config with each axis cut to
     ``REDUCED_AXES`` (a config of its own, text and all, so its folder describes itself)."""
-    from .io.config import load_config, parse_config, resolve_config_path
-
-    config = load_config(resolve_config_path(DRY_WHIP_CONFIG))
-    if not reduced:
-        return config
-    text = config.text.replace(f'name = "{config.name}"', f'name = "{config.name}_reduced"')
-    for key, values in REDUCED_AXES.items():
-        text = re.sub(rf"^{key} = \[.*\]$", f"{key} = {values!r}", text, flags=re.MULTILINE)
-    return parse_config(text, config.path)
+    return _reduced_config(DRY_WHIP_CONFIG, REDUCED_AXES if reduced else None)
 
 
 def dry_whip_study(out: Path, reduced: bool = False) -> pd.DataFrame:
@@ -669,9 +904,9 @@ def explain_dry_whip(df: pd.DataFrame) -> list[str]:
              "of Hz; the rig slipped at 23 Hz. A stator that moves gives the classical dry whip (Black 1968): rotor "
              "and ring whirl backward together, slipping, and friction's power into the whirl is what the viscous "
              "losses of rotor and ring support take (docs/closed_forms.md, section 6). The paper gives no data on "
-             f"the ring's support, so `sweeps/dry_whip.toml` scans it: {len(df)} cases of the experiment's rotor "
-             f"(m_e 9.3 g, gap 0.9 mm, steel contact K_c {df['K_c'].iloc[0]:.0e} N/m) over {scanned} (N s/m, -, "
-             "N/m, kg). A case counts as dry whip when it is valid, within the model's frequency range and "
+             f"the ring's support, so `sweeps/dry_whip.toml` scans it: {len(df)} cases of the rig as built "
+             f"(engine.rig: m_e 9.3 g, gap 0.9 mm, contact K_c {df['K_c'].iloc[0]:.3g} N/m) over {scanned} (N s/m, "
+             "-, N/m, kg). A case counts as dry whip when it is valid, within the model's frequency range and "
              "`backward_slipping` (slip ratio above the rolling limit); each case has one class.", "",
              "| start | cases | " + " | ".join(WHIP_CLASSES) + " |", "|---|---|" + "---|" * len(WHIP_CLASSES)]
     grids = [g for g in STARTS if g in set(df["grid"])]

@@ -194,8 +194,8 @@ def test_bad_initial_states(tmp_path, old, new, words):
         assert word in str(info.value), str(info.value)
 
 
-def test_the_flagships_contact_stiffness_is_a_steel_line_contacts():
-    """sweeps/friction.toml's K_c against the approach of two steel cylinders in line contact
+def test_the_rigid_rings_contact_stiffness_is_a_steel_line_contacts():
+    """sweeps/rigid_ring.toml's K_c against the approach of two steel cylinders in line contact
     (Johnson, Contact Mechanics, 1985, chapter 4): the 100 x 40 mm disk in the 101.8 mm bore at 100 N."""
     import math
 
@@ -208,5 +208,5 @@ def test_the_flagships_contact_stiffness_is_a_steel_line_contacts():
         (math.log(4 * r_disk / b) - 0.5) + (math.log(4 * r_bore / b) - 0.5))
     stiffness = force / approach
     assert stiffness == pytest.approx(1.1e9, rel=0.05)  # the config comment's figure
-    k_c = load_config("sweeps/friction.toml").grids[0].fixed["K_c"]
-    assert 0.5 * stiffness <= k_c <= 2 * stiffness  # the flagship's K_c is of that order, not Table 1's 1e6
+    k_c = load_config("sweeps/rigid_ring.toml").grids[0].fixed["K_c"]
+    assert 0.5 * stiffness <= k_c <= 2 * stiffness  # the rigid ring's K_c is of that order, not Table 1's 1e6

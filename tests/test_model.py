@@ -74,6 +74,17 @@ def test_motor_curve():
     assert math.isclose(motor_torque(50.0, 0.1), 0.1 * motor_torque(50.0, 1.0))
 
 
+def test_the_motor_curve_over_arrays_is_the_kernels():
+    """The columns work the curve out in NumPy (``motor_torque_array``): the kernel's three pieces, value for
+    value, below rest, on the cubic and past the no-load speed."""
+    from engine.model.motor import motor_torque_array
+
+    w = np.concatenate([[-5.0, 0.0], np.linspace(0.1, 200.0, 401), [NO_LOAD_SPEED]])
+    for scale in (0.01, 1.0):
+        expected = np.array([motor_torque(x, scale) for x in w])
+        assert np.allclose(motor_torque_array(w, scale), expected, rtol=1e-12, atol=1e-15)
+
+
 def _steady_orbit(speed_hz, c_b):
     """Closed-form unbalance response of the free linear rotor: |z| and z(0), z'(0)."""
     prm = engine.cases.resolve_params({})

@@ -62,9 +62,9 @@ def test_verdicts_say_reproduced_only_when_the_numbers_do():
     assert direction_verdict({**sunk, "whirl_direction": "forward"}, "backward") == "not reproduced"
     # ... and so is a valid cell whirling faster than the planar model represents.
     fast = {**ok, "whirl_direction": "backward", "in_model_range": False, "whirl_freq_hz": -662.8,
-            "win_impact_rate_hz": float("nan"), "win_ring_whirl_freq_hz": float("nan"), "model_max_hz": 58.9}
+            "range_freq_hz": 662.8, "model_max_hz": 41.1}
     assert direction_verdict(fast, "backward") == ("reproduced beyond the planar model's frequency range "
-                                                   "(663 Hz against model_max_hz 58.9 Hz)")
+                                                   "(663 Hz against model_max_hz 41.1 Hz)")
     assert agreement_cell(direction_verdict(fast, "backward")).startswith("**yes, but beyond")
     assert agreement_cell(direction_verdict({**ok, "whirl_direction": "backward"}, "backward")) == "yes"
 

@@ -270,3 +270,24 @@ def test_the_controlled_drive_is_refused_a_speed_target():
         engine.simulate(drive="controlled", drive_response_s=0.0)
     with pytest.raises(ValueError, match="drive_response_s.*ignored"):
         engine.simulate(drive="constant_speed", drive_response_s=0.1)
+
+
+def test_the_frequency_range_is_not_decided_by_one_impact_nor_by_a_ring_that_does_not_move():
+    """A window's impact rate within one impact of the limit is not beyond it (the window can cut an impact
+    cycle); a ring that whirls fast but barely moves (its own damped ringing) is not the rig's motion."""
+    from engine.metrics.online import (M_T_FINAL_S, M_WHIRL_FREQ_HZ, M_WIN_IMPACT_RATE_HZ, M_WIN_RING_AMP_MEAN_M,
+                                       M_WIN_RING_WHIRL_FREQ_HZ, M_WIN_START_S)
+
+    p = _row(ring="flexible", gap_mm=0.9, speed_hz=12.0)
+    out = np.zeros((4, N_METRICS))
+    out[:, M_WIN_START_S], out[:, M_T_FINAL_S] = 2.0, 4.0  # a 2 s window: one impact is 0.5 Hz
+    out[:, M_SPEED_MEAN_HZ], out[:, M_WHIRL_FREQ_HZ] = 12.0, -5.0
+    limit = derived_columns(p[None, :], out[:1])["model_max_hz"][0]
+    out[0, M_WIN_IMPACT_RATE_HZ] = limit + 0.4  # within one impact of it
+    out[1, M_WIN_IMPACT_RATE_HZ] = limit + 0.6
+    out[2:, M_WIN_RING_WHIRL_FREQ_HZ] = 3 * limit
+    out[2, M_WIN_RING_AMP_MEAN_M] = 0.4e-6  # a ring that does not move
+    out[3, M_WIN_RING_AMP_MEAN_M] = 0.1e-3
+    P = np.tile(p, (4, 1))
+    assert derived_columns(P, out)["win_impact_rate_err_hz"] == pytest.approx([0.5] * 4)
+    assert list(classify(P, out, np.full(4, OK))["in_model_range"]) == [True, False, True, False]

@@ -63,10 +63,9 @@ import math
 
 import numpy as np
 
-from .._jit import python_of
 from ..integrator.status import DIVERGED, OK
 from .limits import RIG_LIMITS, drive_torque_ratio, model_frequency_limit_hz, rig_limits, strength_ratios
-from ..model.motor import motor_torque
+from ..model.motor import motor_torque_array
 from ..model.params import (
     DRIVE_MOTOR,
     P_DRIVE,
@@ -210,11 +209,9 @@ def free_acceleration_hz_s(P: np.ndarray, speed_hz: np.ndarray) -> np.ndarray:
     P = np.atleast_2d(P)
     inertia = P[:, P_J_M] + P[:, P_J] + P[:, P_M_E] * (P[:, P_EX_M] ** 2 + P[:, P_EY_M] ** 2)
     motor = (P[:, P_DRIVE] == DRIVE_MOTOR) & (inertia > 0.0) & np.isfinite(speed_hz)
-    torque_of = python_of(motor_torque)
-    accel = np.full(len(P), math.nan)
-    for i in np.flatnonzero(motor):  # the motor's curve is piecewise: run-up rows only, one at a time
-        accel[i] = torque_of(2.0 * math.pi * speed_hz[i], P[i, P_TORQUE_SCALE]) / (inertia[i] * 2.0 * math.pi)
-    return accel
+    torque = motor_torque_array(2.0 * math.pi * np.where(motor, speed_hz, 0.0), P[:, P_TORQUE_SCALE])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(motor, torque / (inertia * 2.0 * math.pi), math.nan)
 
 
 def critical_speed_hz(P: np.ndarray) -> np.ndarray:

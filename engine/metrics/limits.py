@@ -22,8 +22,7 @@ import math
 
 import numpy as np
 
-from .._jit import python_of
-from ..model.motor import torque_limit
+from ..model.motor import motor_torque_array
 from ..model.params import (
     DRIVE_CONSTANT_SPEED,
     DRIVE_CONTROLLED,
@@ -97,7 +96,11 @@ def coupled_mode_hz(P: np.ndarray, spin_hz, backward) -> np.ndarray:
     cantilever's), mass m_shaft; at its end the disk's mass m_d + m_e, tilt inertia J_d and polar
     inertia J (gyroscopics).  The roots of ``_frequency_determinant`` are bracketed on a scan of beta L
     and refined by bisection; the second one is the limit.  NaN where fewer than two are found."""
-    P = np.atleast_2d(P)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # zero masses are refused: NaN here
+        return _coupled_mode_hz(np.atleast_2d(P), spin_hz, backward)
+
+
+def _coupled_mode_hz(P, spin_hz, backward):
     n = len(P)
     length = P[:, P_SHAFT_LENGTH_M][:, None]
     ei = P[:, P_K_B][:, None] * length**3 / 3.0
@@ -108,24 +111,23 @@ def coupled_mode_hz(P: np.ndarray, spin_hz, backward) -> np.ndarray:
     direction = np.where(np.broadcast_to(np.asarray(backward, dtype=bool), (n,)), -1.0, 1.0)[:, None]
     args = (ei, rho_a, length, tip, tilt, spin, direction)
     grid = np.linspace(MODE_SCAN_MAX / MODE_SCAN_POINTS, MODE_SCAN_MAX, MODE_SCAN_POINTS)[None, :]
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        values = _frequency_determinant(grid, *args)
-        changes = np.signbit(values[:, :-1]) != np.signbit(values[:, 1:])
-        count = np.cumsum(changes, axis=1)
-        second = (count >= 2) & changes
-        found = second.any(axis=1)
-        at = np.argmax(second, axis=1)
-        rows = np.arange(n)
-        lo, hi = grid[0, at], grid[0, at + 1]
-        f_lo = values[rows, at]
-        flat = tuple(a[:, 0] for a in args)
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            f_mid = _frequency_determinant(mid, *flat)
-            same = np.signbit(f_mid) == np.signbit(f_lo)
-            lo, f_lo, hi = np.where(same, mid, lo), np.where(same, f_mid, f_lo), np.where(same, hi, mid)
-        lam = 0.5 * (lo + hi)
-        w = (lam / flat[2]) ** 2 * np.sqrt(flat[0] / flat[1])
+    values = _frequency_determinant(grid, *args)
+    changes = np.signbit(values[:, :-1]) != np.signbit(values[:, 1:])
+    count = np.cumsum(changes, axis=1)
+    second = (count >= 2) & changes
+    found = second.any(axis=1)
+    at = np.argmax(second, axis=1)
+    rows = np.arange(n)
+    lo, hi = grid[0, at], grid[0, at + 1]
+    f_lo = values[rows, at]
+    flat = tuple(a[:, 0] for a in args)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        f_mid = _frequency_determinant(mid, *flat)
+        same = np.signbit(f_mid) == np.signbit(f_lo)
+        lo, f_lo, hi = np.where(same, mid, lo), np.where(same, f_mid, f_lo), np.where(same, hi, mid)
+    lam = 0.5 * (lo + hi)
+    w = (lam / flat[2]) ** 2 * np.sqrt(flat[0] / flat[1])
     return np.where(found, w / (2.0 * math.pi), np.nan)
 
 
@@ -158,7 +160,11 @@ def strength_ratios(P: np.ndarray, OUT: np.ndarray) -> dict[str, np.ndarray]:
       largest normal force (R' = R_d (R_d + gap) / gap, b the contact's width, E* = E / (2 (1 - nu^2)))
       over 1.79 sigma_y, where the contact first yields beneath its surface (0 without contact).
     """
-    P, OUT = np.atleast_2d(P), np.atleast_2d(OUT)
+    with np.errstate(invalid="ignore", divide="ignore"):  # zero sizes are refused by their bounds: NaN here
+        return _strength_ratios(np.atleast_2d(P), np.atleast_2d(OUT))
+
+
+def _strength_ratios(P, OUT):
     d = P[:, P_SHAFT_DIAMETER_M]
     sigma_y = np.where(P[:, P_MATERIAL] == MATERIAL_NONE, np.nan, P[:, P_YIELD_STRENGTH_PA])
     shear = 16.0 * P[:, P_K_T] * OUT[:, M_TORSION_MAX_RAD] / (math.pi * d**3)
@@ -215,11 +221,10 @@ def drive_torque_ratio(P: np.ndarray, OUT: np.ndarray) -> np.ndarray:
     held = (drive == DRIVE_MOTOR) & np.isfinite(OUT[:, M_HOLD_START_S])
     set_hz = np.where(drive == DRIVE_MOTOR, OUT[:, M_SPEED_MEAN_HZ], P[:, P_SPEED_HZ])
     scale = np.where(drive == DRIVE_CONSTANT_SPEED, 1.0, P[:, P_TORQUE_SCALE])
-    applies = (drive == DRIVE_CONSTANT_SPEED) | (drive == DRIVE_CONTROLLED) | held
-    limit_of = python_of(torque_limit)
-    ratio = np.full(len(P), np.nan)
-    for i in np.flatnonzero(applies & np.isfinite(set_hz)):  # the curve is piecewise: row by row
-        available = limit_of(2.0 * math.pi * set_hz[i], scale[i])
-        torque = OUT[i, M_TORQUE_MAX_NM]
-        ratio[i] = torque / available if available > 0.0 else (math.inf if torque > 0.0 else 0.0)
-    return ratio
+    applies = ((drive == DRIVE_CONSTANT_SPEED) | (drive == DRIVE_CONTROLLED) | held) & np.isfinite(set_hz)
+    # torque_limit's curve, clipped at zero past the no-load speed (the kernel's own pieces, in NumPy).
+    available = np.maximum(motor_torque_array(2.0 * math.pi * np.where(applies, set_hz, 0.0), scale), 0.0)
+    torque = OUT[:, M_TORQUE_MAX_NM]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(available > 0.0, torque / available, np.where(torque > 0.0, math.inf, 0.0))
+    return np.where(applies, ratio, np.nan)

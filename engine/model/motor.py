@@ -67,6 +67,20 @@ def motor_torque_slope(w, scale):
     return scale * _polynomial_slope(w)
 
 
+def motor_torque_array(w, scale):
+    """``motor_torque`` over numpy arrays, for the columns worked out in Python (NumPy, not a compiled
+    kernel: a map's block is a few dozen rows, and Python calling a kernel would compile it with its
+    wrappers).  The same three pieces; tests/test_model.py holds the two equal."""
+    import numpy as np
+
+    w = np.asarray(w, dtype=float)
+    u = w / _C
+    curve = _C * (((_A3 * u + _A2) * u + _A1) * u + _A0) * _NMM_TO_NM
+    return np.asarray(scale, dtype=float) * np.where(w <= 0.0, _STALL_TORQUE,
+                                                     np.where(w >= NO_LOAD_SPEED, _NO_LOAD_SLOPE * (w - NO_LOAD_SPEED),
+                                                              curve))
+
+
 @hot
 def torque_limit(w, scale):
     """The most torque (N m) the motor can give at shaft speed ``w`` (rad/s): its curve, scaled by
