@@ -448,6 +448,14 @@ def _share(k: int, n: int) -> str:
     return f"{k} of {n} ({k / n:.1%})" if n else "0 of 0"
 
 
+def _cells(n: int) -> str:
+    return f"{n} cell" if n == 1 else f"{n} cells"
+
+
+def _span(lo: float, hi: float, fmt: str) -> str:
+    return f"{lo:{fmt}}" if f"{lo:{fmt}}" == f"{hi:{fmt}}" else f"{lo:{fmt}} to {hi:{fmt}}"
+
+
 def _verdict(k: int, n: int, target: float) -> str:
     return "met" if n and k / n >= target else "not met"
 
@@ -462,13 +470,18 @@ def _range_sentence(s: dict) -> str:
             f"cells (the target of {IN_RANGE_TARGET:.0%}: {_verdict(s['in_range'], s['n'], IN_RANGE_TARGET)}), {rolling}.")
 
 
+def _broken(s: dict) -> str:
+    """' (beyond it: 237 shaft torsion, ...)', or '' where no limit is broken."""
+    broken = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in sorted(s["limits"].items(), key=lambda kv: -kv[1]))
+    return f" (beyond it: {broken})" if broken else ""
+
+
 def _limits_sentence(s: dict) -> str:
     if not s["judged"]:
         return "The rig's strength is not judged (material = none)."
-    broken = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in sorted(s["limits"].items(), key=lambda kv: -kv[1]))
     return (f"Within the rig's strength (the shaft's torsional shear and bending, the contact's peak pressure, against "
             f"the steel's yield): {_share(s['within'], s['judged'])} of the judged cells"
-            + (f"; beyond it: {broken}." if broken else "; none beyond it.")
+            + (_broken(s) + "." if s["limits"] else "; none beyond it.")
             + f" Trusted (valid, in range and within the rig's strength): {_share(s['trusted'], s['n'])}.")
 
 
@@ -492,8 +505,8 @@ def _torque_sentence(s: dict) -> str | None:
             f"there, up to {s['torque_ratio_max']:.3g} times")
     if s["torque_ratio_backward"] is not None:
         lo, median = s["torque_ratio_backward"]
-        said += (f"; {s['torque_over_backward']} of the {s['backward']} backward-whirling ones, at {lo:.3g} to "
-                 f"{s['torque_ratio_max']:.3g} times (median {median:.3g})")
+        said += (f"; {s['torque_over_backward']} of the {s['backward']} backward-whirling ones, at "
+                 f"{_span(lo, s['torque_ratio_max'], '.3g')} times (median {median:.3g})")
     return said + ": an ideal speed source held them, as the rig's inverter held its dry whip at 12 Hz."
 
 
@@ -550,8 +563,8 @@ def summary_lines(name: str, s: dict, others=()) -> list[str]:
     lines.append(_limits_sentence(s))
     if s["backward"]:
         lo, hi = s["backward_whirl_hz"]
-        lines.append(f"Backward whirl: {s['backward']} cells, {s['slipping']} of them slipping (dry whip) and "
-                     f"{s['rolling']} rolling, at {lo:.1f} to {hi:.1f} Hz.")
+        lines.append(f"Backward whirl: {_cells(s['backward'])}, {s['slipping']} of them slipping (dry whip) and "
+                     f"{s['rolling']} rolling, at {_span(lo, hi, '.1f')} Hz.")
     for line in (_dry_sentence(s), _torque_sentence(s)):
         if line:
             lines.append(line)
@@ -587,9 +600,10 @@ def _comparison_lines(others) -> list[str]:
         lines.append(f"Against `{other_name}`, the cells that differ in regime, per grid: {grids}"
                      + (f" (the most: {moves})" if moves else "") + f". There {_share(o['valid'], o['n'])} cells are "
                      f"valid, {_share(o['in_range'], o['n'])} in the model's range, "
-                     + (f"{_share(o['within'], o['judged'])} within the rig's strength" if o["judged"] else
-                        "the rig's strength not judged")
-                     + f", and {o['rolling']} roll backward.")
+                     + (f"{_share(o['within'], o['judged'])} within the rig's strength" + _broken(o) if o["judged"]
+                        else "the rig's strength not judged")
+                     + (f", and {o['rolling']} roll backward, {o['rolling'] - o['rolling_in_range']} of them beyond "
+                        "the model's range." if o["rolling"] else ", and none rolls backward."))
     return lines
 
 

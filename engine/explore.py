@@ -23,7 +23,7 @@ from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, s
 
 #: The metrics the page offers to colour by, after the regime.
 METRIC_CHOICES = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "win_fn_mean_n", "fn_max_n",
-                  "slip_ratio", "backward_onset_s")
+                  "slip_ratio", "backward_onset_s", "drive_torque_ratio", "shaft_shear_ratio")
 #: Samples of a re-simulated case: enough for the spectrum of a backward rolling whirl at hundreds
 #: of Hz, few enough to draw in the browser at once.
 CASE_SAMPLES = 40_000
@@ -46,6 +46,10 @@ def _cells(df: pd.DataFrame, x: str, y: str, colour: str) -> dict:
             "h": ey[iy + 1] - ey[iy], "fill": fill, "hatch": np.where(valid, " ", "/").tolist(),
             "case_id": df["_case_id"].astype(str).tolist(), "regime": df["regime"].astype(str).tolist(),
             "valid": valid.tolist(), "invalid_reason": df["invalid_reason"].astype(str).tolist(),
+            "in_range": df["in_model_range"].astype(bool).tolist() if "in_model_range" in df else [True] * len(df),
+            "rig_limit": df["rig_limit"].astype(str).tolist() if "rig_limit" in df else ["not_judged"] * len(df),
+            "torque_ratio": df["drive_torque_ratio"].to_numpy(dtype=float) if "drive_torque_ratio" in df
+            else np.full(len(df), np.nan),
             "mu": df["mu"].to_numpy(dtype=float), "value": df[colour].astype(str).tolist()
             if colour == "regime" else df[colour].to_numpy(dtype=float)}
 
@@ -147,7 +151,9 @@ def make_document(folder):
                      hatch_color="black", hatch_alpha=0.6, name="cell_glyphs", nonselection_fill_alpha=0.55,
                      selection_line_color="black", selection_line_width=2)
         map_fig.add_tools(HoverTool(tooltips=[("mu", "@mu"), ("regime", "@regime"), ("value", "@value"),
-                                              ("valid", "@valid"), ("why not", "@invalid_reason")]))
+                                              ("valid", "@valid"), ("why not", "@invalid_reason"),
+                                              ("in the model's range", "@in_range"), ("rig limit", "@rig_limit"),
+                                              ("drive torque / motor", "@torque_ratio")]))
         map_fig.select_one(TapTool).mode = "replace"
         cells.selected.on_change("indices", show_case)
         for widget in (grid_select, colour_select, facet_select):

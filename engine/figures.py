@@ -17,7 +17,8 @@ from .api import simulate
 from .io.config import parse_config
 from .io.folder import read_manifest, write_outputs
 
-METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n")
+METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n", "drive_torque_ratio",
+                  "shaft_shear_ratio")
 #: Deviations from the closed forms (docs/closed_forms.md), mapped where a grid has any.
 DEVIATIONS_TO_MAP = ("dev_roll_whirl_ratio", "dev_roll_fn", "dev_free_amp")
 
@@ -107,7 +108,8 @@ def standard_figures(sweep_dir, formats=("png",), runup_mu: float | None = None,
         fig.suptitle(f"{sweep_dir.name}: {label} regimes")
         written += save_figure(fig, out / f"{stem}_regimes", formats)
         deviations = tuple(d for d in DEVIATIONS_TO_MAP if d in grid_df.columns and grid_df[d].notna().any())
-        for metric in METRICS_TO_MAP + deviations:
+        mapped = tuple(m for m in METRICS_TO_MAP if m in grid_df.columns and np.isfinite(grid_df[m]).any())
+        for metric in mapped + deviations:
             if facet:
                 fig = plots.faceted(plots.metric_map, grid_df, x, y, facet, metric=metric, valid_only=valid_only)
             else:

@@ -672,7 +672,9 @@ def explain_rig(res: dict) -> list[str]:
                 and abs(f_plus - GREASED_WHIRL_HZ) <= 0.2 * GREASED_WHIRL_HZ)
 
     greased_here = shows(touch, tp) or any(shows(row, math.nan) for row in g.values())
-    both = shows(fwd, fp) and dry_fwd["regime"] == "backward_slipping" and         abs(abs(dry_fwd["whirl_freq_hz"]) - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ
+    dry_whips_there = (dry_fwd["regime"] == "backward_slipping"
+                       and abs(abs(dry_fwd["whirl_freq_hz"]) - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ)
+    both = shows(fwd, fp) and dry_whips_there
     reach = unbalance_to_reach(0.9e-3, GREASED_SPEED_HZ)
     lines += [f"**The greased point on the rig** (7 Hz, gap 0.9 mm, mu {GREASED_MU[0]:g}-{GREASED_MU[-1]:g}, from rest): "
               f"{ends}. The free orbit of the 9.3 g unbalance at 7 Hz is {free_amp * 1e3:.2f} mm, inside the 0.9 mm gap; "
@@ -685,12 +687,17 @@ def explain_rig(res: dict) -> list[str]:
               f"ring in contact, moving together, have theirs at sqrt((k_b + k_s) / (m1 + m_s)), {GREASED_WHIRL_HZ:g} Hz "
               f"on a support of k_s = {k_fwd:.3g} N/m, {ring['k_s'] / k_fwd:.1f} times softer than the dry whip's. On "
               f"that support, started touching in forward whirl, the greased point ends "
-              f"{fwd['regime'].replace('_', ' ')} (lines +{fp:.1f} and {fn:.1f} Hz), and the dry point "
-              f"{dry_fwd['regime'].replace('_', ' ')} at {dry_fwd['whirl_freq_hz']:.1f} Hz. "
+              f"{fwd['regime'].replace('_', ' ')} (whirl ratio {fwd['whirl_ratio']:+.2f}, lines +{fp:.1f} and "
+              f"{fn:.1f} Hz): {'the' if shows(fwd, fp) else 'no'} forward whirl at {GREASED_WHIRL_HZ:g} Hz"
+              f"{'' if shows(fwd, fp) else ' either'}; and the dry point ends {dry_fwd['regime'].replace('_', ' ')} at "
+              f"{dry_fwd['whirl_freq_hz']:.1f} Hz: {'still' if dry_whips_there else 'no longer'} the dry whip. "
               + ("Both measurements hold on that one support." if both else
-                 "Both measurements do not hold on one support of this model: the dry whip's k_s and the greased "
-                 "whirl's differ, so the rig's unbalance, gap or support differed between the two tests, or one of "
-                 "them is not the model's motion."), ""]
+                 "The two measurements do not hold on one support of this model"
+                 + ("" if greased_here or shows(fwd, fp) else
+                    f", and the greased one on neither support: its forward rub whirls with the spin, not at "
+                    f"{GREASED_WHIRL_HZ:g} Hz")
+                 + ". Whether the rig's unbalance, gap or support differed between the two tests, this pair of "
+                 "measurements cannot say."), ""]
     rest, backward_12, k_b = section_3_shaft_mode()
     lines += [f"**The shaft of section 3.** The paper's section 3 gives the rig's shaft as 8 x 1000 mm; Table 1's k_b "
               "is the 620 mm shaft's (docs/closed_forms.md, section 5). Had the shaft been 1000 mm long (k_b = "

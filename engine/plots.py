@@ -530,8 +530,17 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
 
 
 def validity_text(row) -> str:
-    """A row's validity in words: "valid", or "INVALID: " and its ``invalid_reason``."""
-    return "valid" if bool(row["valid"]) else f"INVALID: {row['invalid_reason']}"
+    """A row's validity in words: "valid", or "INVALID: " and its ``invalid_reason``; then, where the row
+    says so, that it lies beyond the planar model's frequency range or the rig's strength."""
+    said = "valid" if bool(row["valid"]) else f"INVALID: {row['invalid_reason']}"
+    if "in_model_range" in row and not bool(row["in_model_range"]) and "range_freq_hz" in row \
+            and np.isfinite(row["range_freq_hz"]):
+        said += f"; beyond the model's range ({row['range_freq_hz']:.0f} Hz > {row['model_max_hz']:.1f} Hz)"
+    if row.get("within_rig_limits", None) is False or (row.get("within_rig_limits", None) is not None
+                                                        and not pd.isna(row["within_rig_limits"])
+                                                        and not bool(row["within_rig_limits"])):
+        said += f"; beyond the rig's strength ({row['rig_limit']})"
+    return said
 
 
 def case_figure(traj, row: dict, gap_m: float, title: str | None = None):

@@ -94,6 +94,19 @@ def ring_pinch_stiffness(width_m: float, youngs_modulus: float = YOUNGS_MODULUS_
     return youngs_modulus * inertia / (ROARK_PINCH * radius**3)
 
 
+def ring_ovalisation_hz(youngs_modulus: float = YOUNGS_MODULUS_PA, density: float = DENSITY_KG_M3,
+                        bore_m: float = RING_BORE_M, outside_m: float = RING_OUTSIDE_M) -> float:
+    """The ring's lowest in-plane flexural mode (Hz), its ovalisation (n = 2): f = n (n^2 - 1) / sqrt(n^2 + 1)
+    sqrt(E I / (rho A R^4)) / 2 pi for a thin ring (Blevins, Formulas for Natural Frequency and Mode
+    Shape, table 9-1), whatever its width.  Far above the maps' motion, so the wall enters the contact as
+    a quasi-static compliance."""
+    wall = 0.5 * (outside_m - bore_m)
+    radius = 0.25 * (outside_m + bore_m)
+    n = 2.0
+    return n * (n * n - 1.0) / math.sqrt(n * n + 1.0) * math.sqrt(youngs_modulus * wall**2 / (12.0 * density
+                                                                                              * radius**4)) / (2 * math.pi)
+
+
 def line_contact_half_width(force_n: float, width_m: float, gap_m: float, youngs_modulus: float = YOUNGS_MODULUS_PA,
                             poisson: float = POISSON_RATIO, disk_radius_m: float = DISK_RADIUS_M) -> float:
     """The half-width a (m) of the Hertzian line contact of the disk in the bore: a^2 = 4 F R' / (pi b E*),

@@ -91,14 +91,20 @@ def test_the_readme_python_example_runs():
     code = next(b for b in _blocks("python") if "engine.simulate" in b)
     namespace = {}
     exec(code, namespace)
-    assert namespace["row"]["regime"] == "impacting"  # the second call's case: mu 0.01 at 2.29 Hz
+    assert namespace["row"]["regime"] == "impacting"  # the later call's case: mu 0.01 at 2.29 Hz
     # The values its comments quote are the ones the calls return.
+    dry = namespace["dry"]
+    quoted = (dry["regime"], round(dry["whirl_freq_hz"], 1), dry["valid"], dry["in_model_range"],
+              dry["within_rig_limits"])
+    assert f"# {quoted!r}: the rig's dry whip, measured at 23 Hz" in code, quoted
+    assert abs(dry["whirl_freq_hz"] + 23.0) <= 2.0 and dry["regime"] == "backward_slipping"  # "the rig's dry whip"
+    assert f"# {round(dry['drive_torque_ratio'], 1)}: the torque it took" in code
+    rigid = namespace["rigid"]
+    quoted = (rigid["regime"], round(rigid["whirl_ratio"], 1), rigid["valid"], rigid["in_model_range"])
+    assert f"# {quoted!r}" in code, quoted
+    assert f"whirling at {abs(rigid['whirl_freq_hz']):.0f} Hz, beyond the shaft's {rigid['model_max_hz']:.1f} Hz" in code
     import engine
 
-    first = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=6.0, K_c=1e9)
-    quoted = (first["regime"], round(first["whirl_ratio"], 1), first["valid"], first["in_model_range"])
-    assert f"# {quoted!r}" in code.replace("(\'", "('"), quoted
-    assert f"whirling at {abs(first['whirl_freq_hz']):.0f} Hz" in code
     paper = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=6.0)
     assert paper["invalid_reason"] == "penetration" and f"sinks {paper['pen_ratio']:.2f} gaps" in code
 
@@ -108,14 +114,16 @@ def test_the_readmes_flagship_figures_are_the_generated_ones():
     for word, so a rerun that changes the numbers changes both or fails here."""
     flagship = (pathlib.Path(__file__).parents[1] / "docs" / "flagship.md").read_text()
     quoted = [line for line in flagship.splitlines()
-              if line.startswith(("Valid physics:", "Inside the planar model's frequency range"))]
-    assert len(quoted) == 2
+              if line.startswith(("Valid physics:", "Inside the planar model's frequency range",
+                                  "Against `rigid_ring`"))]
+    assert len(quoted) == 3
     for line in quoted:
         assert f"> {line}" in README, line
-    # "almost every backward-rolling cell whirls faster than the planar model can vouch for": the
-    # quoted share inside the range is small.
-    inside, rolling = map(int, re.search(r"(\d+) of (\d+) \([\d.]+%\) of the backward-rolling", quoted[1]).groups())
-    assert "almost every backward-rolling cell whirls faster" in README and inside < 0.05 * rolling
+    # "On a rigid ring the rotor rolls backward instead, almost always beyond the model's range": the
+    # flagship has no rolling, the rigid ring's rolling lies beyond the range in nearly every cell.
+    assert "no cell rolls backward" in quoted[1]
+    rolling, beyond = map(int, re.search(r"(\d+) roll backward, (\d+) of them beyond", quoted[2]).groups())
+    assert "rolls backward instead, almost always beyond the model's range" in README and beyond >= 0.95 * rolling
 
 
 def test_every_column_of_a_part_carries_its_unit_and_meaning(tmp_path):

@@ -291,3 +291,30 @@ def test_the_frequency_range_is_not_decided_by_one_impact_nor_by_a_ring_that_doe
     P = np.tile(p, (4, 1))
     assert derived_columns(P, out)["win_impact_rate_err_hz"] == pytest.approx([0.5] * 4)
     assert list(classify(P, out, np.full(4, OK))["in_model_range"]) == [True, False, True, False]
+
+
+def test_the_model_pages_rig_numbers_are_the_codes():
+    """docs/model.md, "The rig as built", quotes these: each computed here, so a change in the rig or the
+    fit changes the page or fails this test."""
+    import pathlib
+
+    from engine.calibration import dry_whip, fit_support, support_stiffness
+
+    page = (pathlib.Path(__file__).parents[1] / "docs" / "model.md").read_text()
+    section = page[page.index("## The rig as built"):page.index("## The drives")]
+    fit = fit_support()
+    width = rig.RING_WIDTH_M
+    zeta = rig.SUPPORT_C_S / (2 * math.sqrt(rig.SUPPORT_K_S * rig.ring_mass(width)))
+    low, high = (support_stiffness(c) for c in (20.0, 400.0))
+    force_low, force_high = (dry_whip(k, c)["fn_n"][0] for k, c in ((low, 20.0), (high, 400.0)))
+    quoted = [f"{width * 1e3:.1f} mm wide", f"{rig.ring_ovalisation_hz() / 1e3:.2f} kHz",
+              f"{rig.line_contact_stiffness(100.0, width, 0.9e-3):.2g} N/m (secant) at 100 N".replace("e+08", "e8"),
+              f"{rig.line_contact_stiffness(1e5, width, 0.9e-3):.2g} N/m at\n  100 kN".replace("e+09", "e9"),
+              f"{rig.ring_pinch_stiffness(width):.3g} N/m".replace("e+06", "e6"),
+              f"{rig.contact_stiffness():.3g} N/m".replace("e+06", "e6"),
+              f"least damping, {fit['c_s_least']:.0f} N s/m", f"c_s = {fit['c_s']:.0f} N s/m",
+              f"damping ratio of {zeta:.2f}", f"k_s = {fit['k_s']:.2g} N/m".replace("e+04", "e4"),
+              f"k_s\n  runs from {low:.2g} to {high:.2g} N/m".replace("e+04", "e4").replace("e+05", "e5"),
+              f"from {round(force_low, -1):.0f} to {force_high:.0f} N"]
+    for text in quoted:
+        assert text.replace("\n  ", " ") in section.replace("\n  ", " "), text
