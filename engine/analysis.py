@@ -380,10 +380,9 @@ def onset_table(df: pd.DataFrame) -> pd.DataFrame | None:
     """Where backward whirl sets in along mu at constant speed: ``onset`` per gap and speed, its
     ``trusted`` and the cell below it; None without a constant-speed grid along mu."""
     constant = df[(df["drive"].astype(str) == "constant_speed") & (df["replica"] == 0)]
-    if constant.empty or "mu" not in constant or constant["mu"].nunique() < 2:
+    if constant.empty or not {"mu", "gap_m", "speed_hz"} <= set(constant.columns) or constant["mu"].nunique() < 2:
         return None
-    by = [name for name in ("gap_m", "speed_hz") if constant[name].nunique() > 1]
-    return onset(constant, axis="mu", where="whirl_direction == 'backward'", by=by)
+    return onset(constant, axis="mu", where="whirl_direction == 'backward'", by=["gap_m", "speed_hz"])
 
 
 def map_summary(df: pd.DataFrame) -> dict:
@@ -514,7 +513,7 @@ def onset_lines(df: pd.DataFrame) -> list[str]:
     """The onset of backward whirl along mu, per gap (rows) and speed (columns), as a Markdown table: the
     onset mu, '-' where none sets in up to the grid's largest mu, '*' where it is not trusted."""
     table = onset_table(df)
-    if table is None or not {"gap_m", "speed_hz"} <= set(table.columns):
+    if table is None:
         return []
     speeds = sorted(table["speed_hz"].unique())
     lines = ["| gap (mm) \\ speed (Hz) | " + " | ".join(f"{v:.3g}" for v in speeds) + " |",

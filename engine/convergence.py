@@ -28,13 +28,16 @@ FLOORS = {"win_amp_mean_m": 1e-7, "win_amp_max_m": 1e-7, "whirl_ratio": 1e-3, "w
           "win_fn_max_n": 1e-2, "win_contact_fraction": 1e-3, "slip_ratio": 1e-3, "torque_mean_nm": 1e-4}
 COLUMNS = tuple(FLOORS)
 
-#: Cases that stand for the friction map's regimes (constant speed, 4 s, window [2, 4] s).
+#: Cases that stand for the maps' regimes (constant speed, 4 s, window [2, 4] s): Table 1's rotor, and the
+#: rig as built's dry whip.
 CASES = {
     "rolling, mu 0.3, 2.29 Hz": {"mu": 0.3, "speed_hz": 2.29},
     "rolling, mu 0.3, 6 Hz": {"mu": 0.3, "speed_hz": 6.0},
     "impacting, mu 0.01, 2.29 Hz": {"mu": 0.01, "speed_hz": 2.29},
     "impacting, mu 0.05, 3.19 Hz, gap 1.6 mm": {"mu": 0.05, "speed_hz": 3.19, "gap_mm": 1.6},
     "no contact, mu 0.1, 1 Hz": {"mu": 0.1, "speed_hz": 1.0},
+    # The flagship's rig as built (engine.rig): its dry whip at the experiment's point.
+    "dry whip on the rig, mu 0.3, 12 Hz": {"rig": "paper", "mu": 0.3, "speed_hz": 12.0},
 }
 #: Each setting's default and its refinements, finest last.
 STUDIES = {

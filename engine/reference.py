@@ -49,6 +49,9 @@ OTHER_FORMS = """Damping may be given as a ratio instead of a coefficient: `zeta
 and `zeta_t` (c_t = 2 ζ_t √(k_t (J + m_e e²))). The paper's "damping factor 0.01" has no
 unit; the default reads it as a coefficient (N·s/m), the alternative is `zeta_b = 0.01`.
 Any parameter ending in `_m` may be given in `_mm` instead (`gap_mm = 0.9`).
+`rig = "paper"` gives a case the parameters of the paper's rig as built (`engine.rig`: `m_e`,
+`ring`, `m_s`, `k_s`, `c_s`, `K_c`, `contact_width_m`), under any given by name; `ring_width_mm`
+beside it is the width of the rig's ring (docs/model.md, "The rig as built").
 """
 
 

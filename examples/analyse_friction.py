@@ -10,7 +10,7 @@ import sys
 
 import pandas as pd
 
-from engine.analysis import onset
+from engine.analysis import onset, trusted_cells
 
 path = sys.argv[1] if len(sys.argv) > 1 else "results/friction"
 df = pd.read_parquet(path)
@@ -24,7 +24,8 @@ cs = df[df["grid"] == "constant_speed"]
 first = onset(cs, axis="mu", where="whirl_direction == 'backward'", by=["gap_m", "speed_hz"])
 first["gap_mm"] = first.pop("gap_m") * 1e3
 print("\nsmallest mu with backward whirl, per gap (mm, rows) and speed (Hz, columns); blank: none up to the largest mu;"
-      " * where the onset cell or the one below it is invalid:")
+      " * where the onset cell or the one below it is not trusted (invalid, beyond the model's range or the rig's"
+      " strength):")
 first["shown"] = [("" if pd.isna(m) else f"{m:.3f}") + ("" if t else "*") for m, t in zip(first.onset, first.trusted)]
 table = first.pivot(index="gap_mm", columns="speed_hz", values="shown")
 table.columns = [f"{c:.2f}" for c in table.columns]
@@ -33,5 +34,7 @@ print(table.to_string(na_rep=""))
 in_contact = (df["contact_regime"] != "no_contact").mean()
 print(f"\nshare of cases in contact in the analysis window: {in_contact:.1%}")
 print(f"share whose penetration exceeded the penalty model's validity (pen_exceeded): {df['pen_exceeded'].mean():.1%}")
-print(f"share of valid cells (the labels can be trusted): {df['valid'].mean():.1%}; "
+print(f"share of valid cells: {df['valid'].mean():.1%}; "
       f"why not: {df.loc[~df['valid'], 'invalid_reason'].astype(str).value_counts().to_dict()}")
+print(f"share of trusted cells (valid, in the model's range, within the rig's strength): "
+      f"{trusted_cells(df).mean():.1%}")

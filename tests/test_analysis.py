@@ -89,7 +89,9 @@ def _map(n_valid, n_invalid, rolling_out=0, rolling_in=0):
         "invalid_reason": ["none"] * n_valid + ["penetration"] * n_invalid, "drive": "constant_speed",
         "in_model_range": in_range, "model_max_hz": 58.9, "whirl_ratio": -40.0, "speed_mean_hz": np.linspace(1, 12, n),
         "runup_outcome": "none", "pred_fwd_rub_radius_m": np.nan, "pred_fwd_rub_growth_per_s": np.nan,
-        "pred_fwd_rub_mu_max": np.nan, "mu": 0.1})
+        "pred_fwd_rub_mu_max": np.nan, "mu": 0.1,
+        "whirl_direction": ["none"] * (n - rolling_out - rolling_in) + ["backward"] * (rolling_out + rolling_in),
+        "whirl_freq_hz": -40.0})
 
 
 def test_a_maps_sentences_follow_its_numbers_both_ways():
@@ -189,3 +191,57 @@ def test_a_grid_of_a_map_as_an_xarray_dataset(tmp_path):
     assert "torque_scale" in runups.dims and np.isnan(runups["target_reached"]).sum() == 0
     with pytest.raises(ValueError, match="share their values"):
         to_xarray(df, grid="constant_speed", dims=["mu", "gap_m"])
+
+
+def _rig_map(dry_regime="backward_slipping", dry_whirl=-22.9, within=True, torque=4.5, in_range=True):
+    """A synthetic map with the dry experiment's cell: constant-speed rows along mu at one gap and speed."""
+    mu = [0.0, 0.1, 0.2, 0.3]
+    return pd.DataFrame({
+        "replica": 0, "grid": "constant_speed", "initial": "rest", "drive": "constant_speed", "ring": "flexible", "mu": mu,
+        "gap_m": 0.9e-3, "speed_hz": 12.0, "regime": ["no_contact", "impacting", "impacting", dry_regime],
+        "whirl_direction": ["none", "forward", "backward", "backward"], "whirl_freq_hz": [0.0, 3.0, -2.0, dry_whirl],
+        "slip_ratio": [np.nan, 0.9, 0.95, 0.964], "valid": True, "invalid_reason": "none",
+        "in_model_range": [True, True, in_range, True], "model_max_hz": [41.1, 52.2, 41.1, 41.1],
+        "within_rig_limits": pd.array([True, True, True, within], dtype="boolean"),
+        "rig_limit": ["none", "none", "none", "none" if within else "shaft_torsion"],
+        "drive_torque_ratio": [1e-4, 0.1, 0.2, torque], "whirl_ratio": [0.0, 0.25, -0.17, -1.9],
+        "speed_mean_hz": 12.0, "runup_outcome": "none", "pred_fwd_rub_radius_m": np.nan,
+        "pred_fwd_rub_growth_per_s": np.nan, "pred_fwd_rub_mu_max": np.nan, "K_c": 1e9, "contact_width_m": 0.04,
+        "fn_max_n": 100.0, "fn_mean_n": 90.0})
+
+
+def test_the_rig_maps_sentences_follow_its_numbers_both_ways():
+    from engine.analysis import map_summary, summary_lines
+
+    good = "\n".join(summary_lines("a", map_summary(_rig_map())))
+    assert "is backward slipping at -22.9 Hz (slip ratio 0.964), valid, in the model's range: as the rig" in good
+    assert "Within the rig's strength" in good and "4 of 4 (100.0%) of the judged cells; none beyond it" in good
+    assert "1 of 4 (25.0%) constant-speed cells took more than the paper's motor gives there, up to 4.5 times" in good
+    assert "(the target of 90%: met)" in good and "Trusted (valid, in range and within the rig's strength): 4 of 4" in good
+    assert "its closed form, pred_fwd_rub_*, is for a fixed ring" in good
+    rolled = "\n".join(summary_lines("b", map_summary(_rig_map(dry_regime="backward_rolling", dry_whirl=-600.0,
+                                                                 within=False, torque=30.0, in_range=False))))
+    assert "is backward rolling at -600.0 Hz" in rolled and "not as the rig whirled" in rolled
+    assert "3 of 4 (75.0%) of the judged cells (beyond it: 1 shaft torsion)" in rolled
+    assert "(the target of 90%: not met)" in rolled and "Trusted (valid, in range and within the rig's strength): 2 of 4" \
+        in rolled
+    assert "up to 30 times" in rolled
+
+
+def test_the_onset_table_marks_what_it_cannot_trust_and_two_maps_differ_per_grid():
+    from engine.analysis import comparison, onset_lines
+
+    first = _rig_map()
+    second = pd.concat([first, first.assign(speed_hz=6.0, regime="no_contact", whirl_direction="none")])
+    lines = onset_lines(second)
+    assert lines[-2] == "|---|---|---|" and lines[-1] == "| 0.9 | - | 0.2 |"  # trusted: both cells
+    beyond = second.copy()
+    beyond.loc[(beyond.speed_hz == 12.0) & (beyond.mu == 0.2), "in_model_range"] = False
+    assert onset_lines(beyond)[-1] == "| 0.9 | - | 0.2* |"  # the onset cell beyond the range: not trusted
+    shaken = second.copy()
+    shaken.loc[(shaken.speed_hz == 12.0) & (shaken.mu == 0.1), "within_rig_limits"] = False
+    assert onset_lines(shaken)[-1] == "| 0.9 | - | 0.2* |"  # the cell below it beyond the rig's strength
+    other = second.assign(regime="backward_rolling")
+    compared = comparison(other, second)
+    assert compared["per_grid"] == {"constant_speed": (8, 8)}
+    assert compared["moves"][0] == ("backward_rolling", "no_contact", 5)

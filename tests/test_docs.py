@@ -147,6 +147,8 @@ def test_every_column_of_a_part_carries_its_unit_and_meaning(tmp_path):
 
     df = pd.read_parquet(tmp_path / "smoke")
     assert str(df["target_reached"].dtype) == "boolean" and str(df["settled"].dtype) == "boolean"
+    assert str(df["within_rig_limits"].dtype) == "boolean" and df["within_rig_limits"].notna().all()  # steel: judged
+    assert set(df["rig_limit"].cat.categories) >= {"none", "shaft_torsion", "not_judged"}
     runup = df["grid"] != "constant_speed"
     assert df.loc[~runup, "target_reached"].isna().all() and df.loc[runup, "target_reached"].notna().all()
     assert df["regime"].cat.ordered and list(df["regime"].cat.categories) == list(REGIMES)
