@@ -46,8 +46,9 @@ def _flag(value: float) -> bool | None:
 
 def metrics_row(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> list[dict]:
     """Metrics, derived ratios and labels of a block, one dict per case."""
-    labels = classify(P, OUT, status, thresholds)
-    derived = {**derived_columns(P, OUT), **predicted_columns(P, OUT, status, labels["regime"])}
+    derived = derived_columns(P, OUT)
+    labels = classify(P, OUT, status, thresholds, derived)
+    derived = {**derived, **predicted_columns(P, OUT, status, labels["regime"])}
     rows = []
     for i in range(OUT.shape[0]):
         row = {"status": STATUS_NAMES[int(status[i])]}

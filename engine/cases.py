@@ -220,6 +220,9 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         if ratio in values and coeff in values:
             raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")
     from_rig = rig_parameters(rig_given)
+    if from_rig and "ring" in values:
+        raise ValueError("parameter 'ring' is given with a rig, whose ring is its own (flexible, on its support: "
+                         "engine.rig): leave one of them out")
     if from_rig:
         # The rig's values sit under the case's own, and a value the case's choices never read is left
         # out, so that it changes no case id.

@@ -230,8 +230,9 @@ def test_a_second_process_compiles_nothing_and_the_first_compiles_each_kernel_on
     # Before the case loop's counters and flags started as typed values, seven kernels were here.
     assert compiled["twice"] == []
     # Only what Python calls has its Python entry: the case loop, the contact law's preparation of a
-    # case's parameters and the closed forms' one pass.
+    # case's parameters, the closed forms' one pass and the coupled shaft mode's.
     assert compiled["wrapped"] == ["engine.core.run_case_template__fixed_rkf45__fixed_rkf45__entry",
+                                   "engine.metrics.limits._coupled_mode_rows__entry",
                                    "engine.metrics.predict._forward_rub_rows__entry",
                                    "engine.model.contact.forces.prepare__entry"]
     log = second.stdout + second.stderr

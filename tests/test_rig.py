@@ -150,7 +150,8 @@ def test_without_a_material_the_limits_are_not_judged_and_a_limit_needs_one():
     for bad, words in (({"poisson_ratio": 0.6}, "poisson_ratio"), ({"youngs_modulus_pa": -1.0}, "youngs_modulus_pa"),
                        ({"yield_strength_pa": 0.0}, "yield_strength_pa"), ({"contact_width_mm": 0.0}, "contact_width"),
                        ({"rig": "paper", "ring_width_mm": -3.0}, "ring_width_mm"),
-                       ({"ring_width_mm": 30.0}, "no rig is given"), ({"rig": "lab"}, "rig")):
+                       ({"ring_width_mm": 30.0}, "no rig is given"), ({"rig": "lab"}, "rig"),
+                       ({"rig": "paper", "ring": "fixed"}, "ring' is given with a rig")):
         with pytest.raises(ValueError, match=words):
             resolve_params(bad)
 

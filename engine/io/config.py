@@ -505,10 +505,9 @@ def _with_rig(path, where, drive: str, fixed: dict, axes_raw) -> dict:
     keys = {canonical_name(k)[0]: k for k in fixed}
     if "rig" not in keys:
         return fixed
-    if "ring" in keys or "ring" in axis_fields:
-        at = f"{where}.axes.{axis_fields['ring']}" if "ring" in axis_fields else f"fixed.{keys['ring']}"
-        _fail(path, at, "the rig's ring is its own (flexible, on its support: engine.rig); a grid of another ring "
-                        "takes no rig")
+    if "ring" in axis_fields:  # a fixed ring beside the rig is refused where the fixed values are checked
+        _fail(path, f"{where}.axes.{axis_fields['ring']}", "the rig's ring is its own (flexible, on its support: "
+                                                            "engine.rig); a grid of another ring takes no rig")
     rig = rig_parameters({name: to_si(float(fixed[keys[name]]), canonical_name(keys[name])[1])
                           if name == "ring_width_m" else fixed[keys[name]] for name in RIG_KEYS if name in keys})
     given = {k: v for k, v in fixed.items() if canonical_name(k)[0] not in RIG_KEYS}

@@ -215,9 +215,10 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
             cols[name] = pa.array(OUT[:, j] == 1.0, mask=np.isnan(OUT[:, j]), type=pa.bool_())
         else:
             cols[name] = pa.array(OUT[:, j].astype(np.int64) if name in _COUNT_METRICS else OUT[:, j])
-    for name, values in derived_columns(P, OUT).items():
+    derived = derived_columns(P, OUT)
+    for name, values in derived.items():
         cols[name] = pa.array(values)
-    labels = classify(P, OUT, status, thresholds)
+    labels = classify(P, OUT, status, thresholds, derived)
     for name, values in predicted_columns(P, OUT, status, labels["regime"]).items():
         cols[name] = pa.array(values)
     for name, categories in LABELS.items():

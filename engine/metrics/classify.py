@@ -268,7 +268,7 @@ def check_thresholds(given) -> dict:
     return checked
 
 
-def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None) -> dict[str, np.ndarray]:
+def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None, derived=None) -> dict[str, np.ndarray]:
     """Label every case of a block.
 
     Parameters
@@ -278,6 +278,9 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     status : ndarray, shape (n,), int
     thresholds : dict, optional
         Overrides of ``DEFAULT_THRESHOLDS`` (``ValueError`` for a bad one, see ``check_thresholds``).
+    derived : dict, optional
+        The block's ``derived_columns``, where the caller has them already: the frequency range and the
+        rig's strength are then not worked out again.
 
     Returns
     -------
@@ -323,9 +326,10 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     outcome = runup_outcome(P, OUT, th["held_trend_fraction"])
     reason[(status == OK) & (outcome == "short")] = "short"
     reason[(status != OK) & (status != DIVERGED)] = "failed"
-    limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else model_frequency_limit_hz(P, OUT)
-    in_range = (status == OK) & ~(range_frequency_hz(P, OUT) > limit)  # no window, no frequency: nothing beyond it
-    within, rig_limit = rig_limits(strength_ratios(P, OUT), (status == OK) | (status == DIVERGED))
+    derived = derived if derived is not None else derived_columns(P, OUT)
+    limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else derived["model_max_hz"]
+    in_range = (status == OK) & ~(derived["range_freq_hz"] > limit)  # no window, no frequency: nothing beyond it
+    within, rig_limit = rig_limits(derived, (status == OK) | (status == DIVERGED))
     return {
         "in_model_range": in_range,
         "within_rig_limits": within,

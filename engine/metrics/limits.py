@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from .._jit import entry, jit
 from ..model.motor import motor_torque_array
 from ..model.params import (
     DRIVE_CONSTANT_SPEED,
@@ -59,10 +60,11 @@ from .online import (
     M_WHIRL_FREQ_HZ,
 )
 
-#: Points of the scan in beta L that brackets the modes before bisection refines them; beta L of the
-#: mode the limit takes lies between 1.9 and 4.8 for any tip mass and tilt inertia (the clamped-free
-#: beam's second mode, 4.694, and the clamped-clamped beam's first, 4.730, bound it from above).
-MODE_SCAN_POINTS = 400
+#: Points of the scan in beta L that brackets the modes before bisection refines them (a step of 0.08: the
+#: roots lie a unit or more apart, the paper's rig's first two at 0.55 and 2.53), and its end: past the
+#: bare clamped-free beam's second and third modes (4.694, 7.855).  A row whose second root lies beyond
+#: the scan gets NaN.
+MODE_SCAN_POINTS = 100
 MODE_SCAN_MAX = 8.0
 #: The von Mises shear yield: tau_y = sigma_y / sqrt(3).
 SHEAR_YIELD_FRACTION = 1.0 / math.sqrt(3.0)
@@ -71,14 +73,16 @@ SHEAR_YIELD_FRACTION = 1.0 / math.sqrt(3.0)
 CONTACT_YIELD_PRESSURE = 1.79
 
 
+@jit
 def _frequency_determinant(lam, ei, rho_a, length, tip_mass, tilt_inertia, spin, direction):
     """The frequency equation of the clamped shaft with the disk at its end, at beta L = ``lam``: the
     determinant of the two end conditions, EI w''(L) = J_eff w^2 w'(L) and EI w'''(L) = -M w^2 w(L), on
     w = A (cosh - cos) + B (sinh - sin) (clamped at the motor).  ``direction`` +1 forward, -1
-    backward: J_eff w^2 = J_d w^2 - direction J_p Omega w.  Divided by cosh^2 so it stays of order one."""
+    backward: J_eff w^2 = J_d w^2 - direction J_p Omega w (``spin`` is J_p Omega).  Divided by cosh^2 so
+    it stays of order one."""
     beta = lam / length
-    w = beta * beta * np.sqrt(ei / rho_a)
-    ch, sh, c, s = np.cosh(lam), np.sinh(lam), np.cos(lam), np.sin(lam)
+    w = beta * beta * math.sqrt(ei / rho_a)
+    ch, sh, c, s = math.cosh(lam), math.sinh(lam), math.cos(lam), math.sin(lam)
     rotary = tilt_inertia * w * w - direction * spin * w  # J_eff w^2, the gyroscopic share J_p Omega w
     translational = tip_mass * w * w
     a11 = ei * beta**2 * (ch + c) - rotary * beta * (sh + s)
@@ -88,6 +92,41 @@ def _frequency_determinant(lam, ei, rho_a, length, tip_mass, tilt_inertia, spin,
     return (a11 * a22 - a12 * a21) / (ch * ch)
 
 
+@jit
+def _coupled_mode_rows(rows, out):
+    """``coupled_mode_hz``'s compiled pass: per row of ``rows`` (EI, rho A, L, M, J_d, J_p Omega, direction),
+    the second root of ``_frequency_determinant`` in beta L, bracketed on a scan of ``MODE_SCAN_POINTS``
+    up to ``MODE_SCAN_MAX`` and bisected; ``out`` the mode (Hz), NaN where the scan holds fewer than two
+    roots.  Compiled: a map's block has a few dozen rows and a case one, and NumPy's call per operation
+    cost the scan and its bisection a few milliseconds a row."""
+    step = MODE_SCAN_MAX / MODE_SCAN_POINTS
+    for i in range(rows.shape[0]):
+        ei, rho_a, length, tip, tilt, spin, direction = rows[i]
+        out[i] = math.nan
+        if not (ei > 0.0 and rho_a > 0.0 and length > 0.0):
+            continue
+        roots = 0
+        lo = step
+        f_lo = _frequency_determinant(lo, ei, rho_a, length, tip, tilt, spin, direction)
+        for k in range(2, MODE_SCAN_POINTS + 1):
+            hi = k * step
+            f_hi = _frequency_determinant(hi, ei, rho_a, length, tip, tilt, spin, direction)
+            if (f_lo < 0.0) != (f_hi < 0.0):
+                roots += 1
+                if roots == 2:
+                    for _ in range(40):  # the bracket's 0.08 to below 1e-13
+                        mid = 0.5 * (lo + hi)
+                        f_mid = _frequency_determinant(mid, ei, rho_a, length, tip, tilt, spin, direction)
+                        if (f_mid < 0.0) == (f_lo < 0.0):
+                            lo, f_lo = mid, f_mid
+                        else:
+                            hi = mid
+                    lam = 0.5 * (lo + hi)
+                    out[i] = (lam / length) ** 2 * math.sqrt(ei / rho_a) / (2.0 * math.pi)
+                    break
+            lo, f_lo = hi, f_hi
+
+
 def coupled_mode_hz(P: np.ndarray, spin_hz, backward) -> np.ndarray:
     """Per row, the shaft's second mode (Hz) with the disk at its end, at spin ``spin_hz``, of the
     backward (``backward`` True) or forward whirl: the first mode above the one the model keeps.
@@ -95,40 +134,21 @@ def coupled_mode_hz(P: np.ndarray, spin_hz, backward) -> np.ndarray:
     The shaft is an Euler-Bernoulli beam clamped at the motor, EI = k_b L^3 / 3 (the model's k_b is the
     cantilever's), mass m_shaft; at its end the disk's mass m_d + m_e, tilt inertia J_d and polar
     inertia J (gyroscopics).  The roots of ``_frequency_determinant`` are bracketed on a scan of beta L
-    and refined by bisection; the second one is the limit.  NaN where fewer than two are found."""
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # zero masses are refused: NaN here
-        return _coupled_mode_hz(np.atleast_2d(P), spin_hz, backward)
-
-
-def _coupled_mode_hz(P, spin_hz, backward):
+    and refined by bisection (``_coupled_mode_rows``); the second root is the limit.  NaN where fewer
+    than two are found."""
+    P = np.atleast_2d(P)
     n = len(P)
-    length = P[:, P_SHAFT_LENGTH_M][:, None]
-    ei = P[:, P_K_B][:, None] * length**3 / 3.0
-    rho_a = P[:, P_SHAFT_MASS_KG][:, None] / length
-    tip = (P[:, P_M_D] + P[:, P_M_E])[:, None]
-    tilt = P[:, P_J_D][:, None]
-    spin = (P[:, P_J] * 2.0 * math.pi * np.broadcast_to(np.asarray(spin_hz, dtype=float), (n,)))[:, None]
-    direction = np.where(np.broadcast_to(np.asarray(backward, dtype=bool), (n,)), -1.0, 1.0)[:, None]
-    args = (ei, rho_a, length, tip, tilt, spin, direction)
-    grid = np.linspace(MODE_SCAN_MAX / MODE_SCAN_POINTS, MODE_SCAN_MAX, MODE_SCAN_POINTS)[None, :]
-    values = _frequency_determinant(grid, *args)
-    changes = np.signbit(values[:, :-1]) != np.signbit(values[:, 1:])
-    count = np.cumsum(changes, axis=1)
-    second = (count >= 2) & changes
-    found = second.any(axis=1)
-    at = np.argmax(second, axis=1)
-    rows = np.arange(n)
-    lo, hi = grid[0, at], grid[0, at + 1]
-    f_lo = values[rows, at]
-    flat = tuple(a[:, 0] for a in args)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        f_mid = _frequency_determinant(mid, *flat)
-        same = np.signbit(f_mid) == np.signbit(f_lo)
-        lo, f_lo, hi = np.where(same, mid, lo), np.where(same, f_mid, f_lo), np.where(same, hi, mid)
-    lam = 0.5 * (lo + hi)
-    w = (lam / flat[2]) ** 2 * np.sqrt(flat[0] / flat[1])
-    return np.where(found, w / (2.0 * math.pi), np.nan)
+    length = P[:, P_SHAFT_LENGTH_M]
+    spin = P[:, P_J] * 2.0 * math.pi * np.broadcast_to(np.asarray(spin_hz, dtype=float), (n,))
+    direction = np.where(np.broadcast_to(np.asarray(backward, dtype=bool), (n,)), -1.0, 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):  # zero sizes are refused by their bounds: NaN here
+        rows = np.column_stack([P[:, P_K_B] * length**3 / 3.0, P[:, P_SHAFT_MASS_KG] / length, length,
+                                P[:, P_M_D] + P[:, P_M_E], P[:, P_J_D], spin, direction]).astype(np.float64)
+    # A block's rows share their shaft and disk, and many their spin: each distinct row is solved once.
+    distinct, back = np.unique(rows, axis=0, return_inverse=True) if n > 1 else (rows, np.zeros(n, dtype=np.int64))
+    out = np.empty(len(distinct))
+    entry(_coupled_mode_rows)(np.ascontiguousarray(distinct), out)
+    return out[back.reshape(-1)]
 
 
 def case_spin_hz(P: np.ndarray, OUT: np.ndarray) -> np.ndarray:

@@ -206,8 +206,9 @@ class BoundarySearch:
         if todo:
             P = np.array([rows[t][0] for t in todo])
             OUT, status, runtime = self._run(P)
-            labels = {**classify(P, OUT, status, self.config.classify),
-                      "backward_censored": derived_columns(P, OUT)["backward_censored"]}
+            derived = derived_columns(P, OUT)
+            labels = {**classify(P, OUT, status, self.config.classify, derived),
+                      "backward_censored": derived["backward_censored"]}
             metadata = part_metadata(self.config, "boundary", self.round, len(todo))
             table = block_table(P, OUT, status, runtime, [ids[t] for t in todo], self.round, self.grid.name,
                                 [self.grid.name], self.config.classify, metadata,
