@@ -15,6 +15,8 @@ import math
 import numpy as np
 import pandas as pd
 
+from . import rig
+
 #: The normal quantile of a two-sided 95 % interval.
 Z_95 = 1.959963984540054
 
@@ -359,8 +361,6 @@ def _contact_departure(df: pd.DataFrame):
     """Where a map's K_c is the rig's line contact in series with its ring (``engine.rig``, at its ring's
     width): (K_c, the reference force, the largest force, the largest departure of the force-dependent
     value from K_c over the map's forces); None for another contact."""
-    from . import rig
-
     if "K_c" not in df or df["K_c"].nunique() != 1 or "contact_width_m" not in df:
         return None
     k_c, width = float(df["K_c"].iloc[0]), float(df["contact_width_m"].iloc[0])

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from .api import simulate
+from . import rig
 
 TARGET_RATIO = 3.10
 RUNUP_T_END_S = {1.0: 6.0, 0.1: 20.0, 0.01: 60.0}
@@ -73,8 +74,6 @@ def _dry_rows(k_s, c_s, mu: float, rig_params: dict | None = None) -> np.ndarray
     """Parameter rows of the dry measurement on the rig (``engine.rig``), one per (k_s, c_s) pair."""
     from .cases import param_vector, resolve_params
     from .model.params import P_C_S, P_K_S
-    from . import rig
-
     base = {**(rig_params or rig.parameters()), "gap_m": DRY_GAP_M, "speed_hz": DRY_SPEED_HZ, "mu": mu}
     k_s, c_s = np.broadcast_arrays(np.atleast_1d(k_s), np.atleast_1d(c_s))
     rows = np.tile(param_vector(resolve_params(base)), (len(k_s), 1))
@@ -156,8 +155,6 @@ def rounded(value: float, digits: int = 2) -> float:
 
 
 def _print_support() -> None:
-    from . import rig
-
     fit = fit_support()
     k_s, c_s = rounded(fit["k_s"]), rounded(fit["c_s"])
     ring = rig.parameters()

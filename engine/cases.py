@@ -16,6 +16,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .integrator.settings import SETTING_DEFAULTS, SETTING_ENUMS, SETTING_NAMES
+from . import rig
 from .metrics.online import SETTLE_PAIRS
 from ._jit import entry
 from .model.contact.forces import prepare
@@ -79,8 +80,6 @@ def canonical_name(name: str, known=NAMES) -> tuple[str, float]:
 def rig_parameters(values: Mapping[str, object]) -> dict[str, object]:
     """The parameters a case's ``rig`` (and ``ring_width_m``, SI) gives it, by engine name: {} without a
     rig.  ``ValueError`` for an unknown rig, or a ring width without one."""
-    from . import rig
-
     if "rig" not in values:
         if "ring_width_m" in values:
             raise ValueError("parameter 'ring_width_m' is the width of a rig's ring, and no rig is given: add "

@@ -16,6 +16,7 @@ import pandas as pd
 
 from .analysis import ONSET_RESOLUTION_S, is_one_draw, window_start
 from .api import simulate
+from . import rig
 from .calibration import runup_peak_ratio
 from .model.params import DEFAULTS, J_M_CALIBRATED
 
@@ -556,8 +557,6 @@ def _touching_start(speed_hz: float) -> dict:
 def forward_mode_support(target_hz: float = GREASED_WHIRL_HZ) -> float:
     """The support stiffness (N/m) at which rotor and ring in contact, moving together, have their natural
     frequency sqrt((k_b + k_s) / (m1 + m_s)) at ``target_hz``: what a forward whirl at that frequency needs."""
-    from . import rig
-
     ring = rig.parameters()
     m1 = DEFAULTS["m_d"] + ring["m_e"]
     return (2 * math.pi * target_hz) ** 2 * (m1 + ring["m_s"]) - DEFAULTS["k_b"]
@@ -613,7 +612,6 @@ def _time_below(traj: pd.DataFrame, level_hz: float) -> float:
 
 def explain_rig(res: dict) -> list[str]:
     """The report's section on the rig as built, every number and verdict from ``rig_experiment``."""
-    from . import rig
     from ._jit import python_of
     from .model.motor import motor_torque
 
