@@ -341,9 +341,15 @@ def naive_share(time_s, event, t_s: float) -> float:
 #: The share of valid cells a flagship map is held to, and of cells inside the model's frequency range.
 VALID_TARGET = 0.95
 IN_RANGE_TARGET = 0.90
-#: The dry experiment's cell (paper, section 4.3): 12 Hz, 0.9 mm, mu 0.3, at constant speed; and its whirl.
-DRY_CELL = {"speed_hz": 12.0, "gap_m": 0.9e-3, "mu": 0.3}
-DRY_WHIRL_HZ, DRY_WHIRL_BAND_HZ = -23.0, 2.0
+#: The dry experiment's cell (``engine.rig``'s dry measurement), at constant speed.
+DRY_CELL = {"speed_hz": rig.DRY_SPEED_HZ, "gap_m": rig.DRY_GAP_M, "mu": rig.DRY_MU}
+
+
+def reproduces_dry_whip(row) -> bool:
+    """Whether a case (a row, or a dict from ``engine.simulate``) whirls as the rig did dry: backward and
+    slipping, valid, inside the model's range, at the measured 23 Hz (``engine.rig.near_the_dry_whip``)."""
+    return bool(str(row["regime"]) == "backward_slipping" and row["valid"] and row["in_model_range"]
+                and rig.near_the_dry_whip(float(row["whirl_freq_hz"])))
 
 
 def _dry_cell(df: pd.DataFrame):
@@ -488,8 +494,7 @@ def _dry_sentence(s: dict) -> str | None:
     dry = s["dry"]
     if dry is None:
         return None
-    whips = (str(dry["regime"]) == "backward_slipping" and bool(dry["valid"]) and bool(dry["in_model_range"])
-             and abs(float(dry["whirl_freq_hz"]) - DRY_WHIRL_HZ) <= DRY_WHIRL_BAND_HZ)
+    whips = reproduces_dry_whip(dry)
     return (f"The dry experiment's cell (12 Hz, 0.9 mm, mu 0.3, from rest) is {str(dry['regime']).replace('_', ' ')} at "
             f"{float(dry['whirl_freq_hz']):.1f} Hz (slip ratio {float(dry['slip_ratio']):.3f}), "
             f"{'valid' if dry['valid'] else 'not valid'}, {'in' if dry['in_model_range'] else 'beyond'} the model's "

@@ -57,12 +57,9 @@ def calibrate_j_m(target: float = TARGET_RATIO, lo: float = 1e-5, hi: float = 1e
     return math.sqrt(lo * hi)
 
 
-#: The dry measurement (paper, section 4.3): backward whirl at 23 Hz, slipping, at 12 Hz with the 9.3 g
-#: unbalance and the 0.9 mm gap; the friction the paper's simulations give a dry ring.
-MEASURED_WHIP_HZ = 23.0
-DRY_SPEED_HZ = 12.0
-DRY_GAP_M = 0.9e-3
-DRY_MU = 0.3
+#: The dry measurement the support is fitted to (``engine.rig``: paper, section 4.3).
+MEASURED_WHIP_HZ = rig.DRY_WHIP_HZ
+DRY_SPEED_HZ, DRY_GAP_M, DRY_MU = rig.DRY_SPEED_HZ, rig.DRY_GAP_M, rig.DRY_MU
 #: The fit's damping: this many times the least damping at which the measured whip is stable.
 SUPPORT_DAMPING_MARGIN = 2.0
 #: Where the fit looks (N/m, N s/m): far beyond any ring support of this rig on either side.

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .analysis import ONSET_RESOLUTION_S, is_one_draw, window_start
+from .analysis import ONSET_RESOLUTION_S, is_one_draw, reproduces_dry_whip, window_start
 from .api import simulate
 from . import rig
 from .calibration import runup_peak_ratio
@@ -27,11 +27,10 @@ RECORD_DT = 2.5e-4  # s: the full spectrum must reach the rolling whirl (hundred
 OMEGA_C_MODEL_HZ = math.sqrt(DEFAULTS["k_b"] / (DEFAULTS["m_d"] + DEFAULTS["m_e"])) / (2 * math.pi)
 #: The experiment's rotor: its 9.3 g unbalance (paper, section 4.3), and its conditions at 12 Hz, dry
 #: (Case "exp_12hz"), which the dry-whip study runs with a flexible ring.
-EXPERIMENT_M_E = 0.0093
-EXPERIMENT_M1 = DEFAULTS["m_d"] + EXPERIMENT_M_E
-EXPERIMENT_12HZ = dict(m_e=EXPERIMENT_M_E, speed_hz=12.0, mu=0.3, gap_mm=0.9)
-#: The rig's backward whirl at 12 Hz, dry: 23 Hz, with slip (paper, section 4.3).
-MEASURED_WHIP_HZ = 23.0
+EXPERIMENT_M_E = rig.EXPERIMENT_M_E
+EXPERIMENT_12HZ = dict(m_e=EXPERIMENT_M_E, speed_hz=rig.DRY_SPEED_HZ, mu=rig.DRY_MU, gap_mm=0.9)
+#: The rig's backward whirl at 12 Hz, dry: 23 Hz, with slip (paper, section 4.3; ``engine.rig``).
+MEASURED_WHIP_HZ = rig.DRY_WHIP_HZ
 
 
 @dataclass
@@ -504,9 +503,7 @@ def _explain_experiment(by_key: dict) -> list[str]:
     r7, _ = seven.results["consistent"]
     rt, tt = touching.results["consistent"]
     r12, t12 = twelve.results["consistent"]
-    m1 = EXPERIMENT_M1
-    om = 2 * math.pi * 7.0
-    forced = EXPERIMENT_M_E * math.hypot(0.0282, 0.0282) * om**2 / abs(506.1 - m1 * om**2)
+    forced = r7["pred_free_amp_m"]  # the free unbalance orbit at 7 Hz (closed form)
     fp, ap, fn, an = spectrum_lines(tt, window_start(rt) or 0.0)
     f12 = spectrum_lines(t12, window_start(r12) or 0.0)
     radius = 0.05 / abs(r12["whirl_ratio"]) if r12["whirl_ratio"] else math.nan
@@ -541,10 +538,9 @@ def _explain_experiment(by_key: dict) -> list[str]:
 
 #: The rig as built (``engine.rig``) at the dry measurement's point, under the flagship map's solver.
 RIG_SOLVER = dict(integrator="auto", rtol=1e-8, atol_pos=1e-13, atol_vel=1e-10)
-RIG_DRY = dict(rig="paper", mu=0.3, gap_mm=0.9, speed_hz=12.0)
-#: The greased measurement (paper, section 4.3): forward whirl at 12.5 Hz with the motor at 7 Hz, at a
-#: friction the paper does not give (grease: a few hundredths).
-GREASED_WHIRL_HZ, GREASED_SPEED_HZ, GREASED_MU = 12.5, 7.0, (0.01, 0.03, 0.05)
+RIG_DRY = dict(rig="paper", mu=rig.DRY_MU, gap_m=rig.DRY_GAP_M, speed_hz=rig.DRY_SPEED_HZ)
+#: The greased measurement (``engine.rig``), at frictions the paper does not give (grease: a few hundredths).
+GREASED_WHIRL_HZ, GREASED_SPEED_HZ, GREASED_MU = rig.GREASED_WHIRL_HZ, rig.GREASED_SPEED_HZ, (0.01, 0.03, 0.05)
 #: The paper's section 3 gives the rig's shaft as 8 x 1000 mm; Table 1's k_b is 620 mm's.
 SECTION_3_SHAFT_M = 1.0
 
@@ -619,8 +615,7 @@ def explain_rig(res: dict) -> list[str]:
     ring = rig.parameters()
     dry, dry_traj = res["dry"]
     line = spectrum_lines(dry_traj, window_start(dry) or 0.0)[2]
-    whips = (dry["regime"] == "backward_slipping" and dry["valid"] and dry["in_model_range"]
-             and abs(abs(dry["whirl_freq_hz"]) - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ)
+    whips = reproduces_dry_whip(dry)
     lines = ["## The rig as built", "",
              f"`engine.rig` puts the paper's rotor on its test rig: the experiment's {ring['m_e'] * 1e3:g} g unbalance, "
              f"the ring of {ring['m_s']:.2f} kg (Table 1's mass: {rig.RING_WIDTH_M * 1e3:.1f} mm wide) on a support of "
@@ -655,7 +650,7 @@ def explain_rig(res: dict) -> list[str]:
                  "drive and says, cell by cell, how much of the paper's motor each speed took." if not holds else "."),
               ""]
     g = res["greased"]
-    free_amp = EXPERIMENT_M_E * math.hypot(DEFAULTS["ex_m"], DEFAULTS["ey_m"]) * (2 * math.pi * GREASED_SPEED_HZ) ** 2         / abs(DEFAULTS["k_b"] - (DEFAULTS["m_d"] + EXPERIMENT_M_E) * (2 * math.pi * GREASED_SPEED_HZ) ** 2)
+    free_amp = g[GREASED_MU[0]]["pred_free_amp_m"]  # the free unbalance orbit at 7 Hz (closed form)
     ends = ", ".join(f"mu {mu:g}: {row['regime'].replace('_', ' ')} (largest R {row['amp_max_m'] * 1e3:.2f} mm)"
                      for mu, row in g.items())
     touch, touch_traj = res["touching"]
@@ -670,8 +665,7 @@ def explain_rig(res: dict) -> list[str]:
                 and abs(f_plus - GREASED_WHIRL_HZ) <= 0.2 * GREASED_WHIRL_HZ)
 
     greased_here = shows(touch, tp) or any(shows(row, math.nan) for row in g.values())
-    dry_whips_there = (dry_fwd["regime"] == "backward_slipping"
-                       and abs(abs(dry_fwd["whirl_freq_hz"]) - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ)
+    dry_whips_there = dry_fwd["regime"] == "backward_slipping" and rig.near_the_dry_whip(dry_fwd["whirl_freq_hz"])
     both = shows(fwd, fp) and dry_whips_there
     reach = unbalance_to_reach(0.9e-3, GREASED_SPEED_HZ)
     lines += [f"**The greased point on the rig** (7 Hz, gap 0.9 mm, mu {GREASED_MU[0]:g}-{GREASED_MU[-1]:g}, from rest): "
@@ -703,7 +697,7 @@ def explain_rig(res: dict) -> list[str]:
               f"{backward_12:.1f} Hz backward at 12 Hz"
               + (f": the measured {MEASURED_WHIP_HZ:g} Hz would then be near a mode the planar model does not have, a "
                  "coincidence the model can neither confirm nor rule out."
-                 if abs(rest - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ or abs(backward_12 - MEASURED_WHIP_HZ) <= WHIP_BAND_HZ
+                 if rig.near_the_dry_whip(rest) or rig.near_the_dry_whip(backward_12)
                  else "."), ""]
     return lines
 
@@ -770,8 +764,8 @@ def explain_maps(maps: dict[str, pd.DataFrame]) -> list[str]:
 
 #: The dry-whip study is a sweep anyone can rerun on its own (``make sweep CONFIG=dry_whip.toml``).
 DRY_WHIP_CONFIG = "dry_whip.toml"
-#: How close to the rig's 23 Hz a simulated whip must whirl to count as the measured one.
-WHIP_BAND_HZ = 2.0
+#: How close to the rig's 23 Hz a simulated whip must whirl to count as the measured one (``engine.rig``).
+WHIP_BAND_HZ = rig.WHIP_BAND_HZ
 #: What ``make paper --reduced`` (the tests) keeps of each of the study's axes.
 REDUCED_AXES = {"c_s": [10.0, 150.0], "mu": [0.3], "k_s": [1.0e5], "m_s": [0.38], "torque_scale": [0.03]}
 #: Each of the study's grids, as the start it makes.
@@ -783,11 +777,6 @@ WHIP_CLASSES = ("dry whip", "backward rolling", "no backward whirl", "outside th
 #: The study's support and friction: a cell of one start and a cell of another with these alike are
 #: the same machine started two ways.
 SUPPORT_KEYS = ["c_s", "mu", "k_s", "m_s", "friction"]
-
-
-def near_the_rig(whirl_hz: pd.Series) -> pd.Series:
-    """Whether a whirl frequency (either sign) is the rig's 23 Hz, within ``WHIP_BAND_HZ``."""
-    return (whirl_hz.abs() - MEASURED_WHIP_HZ).abs() <= WHIP_BAND_HZ
 
 
 def dry_whip_config(reduced: bool = False):
@@ -836,7 +825,7 @@ def figure_dry_whip(df: pd.DataFrame, path: Path) -> None:
     if rest.empty:
         return
     cls = whip_class(rest)
-    band = near_the_rig(rest["whirl_freq_hz"])
+    band = rig.near_the_dry_whip(rest["whirl_freq_hz"])
     cls[cls == "dry whip"] = np.where(band[cls == "dry whip"], "dry whip at 23 +- 2 Hz", "dry whip elsewhere")
     rest["class"] = cls
     stiffnesses = np.sort(rest["k_s"].unique())
@@ -887,7 +876,7 @@ def _absent_sentence(start: str, cases: pd.DataFrame, at_speed: pd.DataFrame, el
                  + (f", {short} were still climbing at the cap (short)" if short else "")
                  + f"; {len(reached)} reached 12 Hz, "
                  f"{int((reached['regime'] == 'no_contact').sum())} of them without touching the ring.")
-    near = near_the_rig(at_speed["pred_whip_hz"])
+    near = rig.near_the_dry_whip(at_speed["pred_whip_hz"])
     stable = near & (at_speed["pred_whip_growth_per_s"] < 0)
     if stable.any():
         machines = len(at_speed[stable].drop_duplicates(SUPPORT_KEYS))  # a machine's run-ups at each torque: once
@@ -920,7 +909,7 @@ def explain_dry_whip(df: pd.DataFrame) -> list[str]:
         lines.append(f"| {STARTS[grid]} | {int((df['grid'] == grid).sum())} | "
                      + " | ".join(str(int(counts.get(c, 0))) for c in WHIP_CLASSES) + " |")
     lines.append("")
-    band = near_the_rig(df["whirl_freq_hz"])
+    band = rig.near_the_dry_whip(df["whirl_freq_hz"])
     found = df[(cls == "dry whip") & band]
     reaching = [STARTS[g] for g in grids if (found["grid"] == g).any()]
     for grid in grids:

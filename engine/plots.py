@@ -536,9 +536,8 @@ def validity_text(row) -> str:
     if "in_model_range" in row and not bool(row["in_model_range"]) and "range_freq_hz" in row \
             and np.isfinite(row["range_freq_hz"]):
         said += f"; beyond the model's range ({row['range_freq_hz']:.0f} Hz > {row['model_max_hz']:.1f} Hz)"
-    if row.get("within_rig_limits", None) is False or (row.get("within_rig_limits", None) is not None
-                                                        and not pd.isna(row["within_rig_limits"])
-                                                        and not bool(row["within_rig_limits"])):
+    within = row.get("within_rig_limits", None)  # True, False, or not judged (None, NA)
+    if within is not None and not pd.isna(within) and not bool(within):
         said += f"; beyond the rig's strength ({row['rig_limit']})"
     return said
 

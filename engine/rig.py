@@ -5,7 +5,7 @@ The paper's section 3 gives the rig: a steel shaft of 8 mm, a steel disk of 100 
 thickness, a steel ring of bore 101.8 mm and outside diameter 113.8 mm on "a base structure which
 supports the ring", an electric motor with a frequency inverter.  Table 1 adds the ring's mass,
 0.38 kg, which its equations never use.  This module turns that into the model's parameters
-(``parameters``, what ``engine.simulate(rig="paper")`` and a config's ``[rig]`` table use):
+(``parameters``, what ``engine.simulate(rig="paper")`` and a config's ``rig = "paper"`` use):
 
 * **the ring's width**: the paper gives none.  Table 1's ring mass is the one datum: a steel ring
   of that bore and outside diameter weighs 0.38 kg at 23.8 mm of width (``ring_width_for_mass``),
@@ -25,11 +25,15 @@ supports the ring", an electric motor with a frequency inverter.  Table 1 adds t
   measured dry whip (backward, slipping, 23 Hz at 12 Hz): ``SUPPORT_K_S``, ``SUPPORT_C_S``;
 * **the experiment's unbalance**, 9.3 g (section 4.3; Table 1's 30 g is the simulations').
 
-Every function takes SI values and returns SI values; none runs a simulation.
+It also holds the paper's two measurements (section 4.3), which the calibration, the map's summary and
+``make paper`` hold the model to.  Every function takes SI values and returns SI values; none runs a
+simulation.
 """
 from __future__ import annotations
 
 import math
+
+from .metrics.limits import contact_modulus, contact_relative_radius
 
 #: The disk (paper, section 3): 100 mm across, 40 mm thick.
 DISK_RADIUS_M = 0.050
@@ -55,9 +59,26 @@ TABLE1_RING_MASS_KG = 0.38
 EXPERIMENT_M_E = 0.0093
 #: The force at which the contact stiffness is taken (N): the dry whip's contact presses about that.
 REFERENCE_FORCE_N = 100.0
+#: The dry measurement (paper, section 4.3): at 12 Hz with the 0.9 mm gap, dry, the rig whirled backward
+#: at 23 Hz, slipping; the paper's simulations give a dry ring mu = 0.3.  A simulated whirl within
+#: ``WHIP_BAND_HZ`` of it is the measured one.
+DRY_SPEED_HZ = 12.0
+DRY_GAP_M = 0.9e-3
+DRY_MU = 0.3
+DRY_WHIP_HZ = 23.0
+WHIP_BAND_HZ = 2.0
+#: The greased measurement (section 4.3): forward whirl at 12.5 Hz, the motor at 7 Hz.
+GREASED_WHIRL_HZ = 12.5
+GREASED_SPEED_HZ = 7.0
 #: Roark, table 9.2, case 1: a thin ring under two equal and opposite radial loads W shortens along
 #: them by this times W R^3 / (E I).
 ROARK_PINCH = 0.1488
+
+
+def near_the_dry_whip(whirl_hz):
+    """Whether a whirl frequency (Hz, either sign; a float or an array) is the measured 23 Hz, within
+    ``WHIP_BAND_HZ``."""
+    return abs(abs(whirl_hz) - DRY_WHIP_HZ) <= WHIP_BAND_HZ
 
 
 def ring_section_area(bore_m: float = RING_BORE_M, outside_m: float = RING_OUTSIDE_M) -> float:
@@ -84,12 +105,16 @@ def contact_width(ring_width_m: float) -> float:
     return min(ring_width_m, DISK_THICKNESS_M)
 
 
+def _wall(bore_m: float, outside_m: float) -> tuple[float, float]:
+    """The ring's wall thickness h and its mean radius R (m)."""
+    return 0.5 * (outside_m - bore_m), 0.25 * (outside_m + bore_m)
+
+
 def ring_pinch_stiffness(width_m: float, youngs_modulus: float = YOUNGS_MODULUS_PA,
                          bore_m: float = RING_BORE_M, outside_m: float = RING_OUTSIDE_M) -> float:
     """The ring's local radial stiffness (N/m) under the contact's load: Roark's thin ring pinched
     across a diameter, W / dD = E I / (0.1488 R^3), R the wall's mean radius, I = b h^3 / 12."""
-    wall = 0.5 * (outside_m - bore_m)
-    radius = 0.25 * (outside_m + bore_m)
+    wall, radius = _wall(bore_m, outside_m)
     inertia = width_m * wall**3 / 12.0
     return youngs_modulus * inertia / (ROARK_PINCH * radius**3)
 
@@ -100,8 +125,7 @@ def ring_ovalisation_hz(youngs_modulus: float = YOUNGS_MODULUS_PA, density: floa
     sqrt(E I / (rho A R^4)) / 2 pi for a thin ring (Blevins, Formulas for Natural Frequency and Mode
     Shape, table 9-1), whatever its width.  Far above the maps' motion, so the wall enters the contact as
     a quasi-static compliance."""
-    wall = 0.5 * (outside_m - bore_m)
-    radius = 0.25 * (outside_m + bore_m)
+    wall, radius = _wall(bore_m, outside_m)
     n = 2.0
     return n * (n * n - 1.0) / math.sqrt(n * n + 1.0) * math.sqrt(youngs_modulus * wall**2 / (12.0 * density
                                                                                               * radius**4)) / (2 * math.pi)
@@ -110,10 +134,9 @@ def ring_ovalisation_hz(youngs_modulus: float = YOUNGS_MODULUS_PA, density: floa
 def line_contact_half_width(force_n: float, width_m: float, gap_m: float, youngs_modulus: float = YOUNGS_MODULUS_PA,
                             poisson: float = POISSON_RATIO, disk_radius_m: float = DISK_RADIUS_M) -> float:
     """The half-width a (m) of the Hertzian line contact of the disk in the bore: a^2 = 4 F R' / (pi b E*),
-    R' = R_d (R_d + gap) / gap (internal contact), E* = E / (2 (1 - nu^2)) for two steel bodies."""
-    relative = disk_radius_m * (disk_radius_m + gap_m) / gap_m
-    e_star = youngs_modulus / (2.0 * (1.0 - poisson**2))
-    return math.sqrt(4.0 * force_n * relative / (math.pi * width_m * e_star))
+    R' and E* of ``engine.metrics.limits`` (internal contact, two steel bodies)."""
+    relative = contact_relative_radius(disk_radius_m, gap_m)
+    return math.sqrt(4.0 * force_n * relative / (math.pi * width_m * contact_modulus(youngs_modulus, poisson)))
 
 
 def line_contact_stiffness(force_n: float, width_m: float, gap_m: float, youngs_modulus: float = YOUNGS_MODULUS_PA,

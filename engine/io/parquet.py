@@ -153,6 +153,11 @@ def _dictionary(indices: np.ndarray, categories, ordered: bool = False, missing=
                                           pa.array(list(categories), type=pa.string()), ordered=ordered)
 
 
+def _nullable_bool(flag) -> pa.Array:
+    """A flag kept as 1.0 / 0.0 / NaN (not judged) as a nullable boolean column: true / false / null."""
+    return pa.array(flag == 1.0, mask=np.isnan(flag), type=pa.bool_())
+
+
 def unread_parameters(P) -> dict[str, np.ndarray]:
     """Per parameter, the rows of ``P`` whose case never reads it (``engine.cases.ignored_parameters``:
     a run-up's ``speed_hz``, a fixed ring's ``m_s``, another law's fields): those are missing
@@ -212,7 +217,7 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
         if name in BOOKKEEPING_METRICS:
             continue
         if name in FLAG_METRICS:  # 1 / 0 / NaN in the kernel: a nullable boolean in the map
-            cols[name] = pa.array(OUT[:, j] == 1.0, mask=np.isnan(OUT[:, j]), type=pa.bool_())
+            cols[name] = _nullable_bool(OUT[:, j])
         else:
             cols[name] = pa.array(OUT[:, j].astype(np.int64) if name in _COUNT_METRICS else OUT[:, j])
     derived = derived_columns(P, OUT)
@@ -226,8 +231,8 @@ def block_table(P, OUT, status, runtime, case_ids, block, grid_name, grid_names,
     cols["pen_exceeded"] = pa.array(labels["pen_exceeded"])
     cols["valid"] = pa.array(labels["valid"])
     cols["in_model_range"] = pa.array(labels["in_model_range"])
-    for name in sorted(NULLABLE_LABELS):  # 1 / 0 / NaN: a nullable boolean, as the flag metrics
-        cols[name] = pa.array(labels[name] == 1.0, mask=np.isnan(labels[name]), type=pa.bool_())
+    for name in sorted(NULLABLE_LABELS):  # 1 / 0 / NaN, as the flag metrics
+        cols[name] = _nullable_bool(labels[name])
     cols["_status"] = _categorical_codes(status, {name: code for code, name in enumerate(STATUS_NAMES)})
     for name, column in BOOKKEEPING_METRICS.items():
         values = OUT[:, METRIC_NAMES.index(name)]

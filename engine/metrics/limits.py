@@ -199,13 +199,22 @@ def _strength_ratios(P, OUT):
     }
 
 
+def contact_relative_radius(disk_radius_m, gap_m):
+    """R' = R_d (R_d + gap) / gap (m): the relative radius of the disk in a bore of radius R_d + gap, an
+    internal contact, the bore's curvature subtracting (Johnson, Contact Mechanics, 1985, ch. 4)."""
+    return disk_radius_m * (disk_radius_m + gap_m) / gap_m
+
+
+def contact_modulus(youngs_modulus, poisson):
+    """E* = E / (2 (1 - nu^2)) (Pa): the contact modulus of two bodies of one material."""
+    return youngs_modulus / (2.0 * (1.0 - poisson**2))
+
+
 def hertz_peak_pressure(force_n, width_m, gap_m, youngs_modulus, poisson, disk_radius_m):
-    """The peak pressure p0 = sqrt(F E* / (pi R' b)) (Pa) of the line contact of the disk (radius R_d) in a
-    bore of radius R_d + gap, both of one material: R' = R_d (R_d + gap) / gap, E* = E / (2 (1 - nu^2))
-    (Johnson, Contact Mechanics, 1985, ch. 4); floats or numpy arrays."""
-    relative = disk_radius_m * (disk_radius_m + gap_m) / gap_m
-    e_star = youngs_modulus / (2.0 * (1.0 - poisson**2))
-    return np.sqrt(np.maximum(force_n, 0.0) * e_star / (math.pi * relative * width_m))
+    """The peak pressure p0 = sqrt(F E* / (pi R' b)) (Pa) of the line contact of the disk in its bore, both of
+    one material (Johnson, Contact Mechanics, 1985, ch. 4); floats or numpy arrays."""
+    relative = contact_relative_radius(disk_radius_m, gap_m)
+    return np.sqrt(np.maximum(force_n, 0.0) * contact_modulus(youngs_modulus, poisson) / (math.pi * relative * width_m))
 
 
 #: ``rig_limit``: which of the rig's strength limits a case breaks (the furthest beyond, where several).

@@ -222,8 +222,9 @@ def metrics_init(acc, out, y, p, s):
 
 @hot
 def _shaft_deflection(y, r):
-    """The deflection of the shaft's end: the disk centre's absolute displacement, ``r`` (its radius
-    relative to the stator) where the stator does not move, else relative orbit plus stator."""
+    """The deflection of the shaft's end: the disk centre's absolute displacement, ``r`` (its radius,
+    relative to a stator that does not move) where the stator does not move, else relative orbit plus
+    stator at ``y``."""
     if y.shape[0] == N_STATE:
         return r
     return math.hypot(y[I_X] + y[I_STATOR_X], y[I_Y] + y[I_STATOR_Y])
@@ -355,7 +356,7 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     pen_peak = r_peak - p[P_GAP_M]
     # What loads the shaft: its end's deflection (inside the step where the stator does not move) and
     # its torsion, each at its largest.
-    deflection = r_peak if not moving else _shaft_deflection(y1, r)
+    deflection = _shaft_deflection(y1, r_peak)
     if deflection > out[M_SHAFT_AMP_MAX_M]:
         out[M_SHAFT_AMP_MAX_M] = deflection
     if abs(y1[I_PHI]) > out[M_TORSION_MAX_RAD]:
