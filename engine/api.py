@@ -8,6 +8,7 @@ import numpy as np
 
 from .cases import (
     check_run_up_target,
+    refuse_stop_without_range,
     critical_speed_hz,
     param_vector,
     refuse_ignored,
@@ -107,6 +108,7 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
             raise ValueError(f"setting {target!r} is for motor run-ups; the {DRIVE_NAMES[resolved['drive']]} drive "
                              "holds its speed_hz")
     check_run_up_target(run_settings, critical_speed_hz(resolved))
+    refuse_stop_without_range(run_settings, {resolved["ring"]}, thresholds or {})
     if record is not None and (isinstance(record, bool) or not isinstance(record, (int, float))
                                or not math.isfinite(record) or not record > 0):
         raise ValueError(f"record must be a positive sampling interval in seconds, got {record!r}")

@@ -272,6 +272,11 @@ def param_vector(params: Mapping[str, float]) -> np.ndarray:
     return p
 
 
+#: The shortest ``stop_beyond_model_s``: a check's span is a fifth of it, and must hold whirls and
+#: impacts of a few tens of Hz (a 0.2 s hold mislabelled one of 23 rolling cells; 0.5 s none).
+STOP_BEYOND_MIN_S = 0.1
+
+
 def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
     """Full settings dict from user names, validated."""
     settings = dict(SETTING_DEFAULTS)
@@ -301,6 +306,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "settle_tolerance": lambda v: 0.0 < v < 1.0,
         "settle_stop": lambda v: v in (0.0, 1.0),
         "peak_drop_fraction": lambda v: 0.0 < v < 1.0,
+        "stop_beyond_model_s": lambda v: v == 0.0 or STOP_BEYOND_MIN_S <= v <= 1e4,
     }
     rules = {
         "rtol": "in (0, 1)", "atol_pos": "> 0", "atol_vel": "> 0", "h_max_s": "> 0",
@@ -308,7 +314,7 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
         "fifth_order": "0 or 1", "impact_step_fraction": "> 0",
         "window_start_fraction": "in [0, 1)", "peak_drop_fraction": "in (0, 1)", "onset_revolutions": "> 0",
         "stop_speed_ratio": ">= 0", "stop_speed_hz": ">= 0", "hold_s": "in [0, 1e4]", "settle_window_s": ">= 0", "settle_tolerance": "in (0, 1)",
-        "settle_stop": "0 or 1",
+        "settle_stop": "0 or 1", "stop_beyond_model_s": f"0 (off) or in [{STOP_BEYOND_MIN_S:g}, 1e4] s",
     }
     for name, ok in checks.items():
         if not ok(settings[name]):
@@ -328,9 +334,30 @@ def resolve_settings(given: Mapping[str, object]) -> dict[str, float]:
     if "settle_tolerance" in given and settings["settle_window_s"] == 0.0:
         raise ValueError("setting 'settle_tolerance' needs a settle window (settle_window_s > 0): without one "
                          "nothing is judged, and the tolerance would be ignored")
+    span_s = settings["t_end_s"] + settings["hold_s"]
+    if settings["stop_beyond_model_s"] >= span_s:
+        raise ValueError(f"setting 'stop_beyond_model_s' = {settings['stop_beyond_model_s']!r} s: a case runs at most "
+                         f"t_end_s + hold_s = {span_s!r} s, so none could stop beyond the model's range: give a "
+                         f"shorter hold, or 0 to run every case to its end")
     if settings["settle_stop"] == 1.0 and settings["settle_window_s"] == 0.0:
         raise ValueError("setting 'settle_stop' needs 'settle_window_s' > 0 to judge when the motion has settled")
     return settings
+
+
+def refuse_stop_without_range(settings: Mapping[str, float], rings, thresholds: Mapping[str, float]) -> None:
+    """``ValueError`` for ``stop_beyond_model_s`` where a case has no range to leave: a stator ``none``
+    among ``rings`` (the ring codes of the cases), which has no contact, or a ``model_max_hz`` threshold,
+    which replaces the row's own limit, the one the stop holds a case against, after the run."""
+    hold = settings["stop_beyond_model_s"]
+    if not hold > 0.0:
+        return
+    if RING_NONE in rings:
+        raise ValueError(f"setting 'stop_beyond_model_s' = {hold!r} s stops a case that has stayed beyond the model's "
+                         f"range in contact; ring = 'none' has no contact, so no case could: leave it out")
+    if thresholds.get("model_max_hz", 0.0) > 0.0:
+        raise ValueError(f"setting 'stop_beyond_model_s' = {hold!r} s stops a case on its row's own limit "
+                         f"(model_max_hz, the shaft and disk's mode); the threshold model_max_hz = "
+                         f"{thresholds['model_max_hz']!r} Hz replaces that limit after the run: give one of the two")
 
 
 def run_up_target_hz(settings: Mapping[str, float], critical_hz: float) -> float:

@@ -91,6 +91,14 @@ SETTINGS: tuple[Field, ...] = (
         "speed is past the critical speed, R first falls this fraction below it; the later "
         "beats of the undamped free whirl are not the resonance",
     ),
+    Field(
+        "stop_beyond_model_s",
+        0.0,
+        "s",
+        "a case stops once its whirl, its impact rate or its ring's whirl has stayed above the model's frequency "
+        "range (the row's model_max_hz) in contact for this long, judged on that last stretch (beyond_model_stop_s; "
+        "docs/validity.md); 0: every case runs to its end",
+    ),
 )
 
 #: Settings given by name, stored as the float of their code (as ``engine.model.params.ENUMS``).
@@ -103,6 +111,6 @@ SETTING_DEFAULTS = {f.name: f.default for f in SETTINGS}
     S_INTEGRATOR, S_RTOL, S_ATOL_POS, S_ATOL_VEL, S_H_MAX_S, S_H0_S, S_T_END_S, S_MAX_STEPS,
     S_FIFTH_ORDER, S_IMPACT_STEP_FRACTION, S_WINDOW_START_FRACTION, S_SETTLE_WINDOW_S,
     S_SETTLE_TOLERANCE, S_SETTLE_STOP, S_STOP_SPEED_RATIO, S_STOP_SPEED_HZ, S_HOLD_S, S_ONSET_REVOLUTIONS,
-    S_PEAK_DROP_FRACTION,
+    S_PEAK_DROP_FRACTION, S_STOP_BEYOND_MODEL_S,
 ) = range(N_SETTINGS)
 check_indices(globals(), "S_", SETTING_NAMES)

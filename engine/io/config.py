@@ -47,6 +47,7 @@ from ..cases import (
     STRUCTURAL,
     canonical_name,
     check_run_up_target,
+    refuse_stop_without_range,
     critical_speed_hz,
     ignored_parameters,
     resolve_params,
@@ -785,6 +786,14 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
             _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
                                 f"config if you mean it")
         grids.append(grid)
+    for i, grid in enumerate(grids):
+        try:
+            refuse_stop_without_range(grid.solver, _rings_of(grid), classify)
+        except ValueError as exc:
+            key = "classify.model_max_hz" if "threshold" in str(exc) else (
+                f"grid[{i}].solver.stop_beyond_model_s" if "stop_beyond_model_s" in grids_raw[i].get("solver", {})
+                else "solver.stop_beyond_model_s")
+            _fail(path, key, str(exc))
     everywhere = [grid_ignored(g.drive, g.fixed, g.axes)[1] for g in grids]
     for key in fixed:  # shared by the grids: refused only where no grid reads it
         whys = [ignored.get(canonical_name(key)[0]) for ignored in everywhere]

@@ -40,7 +40,8 @@ in_model_range
     model represents (``model_max_hz``, the shaft and disk's coupled mode at the case's spin and
     whirl direction, or the ``model_max_hz`` threshold where it is set).  The model has no tilt, no
     gyroscopics and no higher shaft mode: a cell above it describes the equations, not the rig.
-    False for a case that did not end ok.
+    False for a case that did not end ok, and for one stopped beyond the range (``stop_beyond_model_s``:
+    ``beyond_model_stop_s`` is its stop), whose labels are those of the stretch it stopped on.
 within_rig_limits, rig_limit
     a nullable flag of its own: whether the rig's material bears the case (``engine.metrics.limits``:
     the shaft's torsional shear and bending stresses and the contact's peak pressure, each at its
@@ -55,7 +56,9 @@ runup_outcome
     the motor alone would give it there, |``speed_trend_hz_s``| < fraction x
     ``free_accel_hz_s``; rub holds the motor back, a Sommerfeld-type capture), ``short``
     (below the target with its speed still changing: accelerating, or still being dragged
-    down), or ``no_target`` (a run-up without a speed target).
+    down), ``beyond_model`` (stopped beyond the model's frequency range, ``stop_beyond_model_s``: what
+    it measured until then stands, and it is never ``short``), or ``no_target`` (a run-up without a
+    speed target).
 """
 from __future__ import annotations
 
@@ -83,7 +86,9 @@ from ..model.params import (
     RING_FLEXIBLE,
 )
 from .online import (
+    RING_WHIRL_MIN_FRACTION,
     M_BACKWARD_ONSET_S,
+    M_BEYOND_MODEL_STOP_S,
     M_PEAK_SPEED_HZ,
     M_AMP_MAX_SPEED_HZ,
     M_PEN_MAX_M,
@@ -134,7 +139,7 @@ UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
 INVALID_REASONS = ("none", "penetration", "ring_travel", "not_settled", "short", "failed")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
-RUNUP_OUTCOMES = ("none", "reached", "held", "short", "no_target")
+RUNUP_OUTCOMES = ("none", "reached", "held", "short", "beyond_model", "no_target")
 #: Which of the rig's strength limits a case breaks (``engine.metrics.limits``).
 RIG_LIMIT_REASONS = RIG_LIMITS
 #: Labels that are flags with a third value, not judged: 1.0 / 0.0 / NaN in ``classify``'s answer, a
@@ -175,12 +180,6 @@ DERIVED = (
      "final speed, T_m(theta') / (J_m + J + m_e e^2) / 2pi: what speed_trend_hz_s is judged against (NaN at "
      "constant speed)"),
 )
-
-
-#: The ring's whirl counts against the frequency range only where the ring moves by more than this
-#: share of the gap (``win_ring_amp_mean_m``): a ring that barely moves rings at its own damped
-#: frequency, which says nothing of the rig's motion.
-RING_WHIRL_MIN_FRACTION = 0.02
 
 
 def impact_rate_error_hz(OUT: np.ndarray) -> np.ndarray:
@@ -328,7 +327,8 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     reason[(status != OK) & (status != DIVERGED)] = "failed"
     derived = derived if derived is not None else derived_columns(P, OUT)
     limit = np.full(len(P), th["model_max_hz"]) if th["model_max_hz"] > 0.0 else derived["model_max_hz"]
-    in_range = (status == OK) & ~(derived["range_freq_hz"] > limit)  # no window, no frequency: nothing beyond it
+    # No window, no frequency: nothing beyond it.  A case stopped beyond the range left it by the same limit.
+    in_range = (status == OK) & ~(derived["range_freq_hz"] > limit) & ~stopped_beyond_model(OUT)
     within, rig_limit = rig_limits(derived, (status == OK) | (status == DIVERGED))
     return {
         "in_model_range": in_range,
@@ -363,4 +363,10 @@ def runup_outcome(P: np.ndarray, OUT: np.ndarray, held_trend_fraction: float) ->
     held = below & (np.abs(trend) < held_trend_fraction * free)
     outcome[below] = "short"
     outcome[held] = "held"
+    outcome[motor & stopped_beyond_model(OUT)] = "beyond_model"
     return outcome
+
+
+def stopped_beyond_model(OUT: np.ndarray) -> np.ndarray:
+    """Per row, whether the case stopped beyond the model's frequency range (``stop_beyond_model_s``)."""
+    return np.isfinite(np.atleast_2d(OUT)[:, M_BEYOND_MODEL_STOP_S])

@@ -49,6 +49,7 @@ from ..model.params import (
     P_YIELD_STRENGTH_PA,
     P_YOUNGS_MODULUS_PA,
 )
+from .modes import second_mode_hz
 from .online import (
     M_FN_MAX_N,
     M_HOLD_START_S,
@@ -60,12 +61,6 @@ from .online import (
     M_WHIRL_FREQ_HZ,
 )
 
-#: Points of the scan in beta L that brackets the modes before bisection refines them (a step of 0.08: the
-#: roots lie a unit or more apart, the paper's rig's first two at 0.55 and 2.53), and its end: past the
-#: bare clamped-free beam's second and third modes (4.694, 7.855).  A row whose second root lies beyond
-#: the scan gets NaN.
-MODE_SCAN_POINTS = 100
-MODE_SCAN_MAX = 8.0
 #: The von Mises shear yield: tau_y = sigma_y / sqrt(3).
 SHEAR_YIELD_FRACTION = 1.0 / math.sqrt(3.0)
 #: The peak Hertz pressure at which a line contact first yields beneath its surface, over the yield
@@ -74,57 +69,13 @@ CONTACT_YIELD_PRESSURE = 1.79
 
 
 @jit
-def _frequency_determinant(lam, ei, rho_a, length, tip_mass, tilt_inertia, spin, direction):
-    """The frequency equation of the clamped shaft with the disk at its end, at beta L = ``lam``: the
-    determinant of the two end conditions, EI w''(L) = J_eff w^2 w'(L) and EI w'''(L) = -M w^2 w(L), on
-    w = A (cosh - cos) + B (sinh - sin) (clamped at the motor).  ``direction`` +1 forward, -1
-    backward: J_eff w^2 = J_d w^2 - direction J_p Omega w (``spin`` is J_p Omega).  Divided by cosh^2 so
-    it stays of order one."""
-    beta = lam / length
-    w = beta * beta * math.sqrt(ei / rho_a)
-    ch, sh, c, s = math.cosh(lam), math.sinh(lam), math.cos(lam), math.sin(lam)
-    rotary = tilt_inertia * w * w - direction * spin * w  # J_eff w^2, the gyroscopic share J_p Omega w
-    translational = tip_mass * w * w
-    a11 = ei * beta**2 * (ch + c) - rotary * beta * (sh + s)
-    a12 = ei * beta**2 * (sh + s) - rotary * beta * (ch - c)
-    a21 = ei * beta**3 * (sh - s) + translational * (ch - c)
-    a22 = ei * beta**3 * (ch + c) + translational * (sh - s)
-    return (a11 * a22 - a12 * a21) / (ch * ch)
-
-
-@jit
 def _coupled_mode_rows(rows, out):
     """``coupled_mode_hz``'s compiled pass: per row of ``rows`` (EI, rho A, L, M, J_d, J_p Omega, direction),
-    the second root of ``_frequency_determinant`` in beta L, bracketed on a scan of ``MODE_SCAN_POINTS``
-    up to ``MODE_SCAN_MAX`` and bisected; ``out`` the mode (Hz), NaN where the scan holds fewer than two
-    roots.  Compiled: a map's block has a few dozen rows and a case one, and NumPy's call per operation
-    cost the scan and its bisection a few milliseconds a row."""
-    step = MODE_SCAN_MAX / MODE_SCAN_POINTS
+    the mode ``second_mode_hz`` finds.  Compiled: a map's block has a few dozen rows and a case one, and
+    NumPy's call per operation cost the scan and its bisection a few milliseconds a row."""
     for i in range(rows.shape[0]):
         ei, rho_a, length, tip, tilt, spin, direction = rows[i]
-        out[i] = math.nan
-        if not (ei > 0.0 and rho_a > 0.0 and length > 0.0):
-            continue
-        roots = 0
-        lo = step
-        f_lo = _frequency_determinant(lo, ei, rho_a, length, tip, tilt, spin, direction)
-        for k in range(2, MODE_SCAN_POINTS + 1):
-            hi = k * step
-            f_hi = _frequency_determinant(hi, ei, rho_a, length, tip, tilt, spin, direction)
-            if (f_lo < 0.0) != (f_hi < 0.0):
-                roots += 1
-                if roots == 2:
-                    for _ in range(40):  # the bracket's 0.08 to below 1e-13
-                        mid = 0.5 * (lo + hi)
-                        f_mid = _frequency_determinant(mid, ei, rho_a, length, tip, tilt, spin, direction)
-                        if (f_mid < 0.0) == (f_lo < 0.0):
-                            lo, f_lo = mid, f_mid
-                        else:
-                            hi = mid
-                    lam = 0.5 * (lo + hi)
-                    out[i] = (lam / length) ** 2 * math.sqrt(ei / rho_a) / (2.0 * math.pi)
-                    break
-            lo, f_lo = hi, f_hi
+        out[i] = second_mode_hz(ei, rho_a, length, tip, tilt, spin, direction)
 
 
 def coupled_mode_hz(P: np.ndarray, spin_hz, backward) -> np.ndarray:

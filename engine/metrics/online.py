@@ -29,6 +29,7 @@ from ..integrator.settings import (
     S_SETTLE_STOP,
     S_SETTLE_TOLERANCE,
     S_SETTLE_WINDOW_S,
+    S_STOP_BEYOND_MODEL_S,
     S_STOP_SPEED_HZ,
     S_STOP_SPEED_RATIO,
     S_HOLD_S,
@@ -39,6 +40,7 @@ from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_
 from ..model.params import DRIVE_CONSTANT_SPEED, DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
 from ..model.rhs import drive_torque_from_contact
 from ..model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
+from .modes import case_mode_hz
 
 #: A moving stator's centre: its first two states, after the rotor's (``engine.model.stator``).
 I_STATOR_X, I_STATOR_Y = N_STATE, N_STATE + 1
@@ -133,6 +135,10 @@ METRICS = (
     ("shaft_amp_max_m", "m", "the largest deflection of the shaft's end, the disk centre's absolute |(x, y)| (with a "
      "flexible ring, relative orbit plus ring), over the run: what bends the shaft"),
     ("hold_start_s", "s", "motor run-up held at its speed target (hold_s): when the hold began (NaN if none)"),
+    ("beyond_model_stop_s", "s", "stop_beyond_model_s: when the case stopped because its whirl, impact rate or ring's "
+     "whirl had stayed above the model's frequency range in contact for that long; its window columns and labels "
+     "are of that last stretch (win_start_s to t_final_s), the regime at its exit from the range (NaN: it did not "
+     "stop so)"),
 )
 METRIC_NAMES = tuple(m[0] for m in METRICS)
 N_METRICS = len(METRICS)
@@ -150,22 +156,51 @@ FLAG_METRICS = frozenset({"settled", "target_reached"})
     M_TORQUE_MEAN_NM, M_TORQUE_MAX_NM, M_BACKWARD_ONSET_S, M_BACKWARD_REVS, M_TARGET_REACHED,
     M_WIN_START_S, M_SETTLED, M_T_SETTLED_S, M_SETTLE_SAVED_S, M_RING_AMP_MAX_M, M_WIN_RING_AMP_MEAN_M,
     M_WIN_RING_WHIRL_FREQ_HZ, M_SPEED_MAX_HZ, M_SPEED_DROP_MAX_HZ, M_SPEED_DROP_TIME_S, M_SPEED_TREND_HZ_S,
-    M_TORSION_MAX_RAD, M_SHAFT_AMP_MAX_M, M_HOLD_START_S,
+    M_TORSION_MAX_RAD, M_SHAFT_AMP_MAX_M, M_HOLD_START_S, M_BEYOND_MODEL_STOP_S,
 ) = range(N_METRICS)
 check_indices(globals(), "M_", METRIC_NAMES)
 
-# The running sums and state of the metrics, slots of ``acc``.
-N_ACC = 55
+# The running sums and state of the metrics, slots of ``acc``, then its two analysis windows.
+N_RUN_ACC = 54
 (
-    A_TIME, A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_CONTACT_TIME, A_WIN_CONTACT_TIME, A_FN_DT,
-    A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME, A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT,
-    A_IN_CONTACT, A_PEAK_FROZEN, A_FRICTION_POWER, A_WIN_STARTED, A_OMEGA_C, A_PSI, A_ONSET_T,
-    A_ONSET_PSI, A_PSI_LOW, A_T_WIN, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
+    A_TIME, A_CONTACT_TIME, A_FN_DT, A_IN_CONTACT, A_PEAK_FROZEN, A_FRICTION_POWER, A_OMEGA_C, A_PSI,
+    A_ONSET_T, A_ONSET_PSI, A_PSI_LOW, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
     A_ST_C_DT, A_ST_PSI0, A_ST_THETA0, A_PREV_R, A_PREV_C, A_PREV_W, A_PREV_T0, A_PREV_OK,
     A_AGREE_N, A_AGREE_T, A_SETTLED_T, A_PREV_PEN, A_PREV_FN, A_PREV_TORQUE, A_PREV_SLIP,
-    A_SIMPSON_DT, A_WIN_RING_R_DT, A_WIN_RING_PSI, A_SPEED_MAX, A_TREND_T0, A_TR_S0, A_TR_S1, A_TR_S2,
-    A_TR_W0, A_TR_W1, A_HOLD_T0,
-) = range(N_ACC)
+    A_SIMPSON_DT, A_SPEED_MAX, A_TREND_T0, A_TR_S0, A_TR_S1, A_TR_S2, A_TR_W0, A_TR_W1, A_HOLD_T0,
+    # stop_beyond_model_s: the check under way (its start, and the run's sums there), the ring's
+    # unwrapped angle, the stretch beyond the range (from where its window opened; -1: none), the
+    # stop's time (-1: none), and the limit last solved for each whirl direction, with its spin.
+    A_CHK_T0, A_CHK_PSI0, A_CHK_IMPACTS0, A_CHK_CONTACT0, A_CHK_THETA0, A_CHK_RING_PSI0, A_CHK_RING_R_DT,
+    A_RING_PSI, A_BEYOND_T, A_BEYOND_STOP, A_LIMIT_SPIN_BACKWARD, A_LIMIT_BACKWARD, A_LIMIT_SPIN_FORWARD,
+    A_LIMIT_FORWARD,
+) = range(N_RUN_ACC)
+
+# An analysis window's sums and extremes: ``N_WINDOW`` slots of ``acc`` from its first (``W_<NAME>``
+# from there).  The configured window is ``MAIN_WINDOW``; ``STOP_WINDOW`` is the one a case that has
+# left the model's range keeps over the stretch it may stop on (``stop_beyond_model_s``), so the
+# configured one stays whole for a case that returns into the range.
+N_WINDOW = 20
+(
+    W_T0, W_STARTED, W_TIME, W_R_DT, W_R2_DT, W_CONTACT_TIME, W_FN_DT, W_PSI, W_BACKWARD_TIME,
+    W_SLIP_DT, W_SLIP_TIME, W_THETA0, W_TORQUE_DT, W_RING_R_DT, W_RING_PSI, W_AMP_MAX, W_N_IMPACTS,
+    W_FN_MAX, W_PEN_MAX, W_TORQUE_MAX,
+) = range(N_WINDOW)
+MAIN_WINDOW = N_RUN_ACC
+STOP_WINDOW = MAIN_WINDOW + N_WINDOW
+N_ACC = STOP_WINDOW + N_WINDOW
+
+#: stop_beyond_model_s: whether a case is beyond the model's range is checked on consecutive spans of
+#: this share of the hold; the stretch it stops on starts at the end of the first span found beyond,
+#: so a case stops after at least the hold and one span beyond the range.
+STOP_CHECK_FRACTION = 0.2
+#: The limit a check holds a span against is solved again once the span's spin has moved by more than
+#: this share from the one it was solved at (a run-up's); the stop itself is judged on the exact limit.
+LIMIT_SPIN_TOLERANCE = 1e-3
+#: The ring's whirl counts against the frequency range only where the ring moves by more than this
+#: share of the gap (its mean displacement): a ring that barely moves rings at its own damped
+#: frequency, which says nothing of the rig's motion.
+RING_WHIRL_MIN_FRACTION = 0.02
 
 
 @jit
@@ -186,7 +221,6 @@ def metrics_init(acc, out, y, p, s):
     """Reset ``acc`` and ``out`` for a run that starts at state ``y`` at t = 0."""
     acc[:] = 0.0
     out[:] = 0.0
-    out[M_TORQUE_MAX_NM] = -math.inf
     load = contact(y, p)
     acc[A_IN_CONTACT] = 1.0 if load.pen > 0.0 and p[P_RING] != 0.0 else 0.0
     acc[A_FRICTION_POWER] = load.power
@@ -212,12 +246,18 @@ def metrics_init(acc, out, y, p, s):
     # earlier where its spin speed passes that fraction of the target (at a time not known in
     # advance), so a run-up that rub holds below the mark is judged on the last part of its run.
     acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED] if acc[A_STOP_SPEED] > 0.0 else -1.0
-    acc[A_T_WIN] = s[S_WINDOW_START_FRACTION] * s[S_T_END_S]
-    if acc[A_T_WIN] <= 0.0:
-        acc[A_WIN_STARTED] = 1.0
-        acc[A_THETA_WIN] = y[I_THETA]
+    _restart_window(acc, MAIN_WINDOW, s[S_WINDOW_START_FRACTION] * s[S_T_END_S])
+    if acc[MAIN_WINDOW + W_T0] <= 0.0:
+        acc[MAIN_WINDOW + W_STARTED] = 1.0
+        acc[MAIN_WINDOW + W_THETA0] = y[I_THETA]
+    _restart_window(acc, STOP_WINDOW, 0.0)
     acc[A_SPEED_MAX] = y[I_OMEGA] + y[I_PHIDOT]
     acc[A_TREND_T0] = (1.0 - TREND_FRACTION) * s[S_T_END_S]
+    acc[A_CHK_THETA0] = y[I_THETA]  # every other sum of the first check starts at the run's 0
+    acc[A_BEYOND_T] = -1.0
+    acc[A_BEYOND_STOP] = -1.0
+    acc[A_LIMIT_SPIN_BACKWARD] = -1.0  # no limit solved yet
+    acc[A_LIMIT_SPIN_FORWARD] = -1.0
 
 
 @hot
@@ -235,17 +275,6 @@ def _slip(v_s, omega, p):
     """|v_s| over the disk's surface speed R_d theta' (0 where the disk does not spin forward)."""
     surface_speed = p[P_R_D_M] * omega
     return abs(v_s) / surface_speed if surface_speed > 0.0 else 0.0
-
-
-@hot
-def _ring_window(acc, y0, y1, r1, dt_win, share):
-    """A moving stator's window sums over the part ``dt_win`` (``share`` of the step) that lies in
-    the window: its centre's radius (trapezoid; ``r1`` at the step's end), and the angle its centre
-    turns through (as the disk's whirl, the step's turn taken short of half a revolution).  Its
-    centre is its first two states (``I_STATOR_X``, ``I_STATOR_Y``)."""
-    x0, yy0, x1, yy1 = y0[I_STATOR_X], y0[I_STATOR_Y], y1[I_STATOR_X], y1[I_STATOR_Y]
-    acc[A_WIN_RING_R_DT] += 0.5 * (math.hypot(x0, yy0) + r1) * dt_win
-    acc[A_WIN_RING_PSI] += share * math.atan2(x0 * yy1 - yy0 * x1, x0 * x1 + yy0 * yy1)
 
 
 @hot
@@ -291,33 +320,30 @@ def _radius_peak(y0, y1, r1, dt):
 @hot
 def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     """Fold the accepted step from (t0, y0) to (t1, y1) into the metrics; return True once the
-    run is done before ``t_end_s`` (a run-up at its speed target and not held there, or a settled
-    case's window full).  A run-up held at its target (``hold_s``) opens its window afresh there.
+    run is done before ``t_end_s`` (a run-up at its speed target and not held there, a settled
+    case's window full, or a case that has stayed beyond the model's range for ``stop_beyond_model_s``).
+    A run-up held at its target (``hold_s``) opens its window afresh there.
 
     ``f0``, ``f1``: the derivatives at the step's ends; ``y_mid``: scratch for the state at its
     middle, on their Hermite curve, where contact makes the quantities too curved for a trapezoid.
     """
     dt = t1 - t0
-    if acc[A_WIN_SPEED] >= 0.0 and acc[A_T_WIN] > t0 and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
+    t_win = acc[MAIN_WINDOW + W_T0]
+    if acc[A_WIN_SPEED] >= 0.0 and t_win > t0 and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
         # A run-up's window opens where the spin speed passes its mark inside this step (on the
         # step's Hermite curve), not at the step's end: the window would depend on the step size.
         if y0[I_OMEGA] < acc[A_WIN_SPEED]:
             crossed = crossing_time(t0, y0[I_OMEGA], f0[I_OMEGA], t1, y1[I_OMEGA], f1[I_OMEGA], acc[A_WIN_SPEED])
         else:
             crossed = t0
-        acc[A_T_WIN] = min(acc[A_T_WIN], crossed)
+        acc[MAIN_WINDOW + W_T0] = min(t_win, crossed)
         acc[A_WIN_SPEED] = -1.0
     if p[P_DRIVE] != DRIVE_CONSTANT_SPEED:  # the disk's spin: the motor's own speed rings torsionally against it
         _runup_update(acc, out, t0, y0[I_OMEGA] + y0[I_PHIDOT], t1, y1[I_OMEGA] + y1[I_PHIDOT])
-    dt_win = t1 - max(t0, acc[A_T_WIN])
-    if dt_win < 0.0:
-        dt_win = 0.0
     x0 = y0[I_X]
     yy0 = y0[I_Y]
     x1 = y1[I_X]
     yy1 = y1[I_Y]
-    vx = y1[I_VX]
-    vy = y1[I_VY]
     omega = y1[I_OMEGA]
     r0 = math.sqrt(x0 * x0 + yy0 * yy0)
     r = math.sqrt(x1 * x1 + yy1 * yy1)
@@ -325,11 +351,16 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     load = contact(y1, p)
     pen = load.pen
     ring = p[P_RING] != 0.0
+    stop_beyond = ring and s[S_STOP_BEYOND_MODEL_S] > 0.0  # a case without contact cannot leave the range
     moving = y1.shape[0] > N_STATE  # a stator with states of its own: a flexible ring
+    r_ring = d_ring = 0.0
     if moving:
         r_ring = math.hypot(y1[I_STATOR_X], y1[I_STATOR_Y])
         if r_ring > out[M_RING_AMP_MAX_M]:
             out[M_RING_AMP_MAX_M] = r_ring
+        if stop_beyond or t1 > acc[MAIN_WINDOW + W_T0]:  # the angle its centre turns, short of half a turn
+            sx0, sy0, sx1, sy1 = y0[I_STATOR_X], y0[I_STATOR_Y], y1[I_STATOR_X], y1[I_STATOR_Y]
+            d_ring = math.atan2(sx0 * sy1 - sy0 * sx1, sx0 * sx1 + sy0 * sy1)
     in_contact = pen > 0.0 and ring
     was_in_contact = acc[A_IN_CONTACT] != 0.0
     contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
@@ -401,60 +432,14 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + load.power) * dt
     acc[A_FRICTION_POWER] = load.power
 
-    if dt_win > 0.0:
-        share = dt_win / dt
-        d_psi_win = d_psi
-        if share < 1.0:
-            # The step the window opens in: the whirl and spin angles at the opening from the step's
-            # Hermite curve, not a linear share of the step's angles (a long DOP853 step on a slow,
-            # elliptic orbit put 1e-5 of error into the whirl ratio that way).
-            h00, h10, h01, h11 = hermite_weights(1.0 - share)
-            x_w = h00 * x0 + h10 * dt * y0[I_VX] + h01 * x1 + h11 * dt * vx
-            y_w = h00 * yy0 + h10 * dt * y0[I_VY] + h01 * yy1 + h11 * dt * vy
-            cross_w = x_w * yy1 - y_w * x1
-            dot_w = x_w * x1 + y_w * yy1
-            d_psi_win = math.atan2(cross_w, dot_w) if cross_w != 0.0 or dot_w != 0.0 else 0.0
-        if acc[A_WIN_STARTED] == 0.0:
-            acc[A_WIN_STARTED] = 1.0
-            if share < 1.0:
-                acc[A_THETA_WIN] = (h00 * y0[I_THETA] + h10 * dt * y0[I_OMEGA] + h01 * y1[I_THETA]
-                                    + h11 * dt * y1[I_OMEGA])
-            else:
-                acc[A_THETA_WIN] = y0[I_THETA]
-        acc[A_WIN_TIME] += dt_win
-        # Simpson's rule with the midpoint of the step's Hermite curve: a trapezoid's error grows
-        # with the step, and DOP853's and BDF's steps span a good part of a whirl.
-        x_mid = 0.5 * (x0 + x1) + 0.125 * dt * (y0[I_VX] - vx)
-        y_mid_ = 0.5 * (yy0 + yy1) + 0.125 * dt * (y0[I_VY] - vy)
-        r2_mid = x_mid * x_mid + y_mid_ * y_mid_
-        acc[A_WIN_R_DT] += (r0 + 4.0 * math.sqrt(r2_mid) + r) / 6.0 * dt_win
-        acc[A_WIN_R2_DT] += (r0 * r0 + 4.0 * r2_mid + r * r) / 6.0 * dt_win
-        if t_peak >= acc[A_T_WIN] and r_peak > out[M_WIN_AMP_MAX_M]:
-            out[M_WIN_AMP_MAX_M] = r_peak
-        elif r > out[M_WIN_AMP_MAX_M]:
-            out[M_WIN_AMP_MAX_M] = r
-        acc[A_PSI_WIN] += d_psi_win
-        # psi' < 0 where x y' - y x' < 0, taken linear across the step.
-        acc[A_BACKWARD_TIME] += _crossing_share(yy0 * y0[I_VX] - x0 * y0[I_VY], yy1 * vx - x1 * vy) * dt_win
-        acc[A_WIN_CONTACT_TIME] += contact_share * dt_win
-        acc[A_WIN_FN_DT] += fn_step * dt_win
-        if in_contact:
-            if load.f_n > out[M_WIN_FN_MAX_N]:
-                out[M_WIN_FN_MAX_N] = load.f_n
-            if p[P_R_D_M] * omega > 0.0:
-                acc[A_SLIP_DT] += slip_step * contact_share * dt_win
-                acc[A_SLIP_TIME] += contact_share * dt_win
-        if moving:
-            _ring_window(acc, y0, y1, r_ring, dt_win, share)
-        if ring and t_peak >= acc[A_T_WIN] and pen_peak > out[M_WIN_PEN_MAX_M]:
-            out[M_WIN_PEN_MAX_M] = pen_peak
-        elif in_contact and pen > out[M_WIN_PEN_MAX_M]:
-            out[M_WIN_PEN_MAX_M] = pen
-        if onset:
-            out[M_WIN_N_IMPACTS] += 1.0
-        acc[A_TORQUE_DT] += torque_step * dt_win
-        if torque > out[M_TORQUE_MAX_NM]:
-            out[M_TORQUE_MAX_NM] = torque
+    rolls = p[P_R_D_M] * omega > 0.0
+    _window_update(acc, MAIN_WINDOW, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
+                   in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
+                   r_ring, d_ring)
+    if acc[A_BEYOND_T] >= 0.0:  # a stretch beyond the model's range: the window it may stop on
+        _window_update(acc, STOP_WINDOW, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
+                       in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
+                       r_ring, d_ring)
     acc[A_PREV_PEN] = pen
     acc[A_PREV_FN] = fn_end
     acc[A_PREV_TORQUE] = torque
@@ -462,6 +447,8 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
 
     if s[S_SETTLE_WINDOW_S] > 0.0:
         _settle_update(acc, out, t1, y1, r, in_contact, dt, s)
+    if stop_beyond and _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
+        return True
     if acc[A_STOP_SPEED] > 0.0 and y1[I_OMEGA] >= acc[A_STOP_SPEED] and acc[A_HOLD_T0] < 0.0:
         if s[S_HOLD_S] == 0.0:
             return True
@@ -469,28 +456,186 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     return t1 >= acc[A_STOP_T]
 
 
-#: The window's sums and extremes, which a hold starts afresh (with the values ``metrics_init`` gives).
-WINDOW_SUMS = (A_WIN_TIME, A_WIN_R_DT, A_WIN_R2_DT, A_WIN_CONTACT_TIME, A_WIN_FN_DT, A_PSI_WIN, A_BACKWARD_TIME,
-               A_SLIP_DT, A_SLIP_TIME, A_THETA_WIN, A_TORQUE_DT, A_WIN_STARTED, A_WIN_RING_R_DT, A_WIN_RING_PSI)
-WINDOW_EXTREMES = (M_WIN_AMP_MAX_M, M_WIN_N_IMPACTS, M_WIN_FN_MAX_N, M_WIN_PEN_MAX_M)
+@hot
+def _window_update(acc, w, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, f_n, in_contact, onset,
+                   contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving, r_ring, d_ring):
+    """Fold the part of the step from (t0, y0) to (t1, y1) that lies in the window whose record starts at
+    ``acc[w]`` into its sums and extremes: the step's whirl angle ``d_psi``, radii ``r0``, ``r`` and
+    largest radius ``r_peak`` (at ``t_peak``, penetration ``pen_peak``), its contact (``pen`` and ``f_n``
+    at its end, ``contact_share`` of it in contact, an ``onset`` in it), its means (``fn_step``,
+    ``slip_step``, ``torque_step``) and end torque, whether the disk spins forward (``rolls``), and a
+    moving stator's radius ``r_ring`` at its end and turn ``d_ring``."""
+    dt = t1 - t0
+    t_win = acc[w + W_T0]
+    dt_win = t1 - max(t0, t_win)
+    if not dt_win > 0.0:
+        return
+    x0 = y0[I_X]
+    yy0 = y0[I_Y]
+    x1 = y1[I_X]
+    yy1 = y1[I_Y]
+    vx = y1[I_VX]
+    vy = y1[I_VY]
+    share = dt_win / dt
+    d_psi_win = d_psi
+    if share < 1.0:
+        # The step the window opens in: the whirl and spin angles at the opening from the step's
+        # Hermite curve, not a linear share of the step's angles (a long DOP853 step on a slow,
+        # elliptic orbit put 1e-5 of error into the whirl ratio that way).
+        h00, h10, h01, h11 = hermite_weights(1.0 - share)
+        x_w = h00 * x0 + h10 * dt * y0[I_VX] + h01 * x1 + h11 * dt * vx
+        y_w = h00 * yy0 + h10 * dt * y0[I_VY] + h01 * yy1 + h11 * dt * vy
+        cross_w = x_w * yy1 - y_w * x1
+        dot_w = x_w * x1 + y_w * yy1
+        d_psi_win = math.atan2(cross_w, dot_w) if cross_w != 0.0 or dot_w != 0.0 else 0.0
+    if acc[w + W_STARTED] == 0.0:
+        acc[w + W_STARTED] = 1.0
+        if share < 1.0:
+            acc[w + W_THETA0] = (h00 * y0[I_THETA] + h10 * dt * y0[I_OMEGA] + h01 * y1[I_THETA]
+                                 + h11 * dt * y1[I_OMEGA])
+        else:
+            acc[w + W_THETA0] = y0[I_THETA]
+    acc[w + W_TIME] += dt_win
+    # Simpson's rule with the midpoint of the step's Hermite curve: a trapezoid's error grows
+    # with the step, and DOP853's and BDF's steps span a good part of a whirl.
+    x_mid = 0.5 * (x0 + x1) + 0.125 * dt * (y0[I_VX] - vx)
+    y_mid_ = 0.5 * (yy0 + yy1) + 0.125 * dt * (y0[I_VY] - vy)
+    r2_mid = x_mid * x_mid + y_mid_ * y_mid_
+    acc[w + W_R_DT] += (r0 + 4.0 * math.sqrt(r2_mid) + r) / 6.0 * dt_win
+    acc[w + W_R2_DT] += (r0 * r0 + 4.0 * r2_mid + r * r) / 6.0 * dt_win
+    if t_peak >= t_win and r_peak > acc[w + W_AMP_MAX]:
+        acc[w + W_AMP_MAX] = r_peak
+    elif r > acc[w + W_AMP_MAX]:
+        acc[w + W_AMP_MAX] = r
+    acc[w + W_PSI] += d_psi_win
+    # psi' < 0 where x y' - y x' < 0, taken linear across the step.
+    acc[w + W_BACKWARD_TIME] += _crossing_share(yy0 * y0[I_VX] - x0 * y0[I_VY], yy1 * vx - x1 * vy) * dt_win
+    acc[w + W_CONTACT_TIME] += contact_share * dt_win
+    acc[w + W_FN_DT] += fn_step * dt_win
+    if in_contact:
+        if f_n > acc[w + W_FN_MAX]:
+            acc[w + W_FN_MAX] = f_n
+        if rolls:
+            acc[w + W_SLIP_DT] += slip_step * contact_share * dt_win
+            acc[w + W_SLIP_TIME] += contact_share * dt_win
+    if moving:  # its centre's radius (trapezoid) and the angle it turns through (as the disk's whirl)
+        acc[w + W_RING_R_DT] += 0.5 * (math.hypot(y0[I_STATOR_X], y0[I_STATOR_Y]) + r_ring) * dt_win
+        acc[w + W_RING_PSI] += share * d_ring
+    if ring and t_peak >= t_win and pen_peak > acc[w + W_PEN_MAX]:
+        acc[w + W_PEN_MAX] = pen_peak
+    elif in_contact and pen > acc[w + W_PEN_MAX]:
+        acc[w + W_PEN_MAX] = pen
+    if onset:
+        acc[w + W_N_IMPACTS] += 1.0
+    acc[w + W_TORQUE_DT] += torque_step * dt_win
+    if torque > acc[w + W_TORQUE_MAX]:
+        acc[w + W_TORQUE_MAX] = torque
 
 
 @hot
-def _restart_window(acc, out, t_win):
-    """Forget the analysis window's sums and extremes: it opens afresh at ``t_win``."""
-    for i in WINDOW_SUMS:
+def _range_frequency(psi, n_impacts, d_theta, length, span, ring_psi, ring_r_dt, moving, gap):
+    """(frequency, whirl, spin), Hz: what ``in_model_range`` holds against the model's limit, from a
+    stretch's sums as a window keeps them (``engine.metrics.classify.range_frequency_hz``, term for term):
+    the fastest of its |whirl| (``psi`` over its ``length``), its impact rate less one impact over its
+    ``span`` (end less start), and its moving ring's |whirl| where the ring's mean displacement is more
+    than ``RING_WHIRL_MIN_FRACTION`` of the ``gap``; the whirl (negative backward) and the mean spin
+    (``d_theta`` over the length) that choose the limit."""
+    whirl_hz = psi / length / TWO_PI
+    spin_hz = d_theta / length / TWO_PI
+    frequency = abs(whirl_hz)
+    impacts = n_impacts / length - 1.0 / span
+    if impacts > frequency:
+        frequency = impacts
+    if moving and ring_r_dt / length > RING_WHIRL_MIN_FRACTION * gap:
+        frequency = max(frequency, abs(ring_psi / length / TWO_PI))
+    return frequency, whirl_hz, spin_hz
+
+
+@hot
+def _span_limit(acc, p, spin_hz, whirl_hz):
+    """The model's limit (Hz) for a check's span: the coupled mode at its spin for its whirl's direction
+    (backward where it does not whirl forward), solved again only where the spin has moved by more
+    than ``LIMIT_SPIN_TOLERANCE`` since it was last solved for that direction."""
+    backward = not whirl_hz > 0.0
+    at, limit = (A_LIMIT_SPIN_BACKWARD, A_LIMIT_BACKWARD) if backward else (A_LIMIT_SPIN_FORWARD, A_LIMIT_FORWARD)
+    spin = abs(spin_hz)
+    if not abs(spin - acc[at]) <= LIMIT_SPIN_TOLERANCE * max(spin, acc[at]):
+        acc[limit] = case_mode_hz(p, spin, backward)
+        acc[at] = spin
+    return acc[limit]
+
+
+@hot
+def _stop_window_beyond(acc, t1, y1, moving, p):
+    """Whether the stretch ``STOP_WINDOW`` holds, up to (t1, y1), lies beyond the model's range as its row
+    will judge it: its window's frequency above the exact limit at its mean spin."""
+    w = STOP_WINDOW
+    length = acc[w + W_TIME]
+    if not length > 0.0:
+        return False
+    frequency, whirl_hz, spin_hz = _range_frequency(acc[w + W_PSI], acc[w + W_N_IMPACTS], y1[I_THETA] - acc[w + W_THETA0],
+                                                    length, t1 - acc[w + W_T0], acc[w + W_RING_PSI],
+                                                    acc[w + W_RING_R_DT], moving, p[P_GAP_M])
+    return frequency > case_mode_hz(p, abs(spin_hz), not whirl_hz > 0.0)
+
+
+@hot
+def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
+    """``stop_beyond_model_s``: after the step ending at (t1, y1) (``dt`` long), whether the case stops.
+
+    The run is checked on consecutive spans of ``STOP_CHECK_FRACTION`` of the hold.  A span in contact
+    whose frequency (``_range_frequency`` of the span) is above the limit (``_span_limit``) is beyond;
+    the end of the first span beyond opens ``STOP_WINDOW``.  Once every span since has been beyond for
+    the hold, the case stops if that window is beyond as its row will judge it; if it is not, a new
+    stretch opens there.  A span within the range ends the stretch.
+    """
+    acc[A_RING_PSI] += d_ring
+    acc[A_CHK_RING_R_DT] += r_ring * dt
+    span = t1 - acc[A_CHK_T0]
+    hold = s[S_STOP_BEYOND_MODEL_S]
+    if span < STOP_CHECK_FRACTION * hold:
+        return False
+    beyond = False
+    if acc[A_CONTACT_TIME] > acc[A_CHK_CONTACT0]:
+        frequency, whirl_hz, spin_hz = _range_frequency(acc[A_PSI] - acc[A_CHK_PSI0], out[M_N_IMPACTS] - acc[A_CHK_IMPACTS0],
+                                                        y1[I_THETA] - acc[A_CHK_THETA0], span, span,
+                                                        acc[A_RING_PSI] - acc[A_CHK_RING_PSI0], acc[A_CHK_RING_R_DT],
+                                                        moving, p[P_GAP_M])
+        beyond = frequency > _span_limit(acc, p, spin_hz, whirl_hz)
+    stop = False
+    if not beyond:
+        acc[A_BEYOND_T] = -1.0
+    elif acc[A_BEYOND_T] >= 0.0 and t1 - acc[A_BEYOND_T] >= hold and _stop_window_beyond(acc, t1, y1, moving, p):
+        acc[A_BEYOND_STOP] = t1
+        stop = True
+    elif acc[A_BEYOND_T] < 0.0 or t1 - acc[A_BEYOND_T] >= hold:  # a stretch opens (again) here
+        acc[A_BEYOND_T] = t1
+        _restart_window(acc, STOP_WINDOW, t1)
+    acc[A_CHK_T0] = t1
+    acc[A_CHK_PSI0] = acc[A_PSI]
+    acc[A_CHK_IMPACTS0] = out[M_N_IMPACTS]
+    acc[A_CHK_CONTACT0] = acc[A_CONTACT_TIME]
+    acc[A_CHK_THETA0] = y1[I_THETA]
+    acc[A_CHK_RING_PSI0] = acc[A_RING_PSI]
+    acc[A_CHK_RING_R_DT] = 0.0
+    return stop
+
+
+@hot
+def _restart_window(acc, w, t_win):
+    """Forget the sums and extremes of the window whose record starts at ``acc[w]``: it opens afresh at
+    ``t_win``."""
+    for i in range(w, w + N_WINDOW):
         acc[i] = 0.0
-    for i in WINDOW_EXTREMES:
-        out[i] = 0.0
-    out[M_TORQUE_MAX_NM] = -math.inf
-    acc[A_T_WIN] = t_win
+    acc[w + W_TORQUE_MAX] = -math.inf
+    acc[w + W_T0] = t_win
 
 
 @hot
 def _open_hold_window(acc, out, t_hold, s):
     """A run-up reached its target at ``t_hold`` and is held there for ``hold_s``: it is judged on the
     hold, so the analysis window starts again, at ``window_start_fraction`` of the hold."""
-    _restart_window(acc, out, t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S])
+    _restart_window(acc, MAIN_WINDOW, t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S])
     acc[A_WIN_SPEED] = -1.0
     acc[A_HOLD_T0] = t_hold
 
@@ -549,8 +694,8 @@ def _settle_update(acc, out, t1, y1, r, in_contact, dt, s):
             acc[A_AGREE_N] += 1.0
             if acc[A_AGREE_N] >= SETTLE_PAIRS and acc[A_SETTLED_T] < 0.0:
                 acc[A_SETTLED_T] = acc[A_AGREE_T]
-                if s[S_SETTLE_STOP] != 0.0 and t1 < acc[A_T_WIN]:  # the window opens on the settled motion
-                    acc[A_T_WIN] = t1
+                if s[S_SETTLE_STOP] != 0.0 and t1 < acc[MAIN_WINDOW + W_T0]:  # the window opens on the settled motion
+                    acc[MAIN_WINDOW + W_T0] = t1
                     acc[A_STOP_T] = t1 + 2.0 * window
         else:
             acc[A_AGREE_N] = 0.0
@@ -560,7 +705,7 @@ def _settle_update(acc, out, t1, y1, r, in_contact, dt, s):
                 # within that window, so the stop is off and the window is the configured one again
                 # (from now, if that has passed), judged as if it had never settled.
                 acc[A_STOP_T] = math.inf
-                _restart_window(acc, out, max(t1, s[S_WINDOW_START_FRACTION] * s[S_T_END_S]))
+                _restart_window(acc, MAIN_WINDOW, max(t1, s[S_WINDOW_START_FRACTION] * s[S_T_END_S]))
     acc[A_PREV_R] = mean_r
     acc[A_PREV_C] = share
     acc[A_PREV_W] = ratio
@@ -575,7 +720,17 @@ def _settle_update(acc, out, t1, y1, r, in_contact, dt, s):
 
 @jit
 def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
-    """Turn the running sums into means and rates once the run has ended at (t, y)."""
+    """Turn the running sums into means and rates once the run has ended at (t, y): the window's columns
+    those of the configured window, or, for a case stopped beyond the model's range, of the stretch it
+    stopped on."""
+    stopped = acc[A_BEYOND_STOP] >= 0.0
+    w = STOP_WINDOW if stopped else MAIN_WINDOW
+    out[M_BEYOND_MODEL_STOP_S] = acc[A_BEYOND_STOP] if stopped else math.nan
+    out[M_WIN_AMP_MAX_M] = acc[w + W_AMP_MAX]
+    out[M_WIN_N_IMPACTS] = acc[w + W_N_IMPACTS]
+    out[M_WIN_FN_MAX_N] = acc[w + W_FN_MAX]
+    out[M_WIN_PEN_MAX_M] = acc[w + W_PEN_MAX]
+    out[M_TORQUE_MAX_NM] = acc[w + W_TORQUE_MAX]
     out[M_T_FINAL_S] = t
     out[M_N_ACCEPTED] = n_accepted
     out[M_N_REJECTED] = n_rejected
@@ -587,35 +742,35 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_IMPACT_RATE_HZ] = out[M_N_IMPACTS] / total
     if acc[A_CONTACT_TIME] > 0.0:
         out[M_FN_MEAN_N] = acc[A_FN_DT] / acc[A_CONTACT_TIME]
-    win = acc[A_WIN_TIME]
+    win = acc[w + W_TIME]
     nan = math.nan
     if win > 0.0:
-        out[M_WIN_AMP_MEAN_M] = acc[A_WIN_R_DT] / win
-        out[M_WIN_AMP_RMS_M] = math.sqrt(acc[A_WIN_R2_DT] / win)
-        out[M_WIN_CONTACT_FRACTION] = acc[A_WIN_CONTACT_TIME] / win
+        out[M_WIN_AMP_MEAN_M] = acc[w + W_R_DT] / win
+        out[M_WIN_AMP_RMS_M] = math.sqrt(acc[w + W_R2_DT] / win)
+        out[M_WIN_CONTACT_FRACTION] = acc[w + W_CONTACT_TIME] / win
         out[M_WIN_IMPACT_RATE_HZ] = out[M_WIN_N_IMPACTS] / win
-        out[M_WHIRL_SPEED_RAD_S] = acc[A_PSI_WIN] / win
+        out[M_WHIRL_SPEED_RAD_S] = acc[w + W_PSI] / win
         out[M_WHIRL_FREQ_HZ] = out[M_WHIRL_SPEED_RAD_S] / TWO_PI
-        out[M_BACKWARD_FRACTION] = acc[A_BACKWARD_TIME] / win
-        spin = (y[I_THETA] - acc[A_THETA_WIN]) / win
+        out[M_BACKWARD_FRACTION] = acc[w + W_BACKWARD_TIME] / win
+        spin = (y[I_THETA] - acc[w + W_THETA0]) / win
         out[M_SPEED_MEAN_HZ] = spin / TWO_PI
         out[M_WHIRL_RATIO] = out[M_WHIRL_SPEED_RAD_S] / spin if spin != 0.0 else nan
-        out[M_TORQUE_MEAN_NM] = acc[A_TORQUE_DT] / win
+        out[M_TORQUE_MEAN_NM] = acc[w + W_TORQUE_DT] / win
     else:
         for i in (M_WIN_AMP_MEAN_M, M_WIN_AMP_RMS_M, M_WHIRL_SPEED_RAD_S, M_WHIRL_FREQ_HZ,
                   M_WHIRL_RATIO, M_BACKWARD_FRACTION, M_SPEED_MEAN_HZ, M_TORQUE_MEAN_NM,
                   M_TORQUE_MAX_NM):
             out[i] = nan
-    if acc[A_WIN_CONTACT_TIME] > 0.0:
-        out[M_WIN_FN_MEAN_N] = acc[A_WIN_FN_DT] / acc[A_WIN_CONTACT_TIME]
-    out[M_SLIP_RATIO] = acc[A_SLIP_DT] / acc[A_SLIP_TIME] if acc[A_SLIP_TIME] > 0.0 else nan
+    if acc[w + W_CONTACT_TIME] > 0.0:
+        out[M_WIN_FN_MEAN_N] = acc[w + W_FN_DT] / acc[w + W_CONTACT_TIME]
+    out[M_SLIP_RATIO] = acc[w + W_SLIP_DT] / acc[w + W_SLIP_TIME] if acc[w + W_SLIP_TIME] > 0.0 else nan
     if out[M_TORQUE_MAX_NM] == -math.inf:
         out[M_TORQUE_MAX_NM] = nan
     if acc[A_STOP_SPEED] > 0.0:
         out[M_TARGET_REACHED] = 1.0 if y[I_OMEGA] >= acc[A_STOP_SPEED] else 0.0
     else:
         out[M_TARGET_REACHED] = nan
-    out[M_WIN_START_S] = acc[A_T_WIN] if acc[A_WIN_STARTED] != 0.0 else nan
+    out[M_WIN_START_S] = acc[w + W_T0] if acc[w + W_STARTED] != 0.0 else nan
     if s[S_SETTLE_WINDOW_S] > 0.0:
         out[M_SETTLED] = 1.0 if acc[A_SETTLED_T] >= 0.0 else 0.0
         out[M_T_SETTLED_S] = acc[A_SETTLED_T] if acc[A_SETTLED_T] >= 0.0 else nan
@@ -626,8 +781,8 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_SETTLE_SAVED_S] = 0.0
     moving = y.shape[0] > N_STATE
     if moving and win > 0.0:
-        out[M_WIN_RING_AMP_MEAN_M] = acc[A_WIN_RING_R_DT] / win
-        out[M_WIN_RING_WHIRL_FREQ_HZ] = acc[A_WIN_RING_PSI] / win / TWO_PI
+        out[M_WIN_RING_AMP_MEAN_M] = acc[w + W_RING_R_DT] / win
+        out[M_WIN_RING_WHIRL_FREQ_HZ] = acc[w + W_RING_PSI] / win / TWO_PI
     else:
         out[M_WIN_RING_AMP_MEAN_M] = nan
         out[M_WIN_RING_WHIRL_FREQ_HZ] = nan
