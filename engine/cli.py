@@ -44,20 +44,20 @@ def cmd_sweep(args) -> int:
         refuse_other_tables(config, "sweep")
         plan = Plan(config)
         out = output_dir(config, args.out)
+        workers = args.workers or default_workers()
+        where = f"scheduler {args.scheduler}" if args.scheduler else f"{workers} local worker thread(s)"
         if args.dry_run:
-            plan.digests()  # every case is checked, as a real run does before it writes anything
+            # Every case is made and checked, as a real run does before it writes anything.
+            estimated = estimate(config, workers)
     except _refusals() as exc:
         return _refused(exc)
-    workers = args.workers or default_workers()
-    where = f"scheduler {args.scheduler}" if args.scheduler else f"{workers} local worker thread(s)"
     if args.dry_run:
-        seconds, n_timed = estimate(config, workers)
         print(f"sweep {config.name!r} from {config.path} (fingerprint {config.fingerprint})")
         for g in config.grids:
             axes = " x ".join(f"{a.key}[{len(a.values)}]" for a in g.axes)
             print(f"  grid {g.name!r} ({g.drive}): {axes} = {g.n_cases} cases, t_end {g.solver['t_end_s']} s")
         print(f"cases: {plan.n_cases} in {len(plan.blocks)} blocks of up to {config.block_size}")
-        print(f"estimated run time: {seconds:.0f} s on {where} (from {n_timed} timed cases)")
+        print(estimated.sentence(where))
         print(f"output: {out}")
         return 0
     print(f"sweep {config.name!r}: {plan.n_cases} cases in {len(plan.blocks)} blocks on {where} -> {out}",

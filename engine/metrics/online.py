@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .._jit import hot, jit
 from ..layout import check_indices
 from ..integrator.interpolate import crossing_time, hermite, hermite_weights
@@ -161,7 +163,7 @@ FLAG_METRICS = frozenset({"settled", "target_reached"})
 check_indices(globals(), "M_", METRIC_NAMES)
 
 # The running sums and state of the metrics, slots of ``acc``, then its two analysis windows.
-N_RUN_ACC = 54
+N_RUN_ACC = 58
 (
     A_TIME, A_CONTACT_TIME, A_FN_DT, A_IN_CONTACT, A_PEAK_FROZEN, A_FRICTION_POWER, A_OMEGA_C, A_PSI,
     A_ONSET_T, A_ONSET_PSI, A_PSI_LOW, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
@@ -170,10 +172,11 @@ N_RUN_ACC = 54
     A_SIMPSON_DT, A_SPEED_MAX, A_TREND_T0, A_TR_S0, A_TR_S1, A_TR_S2, A_TR_W0, A_TR_W1, A_HOLD_T0,
     # stop_beyond_model_s: the check under way (its start, and the run's sums there), the ring's
     # unwrapped angle, the stretch beyond the range (from where its window opened; -1: none), the
-    # stop's time (-1: none), and the limit last solved for each whirl direction, with its spin.
+    # stop's time (-1: none), the limit last solved for each whirl direction, with its spin, and the
+    # least and largest contact share and whirl of the stretch's spans.
     A_CHK_T0, A_CHK_PSI0, A_CHK_IMPACTS0, A_CHK_CONTACT0, A_CHK_THETA0, A_CHK_RING_PSI0, A_CHK_RING_R_DT,
     A_RING_PSI, A_BEYOND_T, A_BEYOND_STOP, A_LIMIT_SPIN_BACKWARD, A_LIMIT_BACKWARD, A_LIMIT_SPIN_FORWARD,
-    A_LIMIT_FORWARD,
+    A_LIMIT_FORWARD, A_BEYOND_SHARE_LO, A_BEYOND_SHARE_HI, A_BEYOND_WHIRL_LO, A_BEYOND_WHIRL_HI,
 ) = range(N_RUN_ACC)
 
 # An analysis window's sums and extremes: ``N_WINDOW`` slots of ``acc`` from its first (``W_<NAME>``
@@ -190,10 +193,20 @@ MAIN_WINDOW = N_RUN_ACC
 STOP_WINDOW = MAIN_WINDOW + N_WINDOW
 N_ACC = STOP_WINDOW + N_WINDOW
 
+# The windows' offsets reach their kernels as typed values (``np.int64``), not literals: Numba would
+# compile a kernel once for each literal offset.
+
 #: stop_beyond_model_s: whether a case is beyond the model's range is checked on consecutive spans of
 #: this share of the hold; the stretch it stops on starts at the end of the first span found beyond,
 #: so a case stops after at least the hold and one span beyond the range.
 STOP_CHECK_FRACTION = 0.2
+#: A stretch beyond the range stops the case only where its motion is steady: its spans' contact shares
+#: within this of each other and their whirls of one direction.  A case that leaves the range while
+#: its bouncing closes into rolling contact (a contact share rising through 0.8 and 0.9 as it whirls
+#: backward at a few hundred Hz) goes on until its contact has settled, so it is labelled by the
+#: regime it stays in, not by the passage (on the rigid ring's map 302 of 1632 cells were, stopped on
+#: the first stretch beyond the range).
+STEADY_SHARE_SPREAD = 0.05
 #: The limit a check holds a span against is solved again once the span's spin has moved by more than
 #: this share from the one it was solved at (a run-up's); the stop itself is judged on the exact limit.
 LIMIT_SPIN_TOLERANCE = 1e-3
@@ -246,11 +259,11 @@ def metrics_init(acc, out, y, p, s):
     # earlier where its spin speed passes that fraction of the target (at a time not known in
     # advance), so a run-up that rub holds below the mark is judged on the last part of its run.
     acc[A_WIN_SPEED] = s[S_WINDOW_START_FRACTION] * acc[A_STOP_SPEED] if acc[A_STOP_SPEED] > 0.0 else -1.0
-    _restart_window(acc, MAIN_WINDOW, s[S_WINDOW_START_FRACTION] * s[S_T_END_S])
+    _restart_window(acc, np.int64(MAIN_WINDOW), s[S_WINDOW_START_FRACTION] * s[S_T_END_S])
     if acc[MAIN_WINDOW + W_T0] <= 0.0:
         acc[MAIN_WINDOW + W_STARTED] = 1.0
         acc[MAIN_WINDOW + W_THETA0] = y[I_THETA]
-    _restart_window(acc, STOP_WINDOW, 0.0)
+    _restart_window(acc, np.int64(STOP_WINDOW), 0.0)
     acc[A_SPEED_MAX] = y[I_OMEGA] + y[I_PHIDOT]
     acc[A_TREND_T0] = (1.0 - TREND_FRACTION) * s[S_T_END_S]
     acc[A_CHK_THETA0] = y[I_THETA]  # every other sum of the first check starts at the run's 0
@@ -433,11 +446,11 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     acc[A_FRICTION_POWER] = load.power
 
     rolls = p[P_R_D_M] * omega > 0.0
-    _window_update(acc, MAIN_WINDOW, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
+    _window_update(acc, np.int64(MAIN_WINDOW), t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
                    in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
                    r_ring, d_ring)
     if acc[A_BEYOND_T] >= 0.0:  # a stretch beyond the model's range: the window it may stop on
-        _window_update(acc, STOP_WINDOW, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
+        _window_update(acc, np.int64(STOP_WINDOW), t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
                        in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
                        r_ring, d_ring)
     acc[A_PREV_PEN] = pen
@@ -585,9 +598,10 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
 
     The run is checked on consecutive spans of ``STOP_CHECK_FRACTION`` of the hold.  A span in contact
     whose frequency (``_range_frequency`` of the span) is above the limit (``_span_limit``) is beyond;
-    the end of the first span beyond opens ``STOP_WINDOW``.  Once every span since has been beyond for
-    the hold, the case stops if that window is beyond as its row will judge it; if it is not, a new
-    stretch opens there.  A span within the range ends the stretch.
+    the end of the first span beyond opens ``STOP_WINDOW``.  A span that leaves the stretch unsteady
+    (``_steady``: its motion changed) opens a new one at its end.  Once every span since has been beyond
+    for the hold, the case stops where its window is beyond as its row will judge it (else the stretch
+    goes on).  A span within the range ends the stretch.
     """
     acc[A_RING_PSI] += d_ring
     acc[A_CHK_RING_R_DT] += r_ring * dt
@@ -596,7 +610,9 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
     if span < STOP_CHECK_FRACTION * hold:
         return False
     beyond = False
-    if acc[A_CONTACT_TIME] > acc[A_CHK_CONTACT0]:
+    share = (acc[A_CONTACT_TIME] - acc[A_CHK_CONTACT0]) / span
+    whirl_hz = 0.0
+    if share > 0.0:
         frequency, whirl_hz, spin_hz = _range_frequency(acc[A_PSI] - acc[A_CHK_PSI0], out[M_N_IMPACTS] - acc[A_CHK_IMPACTS0],
                                                         y1[I_THETA] - acc[A_CHK_THETA0], span, span,
                                                         acc[A_RING_PSI] - acc[A_CHK_RING_PSI0], acc[A_CHK_RING_R_DT],
@@ -605,12 +621,16 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
     stop = False
     if not beyond:
         acc[A_BEYOND_T] = -1.0
-    elif acc[A_BEYOND_T] >= 0.0 and t1 - acc[A_BEYOND_T] >= hold and _stop_window_beyond(acc, t1, y1, moving, p):
-        acc[A_BEYOND_STOP] = t1
-        stop = True
-    elif acc[A_BEYOND_T] < 0.0 or t1 - acc[A_BEYOND_T] >= hold:  # a stretch opens (again) here
+    elif acc[A_BEYOND_T] >= 0.0 and _steady(acc, share, whirl_hz):
+        # The stretch goes on until its hold is full and its window is beyond as a whole.
+        if t1 - acc[A_BEYOND_T] >= hold and _stop_window_beyond(acc, t1, y1, moving, p):
+            acc[A_BEYOND_STOP] = t1
+            stop = True
+    else:  # a stretch opens (again) here: the first beyond, or the motion changed within the stretch
         acc[A_BEYOND_T] = t1
-        _restart_window(acc, STOP_WINDOW, t1)
+        _restart_window(acc, np.int64(STOP_WINDOW), t1)
+        acc[A_BEYOND_SHARE_LO] = acc[A_BEYOND_WHIRL_LO] = math.inf
+        acc[A_BEYOND_SHARE_HI] = acc[A_BEYOND_WHIRL_HI] = -math.inf
     acc[A_CHK_T0] = t1
     acc[A_CHK_PSI0] = acc[A_PSI]
     acc[A_CHK_IMPACTS0] = out[M_N_IMPACTS]
@@ -619,6 +639,24 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
     acc[A_CHK_RING_PSI0] = acc[A_RING_PSI]
     acc[A_CHK_RING_R_DT] = 0.0
     return stop
+
+
+@hot
+def _note_span(acc, share, whirl_hz):
+    """A span of the stretch beyond the range: its contact share and whirl widen the stretch's bounds."""
+    acc[A_BEYOND_SHARE_LO] = min(acc[A_BEYOND_SHARE_LO], share)
+    acc[A_BEYOND_SHARE_HI] = max(acc[A_BEYOND_SHARE_HI], share)
+    acc[A_BEYOND_WHIRL_LO] = min(acc[A_BEYOND_WHIRL_LO], whirl_hz)
+    acc[A_BEYOND_WHIRL_HI] = max(acc[A_BEYOND_WHIRL_HI], whirl_hz)
+
+
+@hot
+def _steady(acc, share, whirl_hz):
+    """Whether the stretch, with its last span (``share``, ``whirl_hz``), has been steady: its spans'
+    contact shares within ``STEADY_SHARE_SPREAD`` and their whirls of one direction."""
+    _note_span(acc, share, whirl_hz)
+    one_way = acc[A_BEYOND_WHIRL_LO] > 0.0 or acc[A_BEYOND_WHIRL_HI] < 0.0
+    return one_way and acc[A_BEYOND_SHARE_HI] - acc[A_BEYOND_SHARE_LO] <= STEADY_SHARE_SPREAD
 
 
 @hot
@@ -635,7 +673,7 @@ def _restart_window(acc, w, t_win):
 def _open_hold_window(acc, out, t_hold, s):
     """A run-up reached its target at ``t_hold`` and is held there for ``hold_s``: it is judged on the
     hold, so the analysis window starts again, at ``window_start_fraction`` of the hold."""
-    _restart_window(acc, MAIN_WINDOW, t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S])
+    _restart_window(acc, np.int64(MAIN_WINDOW), t_hold + s[S_WINDOW_START_FRACTION] * s[S_HOLD_S])
     acc[A_WIN_SPEED] = -1.0
     acc[A_HOLD_T0] = t_hold
 
@@ -705,7 +743,7 @@ def _settle_update(acc, out, t1, y1, r, in_contact, dt, s):
                 # within that window, so the stop is off and the window is the configured one again
                 # (from now, if that has passed), judged as if it had never settled.
                 acc[A_STOP_T] = math.inf
-                _restart_window(acc, MAIN_WINDOW, max(t1, s[S_WINDOW_START_FRACTION] * s[S_T_END_S]))
+                _restart_window(acc, np.int64(MAIN_WINDOW), max(t1, s[S_WINDOW_START_FRACTION] * s[S_T_END_S]))
     acc[A_PREV_R] = mean_r
     acc[A_PREV_C] = share
     acc[A_PREV_W] = ratio

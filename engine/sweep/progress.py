@@ -7,8 +7,12 @@ keeps as one ever-growing line, and both would be a dependency for these few lin
 
 The rate is over the last ``window_s`` seconds of finished work, and its clock starts at the first
 finished block, not before: the start-up (compiling or loading the kernels, starting dask) and the
-first block's own run are not in it, and the ETA follows the sweep's pace as it changes (a map's
-cheap cells and its dear ones usually come in runs).
+first block's own run are not in it.  The ETA counts what is left, not what was done: given a
+``CostModel`` (``engine.sweep.estimate``) and each finished block's grid and kernel seconds, it is
+the cost of the cases left (each grid's cases left times the mean cost of its finished ones, the
+blocks running in an order that samples the map) over the kernel seconds the run has finished per
+second of wall time so far.  A map's cheap cells and its dear ones cost tens of times apart, so
+cases per second says little of the time left.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ def _clock(seconds: float) -> str:
 
 class Progress:
     def __init__(self, total: int, already: int = 0, stream=None, enabled: bool = True, log_every_s: float = 10.0,
-                 window_s: float = 60.0, clock=time.perf_counter):
+                 window_s: float = 60.0, clock=time.perf_counter, cost=None):
         self.total = total
         self.done = already
         self.already = already
@@ -41,6 +45,9 @@ class Progress:
         self.clock = clock
         self._marks: deque[tuple[float, int]] = deque()  # (time, cases done) at each finished block
         self._last_log = -float("inf")
+        self.cost = cost  # a CostModel of the cases to run, or None: the ETA from the rate
+        self.started = clock()
+        self.kernel_s = 0.0  # kernel seconds of the blocks finished
 
     def note(self, text: str) -> None:
         """A line of its own (what the run is doing before its first block finishes)."""
@@ -63,14 +70,31 @@ class Progress:
         filled = int(width * frac)
         bar = "=" * filled + (">" if filled < width else "") + " " * max(0, width - filled - 1)
         rate = self.rate
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
+        eta = self.eta_s()
         shown = f"{rate:7.1f} cases/s" if rate > 0 else "   -- cases/s"
         fail = f"  failed {self.failed}" if self.failed else ""
         return f"[{bar}] {self.done}/{self.total} cases {frac:6.1%}  {shown}  ETA {_clock(eta)}{fail}"
 
-    def update(self, n_cases: int, n_failed: int = 0) -> None:
+    def eta_s(self) -> float:
+        """Seconds left: the cost model's kernel seconds left over the kernel seconds finished per second
+        so far, or without one the cases left over the recent rate; NaN until it can say."""
+        if self.cost is not None:
+            elapsed = self.clock() - self.started
+            left = self.cost.remaining_s()
+            if self.kernel_s > 0.0 and elapsed > 0.0 and left == left:
+                return left / (self.kernel_s / elapsed)
+            return float("nan")
+        rate = self.rate
+        return (self.total - self.done) / rate if rate > 0 else float("nan")
+
+    def update(self, n_cases: int, n_failed: int = 0, grid: int | None = None, kernel_s: float = 0.0) -> None:
+        """``n_cases`` more cases finished, ``n_failed`` of them failed; their block's ``grid`` and kernel
+        seconds feed the cost model, where there is one."""
         self.done += n_cases
         self.failed += n_failed
+        self.kernel_s += kernel_s
+        if self.cost is not None and grid is not None:
+            self.cost.observe(grid, n_cases, kernel_s)
         now = self.clock()
         self._marks.append((now, self.done))
         # Keep the marks of the last window_s seconds, and at least two to measure a rate over.

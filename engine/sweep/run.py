@@ -33,6 +33,7 @@ from ..io.folder import (
 from ..io.parquet import block_table, empty_table, header, part_metadata, part_name
 from ..metrics.online import N_METRICS
 from ..model.state import N_STATE
+from .estimate import CostModel, Estimate, interleaved, sample_costs, spread_order
 from .grid import Plan, block_digest
 from .progress import Progress
 
@@ -232,7 +233,8 @@ def compute_block(config: SweepConfig, block):
                              sweep_cases=plan.n_cases, status_counts=counts)
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
                         initial=labels["initial"], initial_names=list(config.initial), replica=labels["replica"])
-    summary = {"block": block.index, "n": n, "failed": n - counts.get("ok", 0), "kernel_s": float(runtime.sum()),
+    summary = {"block": block.index, "grid": block.grid, "n": n, "failed": n - counts.get("ok", 0),
+               "kernel_s": float(runtime.sum()),
                "status_counts": counts, "digest": digest, "engine": engine}
     return table, summary
 
@@ -275,13 +277,14 @@ def _run_threads(config, pending, digests, folder, workers, progress, results):
 
     def report(summary):
         results.append(summary)
-        progress.update(summary["n"], summary["failed"])
+        progress.update(summary["n"], summary["failed"], summary["grid"], summary["kernel_s"])
 
-    # traverse=False: dask would otherwise unpack the dataclasses field by field.
+    # traverse=False: dask would otherwise unpack the dataclasses field by field.  The keys are named
+    # in ``pending``'s order, which dask's local scheduler follows among tasks that wait on nothing.
     cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
     tasks = [dask.delayed(_compute_and_commit, pure=False)(cfg, dask.delayed(b, traverse=False), fld,
-                                                            digests[b.index])
-             for b in pending]
+                                                            digests[b.index], dask_key_name=f"block-{rank:07d}")
+             for rank, b in enumerate(pending)]
     with on_summary("block", report):
         dask.compute(*tasks, scheduler="threads", num_workers=workers)
 
@@ -292,7 +295,7 @@ def _run_distributed(config, pending, digests, folder, client, progress, results
         table, summary = future.result()
         future.release()
         results.append(commit_block(folder, table, summary, digests[summary["block"]]))
-        progress.update(summary["n"], summary["failed"])
+        progress.update(summary["n"], summary["failed"], summary["grid"], summary["kernel_s"])
 
 
 def where_it_runs(workers, client) -> dict:
@@ -398,9 +401,12 @@ def run_sweep(config: SweepConfig, out=None, workers=None, scheduler=None, force
 
 
 def _run(config, plan, digests, folder, done, workers, client, progress, stream) -> SweepResult:
-    pending = [b for b in plan.blocks if b.index not in done]
+    # In an order that samples the map (every grid in its share, spread over its axes), so the blocks
+    # done so far tell the progress line what the rest will cost.
+    pending = interleaved([b for b in plan.blocks if b.index not in done])
     already = sum(b.n_cases for b in plan.blocks if b.index in done)
-    bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress)
+    left = [sum(b.n_cases for b in pending if b.grid == gi) for gi in range(len(config.grids))]
+    bar = Progress(plan.n_cases, already=already, stream=stream, enabled=progress, cost=CostModel.of(left))
     models = plan.model_rows() if pending else ()
     if not all(loops_cached(P, s) for P, s in models):
         bar.note("compiling kernels (the first run on this machine only: up to a minute; later runs load them "
@@ -458,31 +464,32 @@ def warm_up(workers: int = 1, blocks=()) -> float:
     return time.perf_counter() - t0
 
 
-def estimate(config: SweepConfig, workers: int, samples: int = 24, per_grid: int = 4) -> tuple[float, int]:
-    """Seconds the sweep should take on ``workers`` workers, from a few timed cases.
+def estimate(config: SweepConfig, workers: int) -> Estimate:
+    """How long the sweep should take on ``workers`` workers, and how sure that is: a sample of its cases
+    timed alone on this thread (``engine.sweep.estimate.sample_costs``: every grid, spread over its axes,
+    more from the grids whose cost is least sure, within a tenth of the run).  The sweep's own Python work
+    (making and writing each block's rows, which the workers do not share) is taken as twice what making
+    every case's vector takes here.
 
-    Each grid is sampled on its own (``samples`` shared by size, at least ``per_grid`` each, spread
-    evenly over the grid) and its mean cost weighted by its size: a grid of long run-ups and one of
-    short constant-speed cases differ several times in cost, and one sample of the small grid
-    said little.  The figure is still rough where a few cases (rolling contact) cost far more
-    than the rest.
+    Raises
+    ------
+    ConfigError
+        For a combination of axis values that is impossible (every case is made, as a run makes them).
     """
     plan = Plan(config)
-    rows_by_grid: list[list] = []
-    for gi, grid in enumerate(config.grids):
-        k = min(grid.n_cases, max(per_grid, round(samples * grid.n_cases / max(plan.n_cases, 1))))
-        picks = np.unique(np.linspace(0, grid.n_cases - 1, k).astype(int))
-        # Each sampled case alone (its block's other cases are not built): the vector a block makes.
-        rows_by_grid.append([(plan.resolve_case(plan.grid_case(gi, int(row)))[0], plan.settings[gi]) for row in picks])
-    for rows in rows_by_grid:
-        for p, s in rows:
-            compile_loops(p[None, :], s)  # compile or load each model's loop before the clock
+    t0 = time.perf_counter()
+    plan.digests()
+    overhead_s = 2.0 * (time.perf_counter() - t0)
+    orders = [spread_order(grid.n_cases) for grid in config.grids]
     out = np.zeros(N_METRICS)
     empty_t, empty_y = np.zeros(0), np.zeros((0, N_STATE))
-    total = 0.0
-    for grid, rows in zip(config.grids, rows_by_grid):
-        t0 = time.perf_counter()
-        for p, s in rows:
-            run_case(p, s, out, 0.0, empty_t, empty_y)
-        total += (time.perf_counter() - t0) / len(rows) * grid.n_cases
-    return total / max(1, workers), sum(len(rows) for rows in rows_by_grid)
+
+    def run_one(gi: int, k: int) -> float:
+        p = plan.resolve_case(plan.grid_case(gi, orders[gi][k]))[0]
+        s = plan.settings[gi]
+        compile_loops(p[None, :], s)  # compiled or loaded before its clock
+        start = time.perf_counter()
+        run_case(p, s, out, 0.0, empty_t, empty_y)
+        return time.perf_counter() - start
+
+    return sample_costs([grid.n_cases for grid in config.grids], run_one, workers, overhead_s)

@@ -1,0 +1,167 @@
+"""How long a sweep takes: the cost of its cases, per grid, from a sample or from the blocks done so far.
+
+A map's cost sits in a few kinds of cell (rolling contact, slow run-ups), and its grids differ tens of
+times in cost per case, so one mean over a few cases says little.  ``CostModel`` keeps each grid's
+cases, those timed and their seconds: the time left is each grid's cases left times its mean cost.
+``--dry-run`` fills it from a sample (``sample_costs``): cases from every grid in a spread order, the
+next one from the grid whose mean is least sure, until the estimate is sure to ``TARGET_ERROR`` or
+the sample has cost ``BUDGET_FRACTION`` of the run it estimates.  A sweep's progress line fills it
+from its finished blocks, which run in ``interleaved`` order: every stretch of blocks holds every
+grid in its share, spread over its axes, so the blocks done are a sample of the map.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+
+#: A dry run's sample stops once its estimate's standard error is below this share of it ...
+TARGET_ERROR = 0.04
+#: ... or once it has taken this share of the wall time it estimates (the issue's bound: a tenth).
+BUDGET_FRACTION = 0.08
+#: Cases each grid gives the sample first, before the least sure grid is chosen.
+FIRST_PER_GRID = 4
+#: The golden ratio's fractional part: the k-th of n cases in a spread order is floor(frac(k g) n), which
+#: fills the grid's rows evenly at every length of the order (a low-discrepancy sequence).
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def spread_order(n: int) -> list[int]:
+    """The indices 0..n-1 in an order of which every prefix covers the range evenly."""
+    seen, order = set(), []
+    for k in range(4 * n + 16):
+        i = int((k * GOLDEN) % 1.0 * n)
+        if i not in seen:
+            seen.add(i)
+            order.append(i)
+        if len(order) == n:
+            return order
+    return order + [i for i in range(n) if i not in seen]
+
+
+def interleaved(blocks) -> list:
+    """``blocks`` (each with its ``grid``) in the order a sweep runs them: each grid's blocks in a spread
+    order, the grids merged by how far through each one is, so that any prefix holds every grid in its
+    share of the blocks."""
+    by_grid: dict[int, list] = {}
+    for block in blocks:
+        by_grid.setdefault(block.grid, []).append(block)
+    keyed = []
+    for grid_blocks in by_grid.values():
+        n = len(grid_blocks)
+        keyed += [((rank + 0.5) / n, block.index, grid_blocks[i]) for rank, i in enumerate(spread_order(n))]
+    return [block for _, _, block in sorted(keyed, key=lambda k: (k[0], k[1]))]
+
+
+@dataclass
+class GridCost:
+    cases: int  # the grid's cases still to run
+    timed: int = 0  # cases timed (sampled, or in finished blocks)
+    seconds: float = 0.0  # their kernel seconds
+    squares: float = 0.0  # the sum of their squares, where each was timed alone (a sample)
+
+    @property
+    def mean(self) -> float:
+        return self.seconds / self.timed if self.timed else math.nan
+
+
+@dataclass
+class CostModel:
+    """Per grid, the cases to run and the cost of those timed; what is left, in kernel seconds."""
+
+    grids: list[GridCost] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, cases_per_grid) -> "CostModel":
+        return cls([GridCost(int(n)) for n in cases_per_grid])
+
+    def observe(self, grid: int, cases: int, seconds: float, done: bool = True, alone: bool = False) -> None:
+        """``cases`` cases of ``grid`` took ``seconds`` (kernel time); ``done``: they are no longer to run;
+        ``alone``: one case, timed on its own (its square counts in the spread)."""
+        g = self.grids[grid]
+        g.timed += cases
+        g.seconds += seconds
+        if alone:
+            g.squares += seconds * seconds
+        if done:
+            g.cases = max(0, g.cases - cases)
+
+    def _mean(self, g: GridCost) -> float:
+        """A grid's mean cost, or where it has none timed yet, the mean of every case timed."""
+        if g.timed:
+            return g.mean
+        timed = sum(h.timed for h in self.grids)
+        return sum(h.seconds for h in self.grids) / timed if timed else math.nan
+
+    def remaining_s(self) -> float:
+        """Kernel seconds the cases still to run should take (NaN before any case is timed)."""
+        return sum(g.cases * self._mean(g) for g in self.grids if g.cases)
+
+    def standard_error_s(self) -> float:
+        """The standard error of ``remaining_s`` where the cases timed alone are a sample of those to run
+        (stratified sampling, with the finite-population correction); inf for a grid with fewer than two."""
+        variance = 0.0
+        for g in self.grids:
+            if not g.cases:
+                continue
+            if g.timed < 2:
+                return math.inf
+            spread = max(0.0, (g.squares - g.seconds * g.mean) / (g.timed - 1))
+            variance += g.cases**2 * spread / g.timed * max(0.0, 1.0 - g.timed / g.cases)
+        return math.sqrt(variance)
+
+    def least_sure(self) -> int | None:
+        """The grid whose next case would cut the estimate's variance most (greedy Neyman allocation), or
+        None once every case of every grid is timed."""
+        best, gain = None, -1.0
+        for i, g in enumerate(self.grids):
+            if g.timed >= g.cases:
+                continue
+            if g.timed < 2:
+                return i
+            spread = max(0.0, (g.squares - g.seconds * g.mean) / (g.timed - 1))
+            cut = g.cases**2 * spread * (1.0 / g.timed - 1.0 / (g.timed + 1))
+            if cut > gain:
+                best, gain = i, cut
+        return best
+
+
+@dataclass
+class Estimate:
+    seconds: float  # wall time on the workers
+    low: float  # the estimate less two standard errors, and plus them
+    high: float
+    timed: int  # cases timed
+    spent_s: float  # what timing them took
+
+    def sentence(self, where: str) -> str:
+        sure = (f"between {self.low:.0f} and {self.high:.0f} s (two standard errors of the sample)"
+                if math.isfinite(self.high) else "the sample was too small to say how sure")
+        return (f"estimated run time: {self.seconds:.0f} s on {where}, {sure}; from {self.timed} cases timed in "
+                f"{self.spent_s:.1f} s")
+
+
+def sample_costs(cases_per_grid, run_one, workers: int, overhead_s: float = 0.0, clock=time.perf_counter) -> Estimate:
+    """Time cases until the estimate is sure to ``TARGET_ERROR`` or the sample has cost ``BUDGET_FRACTION``
+    of the wall time it estimates; ``run_one(grid, k)`` runs the grid's k-th case of its spread order (alone,
+    on this thread) and returns its kernel seconds.  ``overhead_s``: the sweep's own Python work on top of
+    the kernels (making and writing the rows), which the workers do not share.  The wall time is the kernel
+    time shared by ``workers``."""
+    model = CostModel.of(cases_per_grid)  # its cases stay the whole grid's: the sample is of them all
+    start = clock()
+    for _ in range(FIRST_PER_GRID):
+        for grid, g in enumerate(model.grids):
+            if g.timed < g.cases:
+                model.observe(grid, 1, run_one(grid, g.timed), done=False, alone=True)
+    while True:
+        kernel = model.remaining_s()
+        wall = kernel / max(1, workers) + overhead_s
+        error = model.standard_error_s()
+        grid = model.least_sure()
+        if grid is None or error <= TARGET_ERROR * kernel or clock() - start >= BUDGET_FRACTION * wall:
+            break
+        model.observe(grid, 1, run_one(grid, model.grids[grid].timed), done=False, alone=True)
+    spread = 2.0 * error / max(1, workers)
+    return Estimate(wall, max(overhead_s, wall - spread), wall + spread, sum(g.timed for g in model.grids),
+                    clock() - start)
