@@ -18,10 +18,15 @@ from dataclasses import dataclass, field
 
 #: A dry run's sample stops once its estimate's standard error is below this share of it ...
 TARGET_ERROR = 0.04
-#: ... or once it has taken this share of the wall time it estimates (the issue's bound: a tenth).
-BUDGET_FRACTION = 0.08
-#: Cases each grid gives the sample first, before the least sure grid is chosen.
-FIRST_PER_GRID = 4
+#: ... or once it has taken this share of the wall time it estimates, taken at its upper bound (the estimate
+#: plus two standard errors): a first sample of cheap cells says the run is short, and would stop the
+#: sample before it meets the dear ones.  At most a tenth of the run where that bound holds the run.
+BUDGET_FRACTION = 0.04
+#: Cases each grid gives the sample first, a round of one from each grid at a time, before the least sure
+#: grid is chosen: a map's costs spread over ten times and more (the rigid ring's cells from 0.5 ms to
+#: 0.45 s), so a few cases said little of a grid.  On the rigid ring's map, the mean of a grid's first 16
+#: cases in spread order was 0.66 of the truth, of 32 0.82, of 64 0.94.
+FIRST_PER_GRID = 32
 #: The golden ratio's fractional part: the k-th of n cases in a spread order is floor(frac(k g) n), which
 #: fills the grid's rows evenly at every length of the order (a low-discrepancy sequence).
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -29,15 +34,32 @@ GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 def spread_order(n: int) -> list[int]:
     """The indices 0..n-1 in an order of which every prefix covers the range evenly."""
+    return spread_rows((n,))
+
+
+def spread_rows(shape) -> list[int]:
+    """Every row of a grid of axes of lengths ``shape`` (the last axis fastest), in an order of which every
+    prefix covers each axis evenly and their combinations well: the k-th point of the R_d low-discrepancy
+    sequence (Roberts, 2018: the fractional parts of 0.5 + k / g^j, g the root of x^(d+1) = x + 1), taken
+    to the nearest row not yet in the order; then the rows it never reached."""
+    shape = tuple(int(n) for n in shape)
+    total = math.prod(shape)
+    d = len(shape)
+    g = 2.0
+    for _ in range(60):  # g = (1 + g)^(1 / (d + 1)), a contraction
+        g = (1.0 + g) ** (1.0 / (d + 1))
+    alphas = [(1.0 / g) ** (j + 1) % 1.0 for j in range(d)]
     seen, order = set(), []
-    for k in range(4 * n + 16):
-        i = int((k * GOLDEN) % 1.0 * n)
-        if i not in seen:
-            seen.add(i)
-            order.append(i)
-        if len(order) == n:
+    for k in range(4 * total + 16):
+        row = 0
+        for n, alpha in zip(shape, alphas):
+            row = row * n + int((0.5 + k * alpha) % 1.0 * n)
+        if row not in seen:
+            seen.add(row)
+            order.append(row)
+        if len(order) == total:
             return order
-    return order + [i for i in range(n) if i not in seen]
+    return order + [row for row in range(total) if row not in seen]
 
 
 def interleaved(blocks) -> list:
@@ -111,17 +133,19 @@ class CostModel:
             variance += g.cases**2 * spread / g.timed * max(0.0, 1.0 - g.timed / g.cases)
         return math.sqrt(variance)
 
-    def least_sure(self) -> int | None:
+    def least_sure(self, taken=None) -> int | None:
         """The grid whose next case would cut the estimate's variance most (greedy Neyman allocation), or
-        None once every case of every grid is timed."""
+        None once every case of every grid is timed; ``taken``: cases already picked per grid, not yet
+        timed."""
         best, gain = None, -1.0
         for i, g in enumerate(self.grids):
-            if g.timed >= g.cases:
+            n = g.timed + (taken or {}).get(i, 0)
+            if n >= g.cases:
                 continue
             if g.timed < 2:
                 return i
             spread = max(0.0, (g.squares - g.seconds * g.mean) / (g.timed - 1))
-            cut = g.cases**2 * spread * (1.0 / g.timed - 1.0 / (g.timed + 1))
+            cut = g.cases**2 * spread * (1.0 / n - 1.0 / (n + 1))
             if cut > gain:
                 best, gain = i, cut
         return best
@@ -142,26 +166,51 @@ class Estimate:
                 f"{self.spent_s:.1f} s")
 
 
-def sample_costs(cases_per_grid, run_one, workers: int, overhead_s: float = 0.0, clock=time.perf_counter) -> Estimate:
+def sample_costs(cases_per_grid, run_case_s, workers: int, overhead_s: float = 0.0, clock=time.perf_counter) -> Estimate:
     """Time cases until the estimate is sure to ``TARGET_ERROR`` or the sample has cost ``BUDGET_FRACTION``
-    of the wall time it estimates; ``run_one(grid, k)`` runs the grid's k-th case of its spread order (alone,
-    on this thread) and returns its kernel seconds.  ``overhead_s``: the sweep's own Python work on top of
-    the kernels (making and writing the rows), which the workers do not share.  The wall time is the kernel
-    time shared by ``workers``."""
+    of the wall time it estimates (at its upper bound).  ``run_case_s(grid, k)`` runs the grid's k-th case
+    of its spread order and returns its kernel seconds; ``workers`` run side by side on as many threads, as
+    the sweep's would, each given its next case as it finishes one.  ``overhead_s``: the sweep's own Python
+    work on top of the kernels (making and writing the rows), which the workers do not share.  The wall
+    time is the kernel time shared by ``workers``."""
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    workers = max(1, workers)
     model = CostModel.of(cases_per_grid)  # its cases stay the whole grid's: the sample is of them all
+    first = [(grid, k) for k in range(FIRST_PER_GRID) for grid, g in enumerate(model.grids) if k < g.cases]
+    taken: dict[int, int] = {}  # cases picked per grid (timed or running)
     start = clock()
-    for _ in range(FIRST_PER_GRID):
-        for grid, g in enumerate(model.grids):
-            if g.timed < g.cases:
-                model.observe(grid, 1, run_one(grid, g.timed), done=False, alone=True)
-    while True:
+
+    def bounds():
         kernel = model.remaining_s()
-        wall = kernel / max(1, workers) + overhead_s
         error = model.standard_error_s()
-        grid = model.least_sure()
-        if grid is None or error <= TARGET_ERROR * kernel or clock() - start >= BUDGET_FRACTION * wall:
-            break
-        model.observe(grid, 1, run_one(grid, model.grids[grid].timed), done=False, alone=True)
-    spread = 2.0 * error / max(1, workers)
+        return kernel, kernel / workers + overhead_s, error
+
+    def next_pick():
+        kernel, wall, error = bounds()
+        if clock() - start >= BUDGET_FRACTION * (wall + 2.0 * error / workers):
+            return None
+        if first:  # the first rounds: a case of each grid in turn
+            pick = first.pop(0)
+        else:
+            grid = model.least_sure(taken)
+            if grid is None or error <= TARGET_ERROR * kernel:
+                return None
+            pick = (grid, taken.get(grid, 0))
+        taken[pick[0]] = taken.get(pick[0], 0) + 1
+        return pick
+
+    with ThreadPoolExecutor(workers) as pool:
+        running = {}
+        while True:
+            while len(running) < workers and (pick := next_pick()) is not None:
+                running[pool.submit(run_case_s, *pick)] = pick
+            if not running:
+                break
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                model.observe(running.pop(future)[0], 1, future.result(), done=False, alone=True)
+    kernel, wall, error = bounds()
+    spread = 2.0 * error / workers
     return Estimate(wall, max(overhead_s, wall - spread), wall + spread, sum(g.timed for g in model.grids),
                     clock() - start)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 import socket
 import sys
 import time
@@ -33,7 +34,7 @@ from ..io.folder import (
 from ..io.parquet import block_table, empty_table, header, part_metadata, part_name
 from ..metrics.online import N_METRICS
 from ..model.state import N_STATE
-from .estimate import CostModel, Estimate, interleaved, sample_costs, spread_order
+from .estimate import CostModel, Estimate, interleaved, sample_costs, spread_rows
 from .grid import Plan, block_digest
 from .progress import Progress
 
@@ -279,11 +280,14 @@ def _run_threads(config, pending, digests, folder, workers, progress, results):
         results.append(summary)
         progress.update(summary["n"], summary["failed"], summary["grid"], summary["kernel_s"])
 
-    # traverse=False: dask would otherwise unpack the dataclasses field by field.  The keys are named
-    # in ``pending``'s order, which dask's local scheduler follows among tasks that wait on nothing.
+    # traverse=False: dask would otherwise unpack the dataclasses field by field.  The keys count down
+    # along ``pending``: among tasks that wait on nothing, dask's local scheduler starts from the last key
+    # (seen on dask 2026.11), so the blocks run in ``pending``'s order (in reverse, the order would still
+    # sample the map).
     cfg, fld = dask.delayed(config, traverse=False), dask.delayed(folder, traverse=False)
     tasks = [dask.delayed(_compute_and_commit, pure=False)(cfg, dask.delayed(b, traverse=False), fld,
-                                                            digests[b.index], dask_key_name=f"block-{rank:07d}")
+                                                            digests[b.index],
+                                                            dask_key_name=f"block-{len(pending) - rank:07d}")
              for rank, b in enumerate(pending)]
     with on_summary("block", report):
         dask.compute(*tasks, scheduler="threads", num_workers=workers)
@@ -465,9 +469,9 @@ def warm_up(workers: int = 1, blocks=()) -> float:
 
 
 def estimate(config: SweepConfig, workers: int) -> Estimate:
-    """How long the sweep should take on ``workers`` workers, and how sure that is: a sample of its cases
-    timed alone on this thread (``engine.sweep.estimate.sample_costs``: every grid, spread over its axes,
-    more from the grids whose cost is least sure, within a tenth of the run).  The sweep's own Python work
+    """How long the sweep should take on ``workers`` workers, and how sure that is: a sample of its cases,
+    ``workers`` at a time on as many threads (``engine.sweep.estimate.sample_costs``: every grid, spread over
+    its axes, more from the grids whose cost is least sure, within a tenth of the run).  The sweep's own Python work
     (making and writing each block's rows, which the workers do not share) is taken as twice what making
     every case's vector takes here.
 
@@ -480,16 +484,16 @@ def estimate(config: SweepConfig, workers: int) -> Estimate:
     t0 = time.perf_counter()
     plan.digests()
     overhead_s = 2.0 * (time.perf_counter() - t0)
-    orders = [spread_order(grid.n_cases) for grid in config.grids]
-    out = np.zeros(N_METRICS)
-    empty_t, empty_y = np.zeros(0), np.zeros((0, N_STATE))
+    orders = [spread_rows([len(a.values) for a in grid.axes]) for grid in config.grids]
+    lock = threading.Lock()
 
-    def run_one(gi: int, k: int) -> float:
-        p = plan.resolve_case(plan.grid_case(gi, orders[gi][k]))[0]
+    def run_case_s(gi: int, k: int) -> float:
+        P = plan.resolve_case(plan.grid_case(gi, orders[gi][k]))[0][None, :]
         s = plan.settings[gi]
-        compile_loops(p[None, :], s)  # compiled or loaded before its clock
-        start = time.perf_counter()
-        run_case(p, s, out, 0.0, empty_t, empty_y)
-        return time.perf_counter() - start
+        with lock:  # compiled or loaded before the clock, once
+            compile_loops(P, s)
+        runtime = np.zeros(1)
+        run_block(P, s, np.zeros((1, N_METRICS)), np.zeros(1, dtype=np.int64), runtime)  # the sweep's own loop
+        return float(runtime[0])
 
-    return sample_costs([grid.n_cases for grid in config.grids], run_one, workers, overhead_s)
+    return sample_costs([grid.n_cases for grid in config.grids], run_case_s, workers, overhead_s)
