@@ -295,23 +295,25 @@ def test_the_dry_run_estimate_samples_every_grid():
 
     config = load_config("sweeps/smoke.toml")
     timed, vectors = [], []
-    real = R.run_case
+    real = R.run_block
     try:
-        def timing(p, s, *rest):
-            vectors.append(p.copy())
-            timed.append(float(s[S_T_END_S]))
-            return real(p, s, *rest)
+        def timing(P, s, *rest):
+            vectors.extend(p.copy() for p in P)
+            timed.extend([float(s[S_T_END_S])] * len(P))
+            return real(P, s, *rest)
 
-        R.run_case = timing
-        seconds, n = R.estimate(config, workers=2)
+        R.run_block = timing
+        estimated = R.estimate(config, workers=2)
     finally:
-        R.run_case = real
-    assert n == len(timed) and seconds > 0
+        R.run_block = real
+    assert estimated.timed == len(timed) and estimated.low <= estimated.seconds <= estimated.high
+    assert "estimated run time" in estimated.sentence("2 local worker thread(s)")
     # Each timed case is one the sweep runs: its vector is a row of a block, as the block makes it.
     plan = R.Plan(config)
     rows = np.concatenate([plan.block_cases(b)[0] for b in plan.blocks])
     assert all((rows == v).all(axis=1).any() for v in vectors)
     ends = [g.solver["t_end_s"] for g in config.grids]
     assert len(set(ends)) == len(ends)  # the smoke grids' run lengths tell their cases apart
-    for grid in config.grids:  # each grid timed min(4, its size) times at least
-        assert timed.count(grid.solver["t_end_s"]) >= min(4, grid.n_cases)
+    for grid in config.grids:  # each grid timed at least twice (its spread is needed to say how sure)
+        assert timed.count(grid.solver["t_end_s"]) >= min(2, grid.n_cases)
+

@@ -600,8 +600,9 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
     whose frequency (``_range_frequency`` of the span) is above the limit (``_span_limit``) is beyond;
     the end of the first span beyond opens ``STOP_WINDOW``.  A span that leaves the stretch unsteady
     (``_steady``: its motion changed) opens a new one at its end.  Once every span since has been beyond
-    for the hold, the case stops where its window is beyond as its row will judge it (else the stretch
-    goes on).  A span within the range ends the stretch.
+    for the hold, the case stops where its window is beyond as its row will judge it and, at a set speed
+    whose configured window has opened, that window so far agrees with it (``_windows_agree``); else the
+    stretch goes on.  A span within the range ends the stretch.
     """
     acc[A_RING_PSI] += d_ring
     acc[A_CHK_RING_R_DT] += r_ring * dt
@@ -622,8 +623,10 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
     if not beyond:
         acc[A_BEYOND_T] = -1.0
     elif acc[A_BEYOND_T] >= 0.0 and _steady(acc, share, whirl_hz):
-        # The stretch goes on until its hold is full and its window is beyond as a whole.
-        if t1 - acc[A_BEYOND_T] >= hold and _stop_window_beyond(acc, t1, y1, moving, p):
+        # The stretch goes on until its hold is full, its window is beyond as a whole and, once the
+        # configured window has opened at a set speed, that window so far says what the stretch says.
+        if (t1 - acc[A_BEYOND_T] >= hold and _stop_window_beyond(acc, t1, y1, moving, p)
+                and (p[P_DRIVE] == DRIVE_MOTOR or _windows_agree(acc))):
             acc[A_BEYOND_STOP] = t1
             stop = True
     else:  # a stretch opens (again) here: the first beyond, or the motion changed within the stretch
@@ -657,6 +660,21 @@ def _steady(acc, share, whirl_hz):
     _note_span(acc, share, whirl_hz)
     one_way = acc[A_BEYOND_WHIRL_LO] > 0.0 or acc[A_BEYOND_WHIRL_HI] < 0.0
     return one_way and acc[A_BEYOND_SHARE_HI] - acc[A_BEYOND_SHARE_LO] <= STEADY_SHARE_SPREAD
+
+
+@hot
+def _windows_agree(acc):
+    """Whether the configured window so far, where it has opened, describes the motion the stretch beyond
+    the range does: contact shares within ``STEADY_SHARE_SPREAD``, whirls of one direction.  A case at a
+    set speed that closes into rolling inside its window would otherwise be labelled by the rolling,
+    where its window, run to its end, holds the passage and says so."""
+    main, stop = MAIN_WINDOW, STOP_WINDOW
+    if not acc[main + W_TIME] > 0.0:
+        return True
+    main_share = acc[main + W_CONTACT_TIME] / acc[main + W_TIME]
+    stop_share = acc[stop + W_CONTACT_TIME] / acc[stop + W_TIME]
+    one_way = (acc[main + W_PSI] > 0.0) == (acc[stop + W_PSI] > 0.0)
+    return one_way and abs(main_share - stop_share) <= STEADY_SHARE_SPREAD
 
 
 @hot

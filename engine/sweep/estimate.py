@@ -15,6 +15,8 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 
 #: A dry run's sample stops once its estimate's standard error is below this share of it ...
 TARGET_ERROR = 0.04
@@ -33,30 +35,39 @@ GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def spread_order(n: int) -> list[int]:
-    """The indices 0..n-1 in an order of which every prefix covers the range evenly."""
-    return spread_rows((n,))
+    """The indices 0..n-1 in an order of which every prefix covers the range evenly: the k-th is
+    floor(frac(k g) n), g the golden ratio's fractional part, taken where it first falls (a
+    low-discrepancy sequence), then the indices it never reached."""
+    seen, order = set(), []
+    for k in range(4 * n + 16):
+        i = int((k * GOLDEN) % 1.0 * n)
+        if i not in seen:
+            seen.add(i)
+            order.append(i)
+        if len(order) == n:
+            return order
+    return order + [i for i in range(n) if i not in seen]
 
 
-def spread_rows(shape) -> list[int]:
+def spread_rows(shape, seed: int = 0) -> list[int]:
     """Every row of a grid of axes of lengths ``shape`` (the last axis fastest), in an order of which every
-    prefix covers each axis evenly and their combinations well: the k-th point of the R_d low-discrepancy
-    sequence (Roberts, 2018: the fractional parts of 0.5 + k / g^j, g the root of x^(d+1) = x + 1), taken
-    to the nearest row not yet in the order; then the rows it never reached."""
+    prefix covers each axis evenly: rounds of Latin hypercubes, each of as many rows as the longest axis,
+    in which every axis takes each of its levels equally often (to one), the levels of each axis in a
+    shuffled order of their own (``seed``: the same order every time).  A row met again is passed over,
+    and the rows never met come last.  (A cycle through each axis in turn would tie axes whose lengths
+    share a factor: of 17 x 6 x 3 rows, gap and torque would meet in 6 of their 18 pairs.)"""
+    rng = np.random.default_rng(seed)
     shape = tuple(int(n) for n in shape)
     total = math.prod(shape)
-    d = len(shape)
-    g = 2.0
-    for _ in range(60):  # g = (1 + g)^(1 / (d + 1)), a contraction
-        g = (1.0 + g) ** (1.0 / (d + 1))
-    alphas = [(1.0 / g) ** (j + 1) % 1.0 for j in range(d)]
+    size = max(shape, default=1)
     seen, order = set(), []
-    for k in range(4 * total + 16):
-        row = 0
-        for n, alpha in zip(shape, alphas):
-            row = row * n + int((0.5 + k * alpha) % 1.0 * n)
-        if row not in seen:
-            seen.add(row)
-            order.append(row)
+    for _ in range(4 * total // size + 16):
+        columns = [rng.permutation(np.resize(rng.permutation(n), size)) for n in shape]
+        for levels in zip(*columns):
+            row = int(np.ravel_multi_index(levels, shape)) if shape else 0
+            if row not in seen:
+                seen.add(row)
+                order.append(row)
         if len(order) == total:
             return order
     return order + [row for row in range(total) if row not in seen]
