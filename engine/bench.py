@@ -460,14 +460,16 @@ def main(argv=None) -> None:
     parser.add_argument("--no-work-precision", action="store_true", help="skip the work-precision table")
     parser.add_argument("--work-precision-only", action="store_true", help="print the work-precision table only")
     parser.add_argument("--no-models", action="store_true", help="skip the flagship map under each contact model")
-    parser.add_argument("--stop", action="store_true", help="only the rigid ring's map with its stop_beyond_model_s "
-                        "against it without (two whole sweeps, about 5 minutes)")
-    parser.add_argument("--write", action="store_true", help="with --stop: put the comparison in docs/performance.md")
+    parser.add_argument("--stop", action="store_true", help="only a map with its stop_beyond_model_s against it "
+                        "without (two whole sweeps: about 5 minutes for the rigid ring's)")
+    parser.add_argument("--config", default="rigid_ring", help="with --stop: the map of sweeps/ (default rigid_ring)")
+    parser.add_argument("--write", action="store_true", help="with --stop: put the rigid ring's comparison in "
+                        "docs/performance.md")
     args = parser.parse_args(argv)
     if args.stop:
         from .sweep.stop_bench import bench_stop
 
-        bench_stop("rigid_ring", write=args.write)
+        bench_stop(args.config, write=args.write)
         return
     if args.work_precision_only:
         work_precision()

@@ -38,6 +38,19 @@ def test_a_rolling_cell_stops_beyond_the_range_with_the_label_of_the_full_run():
     assert stopped["fn_max_n"] > 0.0 and stopped["torsion_max_rad"] > 0.0
 
 
+@pytest.mark.parametrize("cell, regime", [
+    (dict(mu=0.05, gap_mm=0.5, speed_hz=12.0), "backward_rolling"),  # bounces at 460 Hz, then rolls from 1 s
+    (dict(mu=0.025, gap_mm=0.9, speed_hz=5.241483), "impacting"),  # closes into rolling at 3.2 s, in its window
+])
+def test_a_cell_that_closes_into_rolling_keeps_the_label_of_the_full_run(cell, regime):
+    """Stopped on the first stretch beyond the range, the first was labelled impacting at 0.8 s: its
+    stretch was bouncing into rolling, not steady.  The second rolls from 3.2 s, inside its window [2, 4]
+    s, which holds the passage: stopped on the rolling, it was labelled backward_rolling."""
+    full = engine.simulate(t_end_s=4.0, **cell, **RIGID)
+    stopped = engine.simulate(t_end_s=4.0, stop_beyond_model_s=0.4, **cell, **RIGID)
+    assert full["regime"] == stopped["regime"] == regime
+
+
 @pytest.mark.parametrize("given", [
     *(dict(mu=0.1, speed_hz=2.3, t_end_s=1.0, integrator=name) for name in ("rkf45", "dop853", "rodas4", "bdf", "auto")),
     dict(rig="paper", contact_model="consistent", mu=0.3, speed_hz=12.0, t_end_s=1.5, integrator="auto"),
@@ -111,8 +124,10 @@ def test_a_config_with_a_hold_it_cannot_use_is_refused_and_nothing_is_written(tm
 def test_every_shipped_map_stops_beyond_the_range():
     from engine.io.config import load_config
 
-    for name in ("friction", "rigid_ring", "paper_friction", "friction_stiff", "dry_whip", "boundary", "onset"):
-        assert all(g.solver["stop_beyond_model_s"] == 0.4 for g in load_config(f"sweeps/{name}.toml").grids), name
+    holds = {"rigid_ring": 0.4, "friction_stiff": 0.4, "friction": 1.0, "dry_whip": 1.0, "paper_friction": 1.0,
+             "boundary": 1.0, "onset": 1.0}
+    for name, hold in holds.items():
+        assert all(g.solver["stop_beyond_model_s"] == hold for g in load_config(f"sweeps/{name}.toml").grids), name
 
 
 # The estimate and the ETA.
@@ -175,7 +190,8 @@ def _map(regimes, stops, outcome="none"):
     return pd.DataFrame({"grid": ["cs"] * n, "mu": np.linspace(0.0, 0.4, n), "gap_m": 1e-3, "speed_hz": 6.0,
                          "torque_scale": 1.0, "regime": regimes, "runup_outcome": outcome,
                          "beyond_model_stop_s": stops, "in_model_range": [s != s for s in stops],
-                         "backward_onset_s": 0.3, "win_contact_fraction": 1.0, "win_start_s": 0.6, "t_final_s": 1.0})
+                         "backward_onset_s": 0.3, "win_contact_fraction": 1.0, "win_start_s": 0.6, "t_final_s": 1.0,
+                         "slip_ratio": 0.05, "valid": True})
 
 
 def test_the_comparison_says_what_its_numbers_are():

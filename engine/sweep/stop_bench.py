@@ -73,9 +73,14 @@ def stop_comparison(without: pd.DataFrame, with_stop: pd.DataFrame, wall_without
                       "onset_without_s": float(a["backward_onset_s"].iloc[i]),
                       "share_without": float(a["win_contact_fraction"].iloc[i]),
                       "share_with": float(b["win_contact_fraction"].iloc[i]),
+                      "slip_without": float(a["slip_ratio"].iloc[i]), "slip_with": float(b["slip_ratio"].iloc[i]),
+                      "trusted_without": bool(a["valid"].iloc[i] and a["in_model_range"].iloc[i]),
                       "stretch_from_s": float(b["win_start_s"].iloc[i]),
                       "window_without": (float(a["win_start_s"].iloc[i]), float(a["t_final_s"].iloc[i]))})
-    outcomes = {}
+    outcomes, runup_labels = {}, {}
+    for i in np.flatnonzero(changed & motor):
+        key = f"{a['regime'].iloc[i]} -> {b['regime'].iloc[i]}"
+        runup_labels[key] = runup_labels.get(key, 0) + 1
     for i in np.flatnonzero(outcome_changed & motor):
         key = f"{a['runup_outcome'].iloc[i]} -> {b['runup_outcome'].iloc[i]}"
         outcomes[key] = outcomes.get(key, 0) + 1
@@ -84,7 +89,8 @@ def stop_comparison(without: pd.DataFrame, with_stop: pd.DataFrame, wall_without
         "stopped_constant_speed": int((stopped.to_numpy() & ~motor).sum()),
         "stopped_runups": int((stopped.to_numpy() & motor).sum()),
         "same_constant_speed": int((~changed & ~motor).sum()), "changed_cells": cells,
-        "runup_labels_changed": int((changed & motor).sum()), "runup_outcomes_changed": outcomes,
+        "runup_labels_changed": int((changed & motor).sum()), "runup_label_changes": runup_labels,
+        "runup_outcomes_changed": outcomes,
         "in_range_without": int(a["in_model_range"].sum()), "in_range_with": int(b["in_model_range"].sum()),
         "in_range_lost": int((a["in_model_range"] & ~b["in_model_range"]).sum()),
         "wall_without_s": wall_without, "wall_with_s": wall_with,
@@ -98,6 +104,11 @@ def _why(cell: dict) -> str:
         return (f"the full run's window [{start:g}, {end:g}] s held its passage into rolling (contact share "
                 f"{cell['share_without']:.2f} over it); it rolled steadily from {cell['stretch_from_s']:.2f} s on "
                 f"(share {cell['share_with']:.2f})")
+    if {cell["with"], cell["without"]} == {"backward_rolling", "backward_slipping"}:
+        trusted = "" if cell["trusted_without"] else "; the full run's cell is not trusted either (invalid or out of range)"
+        return (f"its slip ratio was {cell['slip_with']:.3f} at the stop ({cell['stop_s']:.2f} s) and "
+                f"{cell['slip_without']:.3f} over [{start:g}, {end:g}] s, the torsion's start-up still decaying"
+                f"{trusted}")
     if np.isfinite(cell["onset_without_s"]) and cell["onset_without_s"] > cell["stop_s"]:
         return (f"its backward whirl set in to stay at {cell['onset_without_s']:.2f} s, after the stop at "
                 f"{cell['stop_s']:.2f} s")
@@ -126,13 +137,16 @@ def comparison_lines(c: dict, config: str) -> list[str]:
         lines.append("")
     changes = c["runup_outcomes_changed"]
     told = "; ".join(f"{v} {k}" for k, v in sorted(changes.items())) if changes else "none"
+    relabelled = "; ".join(f"{v} {k}" for k, v in sorted(c["runup_label_changes"].items(), key=lambda kv: -kv[1]))
     lines.append(f"- Run-ups: {c['stopped_runups']} of {c['runups']} stop beyond the range; "
-                 f"{c['runup_labels_changed']} regime labels change (a stopped run-up is judged on the stretch it "
-                 f"stopped on, not on the window at its target), and its outcome becomes beyond_model: outcome "
-                 f"changes {told}.")
+                 f"{c['runup_labels_changed']} regime labels change ({relabelled or 'none'}): a stopped run-up is "
+                 f"judged on the stretch it stopped on, the regime it left the range in, where without the stop its "
+                 f"window is its whole climb from half its target speed, through its resonance, to the target. Its "
+                 f"outcome becomes beyond_model: outcome changes {told}.")
     lines.append(f"- In the model's range: {c['in_range_without']} cells without the stop, {c['in_range_with']} with "
-                 f"it; {c['in_range_lost']} cells in range without it are out of range with it (a case that left "
-                 f"the range and stopped there, which without the stop came back into it by its window).")
+                 f"it; {c['in_range_lost']} cells in range without it are out of range with it (each left the range for "
+                 f"the hold, and stopped there: without the stop it came back into the range by its window, or its "
+                 f"window, a run-up's whole climb, averaged the stretch beyond with the rest).")
     return lines
 
 
@@ -147,7 +161,14 @@ def write_section(text: str, lines: list[str]) -> str:
 
 def bench_stop(config: str = "rigid_ring", repeats: int = 1, write: bool = False) -> dict:
     """Run ``sweeps/<config>.toml`` with and without its stop, alternating ``repeats`` times; print the
-    comparison (the median wall times), and with ``write`` put it in docs/performance.md."""
+    comparison (the median wall times), and with ``write`` put it in docs/performance.md (the section is
+    the rigid ring's: ``write`` is refused for another map)."""
+    if write and config != "rigid_ring":
+        raise ValueError("docs/performance.md's section is the rigid ring's map: --write takes no other")
+    return _bench_stop(config, repeats, write)
+
+
+def _bench_stop(config: str, repeats: int, write: bool) -> dict:
     text = (ROOT / "sweeps" / f"{config}.toml").read_text()
     off = without_stop(text)
     walls = {"without": [], "with": []}
