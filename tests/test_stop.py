@@ -53,7 +53,7 @@ def test_a_cell_that_closes_into_rolling_keeps_the_label_of_the_full_run(cell, r
 
 @pytest.mark.parametrize("given", [
     *(dict(mu=0.1, speed_hz=2.3, t_end_s=1.0, integrator=name) for name in ("rkf45", "dop853", "rodas4", "bdf", "auto")),
-    dict(rig="paper", contact_model="consistent", mu=0.3, speed_hz=12.0, t_end_s=1.5, integrator="auto"),
+    dict(rig="paper", contact_model="consistent", mu=0.3, speed_hz=12.0, t_end_s=4.0, integrator="auto"),
 ])
 def test_a_case_that_never_leaves_the_range_is_bit_for_bit_the_same(given):
     """Table 1's rotor impacting at 2.3 Hz under every integrator, and the rig's dry whip (its ring on its

@@ -368,5 +368,6 @@ def runup_outcome(P: np.ndarray, OUT: np.ndarray, held_trend_fraction: float) ->
 
 
 def stopped_beyond_model(OUT: np.ndarray) -> np.ndarray:
-    """Per row, whether the case stopped beyond the model's frequency range (``stop_beyond_model_s``)."""
-    return np.isfinite(np.atleast_2d(OUT)[:, M_BEYOND_MODEL_STOP_S])
+    """Per row, whether the case stopped beyond the model's frequency range (``stop_beyond_model_s``): its
+    stop's time, NaN where it did not stop (a stop comes after the hold, never at 0)."""
+    return np.atleast_2d(OUT)[:, M_BEYOND_MODEL_STOP_S] > 0.0
