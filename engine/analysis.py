@@ -98,9 +98,17 @@ def wilson_interval(k, n, z: float = Z_95) -> tuple[np.ndarray, np.ndarray]:
 
 def cell_survival(cell: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """(time_s, event) of a cell's replicas for ``kaplan_meier``: the onset of backward whirl
-    where it set in, else the replica's own end time, where it was censored."""
-    switched = cell["backward_onset_s"].notna().to_numpy()
-    return np.where(switched, cell["backward_onset_s"], cell["t_final_s"]), switched
+    where it set in, else the replica's own end time, where it was censored.  A replica stopped
+    beyond the model's range (``beyond_model_stop_s``) is what its label says: whirling backward
+    over the stretch it stopped on, it switched (at its onset, or where the stretch began)."""
+    onset = cell["backward_onset_s"].to_numpy(dtype=float)
+    if "beyond_model_stop_s" in cell:
+        stopped = cell["beyond_model_stop_s"].to_numpy(dtype=float) > 0.0
+        backward = (cell["whirl_direction"].astype(str) == "backward").to_numpy()
+        onset = np.where(stopped & backward & np.isnan(onset), cell["win_start_s"].to_numpy(dtype=float), onset)
+        onset = np.where(stopped & ~backward, np.nan, onset)
+    switched = ~np.isnan(onset)
+    return np.where(switched, onset, cell["t_final_s"].to_numpy(dtype=float)), switched
 
 
 #: How finely the onset rule tells two onsets apart: it is applied at the integrator's steps, and in

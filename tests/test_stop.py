@@ -220,3 +220,20 @@ def test_docs_performance_holds_the_comparison_the_command_wrote():
 
 def test_n_metrics_counts_the_stop_column():
     assert METRIC_NAMES[-1] == "beyond_model_stop_s" and N_METRICS == len(METRIC_NAMES)
+
+
+def test_a_stopped_replica_counts_as_its_label_says():
+    """An ensemble's survival data and the boundary search's p_backward read a stopped case by its
+    stretch's label: backward there is switched (where it began, if the onset rule saw no onset), and
+    anything else is censored at the stop."""
+    from engine.analysis import cell_survival
+    from engine.sweep.boundary import predicate_value
+
+    cell = pd.DataFrame({"backward_onset_s": [np.nan, 0.3, 0.2, np.nan], "t_final_s": [4.0, 4.0, 0.9, 1.1],
+                         "beyond_model_stop_s": [np.nan, np.nan, 0.9, 1.1], "win_start_s": [2.0, 2.0, 0.4, 0.6],
+                         "whirl_direction": ["forward", "backward", "forward", "backward"]})
+    times, switched = cell_survival(cell)
+    assert list(switched) == [False, True, False, True] and list(times) == [4.0, 0.3, 0.9, 0.6]
+    labels = {"backward_censored": [False, True], "whirl_direction": ["forward", "backward"],
+              "beyond_model_stop_s": [0.9, 1.2], "valid": [True, True], "regime": ["impacting", "backward_rolling"]}
+    assert [predicate_value("p_backward", labels, 0, i) for i in (0, 1)] == ["not_backward", "backward"]

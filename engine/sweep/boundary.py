@@ -26,7 +26,7 @@ from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
 from ..io.folder import METADATA_KEY, OutputFolder
 from ..io.parquet import block_table, part_metadata, part_name
 from ..metrics.classify import classify, derived_columns
-from ..metrics.online import N_METRICS
+from ..metrics.online import M_BEYOND_MODEL_STOP_S, N_METRICS
 from .grid import Plan, case_id
 from .run import (
     as_completed_checked,
@@ -38,7 +38,7 @@ from .run import (
 )
 CASES_DIR = "_cases"
 #: The labels a predicate reads, as the boundary's parts store them.
-LABELS_READ = ("regime", "whirl_direction", "contact_regime", "backward_censored", "valid")
+LABELS_READ = ("regime", "whirl_direction", "contact_regime", "backward_censored", "valid", "beyond_model_stop_s")
 CROSSINGS = "crossings.parquet"
 
 
@@ -134,8 +134,11 @@ def predicate_value(predicate: str, labels: dict, status: int, i: int, valid_onl
         return labels["regime"][i]  # diverged / failed: a value of its own, so it is bracketed too
     if valid_only and not labels["valid"][i]:
         return INVALID
-    if predicate == "p_backward":
+    stopped = labels["beyond_model_stop_s"][i]
+    if predicate == "p_backward" and not (stopped is not None and stopped > 0.0):
         return "not_backward" if labels["backward_censored"][i] else "backward"
+    if predicate == "p_backward":  # stopped beyond the model's range: what its stretch's label says
+        return "backward" if labels["whirl_direction"][i] == "backward" else "not_backward"
     if predicate == "backward":
         return "backward" if labels["whirl_direction"][i] == "backward" else "not_backward"
     if predicate == "contact":
@@ -208,7 +211,8 @@ class BoundarySearch:
             OUT, status, runtime = self._run(P)
             derived = derived_columns(P, OUT)
             labels = {**classify(P, OUT, status, self.config.classify, derived),
-                      "backward_censored": derived["backward_censored"]}
+                      "backward_censored": derived["backward_censored"],
+                      "beyond_model_stop_s": OUT[:, M_BEYOND_MODEL_STOP_S]}
             metadata = part_metadata(self.config, "boundary", self.round, len(todo))
             table = block_table(P, OUT, status, runtime, [ids[t] for t in todo], self.round, self.grid.name,
                                 [self.grid.name], self.config.classify, metadata,
