@@ -38,15 +38,7 @@ def spread_order(n: int) -> list[int]:
     """The indices 0..n-1 in an order of which every prefix covers the range evenly: the k-th is
     floor(frac(k g) n), g the golden ratio's fractional part, taken where it first falls (a
     low-discrepancy sequence), then the indices it never reached."""
-    seen, order = set(), []
-    for k in range(4 * n + 16):
-        i = int((k * GOLDEN) % 1.0 * n)
-        if i not in seen:
-            seen.add(i)
-            order.append(i)
-        if len(order) == n:
-            return order
-    return order + [i for i in range(n) if i not in seen]
+    return _first_met((int((k * GOLDEN) % 1.0 * n) for k in range(4 * n + 16)), n)
 
 
 def spread_rows(shape, seed: int = 0) -> list[int]:
@@ -60,17 +52,25 @@ def spread_rows(shape, seed: int = 0) -> list[int]:
     shape = tuple(int(n) for n in shape)
     total = math.prod(shape)
     size = max(shape, default=1)
+
+    def rounds():
+        for _ in range(4 * total // size + 16):
+            columns = [rng.permutation(np.resize(rng.permutation(n), size)) for n in shape]
+            yield from (int(np.ravel_multi_index(levels, shape)) if shape else 0 for levels in zip(*columns))
+
+    return _first_met(rounds(), total)
+
+
+def _first_met(candidates, total: int) -> list[int]:
+    """0..total-1 in the order ``candidates`` first meets them, then those it never meets."""
     seen, order = set(), []
-    for _ in range(4 * total // size + 16):
-        columns = [rng.permutation(np.resize(rng.permutation(n), size)) for n in shape]
-        for levels in zip(*columns):
-            row = int(np.ravel_multi_index(levels, shape)) if shape else 0
-            if row not in seen:
-                seen.add(row)
-                order.append(row)
-        if len(order) == total:
-            return order
-    return order + [row for row in range(total) if row not in seen]
+    for i in candidates:
+        if i not in seen:
+            seen.add(i)
+            order.append(i)
+            if len(order) == total:
+                return order
+    return order + [i for i in range(total) if i not in seen]
 
 
 def interleaved(blocks) -> list:
