@@ -462,14 +462,22 @@ def main(argv=None) -> None:
     parser.add_argument("--no-models", action="store_true", help="skip the flagship map under each contact model")
     parser.add_argument("--stop", action="store_true", help="only a map with its stop_beyond_model_s against it "
                         "without (two whole sweeps: about 5 minutes for the rigid ring's)")
-    parser.add_argument("--config", default="rigid_ring", help="with --stop: the map of sweeps/ (default rigid_ring)")
+    parser.add_argument("--config", help="with --stop or --eta: the map of sweeps/ (default rigid_ring with --stop, "
+                        "friction with --eta)")
     parser.add_argument("--write", action="store_true", help="with --stop: put the rigid ring's comparison in "
                         "docs/performance.md")
+    parser.add_argument("--eta", action="store_true", help="only the progress line's ETA against the time left, on "
+                        "a run of --config (default friction)")
     args = parser.parse_args(argv)
+    if args.eta:
+        from .sweep.bench import bench_eta
+
+        bench_eta(args.config or "friction")
+        return
     if args.stop:
         from .sweep.stop_bench import bench_stop
 
-        bench_stop(args.config, write=args.write)
+        bench_stop(args.config or "rigid_ring", write=args.write)
         return
     if args.work_precision_only:
         work_precision()

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -166,3 +167,31 @@ def bench_boundary() -> None:
 if __name__ == "__main__":
     bench_sweep()
     bench_boundary()
+
+
+def bench_eta(config: str = "friction") -> None:
+    """The progress line's ETA against the time really left, at a quarter, half and three quarters of a
+    run of ``sweeps/<config>.toml`` (2 workers, into a temporary folder)."""
+    from ..io.config import load_config
+    from . import run
+    from .progress import Progress
+
+    marks = []
+
+    class Recorded(Progress):
+        def update(self, *args, **kwargs):
+            super().update(*args, **kwargs)
+            marks.append((self.clock() - self.started, self.done, self.eta_s()))
+
+    real, run.Progress = run.Progress, Recorded
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            run.run_sweep(load_config(Path(__file__).resolve().parents[2] / "sweeps" / f"{config}.toml"),
+                          out=Path(tmp) / config, workers=2, progress=True, stream=open(os.devnull, "w"))
+    finally:
+        run.Progress = real
+    total = marks[-1][0]
+    for share in (0.25, 0.5, 0.75):
+        t, done, eta = min(marks, key=lambda m: abs(m[0] - share * total))
+        print(f"{config}: at {t:.1f} s of {total:.1f} s ({done} cases done) the ETA said {eta:.1f} s, "
+              f"{total - t:.1f} s were left: {eta / (total - t):.2f}x")
