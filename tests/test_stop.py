@@ -237,3 +237,11 @@ def test_a_stopped_replica_counts_as_its_label_says():
     labels = {"backward_censored": [False, True], "whirl_direction": ["forward", "backward"],
               "beyond_model_stop_s": [0.9, 1.2], "valid": [True, True], "regime": ["impacting", "backward_rolling"]}
     assert [predicate_value("p_backward", labels, 0, i) for i in (0, 1)] == ["not_backward", "backward"]
+
+
+def test_the_sweeps_last_line_counts_the_cases_stopped_beyond_the_range(tmp_path):
+    from engine.sweep.run import SweepResult
+
+    result = SweepResult(tmp_path, 10, 10, 0, {"ok": 10}, 2.0, 3.0, 0.5, 4)
+    assert "10 computed, 4 stopped beyond the model's range" in result.summary("m")
+    assert "stopped beyond" not in SweepResult(tmp_path, 10, 10, 0, {"ok": 10}, 2.0, 3.0, 0.5, 0).summary("m")

@@ -32,6 +32,7 @@ from ..io.folder import (
     identity_mismatch,
 )
 from ..io.parquet import block_table, empty_table, header, part_metadata, part_name
+from ..metrics.classify import stopped_beyond_model
 from ..metrics.online import N_METRICS
 from ..model.state import N_STATE
 from .estimate import CostModel, Estimate, interleaved, sample_costs, spread_rows
@@ -57,6 +58,7 @@ class SweepResult:
     wall_s: float = 0.0
     kernel_s: float = 0.0
     load_s: float = 0.0  # start-up (kernels compiled or loaded, libraries started), before the clock
+    n_beyond_model: int = 0  # cases computed here that stopped beyond the model's range (stop_beyond_model_s)
 
     @property
     def rate(self) -> float:
@@ -66,6 +68,8 @@ class SweepResult:
         failed = {k: v for k, v in self.status_counts.items() if k != "ok" and v}
         failures = ", ".join(f"{v} {k}" for k, v in sorted(failed.items())) if failed else "none"
         resumed = f", {self.n_blocks_resumed} blocks resumed" if self.n_blocks_resumed else ""
+        if self.n_beyond_model:
+            resumed += f", {self.n_beyond_model} stopped beyond the model's range"
         return (f"{name}: {self.n_cases} cases ({self.n_computed} computed{resumed}), failed: {failures}; "
                 f"wall {self.wall_s:.1f} s, {self.rate:.1f} cases/s -> {self.out_dir}")
 
@@ -235,7 +239,7 @@ def compute_block(config: SweepConfig, block):
     table = block_table(P, OUT, status, runtime, case_ids, block.index, grid_name, grid_names, config.classify, metadata,
                         initial=labels["initial"], initial_names=list(config.initial), replica=labels["replica"])
     summary = {"block": block.index, "grid": block.grid, "n": n, "failed": n - counts.get("ok", 0),
-               "kernel_s": float(runtime.sum()),
+               "kernel_s": float(runtime.sum()), "beyond_model": int(stopped_beyond_model(OUT).sum()),
                "status_counts": counts, "digest": digest, "engine": engine}
     return table, summary
 
@@ -442,7 +446,7 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
         raise RuntimeError(f"{folder.path}: the parts hold {sum(counts.values())} cases, not {plan.n_cases}")
     folder.finish(status_counts=counts)
     return SweepResult(folder.path, plan.n_cases, sum(r["n"] for r in results), len(done), counts, wall,
-                       sum(r["kernel_s"] for r in results), load_s)
+                       sum(r["kernel_s"] for r in results), load_s, sum(r.get("beyond_model", 0) for r in results))
 
 
 def warm_up(workers: int = 1, blocks=()) -> float:
