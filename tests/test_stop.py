@@ -172,12 +172,14 @@ def test_a_sample_of_every_case_gives_the_run_exactly_and_a_budget_stops_it():
 def test_the_eta_counts_the_cost_of_what_is_left():
     now = [0.0]
     bar = Progress(30, stream=io.StringIO(), clock=lambda: now[0], cost=CostModel.of([10, 20]))
+    now[0] = 30.0  # the start-up (compiling the kernels) is not the run's pace
+    bar.start()
     assert "ETA --:--" in bar.line()
-    now[0] = 10.0
+    now[0] = 40.0
     bar.update(5, 0, grid=0, kernel_s=20.0)  # 4 s a case, 2 kernel-seconds finished each second
     # Left: 5 cases of grid 0 at 4 s, and 20 of grid 1 at the mean of all so far (4 s): 100 kernel-s.
     assert bar.eta_s() == pytest.approx(100.0 / 2.0)
-    now[0] = 20.0
+    now[0] = 50.0
     bar.update(10, 0, grid=1, kernel_s=1.0)  # grid 1's cases are cheap after all: 0.1 s
     assert bar.eta_s() == pytest.approx((5 * 4.0 + 10 * 0.1) / (21.0 / 20.0))
     assert "ETA 00:20" in bar.line()

@@ -75,6 +75,11 @@ class Progress:
         fail = f"  failed {self.failed}" if self.failed else ""
         return f"[{bar}] {self.done}/{self.total} cases {frac:6.1%}  {shown}  ETA {_clock(eta)}{fail}"
 
+    def start(self) -> None:
+        """The run's clock starts now (after its start-up: compiling or loading the kernels, starting dask),
+        which the ETA's pace is measured from."""
+        self.started = self.clock()
+
     def eta_s(self) -> float:
         """Seconds left: the cost model's kernel seconds left over the kernel seconds finished per second
         so far, or without one the cases left over the recent rate; NaN until it can say."""

@@ -422,6 +422,7 @@ def _run(config, plan, digests, folder, done, workers, client, progress, stream)
     load_s = warm_up(workers or default_workers(), models)
     results: list[dict] = []
     start = time.perf_counter()
+    bar.start()
     try:
         if not pending:
             pass
