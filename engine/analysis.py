@@ -587,8 +587,11 @@ def summary_lines(name: str, s: dict, others=()) -> list[str]:
                      f"force-dependent value departs from it by at most {departure:.2%}.")
     if s["runups"]:
         o = s["outcomes"]
+        beyond = (f", {o['beyond_model']} stopped beyond the model's frequency range on the way (beyond_model)"
+                  if o.get("beyond_model") else "")
         lines.append(f"Run-ups: {s['runups']}; {o.get('reached', 0)} reached their speed target, {o.get('held', 0)} "
-                     f"were held below it by rub (valid), {o.get('short', 0)} ended short on their cap (invalid).")
+                     f"were held below it by rub (valid), {o.get('short', 0)} ended short on their cap (invalid)"
+                     f"{beyond}.")
     if not s["fixed_ring"]:
         lines.append(f"Forward full rub: {s['forward_rub']} cells (its closed form, pred_fwd_rub_*, is for a fixed ring).")
         return lines + _comparison_lines(others)
