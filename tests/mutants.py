@@ -143,15 +143,30 @@ def run(mutation: Mutation, files: list[str], python: str) -> tuple[bool, float,
         apply(copy, mutation)
         env = {**os.environ, "PYTHONPATH": str(copy), "NUMBA_CACHE_DIR": str(copy / ".numba-cache")}
         t0 = time.perf_counter()
-        done = subprocess.run([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *mutation.tests],
-                              cwd=copy, env=env, capture_output=True, text=True)
-        lines = [line for line in done.stdout.splitlines() if line.strip()]
-        # pytest's 1 is "tests failed": caught.  0 is survived; anything else (a collection error)
-        # says the mutation broke the copy, not that a test caught it.
-        if done.returncode not in (0, 1):
-            raise SystemExit(f"mutation {mutation.name!r}: pytest exited {done.returncode}:\n{done.stdout[-2000:]}"
-                             f"\n{done.stderr[-2000:]}")
-        return done.returncode == 1, time.perf_counter() - t0, lines[-1] if lines else ""
+        caught, last = verdict([python, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *mutation.tests],
+                               copy, env, mutation.name)
+        return caught, time.perf_counter() - t0, last
+
+
+#: The most one mutant's tests may take, its loops recompiled included (a few minutes at most): a mutant
+#: that makes a test hang is caught by this bound, if the test's own time limit (pyproject's pytest
+#: ``timeout``) has not caught it first.
+MUTANT_TIMEOUT_S = 1800.0
+
+
+def verdict(command: list[str], cwd: Path, env: dict, name: str, timeout_s: float = MUTANT_TIMEOUT_S) -> tuple[bool, str]:
+    """(caught, the last line it printed) of a mutant's test run ``command``: pytest's 1 ("tests failed")
+    is caught, 0 survived, and a run past ``timeout_s`` (a test made to hang) is caught too; anything else
+    (a collection error) says the mutation broke the copy, not that a test caught it."""
+    try:
+        done = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return True, f"timed out after {timeout_s:g} s: a test hung"
+    lines = [line for line in done.stdout.splitlines() if line.strip()]
+    if done.returncode not in (0, 1):
+        raise SystemExit(f"mutation {name!r}: pytest exited {done.returncode}:\n{done.stdout[-2000:]}"
+                         f"\n{done.stderr[-2000:]}")
+    return done.returncode == 1, lines[-1] if lines else ""
 
 
 def main(argv=None) -> int:
