@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 import engine
+import engine.cases
 from engine.metrics.limits import coupled_mode_hz
 from engine.metrics.online import METRIC_NAMES, N_METRICS
 from engine.sweep.estimate import CostModel, interleaved, sample_costs, spread_rows
@@ -247,3 +248,22 @@ def test_the_sweeps_last_line_counts_the_cases_stopped_beyond_the_range(tmp_path
     result = SweepResult(tmp_path, 10, 10, 0, {"ok": 10}, 2.0, 3.0, 0.5, 4)
     assert "10 computed, 4 stopped beyond the model's range" in result.summary("m")
     assert "stopped beyond" not in SweepResult(tmp_path, 10, 10, 0, {"ok": 10}, 2.0, 3.0, 0.5, 0).summary("m")
+
+
+def test_a_stopped_case_is_out_of_range_by_its_row_whatever_its_window_says():
+    """The stop holds its stretch against the exact limit, so a stopped row is beyond by its own numbers;
+    classify says so of the stop itself as well (a case stopped beyond the range is never in it)."""
+    from engine.integrator.status import OK
+    from engine.metrics.classify import classify
+
+    p = engine.cases.param_vector(engine.cases.resolve_params({}))
+    P = np.stack([p, p])
+    OUT = np.zeros((2, N_METRICS))
+    OUT[:, METRIC_NAMES.index("speed_mean_hz")] = 6.0
+    OUT[:, METRIC_NAMES.index("whirl_freq_hz")] = -10.0  # well inside the range
+    OUT[:, METRIC_NAMES.index("t_final_s")] = 1.0
+    OUT[:, METRIC_NAMES.index("win_start_s")] = 0.5
+    OUT[:, METRIC_NAMES.index("beyond_model_stop_s")] = [np.nan, 1.0]
+    OUT[:, METRIC_NAMES.index("target_reached")] = np.nan
+    OUT[:, METRIC_NAMES.index("settled")] = np.nan
+    assert list(classify(P, OUT, np.array([OK, OK]))["in_model_range"]) == [True, False]
