@@ -11,6 +11,7 @@ import pytest
 
 import engine
 import engine.cases
+import engine.model.state
 from engine.metrics.limits import coupled_mode_hz
 from engine.metrics.online import METRIC_NAMES, N_METRICS
 from engine.sweep.estimate import CostModel, interleaved, sample_costs, spread_rows
@@ -41,7 +42,7 @@ def test_a_rolling_cell_stops_beyond_the_range_with_the_label_of_the_full_run():
 
 @pytest.mark.parametrize("cell, regime", [
     (dict(mu=0.05, gap_mm=0.5, speed_hz=12.0), "backward_rolling"),  # bounces at 460 Hz, then rolls from 1 s
-    (dict(mu=0.025, gap_mm=0.9, speed_hz=5.241483), "impacting"),  # closes into rolling at 3.2 s, in its window
+    (dict(mu=0.025, gap_mm=0.9, speed_hz=5.241482788417793), "impacting"),  # rolls from 3.2 s, in its window
 ])
 def test_a_cell_that_closes_into_rolling_keeps_the_label_of_the_full_run(cell, regime):
     """Stopped on the first stretch beyond the range, the first was labelled impacting at 0.8 s: its
@@ -267,3 +268,40 @@ def test_a_stopped_case_is_out_of_range_by_its_row_whatever_its_window_says():
     OUT[:, METRIC_NAMES.index("target_reached")] = np.nan
     OUT[:, METRIC_NAMES.index("settled")] = np.nan
     assert list(classify(P, OUT, np.array([OK, OK]))["in_model_range"]) == [True, False]
+
+
+def _stop_record(whirl_hz, share, spin_hz=6.0, length=0.5):
+    """``acc`` with a stop window of ``length`` s from t = 1 s whirling at ``whirl_hz`` at spin ``spin_hz``,
+    in contact ``share`` of it, and a configured window from 0.5 s of the same spin in contact half the time."""
+    from engine.metrics import online as M
+
+    acc = np.zeros(M.N_ACC)
+    for w, t0, contact in ((M.STOP_WINDOW, 1.0, share), (M.MAIN_WINDOW, 0.5, 0.5)):
+        acc[w + M.W_T0], acc[w + M.W_STARTED], acc[w + M.W_TIME] = t0, 1.0, length
+        acc[w + M.W_PSI] = 2 * np.pi * whirl_hz * length
+        acc[w + M.W_THETA0] = 0.0
+        acc[w + M.W_CONTACT_TIME] = contact * length
+    y = np.zeros(8)
+    y[engine.model.state.I_THETA] = 2 * np.pi * spin_hz * length
+    return acc, y
+
+
+def test_the_stop_judges_its_window_whole_against_the_rows_limit():
+    from engine._jit import entry
+    from engine.metrics.online import _stop_window_beyond
+
+    beyond = entry(_stop_window_beyond)
+    p = engine.cases.param_vector(engine.cases.resolve_params({}))  # Table 1: 45.5 Hz backward at 6 Hz
+    limit = coupled_mode_hz(p[None, :], 6.0, True)[0]
+    for whirl, expected in ((-0.9 * limit, False), (-1.1 * limit, True), (0.9 * limit, False)):
+        acc, y = _stop_record(whirl, 1.0)
+        assert beyond(acc, 1.5, y, False, p) is expected, whirl
+
+
+def test_a_set_speed_stop_needs_its_window_to_agree_with_the_stretch():
+    from engine._jit import entry
+    from engine.metrics.online import _windows_agree
+
+    agree = entry(_windows_agree)
+    assert agree(_stop_record(-300.0, 0.52)[0])  # shares 0.50 and 0.52: one motion
+    assert not agree(_stop_record(-300.0, 1.0)[0])  # the window holds the passage, the stretch the rolling
