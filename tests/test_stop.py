@@ -42,12 +42,13 @@ def test_a_rolling_cell_stops_beyond_the_range_with_the_label_of_the_full_run():
 
 @pytest.mark.parametrize("cell, regime", [
     (dict(mu=0.05, gap_mm=0.5, speed_hz=12.0), "backward_rolling"),  # bounces at 460 Hz, then rolls from 1 s
-    (dict(mu=0.025, gap_mm=0.9, speed_hz=5.241482788417793), "impacting"),  # rolls from 3.2 s, in its window
+    (dict(mu=0.225, gap_mm=0.7, speed_hz=1.6437518295172258), "impacting"),  # rolls from 3.6 s, in its window
 ])
 def test_a_cell_that_closes_into_rolling_keeps_the_label_of_the_full_run(cell, regime):
     """Stopped on the first stretch beyond the range, the first was labelled impacting at 0.8 s: its
-    stretch was bouncing into rolling, not steady.  The second rolls from 3.2 s, inside its window [2, 4]
-    s, which holds the passage: stopped on the rolling, it was labelled backward_rolling."""
+    stretch was bouncing into rolling, not steady.  The second (a cell of sweeps/rigid_ring.toml, at its
+    grid's speed) rolls from 3.6 s, inside its window [2, 4] s, which holds the passage: stopped on the
+    rolling at 3.97 s, it was labelled backward_rolling."""
     full = engine.simulate(t_end_s=4.0, **cell, **RIGID)
     stopped = engine.simulate(t_end_s=4.0, stop_beyond_model_s=0.4, **cell, **RIGID)
     assert full["regime"] == stopped["regime"] == regime
