@@ -39,7 +39,19 @@ from ..integrator.settings import (
     S_WINDOW_START_FRACTION,
 )
 from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_mass, contact_time
-from ..model.params import DRIVE_CONSTANT_SPEED, DRIVE_MOTOR, P_DRIVE, P_GAP_M, P_K_B, P_M_D, P_M_E, P_R_D_M, P_RING
+from ..model.motor import NO_LOAD_SPEED
+from ..model.params import (
+    DRIVE_CONSTANT_SPEED,
+    DRIVE_MOTOR,
+    P_DRIVE,
+    P_GAP_M,
+    P_K_B,
+    P_M_D,
+    P_M_E,
+    P_R_D_M,
+    P_RING,
+    P_SPEED_HZ,
+)
 from ..model.rhs import drive_torque_from_contact
 from ..model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
 from .modes import case_mode_hz
@@ -163,7 +175,7 @@ FLAG_METRICS = frozenset({"settled", "target_reached"})
 check_indices(globals(), "M_", METRIC_NAMES)
 
 # The running sums and state of the metrics, slots of ``acc``, then its two analysis windows.
-N_RUN_ACC = 58
+N_RUN_ACC = 59
 (
     A_TIME, A_CONTACT_TIME, A_FN_DT, A_IN_CONTACT, A_PEAK_FROZEN, A_FRICTION_POWER, A_OMEGA_C, A_PSI,
     A_ONSET_T, A_ONSET_PSI, A_PSI_LOW, A_WIN_SPEED, A_STOP_SPEED, A_STOP_T, A_ST_T0, A_ST_R_DT,
@@ -173,10 +185,11 @@ N_RUN_ACC = 58
     # stop_beyond_model_s: the check under way (its start, and the run's sums there), the ring's
     # unwrapped angle, the stretch beyond the range (from where its window opened; -1: none), the
     # stop's time (-1: none), the limit last solved for each whirl direction, with its spin, and the
-    # least and largest contact share and whirl of the stretch's spans.
+    # least and largest contact share and whirl of the stretch's spans; the lowest limit the case can
+    # have (-1: not solved yet).
     A_CHK_T0, A_CHK_PSI0, A_CHK_IMPACTS0, A_CHK_CONTACT0, A_CHK_THETA0, A_CHK_RING_PSI0, A_CHK_RING_R_DT,
     A_RING_PSI, A_BEYOND_T, A_BEYOND_STOP, A_LIMIT_SPIN_BACKWARD, A_LIMIT_BACKWARD, A_LIMIT_SPIN_FORWARD,
-    A_LIMIT_FORWARD, A_BEYOND_SHARE_LO, A_BEYOND_SHARE_HI, A_BEYOND_WHIRL_LO, A_BEYOND_WHIRL_HI,
+    A_LIMIT_FORWARD, A_BEYOND_SHARE_LO, A_BEYOND_SHARE_HI, A_BEYOND_WHIRL_LO, A_BEYOND_WHIRL_HI, A_LIMIT_FLOOR,
 ) = range(N_RUN_ACC)
 
 # An analysis window's sums and extremes: ``N_WINDOW`` slots of ``acc`` from its first (``W_<NAME>``
@@ -271,6 +284,7 @@ def metrics_init(acc, out, y, p, s):
     acc[A_BEYOND_STOP] = -1.0
     acc[A_LIMIT_SPIN_BACKWARD] = -1.0  # no limit solved yet
     acc[A_LIMIT_SPIN_FORWARD] = -1.0
+    acc[A_LIMIT_FLOOR] = -1.0
 
 
 @hot
@@ -579,6 +593,27 @@ def _span_limit(acc, p, spin_hz, whirl_hz):
 
 
 @hot
+def _limit_floor(acc, p):
+    """The lowest limit (Hz) the case can have, solved once: at a constant speed the lower of its two
+    modes there; a run-up or a controlled drive, whose spin moves between rest and its target (or the
+    motor's no-load speed), the lowest of both modes at both ends, the modes splitting monotonically with
+    spin (gyroscopics raise the forward one and lower the backward one).  A span whose frequency is below
+    it is within the range without a mode solved for its own spin, which a run-up's would need at every
+    span: 1.5-3 % of an in-range run-up's time."""
+    if acc[A_LIMIT_FLOOR] < 0.0:
+        if p[P_DRIVE] == DRIVE_CONSTANT_SPEED:
+            fastest = slowest = p[P_SPEED_HZ]
+        else:
+            fastest = (acc[A_STOP_SPEED] if acc[A_STOP_SPEED] > 0.0 else max(NO_LOAD_SPEED, TWO_PI * p[P_SPEED_HZ])) / TWO_PI
+            slowest = 0.0
+        floor = min(case_mode_hz(p, fastest, True), case_mode_hz(p, fastest, False))
+        if slowest != fastest:
+            floor = min(floor, case_mode_hz(p, slowest, True), case_mode_hz(p, slowest, False))
+        acc[A_LIMIT_FLOOR] = floor if floor == floor else math.inf  # no mode found: no limit to be beyond
+    return acc[A_LIMIT_FLOOR]
+
+
+@hot
 def _stop_window_beyond(acc, t1, y1, moving, p):
     """Whether the stretch ``STOP_WINDOW`` holds, up to (t1, y1), lies beyond the model's range as its row
     will judge it: its window's frequency above the exact limit at its mean spin."""
@@ -618,7 +653,7 @@ def _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
                                                         y1[I_THETA] - acc[A_CHK_THETA0], span, span,
                                                         acc[A_RING_PSI] - acc[A_CHK_RING_PSI0], acc[A_CHK_RING_R_DT],
                                                         moving, p[P_GAP_M])
-        beyond = frequency > _span_limit(acc, p, spin_hz, whirl_hz)
+        beyond = frequency > _limit_floor(acc, p) and frequency > _span_limit(acc, p, spin_hz, whirl_hz)
     stop = False
     if not beyond:
         acc[A_BEYOND_T] = -1.0
