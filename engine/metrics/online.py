@@ -606,9 +606,11 @@ def _limit_floor(acc, p):
         else:
             fastest = (acc[A_STOP_SPEED] if acc[A_STOP_SPEED] > 0.0 else max(NO_LOAD_SPEED, TWO_PI * p[P_SPEED_HZ])) / TWO_PI
             slowest = 0.0
-        floor = min(case_mode_hz(p, fastest, True), case_mode_hz(p, fastest, False))
-        if slowest != fastest:
-            floor = min(floor, case_mode_hz(p, slowest, True), case_mode_hz(p, slowest, False))
+        floor = math.inf
+        spins = (fastest, slowest)
+        for k in range(2 if slowest != fastest else 1):
+            for direction in range(2):  # a computed flag: a literal True or False would compile the mode twice
+                floor = min(floor, case_mode_hz(p, spins[k], direction == 0))
         acc[A_LIMIT_FLOOR] = floor if floor == floor else math.inf  # no mode found: no limit to be beyond
     return acc[A_LIMIT_FLOOR]
 
