@@ -185,9 +185,9 @@ def bench_eta(config: str = "friction") -> None:
 
     real, run.Progress = run.Progress, Recorded
     try:
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as quiet:
             run.run_sweep(load_config(Path(__file__).resolve().parents[2] / "sweeps" / f"{config}.toml"),
-                          out=Path(tmp) / config, workers=2, progress=True, stream=open(os.devnull, "w"))
+                          out=Path(tmp) / config, workers=2, progress=True, stream=quiet)
     finally:
         run.Progress = real
     total = marks[-1][0]

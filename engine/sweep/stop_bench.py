@@ -6,15 +6,14 @@ are matched cell by cell on their grid and axes.  ``stop_comparison`` works the 
 """
 from __future__ import annotations
 
-import json
 import re
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from .bench import _run
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The cells are matched on these (the axes of every shipped map).
@@ -22,29 +21,12 @@ CELL_KEYS = ("grid", "mu", "gap_m", "speed_hz", "torque_scale")
 #: docs/performance.md's section the comparison fills.
 BEGIN, END = "<!-- stop comparison: python -m engine.bench --stop --write -->", "<!-- end of stop comparison -->"
 
-_CHILD = """
-import json, sys
-from engine.io.config import load_config
-from engine.sweep.run import run_sweep
-result = run_sweep(load_config(sys.argv[1]), out=sys.argv[2], workers=2, progress=False, force=True)
-print(json.dumps({"wall_s": result.wall_s, "kernel_s": result.kernel_s}))
-"""
-
-
 def without_stop(config_text: str) -> str:
     """The config ``config_text`` with its ``stop_beyond_model_s`` set to 0 wherever it is given."""
     off, n = re.subn(r"^(\s*stop_beyond_model_s\s*=\s*)[^#\n]*", r"\g<1>0.0  ", config_text, flags=re.M)
     if not n:
         raise ValueError("the config sets no stop_beyond_model_s: there is nothing to compare")
     return off
-
-
-def _sweep(text: str, folder: Path, name: str) -> dict:
-    path = folder / f"{name}.toml"
-    path.write_text(text)
-    proc = subprocess.run([sys.executable, "-c", _CHILD, str(path), str(folder / name)], capture_output=True,
-                          text=True, check=True, cwd=ROOT)
-    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def _cells(df: pd.DataFrame) -> pd.DataFrame:
@@ -160,15 +142,12 @@ def write_section(text: str, lines: list[str]) -> str:
 
 
 def bench_stop(config: str = "rigid_ring", repeats: int = 1, write: bool = False) -> dict:
-    """Run ``sweeps/<config>.toml`` with and without its stop, alternating ``repeats`` times; print the
-    comparison (the median wall times), and with ``write`` put it in docs/performance.md (the section is
-    the rigid ring's: ``write`` is refused for another map)."""
+    """Run ``sweeps/<config>.toml`` with and without its stop, alternating ``repeats`` times (each a whole
+    sweep on 2 workers in a fresh process, ``engine.sweep.bench._run``); print the comparison (the median
+    wall times), and with ``write`` put it in docs/performance.md (the section is the rigid ring's:
+    ``write`` is refused for another map)."""
     if write and config != "rigid_ring":
         raise ValueError("docs/performance.md's section is the rigid ring's map: --write takes no other")
-    return _bench_stop(config, repeats, write)
-
-
-def _bench_stop(config: str, repeats: int, write: bool) -> dict:
     text = (ROOT / "sweeps" / f"{config}.toml").read_text()
     off = without_stop(text)
     walls = {"without": [], "with": []}
@@ -176,9 +155,10 @@ def _bench_stop(config: str, repeats: int, write: bool) -> dict:
         tmp = Path(tmp)
         for _ in range(repeats):
             for name, config_text in (("without", off), ("with", text)):
-                walls[name].append(_sweep(config_text, tmp, name)["wall_s"])
+                (tmp / name).mkdir(exist_ok=True)
+                walls[name].append(_run(config_text, 2, tmp / name)["wall_s"])
                 print(f"  {config} {name} the stop: {walls[name][-1]:.1f} s of sweeping", flush=True)
-        c = stop_comparison(pd.read_parquet(tmp / "without"), pd.read_parquet(tmp / "with"),
+        c = stop_comparison(pd.read_parquet(tmp / "without" / "out"), pd.read_parquet(tmp / "with" / "out"),
                             float(np.median(walls["without"])), float(np.median(walls["with"])))
     lines = comparison_lines(c, config)
     print("\n".join(lines))
