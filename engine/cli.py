@@ -421,7 +421,7 @@ class _Version(argparse.Action):
         import numba
         import numpy
 
-        from .io.folder import engine_identity
+        from .io.identity import engine_identity
 
         identity = engine_identity()
         print(f"rubmap {identity['version']} (engine fingerprint {identity['fingerprint']}, output schema "

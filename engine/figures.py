@@ -15,7 +15,8 @@ from . import plots
 from .analysis import cell_survival, kaplan_meier, onset_probability, paired_cells
 from .api import simulate
 from .io.config import parse_config
-from .io.folder import read_manifest, write_outputs
+from .io.folder import write_outputs
+from .io.ledger import read_manifest
 
 METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n", "drive_torque_ratio",
                   "shaft_shear_ratio")

@@ -106,7 +106,7 @@ MUTATIONS = (
     Mutation("greenwood-term", "engine/analysis.py",
              "events / (at_risk * (at_risk - events))", "events / (at_risk * at_risk)",
              ("tests/test_analysis.py",)),
-    Mutation("row-hash-skips-a-column", "engine/io/folder.py",
+    Mutation("row-hash-skips-a-column", "engine/io/parts.py",
              "for name, column, described in zip(table.column_names, table.columns, table.schema):",
              "for name, column, described in zip(table.column_names[1:], table.columns[1:], table.schema):",
              ("tests/test_damage.py",)),

@@ -280,7 +280,7 @@ def test_the_run_command_refuses_what_a_config_refuses(capsys):
 
 def test_the_command_names_itself_and_its_engine(capsys):
     from engine import cli
-    from engine.io.folder import engine_identity
+    from engine.io.identity import engine_identity
 
     with pytest.raises(SystemExit) as stopped:
         cli.main(["--version"])

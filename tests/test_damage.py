@@ -15,6 +15,10 @@ import pandas as pd
 import pytest
 
 from engine.io import folder as F
+from engine.io.names import FIGURES, LEDGER, LOCK, MANIFEST
+from engine.io.parquet import METADATA_KEY
+from engine.io.parts import content_sha256, prove_part
+from engine.io.safedir import Dir
 from engine.io.report import inspect_folder
 
 from folders import SMALL, error_line, frame, run_cli
@@ -54,7 +58,7 @@ def swept(tmp_path):
 # --------------------------------------------------------------------------- links are never followed
 
 
-@pytest.mark.parametrize("name", [F.LOCK, F.LEDGER, F.MANIFEST])
+@pytest.mark.parametrize("name", [LOCK, LEDGER, MANIFEST])
 @pytest.mark.parametrize("dangling", [False, True])
 def test_a_bookkeeping_file_that_is_a_link_is_refused_and_its_target_untouched(tmp_path, capsys, swept, name,
                                                                                   dangling):
@@ -82,7 +86,7 @@ def test_a_bookkeeping_file_that_is_a_link_is_refused_and_its_target_untouched(t
     assert sorted(p.name for p in victim.parent.iterdir()) == ([] if dangling else ["important.txt"])
 
 
-@pytest.mark.parametrize("name", [F.LOCK, F.LEDGER, F.MANIFEST])
+@pytest.mark.parametrize("name", [LOCK, LEDGER, MANIFEST])
 def test_a_bookkeeping_name_that_is_a_folder_or_fifo_is_refused(tmp_path, capsys, swept, name):
     out, config, _ = swept
     for kind in ("folder", "FIFO"):
@@ -98,15 +102,15 @@ def test_a_figures_folder_or_figure_that_is_a_link_is_not_written_through(tmp_pa
     out, _, _ = swept
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    os.symlink(elsewhere, out / F.FIGURES)
+    os.symlink(elsewhere, out / FIGURES)
     assert run_cli("plot", out) == 2
     assert "_figures" in error_line(capsys.readouterr().err)
     assert list(elsewhere.iterdir()) == []
-    (out / F.FIGURES).unlink()
-    (out / F.FIGURES).mkdir()
+    (out / FIGURES).unlink()
+    (out / FIGURES).mkdir()
     victim = elsewhere / "notes.txt"
     victim.write_text("precious\n")
-    os.symlink(victim, out / F.FIGURES / "map_cs_regimes_mu_speed_hz.png")
+    os.symlink(victim, out / FIGURES / "map_cs_regimes_mu_speed_hz.png")
     assert run_cli("plot", out, "--x", "mu", "--y", "speed_hz", "--grid", "cs") == 2
     assert "symbolic link" in error_line(capsys.readouterr().err)
     assert victim.read_text() == "precious\n"
@@ -160,7 +164,7 @@ def test_a_folder_swapped_for_a_link_during_a_run_keeps_the_writes_in_the_origin
 
 
 def _lines(out):
-    return (out / F.LEDGER).read_bytes().splitlines(keepends=True)
+    return (out / LEDGER).read_bytes().splitlines(keepends=True)
 
 
 DAMAGE = {
@@ -176,14 +180,14 @@ def test_a_damaged_list_is_named_and_repair_keeps_every_part_that_proves_itself(
     out, config, reference = swept
     entries_before = {json.loads(line)["file"]: json.loads(line) for line in _lines(out)}
     if DAMAGE[damage] is None:
-        (out / F.LEDGER).unlink()
+        (out / LEDGER).unlink()
     else:
-        (out / F.LEDGER).write_bytes(DAMAGE[damage](_lines(out)))
+        (out / LEDGER).write_bytes(DAMAGE[damage](_lines(out)))
     parts_before = {p.name: p.read_bytes() for p in out.glob("part-*")}
 
     assert run_cli("sweep", config, "--out", out, "--quiet") == 2
     line = error_line(capsys.readouterr().err)
-    assert f"{F.LEDGER}, the list of this folder's parts, is damaged" in line, line
+    assert f"{LEDGER}, the list of this folder's parts, is damaged" in line, line
     assert f"rubmap repair {out}" in line and "not this engine's output" not in line
     for command in ("status", "verify"):
         assert run_cli(command, out) == 1  # damaged, the engine's own: not 2
@@ -205,7 +209,7 @@ def test_a_damaged_list_is_named_and_repair_keeps_every_part_that_proves_itself(
 
 def test_force_on_a_damaged_list_rebuilds_it_then_starts_over(tmp_path, capsys, swept):
     out, config, reference = swept
-    (out / F.LEDGER).write_bytes(b"")
+    (out / LEDGER).write_bytes(b"")
     assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
     err = capsys.readouterr().err
     assert "--force: rebuilt the list" in err and "--force: removed 4 listed file(s)" in err
@@ -215,7 +219,7 @@ def test_force_on_a_damaged_list_rebuilds_it_then_starts_over(tmp_path, capsys, 
 
 def test_repair_leaves_alone_what_does_not_prove_itself_and_says_so(tmp_path, capsys, swept):
     out, config, _ = swept
-    (out / F.LEDGER).write_bytes(b"")
+    (out / LEDGER).write_bytes(b"")
     import pyarrow.parquet as pq
 
     data = (out / "part-00002.parquet").read_bytes()
@@ -245,7 +249,7 @@ def test_a_part_of_another_config_or_engine_does_not_prove_itself(tmp_path, caps
     assert run_cli("sweep", write(tmp_path, EIGHT.replace("mu = [0.0, 0.1, 0.2, 0.3]", "mu = [0.0, 0.1, 0.2, 0.4]"),
                                   "other.toml"), "--out", other, "--quiet") == 0
     kept = [line for line in _lines(out) if json.loads(line)["file"] != "part-00003.parquet"]
-    (out / F.LEDGER).write_bytes(b"".join(kept))  # part 3's entry lost ...
+    (out / LEDGER).write_bytes(b"".join(kept))  # part 3's entry lost ...
     (out / "part-00003.parquet").write_bytes((other / "part-00003.parquet").read_bytes())  # ... and it replaced
     assert run_cli("repair", out) == 1
     said = capsys.readouterr().out
@@ -254,9 +258,9 @@ def test_a_part_of_another_config_or_engine_does_not_prove_itself(tmp_path, caps
 
 def test_a_lost_manifest_is_written_anew_from_the_config(tmp_path, capsys, swept):
     out, config, reference = swept
-    manifest = json.loads((out / F.MANIFEST).read_text())
-    (out / F.MANIFEST).write_text((out / F.MANIFEST).read_text()[:50])
-    (out / F.LEDGER).write_bytes(b"")
+    manifest = json.loads((out / MANIFEST).read_text())
+    (out / MANIFEST).write_text((out / MANIFEST).read_text()[:50])
+    (out / LEDGER).write_bytes(b"")
     assert run_cli("sweep", config, "--out", out, "--quiet") == 2
     assert f"rubmap repair {out} --config CONFIG" in error_line(capsys.readouterr().err)
     assert run_cli("repair", out) == 2
@@ -265,7 +269,7 @@ def test_a_lost_manifest_is_written_anew_from_the_config(tmp_path, capsys, swept
     assert run_cli("repair", out, "--config", wrong) == 2
     assert "no part proves itself" in error_line(capsys.readouterr().err)
     assert run_cli("repair", out, "--config", config) == 0
-    rebuilt = json.loads((out / F.MANIFEST).read_text())
+    rebuilt = json.loads((out / MANIFEST).read_text())
     for key in ("kind", "config_text", "config_sha256", "fingerprint", "n_cases", "engine", "columns"):
         assert rebuilt[key] == manifest[key], key
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0
@@ -276,7 +280,7 @@ def test_a_lost_manifest_is_written_anew_from_the_config(tmp_path, capsys, swept
 
 def test_repair_refuses_a_folder_a_run_holds(tmp_path, capsys, swept):
     out, _, _ = swept
-    with F.OutputFolder(out, "sweep", json.loads((out / F.MANIFEST).read_text())):
+    with F.OutputFolder(out, "sweep", json.loads((out / MANIFEST).read_text())):
         assert run_cli("repair", out) == 2
         assert "in use by another run" in error_line(capsys.readouterr().err)
 
@@ -292,8 +296,8 @@ def test_a_part_holds_the_config_hash_not_its_text(tmp_path, swept):
     import pyarrow.parquet as pq
 
     out, config, _ = swept
-    manifest = json.loads((out / F.MANIFEST).read_text())
-    meta = json.loads(pq.read_metadata(out / "part-00000.parquet").metadata[F.METADATA_KEY])
+    manifest = json.loads((out / MANIFEST).read_text())
+    meta = json.loads(pq.read_metadata(out / "part-00000.parquet").metadata[METADATA_KEY])
     assert "config_text" not in meta and manifest["config_text"] == config.read_text()
     import hashlib
 
@@ -331,7 +335,7 @@ def test_the_rows_hash_sees_every_value_of_every_column(swept):
 
     out, _, _ = swept
     table = pq.read_table(out / "part-00001.parquet")
-    sealed = F.content_sha256(table)
+    sealed = content_sha256(table)
     for i, name in enumerate(table.column_names):
         column = table.column(i)
         values = column.to_pylist()
@@ -343,8 +347,8 @@ def test_the_rows_hash_sees_every_value_of_every_column(swept):
             altered = altered.dictionary_encode().cast(column.type)
         # The column's own field, type and metadata and all: only its values differ.
         assert altered.type == column.type
-        assert F.content_sha256(table.set_column(i, table.schema.field(i), altered)) != sealed, name
-    assert F.content_sha256(table.rename_columns([f"{n}_" for n in table.column_names])) != sealed
+        assert content_sha256(table.set_column(i, table.schema.field(i), altered)) != sealed, name
+    assert content_sha256(table.rename_columns([f"{n}_" for n in table.column_names])) != sealed
 
 
 def test_no_bit_flip_makes_a_part_prove_other_rows(tmp_path, swept):
@@ -355,7 +359,7 @@ def test_no_bit_flip_makes_a_part_prove_other_rows(tmp_path, swept):
     import pyarrow.parquet as pq
 
     out, _, _ = swept
-    manifest = json.loads((out / F.MANIFEST).read_text())
+    manifest = json.loads((out / MANIFEST).read_text())
     pristine = (out / "part-00001.parquet").read_bytes()
     rows = pq.read_table(out / "part-00001.parquet").to_pandas()
     rng = random.Random(11)
@@ -365,8 +369,8 @@ def test_no_bit_flip_makes_a_part_prove_other_rows(tmp_path, swept):
         bit = rng.randrange(8 * len(data))
         data[bit // 8] ^= 1 << (bit % 8)
         (out / "part-00001.parquet").write_bytes(bytes(data))
-        with F.Dir.open(out) as folder:
-            entry, why = F.prove_part(folder, "part-00001.parquet", manifest)
+        with Dir.open(out) as folder:
+            entry, why = prove_part(folder, "part-00001.parquet", manifest)
         if entry is None:
             outcomes["refused"] += 1
         else:
@@ -384,7 +388,7 @@ def test_repair_rebuilds_the_lists_of_the_other_commands_too(tmp_path, capsys, c
     assert run_cli(command, config, "--out", out, "--quiet") == 0
     entries = {json.loads(line)["file"]: json.loads(line) for line in _lines(out)}
     assert len(entries) >= (2 if command == "boundary" else 1)  # boundary: rounds in _cases/ and crossings
-    (out / F.LEDGER).write_bytes(b"")
+    (out / LEDGER).write_bytes(b"")
     capsys.readouterr()
     assert run_cli(command, config, "--out", out, "--quiet") == 2
     assert "is damaged (it is empty)" in error_line(capsys.readouterr().err)
@@ -397,8 +401,8 @@ def test_force_starts_over_where_both_the_manifest_and_the_list_are_lost(tmp_pat
     """The parts prove themselves against this run's own config and engine, so --force may remove
     them; anything that does not prove itself would still be refused."""
     out, config, reference = swept
-    (out / F.MANIFEST).unlink()
-    (out / F.LEDGER).unlink()
+    (out / MANIFEST).unlink()
+    (out / LEDGER).unlink()
     assert run_cli("sweep", config, "--out", out, "--quiet") == 2
     assert "--config CONFIG" in error_line(capsys.readouterr().err)
     assert run_cli("sweep", config, "--out", out, "--quiet", "--force") == 0
@@ -416,12 +420,12 @@ def test_the_rows_hash_sees_pandas_reading_and_each_columns_unit(swept):
 
     out, _, _ = swept
     table = pq.read_table(out / "part-00001.parquet")
-    sealed = F.content_sha256(table)
+    sealed = content_sha256(table)
     meta = table.schema.metadata
     other_reading = meta[b"pandas"].replace(b'"numpy_type": "boolean"', b'"numpy_type": "object"', 1)
     assert other_reading != meta[b"pandas"]
-    assert F.content_sha256(table.replace_schema_metadata({**meta, b"pandas": other_reading})) != sealed
+    assert content_sha256(table.replace_schema_metadata({**meta, b"pandas": other_reading})) != sealed
     i = table.column_names.index("gap_m")
     field = table.schema.field(i)
     renamed = table.schema.set(i, field.with_metadata({**field.metadata, b"unit": b"mm"}))
-    assert F.content_sha256(pa.Table.from_arrays(table.columns, schema=renamed)) != sealed
+    assert content_sha256(pa.Table.from_arrays(table.columns, schema=renamed)) != sealed

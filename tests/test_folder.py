@@ -21,6 +21,12 @@ import pytest
 import engine
 from engine._jit import source_fingerprint
 from engine.io import folder as F
+from engine.io import identity, ledger, parts
+from engine.io.identity import engine_identity
+from engine.io.ledger import read_manifest
+from engine.io.lock import lock_holder
+from engine.io.names import LEDGER, LOCK, MANIFEST
+from engine.io.safedir import Dir, FolderError, check_output_path
 from engine.io.report import inspect_folder
 from engine.io.config import load_config
 from engine.io.parquet import RESULT_SOURCES
@@ -58,7 +64,7 @@ def test_a_folder_with_foreign_files_is_refused_and_left_alone(tmp_path, capsys,
     (out / intruder).parent.mkdir(exist_ok=True)
     (out / intruder).write_bytes(b"someone else's")
     if intruder == "part-00000.parquet":  # ours replaced by another tool's file of the same name
-        (out / F.LEDGER).write_text("")
+        (out / LEDGER).write_text("")
     before = listing(out)
     for extra in ([], ["--force"]):
         capsys.readouterr()
@@ -90,7 +96,7 @@ def test_force_removes_only_what_the_manifest_lists(tmp_path):
     figure.parent.mkdir()
     figure.write_bytes(b"png")
     changed = load_config(write(tmp_path, SMALL.replace("mu = [0.0, 0.3]", "mu = [0.1]"), "changed.toml"))
-    with pytest.raises(F.FolderError, match="another config"):
+    with pytest.raises(FolderError, match="another config"):
         run_sweep(changed, out=out, workers=1, progress=False)
     run_sweep(changed, out=out, workers=1, progress=False, force=True)
     assert sorted(pd.read_parquet(out)["mu"].unique()) == [0.1]
@@ -153,7 +159,7 @@ def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path):
         deadline = time.time() + 120
         while time.time() < deadline and not list(out.glob("part-*.parquet")):
             time.sleep(0.05)
-        assert F.lock_holder(out)["pid"] == first.pid
+        assert lock_holder(out)["pid"] == first.pid
         for extra in ([], ["--force"]):
             second = subprocess.run(cmd + extra, capture_output=True, text=True, timeout=120)
             assert second.returncode == 2, second.stderr
@@ -165,17 +171,17 @@ def test_a_second_run_is_refused_while_the_first_holds_the_folder(tmp_path):
         first.send_signal(signal.SIGKILL)
         first.wait()
     # The killed run's lock file is left behind, but no process holds it: taken over, and said so.
-    assert json.loads((out / F.LOCK).read_text())["pid"] == first.pid
+    assert json.loads((out / LOCK).read_text())["pid"] == first.pid
     resumed = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert f"took over the lock left in {out} by pid {first.pid}" in resumed.stderr
-    assert not (out / F.LOCK).exists() and inspect_folder(out).complete
+    assert not (out / LOCK).exists() and inspect_folder(out).complete
 
 
 def test_the_lock_is_exclusive_within_one_process_too(tmp_path):
     header = {"fingerprint": "x"}
     with F.OutputFolder(tmp_path / "out", "sweep", header):
-        with pytest.raises(F.FolderError, match=f"pid {os.getpid()}"):
+        with pytest.raises(FolderError, match=f"pid {os.getpid()}"):
             F.OutputFolder(tmp_path / "out", "sweep", header).open()
     with F.OutputFolder(tmp_path / "out", "sweep", header):  # released on exit
         pass
@@ -189,13 +195,14 @@ def test_results_of_another_engine_are_refused_until_forced(tmp_path, monkeypatc
     out = tmp_path / "out"
     run_sweep(config, out=out, workers=1, progress=False)
     before = listing(out)
-    other = {**F.engine_identity(), "fingerprint": "feedfacefeedface"}
-    monkeypatch.setattr(F, "engine_identity", lambda: other)
-    with pytest.raises(F.FolderError, match="another engine .source fingerprint"):
+    other = {**engine_identity(), "fingerprint": "feedfacefeedface"}
+    for module in (identity, ledger, parts):  # every module that records or compares the engine
+        monkeypatch.setattr(module, "engine_identity", lambda: other)
+    with pytest.raises(FolderError, match="another engine .source fingerprint"):
         run_sweep(config, out=out, workers=1, progress=False)
     assert listing(out) == before
     forced = run_sweep(config, out=out, workers=1, progress=False, force=True)
-    assert forced.n_computed == config.n_cases and F.read_manifest(out)["engine"] == other
+    assert forced.n_computed == config.n_cases and read_manifest(out)["engine"] == other
 
 
 def test_the_engine_fingerprint_follows_the_physics_sources_only(tmp_path):
@@ -240,7 +247,7 @@ def test_a_truncated_manifest_is_named_and_force_starts_over(tmp_path, capsys):
     config = write(tmp_path)
     out = tmp_path / "out"
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0
-    manifest = out / F.MANIFEST
+    manifest = out / MANIFEST
     manifest.write_text(manifest.read_text()[:100])
     assert run_cli("sweep", config, "--out", out, "--quiet") == 2
     err = capsys.readouterr().err
@@ -272,7 +279,7 @@ def test_a_line_cut_short_in_the_part_list_is_dropped(tmp_path):
     config = load_config(write(tmp_path))
     out = tmp_path / "out"
     run_sweep(config, out=out, workers=1, progress=False)
-    ledger = out / F.LEDGER
+    ledger = out / LEDGER
     lines = ledger.read_bytes().splitlines(keepends=True)
     ledger.write_bytes(b"".join(lines[:-1]) + lines[-1][:30])  # killed while appending the last entry
     (out / json.loads(lines[-1])["file"]).unlink()  # so its rename never happened
@@ -287,7 +294,7 @@ def test_a_line_cut_short_in_the_part_list_is_dropped(tmp_path):
 def test_a_full_disk_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeypatch):
     config = write(tmp_path, SMALL.replace("block_size = 2", "block_size = 1"))
     out = tmp_path / "out"
-    real = F.Dir.write_new
+    real = Dir.write_new
     writes = []
 
     def filling(self, name, data):
@@ -297,13 +304,13 @@ def test_a_full_disk_is_one_line_and_the_rerun_resumes(tmp_path, capsys, monkeyp
             writes.append(name)
         real(self, name, data)
 
-    monkeypatch.setattr(F.Dir, "write_new", filling)
+    monkeypatch.setattr(Dir, "write_new", filling)
     assert run_cli("sweep", config, "--out", out, "--quiet", "--workers", "1") == 2
     err = error_line(capsys.readouterr().err)
     assert "the disk is full" in err
-    assert not list(out.glob(".*.tmp")) and not (out / F.LOCK).exists()
+    assert not list(out.glob(".*.tmp")) and not (out / LOCK).exists()
     assert inspect_folder(out).n_rows == 2  # the parts written stay valid
-    monkeypatch.setattr(F.Dir, "write_new", real)
+    monkeypatch.setattr(Dir, "write_new", real)
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0
     assert inspect_folder(out).complete
 
@@ -326,14 +333,14 @@ def test_files_follow_the_umask(tmp_path, umask, mode):
     finally:
         os.umask(old)
     files = [p for p in (tmp_path / "out").iterdir() if p.is_file()]
-    assert {p.name for p in files} == {F.MANIFEST, F.LEDGER, "part-00000.parquet", "part-00001.parquet"}
+    assert {p.name for p in files} == {MANIFEST, LEDGER, "part-00000.parquet", "part-00001.parquet"}
     assert {oct(p.stat().st_mode & 0o777) for p in files} == {oct(mode)}
 
 
 def test_a_folder_of_the_engine_before_part_lists_is_left_alone(tmp_path, capsys):
     out = tmp_path / "old"
     out.mkdir()
-    (out / F.MANIFEST).write_text(json.dumps({"name": "small", "engine_version": "0.1.0", "fingerprint": "x"}))
+    (out / MANIFEST).write_text(json.dumps({"name": "small", "engine_version": "0.1.0", "fingerprint": "x"}))
     (out / "part-00000.parquet").write_bytes(b"old results")
     before = listing(out)
     for extra in ([], ["--force"]):
@@ -344,9 +351,9 @@ def test_a_folder_of_the_engine_before_part_lists_is_left_alone(tmp_path, capsys
 
 def test_output_paths_in_kernel_file_systems_are_refused_but_a_ram_disk_is_not():
     for path in ("/proc/self/x", "/sys/rubmap", "/dev/rubmap"):
-        with pytest.raises(F.FolderError, match="kernel file system"):
-            F.check_output_path(path, "--out")
-    assert F.check_output_path("/dev/shm/rubmap-results", "--out") == Path("/dev/shm/rubmap-results")
+        with pytest.raises(FolderError, match="kernel file system"):
+            check_output_path(path, "--out")
+    assert check_output_path("/dev/shm/rubmap-results", "--out") == Path("/dev/shm/rubmap-results")
 
 
 def test_the_manifest_records_every_run_that_worked_on_the_folder(tmp_path):
@@ -358,7 +365,7 @@ def test_the_manifest_records_every_run_that_worked_on_the_folder(tmp_path):
     subprocess.run([sys.executable, "-m", "engine", "sweep", str(config), "--out", str(out), "--workers", "1",
                     "--quiet"], capture_output=True, text=True, check=True)
     run_sweep(load_config(config), out=out, workers=2, progress=False)  # a rerun: resumes, computes nothing
-    runs = json.loads((out / F.MANIFEST).read_text())["runs"]
+    runs = json.loads((out / MANIFEST).read_text())["runs"]
     assert len(runs) == 2 and [r["workers"] for r in runs] == [1, 2]
     first = runs[0]
     assert first["command_line"] == ["rubmap", "sweep", str(config), "--out", str(out), "--workers", "1", "--quiet"]

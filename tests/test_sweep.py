@@ -13,7 +13,10 @@ import pytest
 
 import engine
 from engine.io.config import load_config
-from engine.io.folder import MANIFEST, FolderError, engine_identity, read_manifest
+from engine.io.folder import FolderError
+from engine.io.identity import engine_identity
+from engine.io.ledger import read_manifest
+from engine.io.names import MANIFEST
 from engine.sweep.run import run_sweep
 
 SMALL = """

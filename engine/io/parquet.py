@@ -3,7 +3,7 @@
 ``pandas.read_parquet("results/<sweep>")`` reads every part: pyarrow skips names that
 start with ``_`` or ``.``, which is why the manifest, its part list, the lock, temporary
 files and ``_figures/`` are named so.  How the parts are written, listed and checked is
-``engine.io.folder``'s job.
+``engine.io.folder``'s job (``engine.io.parts``: what a part says of itself).
 """
 from __future__ import annotations
 
@@ -31,11 +31,13 @@ from ..metrics.classify import (
 from ..metrics.online import FLAG_METRICS, METRIC_NAMES
 from ..metrics.predict import PREDICTED_NAMES, predicted_columns
 from ..model.params import ENUMS, NAMES
-from .folder import METADATA_KEY, engine_identity, utc_now
 
+
+#: The key of a part's own metadata (JSON): its command, unit, config and engine (``engine.io.parts``).
+METADATA_KEY = b"rubmap"
 
 #: The engine sources that decide a row (values, labels, ids, schema), relative to ``engine/``;
-#: ``engine.io.folder.engine_identity`` hashes them, so editing any makes results another engine's.
+#: ``engine.io.identity.engine_identity`` hashes them, so editing any makes results another engine's.
 RESULT_SOURCES = ("_jit.py", "layout.py", "core.py", "cases.py", "model/*.py", "model/contact/*.py",
                   "model/stator/*.py", "integrator/*.py", "metrics/*.py", "io/*.py", "sweep/grid.py", "sweep/run.py",
                   "sweep/boundary.py", "sweep/hysteresis.py")
@@ -269,16 +271,6 @@ def schema_fingerprint() -> str:
     """A hash of the dataset's column names and types: a part of another schema is another engine's."""
     schema = empty_table().schema.remove_metadata()
     return hashlib.sha256(str(schema).encode()).hexdigest()[:16]
-
-
-def part_metadata(config, command: str, unit: int, n_rows: int, **extra) -> dict:
-    """What a part says of itself (JSON under ``METADATA_KEY``): the command and unit it belongs
-    to, its row count, the config (fingerprint and the SHA-256 of its text, which the manifest
-    holds once) and the engine.  A part copied out alone still says where it came from, and a
-    folder's list can be rebuilt from its parts (``engine.io.folder.prove_part``)."""
-    return {"command": command, "unit": int(unit), "n_cases": int(n_rows), "sweep": config.name,
-            "fingerprint": config.fingerprint, "config_sha256": config.text_sha256, "engine": engine_identity(),
-            **extra, "written_utc": utc_now()}
 
 
 def header(config, n_cases: int, n_units: int) -> dict:

@@ -7,26 +7,21 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .folder import (
-    LEDGER,
-    MANIFEST,
+from .identity import identity_mismatch
+from .ledger import (
     MANIFEST_FORMAT,
     DamagedFolder,
-    FolderLock,
     Ledger,
-    Rebuild,
-    _describe_holder,
-    _version_of,
     check_entry,
-    identity_mismatch,
-    lock_holder,
     new_manifest,
-    plan_rebuild,
     read_ledger,
     read_manifest,
     survey,
-    write_rebuilt,
+    version_of,
 )
+from .lock import FolderLock, describe_holder, lock_holder
+from .names import LEDGER, MANIFEST
+from .rebuild import Rebuild, plan_rebuild, write_rebuilt
 from .safedir import Dir, FolderError, check_output_path
 
 
@@ -74,7 +69,7 @@ def _repair(folder: Dir, header) -> Rebuild:
                             f"CONFIG`) to write the manifest anew; the parts are proved against it")
     owner = manifest or fresh
     if owner.get("format") != MANIFEST_FORMAT:
-        raise FolderError(f"{folder.path} holds results of rubmap {_version_of(owner)}, written before output "
+        raise FolderError(f"{folder.path} holds results of rubmap {version_of(owner)}, written before output "
                           f"folders listed their parts: this engine cannot repair it")
     ledger = read_ledger(folder)
     found = survey(folder, ledger.entries)
@@ -138,7 +133,7 @@ class FolderReport:
         n = self.n_expected
         files = sum(1 for e in self.entries.values() if _counts_as_case_file(e["file"]))
         if self.holder:
-            out.append(f"running: held by {_describe_holder(self.holder)}")
+            out.append(f"running: held by {describe_holder(self.holder)}")
         if self.damaged:
             out.append(f"damaged: {'; '.join(self.damage)}. `rubmap repair {self.path}` rebuilds the list from the "
                        f"parts that prove themselves" + ("" if m else " (give --config CONFIG to rebuild the manifest)"))

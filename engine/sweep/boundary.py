@@ -23,8 +23,9 @@ import numpy as np
 from ..core import run_block
 from ..integrator.status import STATUS_NAMES
 from ..io.config import REPLICA, BoundarySpec, ConfigError, SweepConfig
-from ..io.folder import METADATA_KEY, OutputFolder
-from ..io.parquet import block_table, part_metadata, part_name
+from ..io.folder import OutputFolder
+from ..io.parquet import METADATA_KEY, block_table, part_name
+from ..io.parts import part_metadata
 from ..metrics.classify import classify, derived_columns
 from ..metrics.online import M_BEYOND_MODEL_STOP_S, N_METRICS
 from .grid import Plan, case_id

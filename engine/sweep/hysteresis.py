@@ -24,8 +24,9 @@ from ..core import run_case
 from ..integrator.settings import SETTING_NAMES
 from ..integrator.status import OK, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import engine_identity
-from ..io.parquet import block_table, part_metadata, part_name, part_schema_metadata, with_column_metadata
+from ..io.identity import engine_identity
+from ..io.parquet import block_table, part_name, part_schema_metadata, with_column_metadata
+from ..io.parts import part_metadata
 from ..metrics.online import N_METRICS
 from ..model.params import NAMES
 from ..model.state import N_STATE

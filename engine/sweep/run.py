@@ -24,14 +24,11 @@ import numpy as np
 from ..core import compile_loops, loops_cached, run_block, run_case
 from ..integrator.status import FAILED, status_counts
 from ..io.config import ConfigError, SweepConfig
-from ..io.folder import (
-    OutputFolder,
-    check_entry,
-    check_output_path,
-    engine_identity,
-    identity_mismatch,
-)
-from ..io.parquet import block_table, empty_table, header, part_metadata, part_name
+from ..io.folder import OutputFolder, check_output_path
+from ..io.identity import engine_identity, identity_mismatch
+from ..io.ledger import check_entry
+from ..io.parquet import block_table, empty_table, header, part_name
+from ..io.parts import part_metadata
 from ..metrics.classify import stopped_beyond_model
 from ..metrics.online import N_METRICS
 from ..model.state import N_STATE
