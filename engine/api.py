@@ -22,7 +22,8 @@ from .integrator.status import STATUS_NAMES
 from .metrics.classify import NULLABLE_LABELS, check_thresholds, classify, derived_columns
 from .metrics.online import FLAG_METRICS, METRIC_NAMES, N_METRICS
 from .metrics.predict import predicted_columns
-from .model.params import DRIVE_MOTOR, DRIVES, MEMORY_NAMES, P_RING
+from .model.params import MEMORY_NAMES
+from .model.rotor import DRIVES, DRIVE_MOTOR, P_RING
 from .model.state import STATE_NAMES
 from .model.stator.registry import stator_of
 

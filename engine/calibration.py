@@ -70,11 +70,11 @@ C_S_RANGE = (1.0, 1e3)
 def _dry_rows(k_s, c_s, mu: float, rig_params: dict | None = None) -> np.ndarray:
     """Parameter rows of the dry measurement on the rig (``engine.rig``), one per (k_s, c_s) pair."""
     from .cases import param_vector, resolve_params
-    from .model.params import P_C_S, P_K_S
+    from .model.params import NAMES
     base = {**(rig_params or rig.parameters()), "gap_m": DRY_GAP_M, "speed_hz": DRY_SPEED_HZ, "mu": mu}
     k_s, c_s = np.broadcast_arrays(np.atleast_1d(k_s), np.atleast_1d(c_s))
     rows = np.tile(param_vector(resolve_params(base)), (len(k_s), 1))
-    rows[:, P_K_S], rows[:, P_C_S] = k_s, c_s  # the support alone differs from row to row
+    rows[:, NAMES.index("k_s")], rows[:, NAMES.index("c_s")] = k_s, c_s  # the support alone differs from row to row
     return rows
 
 
@@ -82,12 +82,14 @@ def dry_whip(k_s, c_s, mu: float = DRY_MU, rig_params: dict | None = None, growt
     """The closed-form dry whip at the measurement's conditions on supports (k_s, c_s) (arrays): its
     whirl (Hz, negative backward), growth rate (1/s; NaN unless ``growth``), normal force (N), the ring's
     and the disk's orbits (m) and the slip ratio."""
-    from .metrics.predict import dry_whip_growth, dry_whip_state
+    from .metrics.predict import closed_form_inputs
+    from .model.stator import flexible
 
     P = _dry_rows(k_s, c_s, mu, rig_params)
     omega = np.full(len(P), 2.0 * math.pi * DRY_SPEED_HZ)
-    state = dry_whip_state(P, omega)
-    rate = dry_whip_growth(P, omega, state) if growth else np.full(len(P), np.nan)
+    base, contact = closed_form_inputs(P, flexible)
+    state = flexible.dry_whip_state(P, omega, base, contact)
+    rate = flexible.dry_whip_growth(P, omega, state, base, contact) if growth else np.full(len(P), np.nan)
     return {"whirl_hz": state["whirl_hz"], "growth_per_s": rate, "fn_n": state["fn"],
             "ring_orbit_m": state["ring_orbit"], "orbit_m": state["orbit"], "slip": state["slip"]}
 

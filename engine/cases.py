@@ -23,21 +23,15 @@ from .model.contact.forces import prepare
 from .model.field import bound_check
 from .model.motor import NO_LOAD_SPEED
 from .model.contact.registry import LAWS
-from .model.params import (
-    BOUNDS,
+from .model.params import BOUNDS, DEFAULTS, ENUMS, MEMORY_START, N_MEMORY, NAMES, RING_NONE
+from .model.rotor import (
     CONTACT_MODELS,
     CONTACT_PAPER,
-    DEFAULTS,
     DRIVE_CONSTANT_SPEED,
     DRIVE_MOTOR,
-    ENUMS,
-    FRICTION_COULOMB,
     FRICTIONS,
+    FRICTION_COULOMB,
     MATERIAL_NONE,
-    MEMORY_START,
-    N_MEMORY,
-    NAMES,
-    RING_NONE,
 )
 from .model.stator.registry import STATORS
 

@@ -62,14 +62,11 @@ from .model.contact.forces import (
     touch_down,
 )
 from .model.contact.registry import LAWS
-from .model.params import (
+from .model.params import N_FIELDS, MEMORY_START, N_MEMORY, N_PARAMS, RING_FIXED, RINGS, STATOR_BASES
+from .model.rotor import (
     CONTACT_PAPER,
     DRIVE_CONSTANT_SPEED,
     DRIVE_MOTOR,
-    N_FIELDS,
-    MEMORY_START,
-    N_MEMORY,
-    N_PARAMS,
     P_CONTACT_LAW,
     P_CONTACT_MODEL,
     P_DIVERGE_RADIUS_M,
@@ -84,12 +81,10 @@ from .model.params import (
     P_VY0_M_S,
     P_X0_M,
     P_Y0_M,
-    RING_FIXED,
-    RINGS,
-    STATOR_BASES,
 )
 from .model.rhs import (
     JACOBIAN_WORK_SHAPE,
+    ROTOR_KERNELS,
     drive_torque_from_contact,
     jacobian,
     rhs,
@@ -549,7 +544,7 @@ def stator_model(code: int) -> dict:
     whether a method may land on the contact's events."""
     stator = stator_of(code)
     extra = len(stator.STATE) // 2  # its coordinates, then their rates
-    return dict(name=stator.NAME, replaces=stator.kernels(STATOR_BASES[code]),
+    return dict(name=stator.NAME, replaces=stator.kernels(STATOR_BASES[code], ROTOR_KERNELS),
                 jacobian_work_shape=stator.JACOBIAN_WORK_SHAPE or JACOBIAN_WORK_SHAPE,
                 n_state=N_STATE + len(stator.STATE),
                 positions=POSITIONS + tuple(range(N_STATE, N_STATE + extra)),

@@ -18,7 +18,8 @@ from .analysis import ONSET_RESOLUTION_S, is_one_draw, reproduces_dry_whip, wind
 from .api import simulate
 from . import rig
 from .calibration import runup_peak_ratio
-from .model.params import DEFAULTS, J_M_CALIBRATED
+from .model.params import DEFAULTS
+from .model.rotor import J_M_CALIBRATED
 
 MODELS = ("consistent", "paper")
 #: Fig. 5's first-passage peaks, as ratios to the paper's omega_c = 2.29 Hz.

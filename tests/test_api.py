@@ -96,7 +96,7 @@ def test_a_nan_step_ends_nonfinite_at_once():
     from engine.core import run_case
     from engine.integrator.status import NONFINITE
     from engine.metrics.online import METRIC_NAMES, N_METRICS
-    from engine.model.params import P_X0_M
+    from engine.model.rotor import P_X0_M
     from engine.model.state import N_STATE
 
     p = param_vector(resolve_params({}))
@@ -233,7 +233,7 @@ def test_a_second_process_compiles_nothing_and_the_first_compiles_each_kernel_on
     # case's parameters, the closed forms' one pass and the coupled shaft mode's.
     assert compiled["wrapped"] == ["engine.core.run_case_template__fixed_rkf45__fixed_rkf45__entry",
                                    "engine.metrics.limits._coupled_mode_rows__entry",
-                                   "engine.metrics.predict._forward_rub_rows__entry",
+                                   "engine.model.stator.fixed._forward_rub_rows__entry",
                                    "engine.model.contact.forces.prepare__entry"]
     log = second.stdout + second.stderr
     assert "data loaded" in log

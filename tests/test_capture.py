@@ -9,7 +9,8 @@ import pytest
 import engine
 from engine.metrics.classify import runup_outcome
 from engine.metrics.online import METRIC_NAMES, N_METRICS
-from engine.model.params import DRIVE_MOTOR, N_PARAMS, P_DRIVE, P_EX_M, P_EY_M, P_J, P_J_M, P_M_E, P_TORQUE_SCALE
+from engine.model.params import N_PARAMS
+from engine.model.rotor import DRIVE_MOTOR, P_DRIVE, P_EX_M, P_EY_M, P_J, P_J_M, P_M_E, P_TORQUE_SCALE
 
 #: The paper's motor polynomial, written out here (not the engine's): N mm, w in rad/s.
 C = 150.0 / 66.0

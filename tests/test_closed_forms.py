@@ -10,7 +10,7 @@ import pytest
 import engine
 from engine.cases import param_vector, resolve_params
 from engine.metrics.predict import free_amplitude, predictions, reach_band
-from engine.model.params import P_GAP_M, P_SPEED_HZ
+from engine.model.rotor import P_GAP_M, P_SPEED_HZ
 
 
 def predicted(**params):
@@ -151,17 +151,18 @@ def test_the_forward_rub_friction_limit_scales_with_the_damping():
 
 
 def test_the_routh_hurwitz_test_agrees_with_the_eigenvalues():
-    from engine.metrics.predict import _rub_stable, rub_jacobian
+    from engine.metrics.predict import contact_terms
+    from engine.model.stator.fixed import rub_jacobian, rub_stable
 
     P = np.array([param_vector(resolve_params(dict(speed_hz=s, zeta_b=z))) for s in np.geomspace(1.5, 4.0, 40)
                   for z in (0.01, 0.05, 0.2)])
     omega = 2 * math.pi * P[:, P_SPEED_HZ]
     for mu in (0.0, 0.01, 0.03, 0.1, 0.3, 1.0):
         m = np.full(len(P), mu)
-        jac, exists = rub_jacobian(P, omega, m)
+        jac, exists = rub_jacobian(P, omega, m, contact_terms(P))
         by_eigenvalues = np.linalg.eigvals(jac[exists]).real.max(axis=1) < 0
         assert exists.sum() > 30
-        np.testing.assert_array_equal(_rub_stable(P, omega, m)[exists] == 1.0, by_eigenvalues)
+        np.testing.assert_array_equal(rub_stable(P, omega, m, contact_terms(P))[exists] == 1.0, by_eigenvalues)
 
 
 def test_the_forward_rub_growth_rate_is_the_eigenvalues_and_the_simulations():
@@ -194,15 +195,16 @@ def test_the_forward_rub_growth_rate_is_the_eigenvalues_and_the_simulations():
 def test_where_two_forward_rub_states_coexist_the_smaller_is_a_saddle():
     """At 4 Hz and 0.9 mm the rub balance has two roots beyond the gap, beside the free orbit inside
     it: the larger is the forward rub, the smaller a saddle (a real eigenvalue of each sign)."""
-    from engine.metrics.predict import forward_rub_state, rub_jacobian
+    from engine.metrics.predict import contact_terms
+    from engine.model.stator.fixed import forward_rub_state, rub_jacobian
 
     P = np.array([param_vector(resolve_params(dict(speed_hz=4.0, gap_mm=0.9, mu=0.0)))])
     omega = np.array([2 * math.pi * 4.0])
-    state = forward_rub_state(P, omega)
+    state = forward_rub_state(P, omega, contact_terms(P))
     assert 0.9e-3 < state["radius_lower"][0] < state["radius"][0]
     assert predicted(speed_hz=4.0, gap_mm=0.9)["pred_free_amp_m"] < 0.9e-3  # the free orbit coexists
-    upper = np.linalg.eigvals(rub_jacobian(P, omega, np.zeros(1))[0][0])
-    lower = np.linalg.eigvals(rub_jacobian(P, omega, np.zeros(1), root="radius_lower")[0][0])
+    upper = np.linalg.eigvals(rub_jacobian(P, omega, np.zeros(1), contact_terms(P))[0][0])
+    lower = np.linalg.eigvals(rub_jacobian(P, omega, np.zeros(1), contact_terms(P), root="radius_lower")[0][0])
     assert upper.real.max() < 0  # the forward rub, stable without friction
     real = lower[np.abs(lower.imag) < 1e-9].real
     assert len(real) == 2 and real.min() < 0 < real.max()  # a saddle
@@ -213,20 +215,21 @@ def test_the_friction_limit_is_where_the_eigenvalues_cross_zero(seed):
     """``forward_rub_mu_max`` (a compiled bisection on the Routh-Hurwitz verdict) against numpy's
     eigenvalues of the same linearisation: the largest real part is negative just below the limit
     and positive just above it, on random rows of mu, gap and speed."""
-    from engine.metrics.predict import forward_rub_mu_max, rub_jacobian
+    from engine.metrics.predict import contact_terms
+    from engine.model.stator.fixed import forward_rub_mu_max, rub_jacobian
 
     rng = np.random.default_rng(seed)
     P = np.array([param_vector(resolve_params({"mu": rng.uniform(0, 0.4), "gap_mm": rng.uniform(0.3, 2.0),
                                                "speed_hz": rng.uniform(0.5, 30.0), "zeta_b": rng.uniform(0.01, 0.2)}))
                   for _ in range(60)])
     omega = 2 * np.pi * P[:, P_SPEED_HZ]
-    limit = forward_rub_mu_max(P, omega)
+    limit = forward_rub_mu_max(P, omega, contact_terms(P))
     inside = np.isfinite(limit) & (limit > 0)
     assert inside.sum() >= 5  # some rows have a limit to find
     P, omega, limit = P[inside], omega[inside], limit[inside]
 
     def growth(mu):
-        jac, exists = rub_jacobian(P, omega, mu)
+        jac, exists = rub_jacobian(P, omega, mu, contact_terms(P))
         return np.where(exists, np.linalg.eigvals(jac).real.max(axis=1), np.nan)
 
     # 0.1 % either side: the limit is resolved to 2 / 2^30 in mu, far inside that.  Above it the

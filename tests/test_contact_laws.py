@@ -11,7 +11,8 @@ from engine.integrator.status import NONFINITE, STATUS_NAMES
 from engine.metrics.online import N_METRICS
 from engine.model.contact import forces, hunt_crossley
 from engine.model.contact.registry import HUNT_CROSSLEY, KELVIN_VOIGT, LAWS
-from engine.model.params import LAW_BASES, LAW_MEMORY, P_CONTACT_LAW, RING_FIXED
+from engine.model.params import LAW_BASES, LAW_MEMORY, RING_FIXED
+from engine.model.rotor import P_CONTACT_LAW
 from engine.model.state import N_STATE
 
 
@@ -189,7 +190,7 @@ def test_the_model_pages_restitutions_of_the_published_forms_are_computed():
 
 
 def test_stribeck_friction_falls_from_the_static_to_the_kinetic_coefficient():
-    from engine.model.params import P_MU
+    from engine.model.rotor import P_MU
 
     def state(v_slip):  # in contact at (1 mm, 0), not spinning: the slip is R psi'
         return np.array([1.0e-3, 0.0, 0.0, 0.0, 0.0, v_slip, 0.0, 0.0])
@@ -203,7 +204,7 @@ def test_stribeck_friction_falls_from_the_static_to_the_kinetic_coefficient():
         # The tangent at (x, 0) is y: |F_y| is the friction force.
         assert abs(load.f_y) / load.f_n == pytest.approx(mu * regularised, rel=1e-12)
     # mu_static = mu is Coulomb's law exactly.
-    from engine.model.params import P_MU_STATIC
+    from engine.model.rotor import P_MU_STATIC
 
     same = stribeck.copy()
     same[P_MU_STATIC] = same[P_MU]

@@ -7,7 +7,9 @@ import pytest
 
 import engine
 from engine.cases import param_vector, resolve_params
-from engine.metrics.predict import _whip_acceleration, dry_whip_state, linear_contact, predictions
+from engine.metrics.predict import closed_form_inputs, predictions
+from engine.model.stator import flexible
+from engine.model.stator.flexible import _whip_acceleration, dry_whip_state
 
 #: The experiment at 12 Hz, dry (paper, section 4.3), on a damped ring support and a steel contact.
 WHIP = dict(m_e=0.0093, gap_mm=0.9, speed_hz=12.0, mu=0.3, ring="flexible", k_s=1e5, m_s=0.38, c_s=150.0, K_c=1e9)
@@ -26,15 +28,17 @@ def test_the_whip_is_a_fixed_point_of_the_equations_of_motion():
     """Placed on the predicted orbits (contact normal along +x), rotor and ring feel no acceleration
     in the frame turning with the whirl: the closed form solves the equations, not an approximation."""
     P = _p()
-    state = dry_whip_state(P, np.array([OMEGA]))
+    base, contact = closed_form_inputs(P, flexible)
+    state = dry_whip_state(P, np.array([OMEGA]), base, contact)
     nu, f_n, mu = state["nu"], state["fn"], state["mu"]
     m1 = 2.5 + 0.0093
     A = 506.1 - m1 * nu**2 - 1j * nu * 0.01
     B = 1e5 - 0.38 * nu**2 - 1j * nu * 150.0
     z_r, z_s = -f_n * (1 + 1j * mu) / A, f_n * (1 + 1j * mu) / B
     assert (z_r - z_s).imag == pytest.approx(0.0, abs=1e-12 * abs(z_r - z_s)[0])
-    k_c, c_c = linear_contact(P)
-    acc_r, acc_s = _whip_acceleration((z_r, z_s), (np.zeros(1, complex), np.zeros(1, complex)), nu, np.array([OMEGA]), P, k_c, c_c, mu)
+    ring = P[:, base:base + len(flexible.FIELDS)]
+    acc_r, acc_s = _whip_acceleration((z_r, z_s), (np.zeros(1, complex), np.zeros(1, complex)), nu, np.array([OMEGA]), P,
+                                      ring, contact.k_c, contact.c_c, mu)
     # Against the forces' own scale F_n / m: the regularised sign differs from 1 by (v_eps / v_s)^2 / 2.
     assert abs(acc_r[0]) < 1e-5 * f_n[0] / m1 and abs(acc_s[0]) < 1e-5 * f_n[0] / 0.38
 

@@ -7,7 +7,7 @@ from engine.cases import param_vector, resolve_params
 from engine.core import RING_FIXED, case_loop
 from engine.integrator.settings import INTEGRATORS
 from engine.model.rhs import rhs
-from engine.model.params import P_GAP_M
+from engine.model.rotor import P_GAP_M
 from engine.model.state import I_OMEGA, I_X, N_STATE
 
 

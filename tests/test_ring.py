@@ -8,7 +8,7 @@ import engine
 from jacobians import central_differences
 from engine.cases import param_vector, resolve_params
 from engine.model.contact.forces import contact, touch_down
-from engine.model.params import P_GAP_M
+from engine.model.rotor import P_GAP_M
 from engine.core import model_of
 from engine.model.state import I_VX, I_X
 from engine.model.stator.flexible import I_VXS, I_XS, JACOBIAN_WORK_SHAPE, N_STATE_RING

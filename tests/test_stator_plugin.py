@@ -8,12 +8,16 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: A flexible ring whose support is stiffer along y than along x: the flexible ring's equations with
 #: k_s split in two.  Written against the stator interface alone (engine/model/stator/__init__.py).
 ANISOTROPIC = '''
 """A ring of mass m_a on a support of stiffness k_ax along x and k_ay along y."""
+import numpy as np
+
 from engine._jit import HOT_OPTIONS, specialise, unbound
 from engine.model.field import Field
 from engine.model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
@@ -25,25 +29,30 @@ FIELDS = (
     Field("k_ax", 1.0e6, "N/m", "anisotropic ring: support stiffness along x", "> 0"),
     Field("k_ay", 1.0e6, "N/m", "anisotropic ring: support stiffness along y", "> 0"),
     Field("c_a", 10.0, "N s/m", "anisotropic ring: support damping", ">= 0"),
+    Field("travel_a_m", 5.0e-3, "m", "anisotropic ring: the travel of its support", "> 0"),
 )
-M_A, K_AX, K_AY, C_A = range(len(FIELDS))
+M_A, K_AX, K_AY, C_A, TRAVEL_A = range(len(FIELDS))
 STATE = (("xa_m", "ring x"), ("ya_m", "ring y"), ("vxa_m_s", "ring x'"), ("vya_m_s", "ring y'"))
 I_XA, I_YA, I_VXA, I_VYA = range(N_STATE, N_STATE + 4)
 LANDS = False
 JACOBIAN_WORK_SHAPE = None
+LIMITS = (("anisotropic_travel", "ring_amp_max_m", "travel_a_m"),)
+PREDICTED = (("pred_aniso_ring_x_hz", "Hz", "anisotropic ring: its own natural frequency along x"),)
+DEVIATIONS = ()
 
 BASE = unbound("BASE")
 contact = unbound("contact")
 rotor_accelerations = unbound("rotor_accelerations")
 
 
-def kernels(base):
-    from engine.model import rhs
-    from engine.model.contact import forces
+def kernels(base, rotor):
+    bound = {"BASE": base, "contact": rotor.contact, "rotor_accelerations": rotor.rotor_accelerations}
+    return {rotor.rhs: specialise(ring_rhs, NAME, bound, **HOT_OPTIONS),
+            rotor.impact_mass: specialise(impact_mass, NAME, bound, **HOT_OPTIONS)}
 
-    bound = {"BASE": base, "contact": forces.contact, "rotor_accelerations": rhs.rotor_accelerations}
-    return {rhs.rhs: specialise(ring_rhs, NAME, bound, **HOT_OPTIONS),
-            forces.impact_mass: specialise(impact_mass, NAME, bound, **HOT_OPTIONS)}
+
+def predictions(P, base, omega, terms):
+    return {"pred_aniso_ring_x_hz": np.sqrt(P[:, base + K_AX] / P[:, base + M_A]) / (2 * np.pi)}
 
 
 def impact_mass(m1, p):
@@ -91,15 +100,45 @@ case = dict(mu=0.3, speed_hz=5.0, gap_mm=0.5, t_end_s=0.3, integrator=sys.argv[1
 flexible = engine.simulate(ring="flexible", m_s=0.5, k_s=2e5, c_s=5.0, **case)
 same, _ = engine.simulate(ring="anisotropic_test", m_a=0.5, k_ax=2e5, k_ay=2e5, c_a=5.0, record=1e-4, **case)
 soft_x, traj = engine.simulate(ring="anisotropic_test", m_a=0.5, k_ax=2e5, k_ay=2e7, c_a=5.0, record=1e-4, **case)
-keys = [k for k, v in flexible.items() if isinstance(v, float) and k != "runtime_s"]
-# The closed forms (pred_*, dev_*) are of the built-in stators: the dry whip's is the flexible ring's.
+# Its support's travel bounds it: shorter than the ring moves, and the row says so.
+short = engine.simulate(ring="anisotropic_test", m_a=0.5, k_ax=2e5, k_ay=2e5, c_a=5.0, travel_a_m=1e-6, **case)
+keys = [k for k, v in flexible.items() if isinstance(v, float) and k not in ("runtime_s", "pred_aniso_ring_x_hz")]
+# The built-in stators' closed forms (pred_*, dev_*): the dry whip's is the flexible ring's.
 closed = [k for k in keys if k.startswith(("pred_", "dev_"))]
+# ... and in a map's rows: its prediction a column, its travel a reason of the Parquet's own categories.
+import pandas as pd
+from engine.io.config import load_config
+from engine.sweep.run import run_sweep
+open("plugin.toml", "w").write("""name = "plugin"
+[fixed]
+ring = "anisotropic_test"
+m_a = 0.5
+k_ax = 2e5
+k_ay = 2e5
+c_a = 5.0
+mu = 0.3
+speed_hz = 5.0
+gap_mm = 0.5
+[solver]
+t_end_s = 0.3
+integrator = "%s"
+[[grid]]
+name = "travel"
+[grid.axes]
+travel_a_m = [1e-6, 5e-3]
+""" % sys.argv[1])
+run_sweep(load_config("plugin.toml"), out="map", workers=1, progress=False)
+rows = pd.read_parquet("map").sort_values("travel_a_m")
 print(json.dumps({
+    "map": {"reason": [str(r) for r in rows.invalid_reason], "own_hz": rows.pred_aniso_ring_x_hz.tolist(),
+            "reasons": list(rows.invalid_reason.cat.categories)},
     "rings": RINGS,
     "differ": [k for k in keys if k not in closed
                and not (flexible[k] == same[k] or (np.isnan(flexible[k]) and np.isnan(same[k])))],
     "closed_forms": {k: [flexible[k], same[k]] for k in closed if not np.isnan(same[k])},
     "whip_hz": [flexible["pred_whip_hz"], same["pred_whip_hz"]],
+    "own_hz": [flexible["pred_aniso_ring_x_hz"], same["pred_aniso_ring_x_hz"]],
+    "travel": [[row["valid"], row["invalid_reason"], row["ring_amp_max_m"]] for row in (same, short)],
     "columns": list(traj.columns[:13]),  # t_s, then the state
     "impacts": soft_x["n_impacts"], "ring_amp_max_m": soft_x["ring_amp_max_m"],
     "x_travel": float(traj.xa_m.abs().max()), "y_travel": float(traj.ya_m.abs().max()),
@@ -134,6 +173,13 @@ def test_a_third_stator_is_one_module(tmp_path):
     assert set(found["closed_forms"]) == {"pred_free_amp_m", "pred_reach_lo_hz", "pred_reach_hi_hz"}
     assert all(a == b for a, b in found["closed_forms"].values())
     assert math.isfinite(found["whip_hz"][0]) and math.isnan(found["whip_hz"][1])
+    # Its own prediction is a column of every row, of its rows alone; its own travel is judged.
+    assert math.isnan(found["own_hz"][0]) and found["own_hz"][1] == pytest.approx(math.sqrt(2e5 / 0.5) / (2 * math.pi))
+    (valid, reason, moved), (short_valid, short_reason, short_moved) = found["travel"]
+    assert valid and reason == "none" and moved < 5e-3  # within its default travel
+    assert not short_valid and short_reason == "anisotropic_travel" and short_moved == moved > 1e-6
+    assert found["map"]["reason"] == ["anisotropic_travel", "none"] and "anisotropic_travel" in found["map"]["reasons"]
+    assert found["map"]["own_hz"] == [found["own_hz"][1]] * 2
     assert found["columns"][9:] == ["xa_m", "ya_m", "vxa_m_s", "vya_m_s"]
     # Rubbing struck the ring (its metrics are of its first two states), and a support 100x stiffer
     # along y holds the ring's y excursion to a fraction of its x one (sqrt(100) = 10 in frequency).

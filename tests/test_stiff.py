@@ -14,7 +14,7 @@ from engine.integrator.rkf45 import STABILITY_BOUNDARY
 from engine.integrator.settings import INTEGRATORS, SETTING_NAMES
 from engine.metrics.online import METRIC_NAMES, N_METRICS
 from engine.model.contact.forces import contact
-from engine.model.params import P_GAP_M
+from engine.model.rotor import P_GAP_M
 from engine.model.state import N_STATE
 from engine.model.rhs import JACOBIAN_WORK_SHAPE, jacobian, rhs
 

@@ -9,7 +9,8 @@ from engine import plots
 from engine.integrator.status import DIVERGED, MAX_STEPS, OK
 from engine.metrics.classify import classify
 from engine.metrics.online import METRIC_NAMES, N_METRICS
-from engine.model.params import N_PARAMS, P_GAP_M
+from engine.model.params import N_PARAMS
+from engine.model.rotor import P_GAP_M
 
 GAP = 1e-3
 

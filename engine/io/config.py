@@ -58,7 +58,8 @@ from ..cases import (
 )
 from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS, check_thresholds
-from ..model.params import DEFAULTS, DRIVES, ENUMS, RING_NONE
+from ..model.params import DEFAULTS, ENUMS, RING_NONE
+from ..model.rotor import DRIVES
 from ..model.stator.registry import stator_of
 
 TOP_KEYS = {"name", "description", "block_size", "output", "max_cases", "fixed", "solver", "classify", "grid",

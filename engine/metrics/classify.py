@@ -30,9 +30,10 @@ valid, invalid_reason
     later reason in that list overrides an earlier one.  Otherwise the
     reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
     its penetration exceeded the limit on the way.
-ring_travel
-    an ``invalid_reason``: a flexible ring moved further than its support's travel
-    (``ring_amp_max_m`` > ``ring_travel_m``) at some time of the run.
+a stator's own limits
+    each an ``invalid_reason`` after ``penetration``: the case's stator moved beyond what it
+    bounds (its module's ``LIMITS``, ``engine.model.stator``: a metric of the run above one of
+    its fields, such as ``ring_amp_max_m`` > ``ring_travel_m``).
 in_model_range
     a flag of its own, beside ``valid``: the window's frequencies (``range_freq_hz``: its whirl, its
     impact rate less one impact over the window, and the ring's whirl where the ring moves by more
@@ -69,7 +70,9 @@ import numpy as np
 from ..integrator.status import DIVERGED, OK
 from .limits import RIG_LIMITS, drive_torque_ratio, model_frequency_limit_hz, rig_limits, strength_ratios
 from ..model.motor import motor_torque_array
-from ..model.params import (
+from ..model.params import NAMES
+from ..model.stator.registry import STATORS
+from ..model.rotor import (
     DRIVE_MOTOR,
     P_DRIVE,
     P_EX_M,
@@ -81,11 +84,10 @@ from ..model.params import (
     P_M_D,
     P_M_E,
     P_RING,
-    P_RING_TRAVEL_M,
     P_TORQUE_SCALE,
-    RING_FLEXIBLE,
 )
 from .online import (
+    METRIC_NAMES,
     RING_WHIRL_MIN_FRACTION,
     M_BACKWARD_ONSET_S,
     M_BEYOND_MODEL_STOP_S,
@@ -102,7 +104,6 @@ from .online import (
     M_WIN_PEN_MAX_M,
     M_SPEED_FINAL_HZ,
     M_SPEED_TREND_HZ_S,
-    M_RING_AMP_MAX_M,
     M_WHIRL_FREQ_HZ,
     M_WIN_IMPACT_RATE_HZ,
     M_WIN_RING_WHIRL_FREQ_HZ,
@@ -137,7 +138,13 @@ THRESHOLD_RULES = {
 #: then say ``diverged`` (it broke loose) or ``failed`` (the solver gave up).
 UNFINISHED = ("diverged", "failed")
 WHIRL_DIRECTIONS = ("forward", "backward", "none", *UNFINISHED)
-INVALID_REASONS = ("none", "penetration", "ring_travel", "not_settled", "short", "failed")
+#: Every stator's own limits (``engine.model.stator``: reason, the metric, the field it must not exceed).
+STATOR_LIMITS = tuple(dict.fromkeys(limit[0] for stator in STATORS for limit in stator.LIMITS))
+INVALID_REASONS = ("none", "penetration", *STATOR_LIMITS, "not_settled", "short", "failed")
+_unknown = [(stator.__name__, limit[1]) for stator in STATORS for limit in stator.LIMITS if limit[1] not in METRIC_NAMES]
+if _unknown:
+    raise ImportError(f"stator module {_unknown[0][0]}: a limit reads {_unknown[0][1]!r}, which is not a metric "
+                      f"(engine.metrics.online)")
 CONTACT_REGIMES = ("no_contact", "impacting", "full_rub", *UNFINISHED)
 RUNUP_OUTCOMES = ("none", "reached", "held", "short", "beyond_model", "no_target")
 #: Which of the rig's strength limits a case breaks (``engine.metrics.limits``).
@@ -267,6 +274,17 @@ def check_thresholds(given) -> dict:
     return checked
 
 
+def stator_limits(P: np.ndarray, OUT: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """(reason, rows beyond it) of every registered stator's ``LIMITS``, each on its own rows: the
+    metric ``OUT`` holds of the run above the stator's field in ``P``."""
+    found = []
+    for code, stator in enumerate(STATORS, start=1):
+        rows = P[:, P_RING] == code
+        for reason, metric, field in stator.LIMITS:
+            found.append((reason, rows & (OUT[:, METRIC_NAMES.index(metric)] > P[:, NAMES.index(field)])))
+    return found
+
+
 def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None, derived=None) -> dict[str, np.ndarray]:
     """Label every case of a block.
 
@@ -317,8 +335,8 @@ def classify(P: np.ndarray, OUT: np.ndarray, status: np.ndarray, thresholds=None
     pen_exceeded = penetration > th["pen_flag_fraction"] * P[:, P_GAP_M]
     reason = np.full(len(status), "none", dtype=object)
     reason[pen_exceeded] = "penetration"
-    # The flexible ring's own travel (a moving stator of a plugin states no travel of its own).
-    reason[(P[:, P_RING] == RING_FLEXIBLE) & (OUT[:, M_RING_AMP_MAX_M] > P[:, P_RING_TRAVEL_M])] = "ring_travel"
+    for stator_reason, beyond in stator_limits(P, OUT):
+        reason[beyond] = stator_reason
     judged = ~np.isnan(OUT[:, M_SETTLED])
     unsettled = judged & ((OUT[:, M_SETTLED] == 0.0) | ~(OUT[:, M_T_SETTLED_S] <= OUT[:, M_WIN_START_S]))
     reason[(status == OK) & unsettled] = "not_settled"

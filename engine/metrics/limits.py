@@ -24,7 +24,7 @@ import numpy as np
 
 from .._jit import entry, jit
 from ..model.motor import motor_torque_array
-from ..model.params import (
+from ..model.rotor import (
     DRIVE_CONSTANT_SPEED,
     DRIVE_CONTROLLED,
     DRIVE_MOTOR,
@@ -36,9 +36,9 @@ from ..model.params import (
     P_J_D,
     P_K_B,
     P_K_T,
+    P_MATERIAL,
     P_M_D,
     P_M_E,
-    P_MATERIAL,
     P_POISSON_RATIO,
     P_R_D_M,
     P_SHAFT_DIAMETER_M,

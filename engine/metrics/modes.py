@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from .._jit import jit
-from ..model.params import P_J, P_J_D, P_K_B, P_M_D, P_M_E, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG
+from ..model.rotor import P_J, P_J_D, P_K_B, P_M_D, P_M_E, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG
 
 #: Points of the scan in beta L that brackets the modes before bisection refines them (a step of 0.08: the
 #: roots lie a unit or more apart, the paper's rig's first two at 0.55 and 2.53), and its end: past the

@@ -40,7 +40,7 @@ from ..integrator.settings import (
 )
 from ..model.contact.forces import TYPICAL_APPROACH_SPEED_M_S, contact, contact_mass, contact_time
 from ..model.motor import NO_LOAD_SPEED
-from ..model.params import (
+from ..model.rotor import (
     DRIVE_CONSTANT_SPEED,
     DRIVE_MOTOR,
     P_DRIVE,
@@ -48,8 +48,8 @@ from ..model.params import (
     P_K_B,
     P_M_D,
     P_M_E,
-    P_R_D_M,
     P_RING,
+    P_R_D_M,
     P_SPEED_HZ,
 )
 from ..model.rhs import drive_torque_from_contact

@@ -15,6 +15,7 @@ starts at Omega there), and the curve's torque beyond (``engine.model.motor.cont
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 from .._jit import hot
 from .contact.forces import (
@@ -29,9 +30,10 @@ from .contact.forces import (
     DV_Y,
     contact,
     contact_partials,
+    impact_mass,
 )
 from .motor import controlled_torque, controlled_torque_slope, motor_torque, motor_torque_slope
-from .params import (
+from .rotor import (
     DRIVE_CONTROLLED,
     DRIVE_MOTOR,
     P_C_B,
@@ -285,3 +287,10 @@ def drive_torque(s, p):
     """Torque (N m) the drive puts into the motor shaft at state ``s``."""
     load = contact(s, p)
     return drive_torque_from_contact(s, p, load.q_theta, load.q_phi)
+
+
+#: The rotor's kernels a stator's own are written around and replace (``engine.model.stator``:
+#: its ``kernels(base, rotor)`` is given these), by name.
+ROTOR_KERNELS = SimpleNamespace(rhs=rhs, jacobian=jacobian, rotor_accelerations=rotor_accelerations,
+                                rotor_jacobian=rotor_jacobian, contact_force_partials=contact_force_partials,
+                                contact=contact, contact_partials=contact_partials, impact_mass=impact_mass)

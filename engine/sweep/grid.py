@@ -18,7 +18,7 @@ import numpy as np
 
 from ..cases import param_vector, resolve_params, settings_vector
 from ..io.config import REPLICA, REST, ConfigError, SweepConfig
-from ..model.params import P_CONTACT_LAW, P_RING, P_X0_M, P_Y0_M
+from ..model.rotor import P_CONTACT_LAW, P_RING, P_X0_M, P_Y0_M
 
 
 @dataclass(frozen=True)

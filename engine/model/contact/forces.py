@@ -26,23 +26,22 @@ import math
 from typing import NamedTuple
 
 from ..._jit import hot, jit, kept_options, python_of, specialise
-from ..params import (
+from ..params import LAW_BASES, LAW_MEMORY
+from ..rotor import (
     CONTACT_PAPER,
-    LAW_BASES,
-    LAW_MEMORY,
+    FRICTION_STRIBECK,
     P_CONTACT_LAW,
     P_CONTACT_MODEL,
+    P_FRICTION,
     P_GAP_M,
+    P_MU,
+    P_MU_STATIC,
     P_M_D,
     P_M_E,
-    P_MU,
-    P_R_D_M,
     P_RING,
-    P_FRICTION,
-    P_MU_STATIC,
+    P_R_D_M,
     P_V_EPS_M_S,
     P_V_STRIBECK_M_S,
-    FRICTION_STRIBECK,
 )
 from ..state import I_OMEGA, I_PHIDOT, I_VX, I_VY, I_X, I_Y
 from .registry import LAWS

@@ -19,11 +19,23 @@ compiled with its kernels the first time a case uses it (``engine.core.model``).
 * ``LANDS``: whether an integrator may land on the contact's events (DOP853's landing is written
   for a stator that does not move);
 * ``JACOBIAN_WORK_SHAPE``: the scratch its Jacobian needs (None: the rotor's);
-* ``kernels(base)``: the rotor model's kernels it replaces, each mapped to its own, compiled for
-  its fields at ``base`` in the parameter vector: ``rhs`` and ``jacobian`` of
-  ``engine.model.rhs`` (of its whole state) and ``impact_mass`` of
-  ``engine.model.contact.forces`` (the mass a head-on impact moves, which the contact's time scale
-  is taken of).  ``engine._jit.rebind`` carries them into every kernel that reaches them.
+* ``kernels(base, rotor)``: the rotor model's kernels it replaces, each mapped to its own, compiled
+  for its fields at ``base`` in the parameter vector: ``rhs`` and ``jacobian`` (of its whole state)
+  and ``impact_mass`` (the mass a head-on impact moves, which the contact's time scale is taken
+  of).  ``rotor`` is ``engine.model.rhs.ROTOR_KERNELS``, the rotor's kernels by name, given by the
+  case loop's builder: a stator imports none of them, since they read the parameter layout its
+  own fields are part of.  ``engine._jit.rebind`` carries its kernels into every kernel that
+  reaches the rotor's;
+* ``LIMITS``: what bounds the model of it, each ``(reason, metric, field)``: a row whose run's
+  metric (``engine.metrics.online``) exceeds that field of its own is invalid, ``invalid_reason``
+  the reason (``engine.metrics.classify``);
+* ``PREDICTED``, ``predictions(P, base, omega, contact)`` and ``DEVIATIONS``: its closed forms, the
+  ``pred_*`` columns as ``(name, unit, meaning)``, their values for a block of its own rows (``omega``
+  the set spin in rad/s, NaN for a run-up; ``contact`` the rows' ``engine.metrics.predict.ContactTerms``),
+  and its ``dev_*`` columns as ``(name, unit, meaning, metric, predicted column, regime)``
+  (``engine.metrics.predict``).  The rotor's own fields are read from ``engine.model.rotor``.
+
+The registry (``registry.check_stator``) refuses a module that lacks one of these.
 
 A stator outside this package registers itself under the entry-point group ``rubmap.stators``
 (``[project.entry-points."rubmap.stators"]`` in its distribution's ``pyproject.toml``, the value

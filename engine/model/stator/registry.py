@@ -20,6 +20,34 @@ RINGS = {"none": RING_NONE, **{stator.NAME: code for code, stator in enumerate(S
 if len(RINGS) != len(STATORS) + 1:
     raise ImportError(f"two stators share a name: {[stator.NAME for stator in STATORS]}")
 
+#: What a stator module defines (the package's docstring says what each is).
+PROTOCOL = ("NAME", "DESCRIPTION", "FIELDS", "STATE", "LANDS", "JACOBIAN_WORK_SHAPE", "LIMITS", "PREDICTED",
+            "DEVIATIONS", "kernels", "predictions")
+
+
+def check_stator(stator) -> None:
+    """An ImportError naming the stator module and what it lacks or misnames: every name of
+    ``PROTOCOL``, each limit on a field of its own, each deviation of a column it predicts."""
+    missing = [name for name in PROTOCOL if not hasattr(stator, name)]
+    if missing:
+        raise ImportError(f"stator module {stator.__name__} does not define {', '.join(missing)} "
+                          f"(engine.model.stator lists what a stator defines)")
+    own = {field.name for field in stator.FIELDS}
+    for reason, _metric, field in stator.LIMITS:
+        if field not in own:
+            raise ImportError(f"stator module {stator.__name__}: its limit {reason!r} is on {field!r}, not one of "
+                              f"its FIELDS ({sorted(own)})")
+    predicted = {column[0] for column in stator.PREDICTED}
+    for deviation in stator.DEVIATIONS:
+        if deviation[4] not in predicted:
+            raise ImportError(f"stator module {stator.__name__}: its deviation {deviation[0]!r} compares with "
+                              f"{deviation[4]!r}, not one of its PREDICTED columns")
+
+
+for _stator in STATORS:
+    check_stator(_stator)
+del _stator
+
 
 def stator_of(code: int):
     """The stator module of a ring code: ``none`` runs in the fixed ring's loop, with the contact off."""
