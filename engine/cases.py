@@ -188,6 +188,30 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
         For an unknown name, a duplicate (``gap_m`` and ``gap_mm``), a wrong type, a
         non-finite or out-of-range value, or a damping given both ways.
     """
+    values, source, rig_given = _given_values(given)
+    for ratio, coeff in (("zeta_b", "c_b"), ("zeta_t", "c_t")):
+        if ratio in values and coeff in values:
+            raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")
+    _with_rig_values(values, source, rig_given)
+    params = {**DEFAULTS, **{k: v for k, v in values.items() if k in DEFAULTS}}
+    for name, value in values.items():  # the defaults meet their bounds (tests/test_params.py)
+        if name in _CHECKS and not _CHECKS[name](value):
+            raise ValueError(f"parameter {source[name]!r} must be {_BOUNDS[name]}, got {given.get(source[name], value)!r}")
+    _check_together(params, given)
+    # Damping ratios: c_b = 2 zeta_b sqrt(k_b m1) for the bending mode, c_t = 2 zeta_t
+    # sqrt(k_t J_disk) for torsion of the disk (inertia J + m_e e^2) against the shaft.
+    m1 = params["m_d"] + params["m_e"]
+    if "zeta_b" in values:
+        params["c_b"] = 2.0 * values["zeta_b"] * math.sqrt(params["k_b"] * m1)
+    if "zeta_t" in values:
+        j_disk = params["J"] + params["m_e"] * (params["ex_m"] ** 2 + params["ey_m"] ** 2)
+        params["c_t"] = 2.0 * values["zeta_t"] * math.sqrt(params["k_t"] * j_disk)
+    return params
+
+
+def _given_values(given: Mapping[str, object]) -> tuple[dict, dict, dict]:
+    """(values in SI by canonical name, the name each was given as, the rig's own keys): every
+    given name once, numbers and enum names read."""
     values: dict[str, float] = {}
     source: dict[str, str] = {}
     rig_given: dict[str, object] = {}
@@ -201,35 +225,36 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
             if not 0.0 < to_si(width, factor) <= 1.0:
                 raise ValueError(f"parameter {raw!r} must be a width in (0, 1] m, got {value!r}")
             rig_given[name] = to_si(width, factor)
-            continue
-        if name == "rig":
+        elif name == "rig":
             rig_given[name] = value
-            continue
-        if name in ENUMS:
+        elif name in ENUMS:
             values[name] = _enum_code("parameter", raw, value, ENUMS[name])
-            continue
-        values[name] = to_si(_number(raw, value), factor)
-    for ratio, coeff in (("zeta_b", "c_b"), ("zeta_t", "c_t")):
-        if ratio in values and coeff in values:
-            raise ValueError(f"give either {coeff!r} or {ratio!r}, not both")
+        else:
+            values[name] = to_si(_number(raw, value), factor)
+    return values, source, rig_given
+
+
+def _with_rig_values(values: dict, source: dict, rig_given: dict) -> None:
+    """Write a rig's values (``rig_parameters``) into ``values`` under the case's own, leaving out
+    those the case's choices never read, so that they change no case id."""
     from_rig = rig_parameters(rig_given)
     if from_rig and "ring" in values:
         raise ValueError("parameter 'ring' is given with a rig, whose ring is its own (flexible, on its support: "
                          "engine.rig): leave one of them out")
-    if from_rig:
-        # The rig's values sit under the case's own, and a value the case's choices never read is left
-        # out, so that it changes no case id.
-        chosen = {k: values[k] if k in values else _enum_code("parameter", k, from_rig.get(k, DEFAULTS[k]), ENUMS[k])
-                  for k in STRUCTURAL}
-        unread = ignored_parameters(chosen)
-        for name, value in from_rig.items():
-            if name not in values and name not in unread:
-                values[name] = _enum_code("parameter", name, value, ENUMS[name]) if name in ENUMS else float(value)
-                source[name] = name
-    params = {**DEFAULTS, **{k: v for k, v in values.items() if k in DEFAULTS}}
-    for name, value in values.items():  # the defaults meet their bounds (tests/test_params.py)
-        if name in _CHECKS and not _CHECKS[name](value):
-            raise ValueError(f"parameter {source[name]!r} must be {_BOUNDS[name]}, got {given.get(source[name], value)!r}")
+    if not from_rig:
+        return
+    chosen = {k: values[k] if k in values else _enum_code("parameter", k, from_rig.get(k, DEFAULTS[k]), ENUMS[k])
+              for k in STRUCTURAL}
+    unread = ignored_parameters(chosen)
+    for name, value in from_rig.items():
+        if name not in values and name not in unread:
+            values[name] = _enum_code("parameter", name, value, ENUMS[name]) if name in ENUMS else float(value)
+            source[name] = name
+
+
+def _check_together(params: dict, given: Mapping[str, object]) -> None:
+    """The checks that read several parameters at once: a set speed, Stribeck friction's model, the
+    divergence radius, the contact law's own, and the start inside that radius."""
     if params["drive"] != DRIVE_MOTOR and not params["speed_hz"] > 0.0:
         raise ValueError(f"parameter 'speed_hz' must be > 0 under {_choice('drive', params['drive'])}, got "
                          f"{given.get('speed_hz', params['speed_hz'])!r}")
@@ -247,15 +272,6 @@ def resolve_params(given: Mapping[str, object]) -> dict[str, float]:
     if not start_radius < params["diverge_radius_m"]:
         raise ValueError(f"the initial position (x0_m, y0_m) lies {start_radius!r} m from the centre, not inside "
                          f"diverge_radius_m ({params['diverge_radius_m']!r}): the case would end before it starts")
-    # Damping ratios: c_b = 2 zeta_b sqrt(k_b m1) for the bending mode, c_t = 2 zeta_t
-    # sqrt(k_t J_disk) for torsion of the disk (inertia J + m_e e^2) against the shaft.
-    m1 = params["m_d"] + params["m_e"]
-    if "zeta_b" in values:
-        params["c_b"] = 2.0 * values["zeta_b"] * math.sqrt(params["k_b"] * m1)
-    if "zeta_t" in values:
-        j_disk = params["J"] + params["m_e"] * (params["ex_m"] ** 2 + params["ey_m"] ** 2)
-        params["c_t"] = 2.0 * values["zeta_t"] * math.sqrt(params["k_t"] * j_disk)
-    return params
 
 
 def param_vector(params: Mapping[str, float]) -> np.ndarray:

@@ -233,8 +233,8 @@ def test_a_second_process_compiles_nothing_and_the_first_compiles_each_kernel_on
     # case's parameters, the closed forms' one pass and the coupled shaft mode's.
     assert compiled["wrapped"] == ["engine.core.run_case_template__fixed_rkf45__fixed_rkf45__entry",
                                    "engine.metrics.limits._coupled_mode_rows__entry",
-                                   "engine.model.stator.fixed._forward_rub_rows__entry",
-                                   "engine.model.contact.forces.prepare__entry"]
+                                   "engine.model.contact.forces.prepare__entry",
+                                   "engine.model.stator.fixed._forward_rub_rows__entry"]
     log = second.stdout + second.stderr
     assert "data loaded" in log
     assert "data saved" not in log, log[-2000:]

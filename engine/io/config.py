@@ -269,46 +269,56 @@ def _axis_values(path, key, spec, limit: int, field_name: str = "") -> tuple:
     """The values of an axis (a list or a range table), checked: numbers (or enum names),
     finite, distinct (enum names and their codes count as one), at most ``limit``."""
     if isinstance(spec, list):
-        if not spec:
-            _fail(path, key, "an axis needs at least one value, got []")
-        if len(spec) > limit:
-            _fail(path, key, f"{len(spec)} values, more than max_cases = {limit}")
-        for v in spec:
-            if isinstance(v, str) and field_name in ENUMS:
-                continue
-            if not _is_number(v):
-                _fail(path, key, f"axis values must be finite numbers{' (or names)' if field_name in ENUMS else ''}, "
-                                 f"got {_show(v)}")
-        same = [float(ENUMS[field_name].get(v, -1)) if isinstance(v, str) else float(v) for v in spec] \
-            if field_name in ENUMS else [float(v) for v in spec]
-        if len(set(same)) != len(spec):
-            _fail(path, key, f"axis values must be distinct, got {_show(spec)}")
-        return tuple(spec)
+        return _list_axis(path, key, spec, limit, field_name)
     if isinstance(spec, dict):
-        _check_keys(path, key, spec, RANGE_KEYS)
-        for k in ("start", "stop", "num"):
-            if k not in spec:
-                _fail(path, f"{key}.{k}", "missing (a range needs start, stop and num)")
-        start, stop = spec["start"], spec["stop"]
-        scale = spec.get("scale", "linear")
-        for k, v in (("start", start), ("stop", stop)):
-            if not _is_number(v):
-                _fail(path, f"{key}.{k}", f"must be a finite number, got {_show(v)}")
-        num = _whole(path, f"{key}.num", spec["num"], 1, limit)
-        if scale not in ("linear", "log"):
-            _fail(path, f"{key}.scale", f"must be 'linear' or 'log', got {_show(scale)}")
-        if num > 1 and start == stop:
-            _fail(path, key, f"an empty range: start = stop = {start!r} with num = {num}")
-        if scale == "log":
-            if start <= 0 or stop <= 0:
-                _fail(path, key, f"a log range needs start and stop > 0, got {start!r}, {stop!r}")
-            values = np.geomspace(start, stop, num)
-        else:
-            values = np.linspace(start, stop, num)
-        if len(set(values.tolist())) != num:
-            _fail(path, key, f"{num} values between {start!r} and {stop!r} are not distinct in float64")
-        return tuple(float(v) for v in values)
+        return _range_axis(path, key, spec, limit)
     _fail(path, key, f"an axis is a list of values or a range table {{start, stop, num}}, got {_show(spec)}")
+
+
+def _list_axis(path, key, spec: list, limit: int, field_name: str) -> tuple:
+    """An axis given as its list of values."""
+    if not spec:
+        _fail(path, key, "an axis needs at least one value, got []")
+    if len(spec) > limit:
+        _fail(path, key, f"{len(spec)} values, more than max_cases = {limit}")
+    for v in spec:
+        if isinstance(v, str) and field_name in ENUMS:
+            continue
+        if not _is_number(v):
+            _fail(path, key, f"axis values must be finite numbers{' (or names)' if field_name in ENUMS else ''}, "
+                             f"got {_show(v)}")
+    same = [float(ENUMS[field_name].get(v, -1)) if isinstance(v, str) else float(v) for v in spec] \
+        if field_name in ENUMS else [float(v) for v in spec]
+    if len(set(same)) != len(spec):
+        _fail(path, key, f"axis values must be distinct, got {_show(spec)}")
+    return tuple(spec)
+
+
+def _range_axis(path, key, spec: dict, limit: int) -> tuple:
+    """An axis given as a range table {start, stop, num, scale}."""
+    _check_keys(path, key, spec, RANGE_KEYS)
+    for k in ("start", "stop", "num"):
+        if k not in spec:
+            _fail(path, f"{key}.{k}", "missing (a range needs start, stop and num)")
+    start, stop = spec["start"], spec["stop"]
+    scale = spec.get("scale", "linear")
+    for k, v in (("start", start), ("stop", stop)):
+        if not _is_number(v):
+            _fail(path, f"{key}.{k}", f"must be a finite number, got {_show(v)}")
+    num = _whole(path, f"{key}.num", spec["num"], 1, limit)
+    if scale not in ("linear", "log"):
+        _fail(path, f"{key}.scale", f"must be 'linear' or 'log', got {_show(scale)}")
+    if num > 1 and start == stop:
+        _fail(path, key, f"an empty range: start = stop = {start!r} with num = {num}")
+    if scale == "log":
+        if start <= 0 or stop <= 0:
+            _fail(path, key, f"a log range needs start and stop > 0, got {start!r}, {stop!r}")
+        values = np.geomspace(start, stop, num)
+    else:
+        values = np.linspace(start, stop, num)
+    if len(set(values.tolist())) != num:
+        _fail(path, key, f"{num} values between {start!r} and {stop!r} are not distinct in float64")
+    return tuple(float(v) for v in values)
 
 
 def _check_params(path, where, params: dict, drive: str):
@@ -405,9 +415,27 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
     merged_fixed = _check_fixed(path, drive, [("fixed", fixed), (f"{where}.fixed", gfixed)])
     merged_fixed = _with_rig(path, where, drive, merged_fixed, g.get("axes"))
     gsolver = g.get("solver", {})
+    resolved_solver = _grid_solver(path, where, drive, solver, gsolver)
+    axes_raw = g.get("axes")
+    if not isinstance(axes_raw, dict) or not axes_raw:
+        _fail(path, f"{where}.axes", f"a grid needs at least one axis (a table of them), got {_show(axes_raw)}")
+    axes = _grid_axes(path, where, drive, axes_raw, merged_fixed, initial, limit)
+    if ensemble is not None and ensemble.replicas > 1:  # last, so the replicas of a cell lie side by side
+        axes.append(Axis(key=REPLICA, field=REPLICA, values=tuple(range(ensemble.replicas))))
+    _check_axis_values(path, where, drive, axes, merged_fixed, limit)
+    grid = Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
+    if drive == "motor" and run_up_target_hz(resolved_solver, 1.0):
+        _check_grid_target(path, where, grid, gsolver)
+    _check_ignored(path, where, grid, axes_raw, gfixed)
+    return grid
+
+
+def _grid_solver(path, where, drive: str, solver: dict, gsolver) -> dict:
+    """A grid's run settings, its ``[grid.solver]`` over the config's ``[solver]``, checked; the key
+    named is the layer's that set the value at fault."""
     _check_keys(path, f"{where}.solver", gsolver, set(SETTING_NAMES))
     try:
-        resolved_solver = resolve_settings({**solver, **gsolver})
+        resolved = resolve_settings({**solver, **gsolver})
     except ValueError as exc:
         message = str(exc)  # the setting it names first is the one at fault
         name = min((k for k in SETTING_NAMES if f"{k!r}" in message), key=lambda k: message.index(f"{k!r}"),
@@ -415,32 +443,22 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         layer = f"{where}.solver" if name in gsolver or (not name and gsolver) else "solver"
         _fail(path, f"{layer}.{name}" if name else layer, str(exc))
     for target in ("stop_speed_ratio", "stop_speed_hz", "hold_s"):
-        if drive != "motor" and resolved_solver[target] > 0:
+        if drive != "motor" and resolved[target] > 0:
             layer = f"{where}.solver" if target in gsolver else "solver"
             _fail(path, f"{layer}.{target}", f"the {drive} drive holds its speed_hz; a speed target is for motor "
-                                             f"run-ups (drive = \"motor\"), got {resolved_solver[target]!r}")
-    axes_raw = g.get("axes")
-    if not isinstance(axes_raw, dict) or not axes_raw:
-        _fail(path, f"{where}.axes", f"a grid needs at least one axis (a table of them), got {_show(axes_raw)}")
+                                             f"run-ups (drive = \"motor\"), got {resolved[target]!r}")
+    return resolved
+
+
+def _grid_axes(path, where, drive: str, axes_raw: dict, merged_fixed: dict, initial: dict, limit: int) -> list:
+    """A grid's axes, each checked on its own and against the grid's fixed parameters."""
     axes = []
     fields_seen = {}
     fixed_fields = {canonical_name(k)[0]: k for k in merged_fixed}
     for key, spec in axes_raw.items():
         akey = f"{where}.axes.{key}"
         if key == "initial":
-            if (not isinstance(spec, list) or not spec or any(not isinstance(v, str) or v not in initial for v in spec)
-                    or len(set(spec)) != len(spec)):
-                _fail(path, akey, f"must be a list of distinct initial-state names from {sorted(initial)}, got {_show(spec)}")
-            clash = [k for k in merged_fixed if canonical_name(k)[0] in INITIAL_FIELDS]
-            if clash:
-                _fail(path, akey, f"sets the initial state, which {clash[0]!r} in fixed also sets")
-            if drive == "motor" and any(initial[v].whirl_ratio is not None or initial[v].rolling for v in spec if v != REST):
-                _fail(path, akey, "a run-up starts at zero spin, so its initial whirl must be given as whirl_hz")
-            for v in spec:
-                if v != REST:
-                    start = initial[v].params(0.0 if drive == "motor" else 1.0, 0.05)
-                    _check_params(path, f"initial.{v}", {**merged_fixed, "x0_m": start["x0_m"], "y0_m": start["y0_m"]},
-                                  drive)
+            _check_initial_axis(path, akey, drive, spec, merged_fixed, initial)
             axes.append(Axis(key=key, field=key, values=tuple(spec)))
             continue
         try:
@@ -455,8 +473,27 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
             _fail(path, akey, f"also given as fixed parameter {fixed_fields[fname]!r}; give it once")
         fields_seen[fname] = key
         axes.append(Axis(key=key, field=fname, values=_axis_values(path, akey, spec, limit, fname)))
-    if ensemble is not None and ensemble.replicas > 1:  # last, so the replicas of a cell lie side by side
-        axes.append(Axis(key=REPLICA, field=REPLICA, values=tuple(range(ensemble.replicas))))
+    return axes
+
+
+def _check_initial_axis(path, akey, drive: str, spec, merged_fixed: dict, initial: dict) -> None:
+    """An ``initial`` axis: distinct names of the config's initial states, each a valid start here."""
+    if (not isinstance(spec, list) or not spec or any(not isinstance(v, str) or v not in initial for v in spec)
+            or len(set(spec)) != len(spec)):
+        _fail(path, akey, f"must be a list of distinct initial-state names from {sorted(initial)}, got {_show(spec)}")
+    clash = [k for k in merged_fixed if canonical_name(k)[0] in INITIAL_FIELDS]
+    if clash:
+        _fail(path, akey, f"sets the initial state, which {clash[0]!r} in fixed also sets")
+    if drive == "motor" and any(initial[v].whirl_ratio is not None or initial[v].rolling for v in spec if v != REST):
+        _fail(path, akey, "a run-up starts at zero spin, so its initial whirl must be given as whirl_hz")
+    for v in spec:
+        if v != REST:
+            start = initial[v].params(0.0 if drive == "motor" else 1.0, 0.05)
+            _check_params(path, f"initial.{v}", {**merged_fixed, "x0_m": start["x0_m"], "y0_m": start["y0_m"]}, drive)
+
+
+def _check_axis_values(path, where, drive: str, axes: list, merged_fixed: dict, limit: int) -> None:
+    """The grid's case count within ``limit``, then each axis value against the fixed parameters."""
     n_cases = math.prod(len(a.values) for a in axes)
     if n_cases > limit:
         _fail(path, where, f"{' x '.join(str(len(a.values)) for a in axes)} = {n_cases:,} cases, more than "
@@ -465,18 +502,24 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         if axis.field not in ("initial", REPLICA):
             for v in axis.values:
                 _check_params(path, f"{where}.axes.{axis.key}", {**merged_fixed, axis.key: v}, drive)
-    if drive == "motor" and run_up_target_hz(resolved_solver, 1.0):
-        layer_of = {k: f"{where}.solver" if k in gsolver else "solver" for k in ("stop_speed_ratio", "stop_speed_hz")}
-        grid_now = Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
-        fastest = max(critical_speed_hz({"k_b": k, "m_d": m_d, "m_e": m_e}) for k in _field_values("k_b", grid_now)
-                      for m_d in _field_values("m_d", grid_now) for m_e in _field_values("m_e", grid_now))
-        try:
-            check_run_up_target(resolved_solver, fastest)
-        except ValueError as exc:
-            key = "stop_speed_hz" if resolved_solver["stop_speed_hz"] else "stop_speed_ratio"
-            _fail(path, f"{layer_of[key]}.{key}", str(exc))
-    ignored_somewhere, ignored_everywhere = grid_ignored(drive, merged_fixed, axes)
-    for axis in axes:
+
+
+def _check_grid_target(path, where, grid: Grid, gsolver) -> None:
+    """A run-up grid's speed target, against the fastest critical speed of its cases."""
+    layer_of = {k: f"{where}.solver" if k in gsolver else "solver" for k in ("stop_speed_ratio", "stop_speed_hz")}
+    fastest = max(critical_speed_hz({"k_b": k, "m_d": m_d, "m_e": m_e}) for k in _field_values("k_b", grid)
+                  for m_d in _field_values("m_d", grid) for m_e in _field_values("m_e", grid))
+    try:
+        check_run_up_target(grid.solver, fastest)
+    except ValueError as exc:
+        key = "stop_speed_hz" if grid.solver["stop_speed_hz"] else "stop_speed_ratio"
+        _fail(path, f"{layer_of[key]}.{key}", str(exc))
+
+
+def _check_ignored(path, where, grid: Grid, axes_raw: dict, gfixed: dict) -> None:
+    """No axis that some of the grid's cases ignore, and no fixed key that all of them do."""
+    ignored_somewhere, ignored_everywhere = grid_ignored(grid.drive, grid.fixed, list(grid.axes))
+    for axis in grid.axes:
         if axis.field in ignored_somewhere:
             _fail(path, f"{where}.axes.{axis.key}", f"{ignored_somewhere[axis.field]} ignores {axis.key!r}, so this axis "
                   f"would repeat the same case (give a [[grid]] of its own to what reads it); got {_show(axes_raw[axis.key])}")
@@ -485,7 +528,6 @@ def _grid(path, i, g, fixed, solver, initial, limit, ensemble=None) -> Grid:
         if fname in ignored_everywhere:
             _fail(path, f"{where}.fixed.{key}", f"{ignored_everywhere[fname]} ignores {key!r} in every case of this grid, "
                                                 f"so it would change nothing: leave it out")
-    return Grid(gname, drive, merged_fixed, resolved_solver, tuple(axes))
 
 
 def _with_rig(path, where, drive: str, fixed: dict, axes_raw) -> dict:
@@ -597,6 +639,20 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
     if len(grids) != 1:
         _fail(path, "grid", "a boundary search takes exactly one [[grid]] (its axes are the outer axes)")
     grid = grids[0]
+    key, fname = _boundary_axis(path, raw, grid)
+    start, stop, coarse, tolerance = _boundary_range(path, raw)
+    predicate, level = _boundary_predicate(path, raw, grid, ensemble)
+    valid_only = raw.get("valid_only", False)
+    if not isinstance(valid_only, bool):
+        _fail(path, "boundary.valid_only", f"must be true or false, got {_show(valid_only)}")
+    for v in (start, stop):
+        _check_params(path, "boundary", {**grid.fixed, key: v}, grid.drive)
+    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate, float(level), valid_only)
+
+
+def _boundary_axis(path, raw, grid: Grid) -> tuple[str, str]:
+    """The parameter the search bisects along (its key and field): one the grid's cases read, that
+    takes a range and is neither an axis nor fixed."""
     key = raw.get("axis", "mu")
     if not isinstance(key, str):
         _fail(path, "boundary.axis", f"must be a parameter name, got {_show(key)}")
@@ -615,6 +671,12 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
     taken = {a.field for a in grid.axes} | {canonical_name(k)[0] for k in grid.fixed}
     if fname in taken:
         _fail(path, "boundary.axis", f"{key!r} is also a grid axis or fixed parameter; give it once")
+    return key, fname
+
+
+def _boundary_range(path, raw) -> tuple[float, float, int, float]:
+    """(start, stop, coarse, tolerance) of the search, the tolerance between float64's halving and
+    the coarse step."""
     values = {}
     for name in ("start", "stop", "tolerance"):
         v = raw.get(name)
@@ -630,6 +692,11 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
     if not floor <= tolerance < step:
         _fail(path, "boundary.tolerance", f"must be at least {floor:g} (float64 halving) and below the coarse step "
                                           f"{step:g}, got {tolerance!r}")
+    return start, stop, coarse, tolerance
+
+
+def _boundary_predicate(path, raw, grid: Grid, ensemble) -> tuple[str, float]:
+    """(predicate, level): what the search bisects on, and for ``p_backward`` the probability level."""
     predicate = raw.get("predicate", "backward")
     if predicate not in PREDICATES:
         _fail(path, "boundary.predicate", f"must be one of {list(PREDICATES)}, got {_show(predicate)}")
@@ -645,12 +712,7 @@ def _boundary(path, raw, grids, ensemble=None) -> BoundarySpec:
     if predicate == "p_backward" and (ensemble is None or ensemble.replicas < 2):
         _fail(path, "boundary.predicate", "p_backward is a probability over starts: it needs an [ensemble] table "
                                           "with replicas >= 2")
-    valid_only = raw.get("valid_only", False)
-    if not isinstance(valid_only, bool):
-        _fail(path, "boundary.valid_only", f"must be true or false, got {_show(valid_only)}")
-    for v in (start, stop):
-        _check_params(path, "boundary", {**grid.fixed, key: v}, grid.drive)
-    return BoundarySpec(key, fname, start, stop, coarse, tolerance, predicate, float(level), valid_only)
+    return predicate, level
 
 
 def _hysteresis(path, raw, grids, limit) -> tuple[float, ...]:
@@ -742,6 +804,55 @@ def _check_strings(path, raw, where="") -> None:
             _check_strings(path, value, here)
 
 
+def _grids(path, grids_raw, fixed, solver, initial, limit, ensemble) -> list:
+    """The config's ``[[grid]]`` tables, each checked, their names unique and their cases within ``limit``."""
+    if not isinstance(grids_raw, list) or not grids_raw:
+        _fail(path, "grid", f"at least one [[grid]] table is needed, got {_show(grids_raw)}")
+    grids, seen, total = [], set(), 0
+    for i, g in enumerate(grids_raw):
+        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit, ensemble)
+        if grid.name in seen:
+            _fail(path, f"grid[{i}].name", f"must be unique, got {grid.name!r} twice")
+        seen.add(grid.name)
+        total += grid.n_cases
+        if total > limit:
+            _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
+                                f"config if you mean it")
+        grids.append(grid)
+    return grids
+
+
+def _check_grids_stop(path, grids: list, grids_raw: list, classify: dict) -> None:
+    """Each grid's ``stop_beyond_model_s`` where its cases have a frequency range to stop beyond."""
+    for i, grid in enumerate(grids):
+        try:
+            refuse_stop_without_range(grid.solver, _rings_of(grid), classify)
+        except ValueError as exc:
+            key = "classify.model_max_hz" if "threshold" in str(exc) else (
+                f"grid[{i}].solver.stop_beyond_model_s" if "stop_beyond_model_s" in grids_raw[i].get("solver", {})
+                else "solver.stop_beyond_model_s")
+            _fail(path, key, str(exc))
+
+
+def _check_shared_fixed(path, fixed: dict, grids: list) -> None:
+    """A ``[fixed]`` key, shared by the grids, is refused only where no grid reads it."""
+    everywhere = [grid_ignored(g.drive, g.fixed, g.axes)[1] for g in grids]
+    for key in fixed:
+        whys = [ignored.get(canonical_name(key)[0]) for ignored in everywhere]
+        if all(whys):
+            _fail(path, f"fixed.{key}", f"{whys[0]} ignores {key!r} in every case of every grid, so it would change "
+                                        f"nothing: leave it out")
+
+
+def _check_run_kind(path, ensemble, boundary, hysteresis) -> None:
+    """A config is a sweep, a boundary search or a hysteresis run; replicas only where they mean something."""
+    if boundary is not None and hysteresis is not None:
+        _fail(path, "hysteresis", "a config has a [boundary] or a [hysteresis] table, not both")
+    if ensemble is not None and (hysteresis is not None or (boundary is not None and boundary.predicate != "p_backward")):
+        _fail(path, "ensemble", "replicas are for sweeps, and for a boundary search with predicate = \"p_backward\": "
+                                "a hysteresis run or another boundary takes one start per point")
+
+
 def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     """Validate a config given as text; ``path`` names it in error messages."""
     if len(text.encode()) > CONFIG_MAX_BYTES:  # before the parser spends its time on it
@@ -771,43 +882,13 @@ def parse_config(text: str, path: str | Path = "<config>") -> SweepConfig:
     initial = _initial_states(path, raw.get("initial", {}))
     ensemble = _ensemble(path, raw["ensemble"]) if "ensemble" in raw else None
 
-    grids_raw = raw.get("grid")
-    if not isinstance(grids_raw, list) or not grids_raw:
-        _fail(path, "grid", f"at least one [[grid]] table is needed, got {_show(grids_raw)}")
-    grids, seen, total = [], set(), 0
-    for i, g in enumerate(grids_raw):
-        # A boundary search runs its replicas per point itself: they are no outer axis.
-        grid = _grid(path, i, _table(path, f"grid[{i}]", g), fixed, solver, initial, limit,
-                     None if "boundary" in raw else ensemble)
-        if grid.name in seen:
-            _fail(path, f"grid[{i}].name", f"must be unique, got {grid.name!r} twice")
-        seen.add(grid.name)
-        total += grid.n_cases
-        if total > limit:
-            _fail(path, "grid", f"{total:,} cases in all, more than max_cases = {limit:,}; raise max_cases in the "
-                                f"config if you mean it")
-        grids.append(grid)
-    for i, grid in enumerate(grids):
-        try:
-            refuse_stop_without_range(grid.solver, _rings_of(grid), classify)
-        except ValueError as exc:
-            key = "classify.model_max_hz" if "threshold" in str(exc) else (
-                f"grid[{i}].solver.stop_beyond_model_s" if "stop_beyond_model_s" in grids_raw[i].get("solver", {})
-                else "solver.stop_beyond_model_s")
-            _fail(path, key, str(exc))
-    everywhere = [grid_ignored(g.drive, g.fixed, g.axes)[1] for g in grids]
-    for key in fixed:  # shared by the grids: refused only where no grid reads it
-        whys = [ignored.get(canonical_name(key)[0]) for ignored in everywhere]
-        if all(whys):
-            _fail(path, f"fixed.{key}", f"{whys[0]} ignores {key!r} in every case of every grid, so it would change "
-                                        f"nothing: leave it out")
+    # A boundary search runs its replicas per point itself: they are no outer axis.
+    grids = _grids(path, raw.get("grid"), fixed, solver, initial, limit, None if "boundary" in raw else ensemble)
+    _check_grids_stop(path, grids, raw["grid"], classify)
+    _check_shared_fixed(path, fixed, grids)
     boundary = _boundary(path, raw["boundary"], grids, ensemble) if "boundary" in raw else None
     hysteresis = _hysteresis(path, raw["hysteresis"], grids, limit) if "hysteresis" in raw else None
-    if boundary is not None and hysteresis is not None:
-        _fail(path, "hysteresis", "a config has a [boundary] or a [hysteresis] table, not both")
-    if ensemble is not None and (hysteresis is not None or (boundary is not None and boundary.predicate != "p_backward")):
-        _fail(path, "ensemble", "replicas are for sweeps, and for a boundary search with predicate = \"p_backward\": "
-                                "a hysteresis run or another boundary takes one start per point")
+    _check_run_kind(path, ensemble, boundary, hysteresis)
     if ensemble is not None:
         _check_ensemble(path, ensemble, grids, boundary, initial)
     canonical = json.dumps(raw, sort_keys=True, default=str)
