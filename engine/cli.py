@@ -435,7 +435,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_Version,
                         help="print the version and the engine fingerprint results are checked against, and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_map_commands(sub)
+    _add_search_commands(sub)
+    _add_folder_commands(sub)
+    sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
+                   add_help=False)
+    return parser
 
+
+def _add_map_commands(sub) -> None:
+    """A map, one of its cases, and its figures: sweep, run, plot."""
     p = sub.add_parser("sweep", help="run a sweep config into a Parquet map",
                        description="Run a TOML sweep config into results/<name>/ (Parquet parts + manifest). "
                                    "An interrupted sweep resumes where it stopped when rerun.")
@@ -476,6 +485,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_figure_options(p)
     p.set_defaults(func=cmd_plot)
 
+
+def _add_search_commands(sub) -> None:
+    """The searches that run a config of their own kind: boundary, hysteresis."""
     p = sub.add_parser("boundary", help="find regime boundaries adaptively (coarse scan + bisection)",
                        description="Search the [boundary] axis of a config for where the predicate changes, at "
                                    "every point of its grid's axes. Resumable like a sweep.")
@@ -491,6 +503,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_job_options(p, " with a [hysteresis] table")
     p.set_defaults(func=cmd_hysteresis)
 
+
+def _add_folder_commands(sub) -> None:
+    """The commands that read a results folder: explore, status, verify, repair."""
     p = sub.add_parser("explore", help="serve a sweep's map as a page to click (a cell runs its case again)",
                        description="Serve the regime and metric maps of a sweep folder on http://127.0.0.1:PORT/ "
                                    "(this machine only). Clicking a cell runs that case again from its row's "
@@ -515,10 +530,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("folder", help="a results folder, e.g. results/friction")
     p.add_argument("--config", help="the config the folder was run with (needed where the manifest is lost)")
     p.set_defaults(func=cmd_repair)
-
-    sub.add_parser("paper", help="simulate the paper's cases with both contact models; write results/paper/report.md",
-                   add_help=False)
-    return parser
 
 
 def main(argv=None) -> int:

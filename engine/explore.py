@@ -73,81 +73,49 @@ def _case_summary(row: pd.Series, params: dict) -> str:
 
 
 def make_document(folder):
-    """The Bokeh application of a results folder: ``doc`` -> the page."""
-    from bokeh.layouts import column, row as bokeh_row
-    from bokeh.models import ColumnDataSource, Div, HoverTool, Select, TapTool
-    from bokeh.plotting import figure
-
-    from .api import simulate
-    from .figures import case_from_sweep
-
+    """The Bokeh application of a results folder: ``doc`` -> the page (``Page``)."""
     df = pd.read_parquet(folder)
-    grids = [str(g) for g in df["grid"].astype(str).unique()]
+    return lambda doc: Page(folder, df, doc)
 
-    def build(doc):
-        grid_select = Select(title="grid", value=grids[0], options=grids, name="grid")
-        colour_select = Select(title="colour", value="regime", name="colour",
-                               options=["regime", *[m for m in METRIC_CHOICES if m in df.columns]])
-        facet_select = Select(title="gap (mm)", name="gap")
-        cells = ColumnDataSource(name="cells")
-        note = Div(name="note")
-        case = Div(name="case", text="click a cell to run its case again", width=900)
-        orbit_src, circle_src = ColumnDataSource(dict(x=[], y=[])), ColumnDataSource(dict(x=[], y=[]))
-        time_src = ColumnDataSource(dict(t=[], r=[], fn=[], ratio=[]))
-        spec_src, marks_src = ColumnDataSource(dict(f=[], a=[])), ColumnDataSource(dict(f=[], name=[], top=[]))
 
-        def grid_frame():
-            part = df[df["grid"].astype(str) == grid_select.value]
-            y = "torque_scale" if (part["drive"].astype(str) == "motor").all() else "speed_hz"
-            return part, y
+class Page:
+    """One open page: its widgets, the map's and the clicked case's data sources and figures."""
 
-        def refresh():
-            part, y = grid_frame()
-            gaps = sorted(part["gap_m"].dropna().unique())
-            options = [f"{g * 1e3:g}" for g in gaps]
-            if facet_select.value not in options:
-                facet_select.options, facet_select.value = options, options[0]
-            panel = part[np.isclose(part["gap_m"] * 1e3, float(facet_select.value))]
-            cells.data = _cells(panel, "mu", y, colour_select.value)
-            n_invalid = int((~panel["valid"].astype(bool)).sum())
-            map_fig.yaxis.axis_label = label(y)
-            map_fig.title.text = (f"{grid_select.value}: {colour_select.value}, gap {facet_select.value} mm; "
-                                  f"{n_invalid} of {len(panel)} cells invalid (hatched)")
-            note.text = "" if colour_select.value == "regime" else (
-                f"{colour_select.value}: colour from {np.nanmin(panel[colour_select.value]):.4g} to "
-                f"{np.nanmax(panel[colour_select.value]):.4g}" + (", diverging about 0" if is_signed(colour_select.value)
-                                                                  else ""))
+    def __init__(self, folder, df: pd.DataFrame, doc):
+        from bokeh.layouts import column, row as bokeh_row
+        from bokeh.models import ColumnDataSource, Div, Select
 
-        def show_case(attr, old, new):
-            if not new:
-                return
-            case_id = cells.data["case_id"][new[0]]
-            row = df[df["_case_id"].astype(str) == case_id].iloc[0]
-            params, settings = case_from_sweep(folder, case_id)
-            settings = {k: v for k, v in settings.items() if not k.startswith("_")}
-            t_end = float(settings.get("t_end_s", 0.0) or row["t_final_s"])
-            result, traj = simulate(record=t_end / CASE_SAMPLES, **params, **settings)
-            gap = float(row["gap_m"])
-            # The window the map's labels were judged on; the whole run where it never opened.
-            t_win = window_start(row) or 0.0
-            window = traj[traj["t_s"] >= t_win]
-            orbit_src.data = dict(x=window["x_m"] * 1e3, y=window["y_m"] * 1e3)
-            angle = np.linspace(0.0, 2.0 * math.pi, 200)
-            circle_src.data = dict(x=gap * 1e3 * np.cos(angle), y=gap * 1e3 * np.sin(angle))
-            ratio = traj["psi_dot_rad_s"] / traj["omega_rad_s"].where(traj["omega_rad_s"] != 0.0)
-            time_src.data = dict(t=traj["t_s"], r=traj["r_m"] * 1e3, fn=traj["fn_n"], ratio=ratio.fillna(0.0))
-            freq, amp, _, max_hz, lines = spectrum(traj, t_win)
-            keep = np.abs(freq) <= max_hz
-            spec_src.data = dict(f=freq[keep], a=amp[keep] * 1e3)
-            shown = [(n, f) for n, f in lines if np.isfinite(f) and abs(f) <= max_hz]
-            top = float(amp[keep].max() * 1e3) if keep.any() else 1.0
-            marks_src.data = dict(f=[f for _, f in shown], name=[n for n, _ in shown], top=[top] * len(shown))
-            again = "" if result["regime"] == row["regime"] else (
-                f"<br><i>run again: {result['regime']} (the map says {row['regime']})</i>")
-            case.text = _case_summary(row, params) + again
+        self.folder, self.df = folder, df
+        grids = [str(g) for g in df["grid"].astype(str).unique()]
+        self.grid_select = Select(title="grid", value=grids[0], options=grids, name="grid")
+        self.colour_select = Select(title="colour", value="regime", name="colour",
+                                    options=["regime", *[m for m in METRIC_CHOICES if m in df.columns]])
+        self.facet_select = Select(title="gap (mm)", name="gap")
+        self.cells = ColumnDataSource(name="cells")
+        self.note = Div(name="note")
+        self.case = Div(name="case", text="click a cell to run its case again", width=900)
+        self.orbit_src, self.circle_src = ColumnDataSource(dict(x=[], y=[])), ColumnDataSource(dict(x=[], y=[]))
+        self.time_src = ColumnDataSource(dict(t=[], r=[], fn=[], ratio=[]))
+        self.spec_src = ColumnDataSource(dict(f=[], a=[]))
+        self.marks_src = ColumnDataSource(dict(f=[], name=[], top=[]))
+        self.map_fig = self._map_figure()
+        self.cells.selected.on_change("indices", self.show_case)
+        for widget in (self.grid_select, self.colour_select, self.facet_select):
+            widget.on_change("value", lambda attr, old, new: self.refresh())
+        case_figures = self._case_figures()
+        self.refresh()
+        doc.title = f"rubmap explore {folder}"
+        orbit_fig, r_fig, fn_fig, ratio_fig, spec_fig = case_figures
+        doc.add_root(column(bokeh_row(self.grid_select, self.colour_select, self.facet_select), self.note,
+                            bokeh_row(self.map_fig, column(self.case, orbit_fig)),
+                            bokeh_row(column(r_fig, fn_fig, ratio_fig), spec_fig)))
+
+    def _map_figure(self):
+        from bokeh.models import HoverTool, TapTool
+        from bokeh.plotting import figure
 
         map_fig = figure(name="map", width=620, height=480, x_axis_label=label("mu"), tools="tap,reset,save")
-        map_fig.rect("x", "y", "w", "h", source=cells, fill_color="fill", line_color="white", hatch_pattern="hatch",
+        map_fig.rect("x", "y", "w", "h", source=self.cells, fill_color="fill", line_color="white", hatch_pattern="hatch",
                      hatch_color="black", hatch_alpha=0.6, name="cell_glyphs", nonselection_fill_alpha=0.55,
                      selection_line_color="black", selection_line_width=2)
         map_fig.add_tools(HoverTool(tooltips=[("mu", "@mu"), ("regime", "@regime"), ("value", "@value"),
@@ -155,32 +123,84 @@ def make_document(folder):
                                               ("in the model's range", "@in_range"), ("rig limit", "@rig_limit"),
                                               ("drive torque / motor", "@torque_ratio")]))
         map_fig.select_one(TapTool).mode = "replace"
-        cells.selected.on_change("indices", show_case)
-        for widget in (grid_select, colour_select, facet_select):
-            widget.on_change("value", lambda attr, old, new: refresh())
+        return map_fig
+
+    def _case_figures(self):
+        """The clicked case's orbit, R, F_n, whirl ratio and spectrum."""
+        from bokeh.plotting import figure
 
         orbit_fig = figure(title="orbit (analysis window), clearance circle", width=330, height=330,
                            match_aspect=True, x_axis_label="x (mm)", y_axis_label="y (mm)", name="orbit")
-        orbit_fig.line("x", "y", source=orbit_src, line_width=0.5)
-        orbit_fig.line("x", "y", source=circle_src, line_dash="dashed", color="black")
+        orbit_fig.line("x", "y", source=self.orbit_src, line_width=0.5)
+        orbit_fig.line("x", "y", source=self.circle_src, line_dash="dashed", color="black")
         r_fig = figure(title="R (mm)", width=560, height=160, name="radius")
-        r_fig.line("t", "r", source=time_src, line_width=0.6)
+        r_fig.line("t", "r", source=self.time_src, line_width=0.6)
         fn_fig = figure(title="F_n (N)", width=560, height=160, x_range=r_fig.x_range)
-        fn_fig.line("t", "fn", source=time_src, line_width=0.6, color="firebrick")
+        fn_fig.line("t", "fn", source=self.time_src, line_width=0.6, color="firebrick")
         ratio_fig = figure(title="whirl ratio ψ'/Ω", width=560, height=160, x_range=r_fig.x_range, x_axis_label="t (s)")
-        ratio_fig.line("t", "ratio", source=time_src, line_width=0.6, color="purple")
+        ratio_fig.line("t", "ratio", source=self.time_src, line_width=0.6, color="purple")
         spec_fig = figure(title="full spectrum of x + iy (< 0 backward); ±1X dashed", width=560, height=220,
                           x_axis_label="frequency (Hz)", y_axis_label="amplitude (mm)", name="spectrum")
-        spec_fig.line("f", "a", source=spec_src, line_width=0.7)
-        spec_fig.segment(x0="f", x1="f", y0=0, y1="top", source=marks_src, line_dash="dashed", color="red")
+        spec_fig.line("f", "a", source=self.spec_src, line_width=0.7)
+        spec_fig.segment(x0="f", x1="f", y0=0, y1="top", source=self.marks_src, line_dash="dashed", color="red")
+        return orbit_fig, r_fig, fn_fig, ratio_fig, spec_fig
 
-        refresh()
-        doc.title = f"rubmap explore {folder}"
-        doc.add_root(column(bokeh_row(grid_select, colour_select, facet_select), note,
-                            bokeh_row(map_fig, column(case, orbit_fig)),
-                            bokeh_row(column(r_fig, fn_fig, ratio_fig), spec_fig)))
+    def grid_frame(self):
+        df = self.df
+        part = df[df["grid"].astype(str) == self.grid_select.value]
+        y = "torque_scale" if (part["drive"].astype(str) == "motor").all() else "speed_hz"
+        return part, y
 
-    return build
+    def refresh(self):
+        """Draw the chosen grid, colour and gap."""
+        part, y = self.grid_frame()
+        gaps = sorted(part["gap_m"].dropna().unique())
+        options = [f"{g * 1e3:g}" for g in gaps]
+        facet, colour = self.facet_select, self.colour_select.value
+        if facet.value not in options:
+            facet.options, facet.value = options, options[0]
+        panel = part[np.isclose(part["gap_m"] * 1e3, float(facet.value))]
+        self.cells.data = _cells(panel, "mu", y, colour)
+        n_invalid = int((~panel["valid"].astype(bool)).sum())
+        self.map_fig.yaxis.axis_label = label(y)
+        self.map_fig.title.text = (f"{self.grid_select.value}: {colour}, gap {facet.value} mm; "
+                                   f"{n_invalid} of {len(panel)} cells invalid (hatched)")
+        self.note.text = "" if colour == "regime" else (
+            f"{colour}: colour from {np.nanmin(panel[colour]):.4g} to {np.nanmax(panel[colour]):.4g}"
+            + (", diverging about 0" if is_signed(colour) else ""))
+
+    def show_case(self, attr, old, new):
+        """Run the clicked cell's case again and draw it."""
+        from .api import simulate
+        from .figures import case_from_sweep
+
+        if not new:
+            return
+        df = self.df
+        case_id = self.cells.data["case_id"][new[0]]
+        row = df[df["_case_id"].astype(str) == case_id].iloc[0]
+        params, settings = case_from_sweep(self.folder, case_id)
+        settings = {k: v for k, v in settings.items() if not k.startswith("_")}
+        t_end = float(settings.get("t_end_s", 0.0) or row["t_final_s"])
+        result, traj = simulate(record=t_end / CASE_SAMPLES, **params, **settings)
+        gap = float(row["gap_m"])
+        # The window the map's labels were judged on; the whole run where it never opened.
+        t_win = window_start(row) or 0.0
+        window = traj[traj["t_s"] >= t_win]
+        self.orbit_src.data = dict(x=window["x_m"] * 1e3, y=window["y_m"] * 1e3)
+        angle = np.linspace(0.0, 2.0 * math.pi, 200)
+        self.circle_src.data = dict(x=gap * 1e3 * np.cos(angle), y=gap * 1e3 * np.sin(angle))
+        ratio = traj["psi_dot_rad_s"] / traj["omega_rad_s"].where(traj["omega_rad_s"] != 0.0)
+        self.time_src.data = dict(t=traj["t_s"], r=traj["r_m"] * 1e3, fn=traj["fn_n"], ratio=ratio.fillna(0.0))
+        freq, amp, _, max_hz, lines = spectrum(traj, t_win)
+        keep = np.abs(freq) <= max_hz
+        self.spec_src.data = dict(f=freq[keep], a=amp[keep] * 1e3)
+        shown = [(n, f) for n, f in lines if np.isfinite(f) and abs(f) <= max_hz]
+        top = float(amp[keep].max() * 1e3) if keep.any() else 1.0
+        self.marks_src.data = dict(f=[f for _, f in shown], name=[n for n, _ in shown], top=[top] * len(shown))
+        again = "" if result["regime"] == row["regime"] else (
+            f"<br><i>run again: {result['regime']} (the map says {row['regime']})</i>")
+        self.case.text = _case_summary(row, params) + again
 
 
 def free_port() -> int:

@@ -609,10 +609,11 @@ def _time_below(traj: pd.DataFrame, level_hz: float) -> float:
 
 def explain_rig(res: dict) -> list[str]:
     """The report's section on the rig as built, every number and verdict from ``rig_experiment``."""
-    from ._jit import python_of
-    from .model.motor import motor_torque
+    return _rig_dry(res) + _rig_drive(res) + _rig_greased(res) + _rig_section_3()
 
-    curve = python_of(motor_torque)
+
+def _rig_dry(res: dict) -> list[str]:
+    """The rig as built, and its dry point."""
     ring = rig.parameters()
     dry, dry_traj = res["dry"]
     line = spectrum_lines(dry_traj, window_start(dry) or 0.0)[2]
@@ -629,27 +630,42 @@ def explain_rig(res: dict) -> list[str]:
              f"{'inside' if dry['in_model_range'] else 'beyond'} the model's range (model_max_hz "
              f"{dry['model_max_hz']:.1f} Hz): the rig's backward whirl at {MEASURED_WHIP_HZ:g} +- {WHIP_BAND_HZ:g} Hz "
              f"with slip is {'reproduced' if whips else 'not reproduced'}.", ""]
+    return lines
+
+
+def _rig_drive(res: dict) -> list[str]:
+    """Whether the paper's motor could have held the dry point's speed against its whip."""
+    from ._jit import python_of
+    from .model.motor import motor_torque
+
+    curve = python_of(motor_torque)
+    dry = res["dry"][0]
     friction_torque = 0.3 * dry["win_fn_mean_n"] * DEFAULTS["R_d_m"]
     at_speed, stall = curve(2 * math.pi * 12.0, 1.0), curve(0.0, 1.0)
     holds = dry["torque_max_nm"] <= at_speed
     ctl, ctl_traj = res["controlled"]
     fell = _time_below(ctl_traj, 0.5 * 12.0)
-    lines += [f"**Could the paper's motor have held 12 Hz against that whip?** Its friction torque mu F_n R_d = 0.3 x "
-              f"{dry['win_fn_mean_n']:.1f} N x 0.05 m = {friction_torque:.2f} N m is what the ideal constant-speed "
-              f"drive supplies (its mean torque {dry['torque_mean_nm']:.2f} N m, largest {dry['torque_max_nm']:.2f} N m). "
-              f"The paper's motor curve gives {at_speed:.3f} N m at 12 Hz and {stall:.3f} N m at stall: "
-              + ("yes, it could." if holds else
-                 f"no, the whip takes {dry['drive_torque_ratio']:.2f} times what the curve gives at 12 Hz "
-                 f"(drive_torque_ratio), {dry['torque_max_nm'] / stall:.2f} times its stall torque.")
-              + f" Under the controlled drive, which holds 12 Hz while the curve allows it and gives the curve's torque "
-              f"beyond, the speed {'falls below 6 Hz at %.2f s' % fell if math.isfinite(fell) else 'stays above 6 Hz'} "
-              f"and ends at {ctl['speed_final_hz']:.2f} Hz, the rotor {ctl['regime'].replace('_', ' ')} at "
-              f"{ctl['whirl_freq_hz']:.1f} Hz"
-              + (". The rig ran at 12 Hz through its whip, so its inverter-fed drive gave more than the printed curve, "
-                 "or its whip pressed less: a whip the curve could hold at 12 Hz presses mu F_n <= "
-                 f"{at_speed / DEFAULTS['R_d_m']:.1f} N. The flagship therefore keeps the paper's ideal constant-speed "
-                 "drive and says, cell by cell, how much of the paper's motor each speed took." if not holds else "."),
-              ""]
+    return [f"**Could the paper's motor have held 12 Hz against that whip?** Its friction torque mu F_n R_d = 0.3 x "
+            f"{dry['win_fn_mean_n']:.1f} N x 0.05 m = {friction_torque:.2f} N m is what the ideal constant-speed "
+            f"drive supplies (its mean torque {dry['torque_mean_nm']:.2f} N m, largest {dry['torque_max_nm']:.2f} N m). "
+            f"The paper's motor curve gives {at_speed:.3f} N m at 12 Hz and {stall:.3f} N m at stall: "
+            + ("yes, it could." if holds else
+               f"no, the whip takes {dry['drive_torque_ratio']:.2f} times what the curve gives at 12 Hz "
+               f"(drive_torque_ratio), {dry['torque_max_nm'] / stall:.2f} times its stall torque.")
+            + f" Under the controlled drive, which holds 12 Hz while the curve allows it and gives the curve's torque "
+            f"beyond, the speed {'falls below 6 Hz at %.2f s' % fell if math.isfinite(fell) else 'stays above 6 Hz'} "
+            f"and ends at {ctl['speed_final_hz']:.2f} Hz, the rotor {ctl['regime'].replace('_', ' ')} at "
+            f"{ctl['whirl_freq_hz']:.1f} Hz"
+            + (". The rig ran at 12 Hz through its whip, so its inverter-fed drive gave more than the printed curve, "
+               "or its whip pressed less: a whip the curve could hold at 12 Hz presses mu F_n <= "
+               f"{at_speed / DEFAULTS['R_d_m']:.1f} N. The flagship therefore keeps the paper's ideal constant-speed "
+               "drive and says, cell by cell, how much of the paper's motor each speed took." if not holds else "."),
+            ""]
+
+
+def _rig_greased(res: dict) -> list[str]:
+    """The greased point on the rig, and on the support that would give it its forward mode."""
+    ring = rig.parameters()
     g = res["greased"]
     free_amp = g[GREASED_MU[0]]["pred_free_amp_m"]  # the free unbalance orbit at 7 Hz (closed form)
     ends = ", ".join(f"mu {mu:g}: {row['regime'].replace('_', ' ')} (largest R {row['amp_max_m'] * 1e3:.2f} mm)"
@@ -669,38 +685,41 @@ def explain_rig(res: dict) -> list[str]:
     dry_whips_there = dry_fwd["regime"] == "backward_slipping" and rig.near_the_dry_whip(dry_fwd["whirl_freq_hz"])
     both = shows(fwd, fp) and dry_whips_there
     reach = unbalance_to_reach(0.9e-3, GREASED_SPEED_HZ)
-    lines += [f"**The greased point on the rig** (7 Hz, gap 0.9 mm, mu {GREASED_MU[0]:g}-{GREASED_MU[-1]:g}, from rest): "
-              f"{ends}. The free orbit of the 9.3 g unbalance at 7 Hz is {free_amp * 1e3:.2f} mm, inside the 0.9 mm gap; "
-              f"reaching the gap at 7 Hz takes an unbalance of {reach * 1e3:.0f} g. Started touching the ring in forward "
-              f"whirl, the rig ends {touch['regime'].replace('_', ' ')} (whirl ratio {touch['whirl_ratio']:+.2f}), its "
-              f"full spectrum's lines at +{tp:.1f} and {tn:.1f} Hz. The rig's greased whirl, forward at "
-              f"{GREASED_WHIRL_HZ:g} Hz with the motor at 7 Hz, is "
-              f"{'reproduced' if greased_here else 'not reproduced'} on the rig as fitted to the dry one.", "",
-              f"A forward whirl at {GREASED_WHIRL_HZ:g} Hz, faster than the spin, needs a forward mode there: rotor and "
-              f"ring in contact, moving together, have theirs at sqrt((k_b + k_s) / (m1 + m_s)), {GREASED_WHIRL_HZ:g} Hz "
-              f"on a support of k_s = {k_fwd:.3g} N/m, {ring['k_s'] / k_fwd:.1f} times softer than the dry whip's. On "
-              f"that support, started touching in forward whirl, the greased point ends "
-              f"{fwd['regime'].replace('_', ' ')} (whirl ratio {fwd['whirl_ratio']:+.2f}, lines +{fp:.1f} and "
-              f"{fn:.1f} Hz): {'the' if shows(fwd, fp) else 'no'} forward whirl at {GREASED_WHIRL_HZ:g} Hz"
-              f"{'' if shows(fwd, fp) else ' either'}; and the dry point ends {dry_fwd['regime'].replace('_', ' ')} at "
-              f"{dry_fwd['whirl_freq_hz']:.1f} Hz: {'still' if dry_whips_there else 'no longer'} the dry whip. "
-              + ("Both measurements hold on that one support." if both else
-                 "The two measurements do not hold on one support of this model"
-                 + ("" if greased_here or shows(fwd, fp) else
-                    f", and the greased one on neither support: its forward rub whirls with the spin, not at "
-                    f"{GREASED_WHIRL_HZ:g} Hz")
-                 + ". Whether the rig's unbalance, gap or support differed between the two tests, this pair of "
-                 "measurements cannot say."), ""]
+    return [f"**The greased point on the rig** (7 Hz, gap 0.9 mm, mu {GREASED_MU[0]:g}-{GREASED_MU[-1]:g}, from rest): "
+            f"{ends}. The free orbit of the 9.3 g unbalance at 7 Hz is {free_amp * 1e3:.2f} mm, inside the 0.9 mm gap; "
+            f"reaching the gap at 7 Hz takes an unbalance of {reach * 1e3:.0f} g. Started touching the ring in forward "
+            f"whirl, the rig ends {touch['regime'].replace('_', ' ')} (whirl ratio {touch['whirl_ratio']:+.2f}), its "
+            f"full spectrum's lines at +{tp:.1f} and {tn:.1f} Hz. The rig's greased whirl, forward at "
+            f"{GREASED_WHIRL_HZ:g} Hz with the motor at 7 Hz, is "
+            f"{'reproduced' if greased_here else 'not reproduced'} on the rig as fitted to the dry one.", "",
+            f"A forward whirl at {GREASED_WHIRL_HZ:g} Hz, faster than the spin, needs a forward mode there: rotor and "
+            f"ring in contact, moving together, have theirs at sqrt((k_b + k_s) / (m1 + m_s)), {GREASED_WHIRL_HZ:g} Hz "
+            f"on a support of k_s = {k_fwd:.3g} N/m, {ring['k_s'] / k_fwd:.1f} times softer than the dry whip's. On "
+            f"that support, started touching in forward whirl, the greased point ends "
+            f"{fwd['regime'].replace('_', ' ')} (whirl ratio {fwd['whirl_ratio']:+.2f}, lines +{fp:.1f} and "
+            f"{fn:.1f} Hz): {'the' if shows(fwd, fp) else 'no'} forward whirl at {GREASED_WHIRL_HZ:g} Hz"
+            f"{'' if shows(fwd, fp) else ' either'}; and the dry point ends {dry_fwd['regime'].replace('_', ' ')} at "
+            f"{dry_fwd['whirl_freq_hz']:.1f} Hz: {'still' if dry_whips_there else 'no longer'} the dry whip. "
+            + ("Both measurements hold on that one support." if both else
+               "The two measurements do not hold on one support of this model"
+               + ("" if greased_here or shows(fwd, fp) else
+                  f", and the greased one on neither support: its forward rub whirls with the spin, not at "
+                  f"{GREASED_WHIRL_HZ:g} Hz")
+               + ". Whether the rig's unbalance, gap or support differed between the two tests, this pair of "
+               "measurements cannot say."), ""]
+
+
+def _rig_section_3() -> list[str]:
+    """Where section 3's 1000 mm shaft would have its coupled mode."""
     rest, backward_12, k_b = section_3_shaft_mode()
-    lines += [f"**The shaft of section 3.** The paper's section 3 gives the rig's shaft as 8 x 1000 mm; Table 1's k_b "
-              "is the 620 mm shaft's (docs/closed_forms.md, section 5). Had the shaft been 1000 mm long (k_b = "
-              f"{k_b:.0f} N/m), its coupled bending and tilt mode would lie at {rest:.1f} Hz at rest and "
-              f"{backward_12:.1f} Hz backward at 12 Hz"
-              + (f": the measured {MEASURED_WHIP_HZ:g} Hz would then be near a mode the planar model does not have, a "
-                 "coincidence the model can neither confirm nor rule out."
-                 if rig.near_the_dry_whip(rest) or rig.near_the_dry_whip(backward_12)
-                 else "."), ""]
-    return lines
+    return [f"**The shaft of section 3.** The paper's section 3 gives the rig's shaft as 8 x 1000 mm; Table 1's k_b "
+            "is the 620 mm shaft's (docs/closed_forms.md, section 5). Had the shaft been 1000 mm long (k_b = "
+            f"{k_b:.0f} N/m), its coupled bending and tilt mode would lie at {rest:.1f} Hz at rest and "
+            f"{backward_12:.1f} Hz backward at 12 Hz"
+            + (f": the measured {MEASURED_WHIP_HZ:g} Hz would then be near a mode the planar model does not have, a "
+               "coincidence the model can neither confirm nor rule out."
+               if rig.near_the_dry_whip(rest) or rig.near_the_dry_whip(backward_12)
+               else "."), ""]
 
 
 #: The maps ``make paper`` reports on: the flagship (the rig as built) and the two of the same grids.

@@ -355,48 +355,88 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
     middle, on their Hermite curve, where contact makes the quantities too curved for a trapezoid.
     """
     dt = t1 - t0
+    _open_window_on_speed(acc, t0, y0, f0, t1, y1, f1)
+    if p[P_DRIVE] != DRIVE_CONSTANT_SPEED:  # the disk's spin: the motor's own speed rings torsionally against it
+        _runup_update(acc, out, t0, y0[I_OMEGA] + y0[I_PHIDOT], t1, y1[I_OMEGA] + y1[I_PHIDOT])
+    r0 = math.sqrt(y0[I_X] * y0[I_X] + y0[I_Y] * y0[I_Y])
+    r = math.sqrt(y1[I_X] * y1[I_X] + y1[I_Y] * y1[I_Y])
+    load = contact(y1, p)
+    pen = load.pen
+    ring = p[P_RING] != 0.0
+    stop_beyond = ring and s[S_STOP_BEYOND_MODEL_S] > 0.0  # a case without contact cannot leave the range
+    moving = y1.shape[0] > N_STATE  # a stator with states of its own: a flexible ring
+    r_ring, d_ring = _stator_update(acc, out, y0, y1, t1, moving, stop_beyond)
+    in_contact = pen > 0.0 and ring
+    was_in_contact = acc[A_IN_CONTACT] != 0.0
+    onset = in_contact and not was_in_contact
+    contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
+    fn_end, torque, slip, fn_step, torque_step, slip_step = _step_means(acc, t0, y0, f0, t1, y1, f1, y_mid, p, load,
+                                                                        in_contact, contact_share, dt)
+    r_peak, at = _radius_peak(y0, y1, r, dt)
+    t_peak = t0 + at * dt
+    pen_peak = r_peak - p[P_GAP_M]
+    _extremes_update(acc, out, y1, r, r_peak, t_peak, s)
+    _contact_update(acc, out, load, in_contact, onset, contact_share, fn_step, pen_peak, ring, dt)
+    d_psi = _whirl_update(acc, out, y0, y1, t1, load.power, dt)
+    rolls = p[P_R_D_M] * y1[I_OMEGA] > 0.0
+    _window_update(acc, np.int64(MAIN_WINDOW), t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
+                   in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
+                   r_ring, d_ring)
+    if acc[A_BEYOND_T] >= 0.0:  # a stretch beyond the model's range: the window it may stop on
+        _window_update(acc, np.int64(STOP_WINDOW), t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
+                       in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
+                       r_ring, d_ring)
+    acc[A_PREV_PEN] = pen
+    acc[A_PREV_FN] = fn_end
+    acc[A_PREV_TORQUE] = torque
+    acc[A_PREV_SLIP] = slip
+    if s[S_SETTLE_WINDOW_S] > 0.0:
+        _settle_update(acc, out, t1, y1, r, in_contact, dt, s)
+    if stop_beyond and _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
+        return True
+    return _target_update(acc, out, t1, y1, s)
+
+
+@hot(inline="always")
+def _open_window_on_speed(acc, t0, y0, f0, t1, y1, f1):
+    """A run-up's window opens where the spin speed passes its mark inside this step (on the step's
+    Hermite curve), not at the step's end: the window would depend on the step size."""
     t_win = acc[MAIN_WINDOW + W_T0]
     if acc[A_WIN_SPEED] >= 0.0 and t_win > t0 and y1[I_OMEGA] >= acc[A_WIN_SPEED]:
-        # A run-up's window opens where the spin speed passes its mark inside this step (on the
-        # step's Hermite curve), not at the step's end: the window would depend on the step size.
         if y0[I_OMEGA] < acc[A_WIN_SPEED]:
             crossed = crossing_time(t0, y0[I_OMEGA], f0[I_OMEGA], t1, y1[I_OMEGA], f1[I_OMEGA], acc[A_WIN_SPEED])
         else:
             crossed = t0
         acc[MAIN_WINDOW + W_T0] = min(t_win, crossed)
         acc[A_WIN_SPEED] = -1.0
-    if p[P_DRIVE] != DRIVE_CONSTANT_SPEED:  # the disk's spin: the motor's own speed rings torsionally against it
-        _runup_update(acc, out, t0, y0[I_OMEGA] + y0[I_PHIDOT], t1, y1[I_OMEGA] + y1[I_PHIDOT])
-    x0 = y0[I_X]
-    yy0 = y0[I_Y]
-    x1 = y1[I_X]
-    yy1 = y1[I_Y]
-    omega = y1[I_OMEGA]
-    r0 = math.sqrt(x0 * x0 + yy0 * yy0)
-    r = math.sqrt(x1 * x1 + yy1 * yy1)
-    speed_hz = omega / TWO_PI
-    load = contact(y1, p)
-    pen = load.pen
-    ring = p[P_RING] != 0.0
-    stop_beyond = ring and s[S_STOP_BEYOND_MODEL_S] > 0.0  # a case without contact cannot leave the range
-    moving = y1.shape[0] > N_STATE  # a stator with states of its own: a flexible ring
+
+
+@hot(inline="always")
+def _stator_update(acc, out, y0, y1, t1, moving, stop_beyond):
+    """(its radius at the step's end, the angle its centre turned) of a moving stator, whose largest
+    radius it keeps; (0, 0) for one that does not move.  The angle is short of half a turn, and only
+    where a window or the stop will read it."""
     r_ring = d_ring = 0.0
     if moving:
         r_ring = math.hypot(y1[I_STATOR_X], y1[I_STATOR_Y])
         if r_ring > out[M_RING_AMP_MAX_M]:
             out[M_RING_AMP_MAX_M] = r_ring
-        if stop_beyond or t1 > acc[MAIN_WINDOW + W_T0]:  # the angle its centre turns, short of half a turn
+        if stop_beyond or t1 > acc[MAIN_WINDOW + W_T0]:
             sx0, sy0, sx1, sy1 = y0[I_STATOR_X], y0[I_STATOR_Y], y1[I_STATOR_X], y1[I_STATOR_Y]
             d_ring = math.atan2(sx0 * sy1 - sy0 * sx1, sx0 * sx1 + sy0 * sy1)
-    in_contact = pen > 0.0 and ring
-    was_in_contact = acc[A_IN_CONTACT] != 0.0
-    contact_share = _crossing_share(acc[A_PREV_PEN], pen) if ring else 0.0
+    return r_ring, d_ring
+
+
+@hot(inline="always")
+def _step_means(acc, t0, y0, f0, t1, y1, f1, y_mid, p, load, in_contact, contact_share, dt):
+    """(F_n, torque and slip at the step's end; their means over the step).  Trapezoids, but
+    Simpson's rule with the midpoint on a long step in or next to contact, where F_n, the torque and
+    the slip follow an impact's half wave (a few DOP853 steps)."""
+    omega = y1[I_OMEGA]
     fn_end = load.f_n if in_contact else 0.0
     torque = drive_torque_from_contact(y1, p, load.q_theta, load.q_phi)
     slip = _slip(load.v_slip, omega, p)
-    slip_start = acc[A_PREV_SLIP] if was_in_contact else slip  # the slip is not defined out of contact
-    # Means over the step: trapezoids, but Simpson's rule with the midpoint on a long step in or next
-    # to contact, where F_n, the torque and the slip follow an impact's half wave (a few DOP853 steps).
+    slip_start = acc[A_PREV_SLIP] if acc[A_IN_CONTACT] != 0.0 else slip  # the slip is not defined out of contact
     if contact_share > 0.0 and dt > acc[A_SIMPSON_DT]:
         hermite(t0, y0, f0, t1, y1, f1, 0.5 * (t0 + t1), y_mid)
         mid = contact(y_mid, p)
@@ -409,18 +449,21 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
         fn_step = 0.5 * (acc[A_PREV_FN] + fn_end) * contact_share  # F_n = 0 at a crossing
         torque_step = 0.5 * (acc[A_PREV_TORQUE] + torque)
         slip_step = 0.5 * (slip_start + slip)
-    r_peak, at = _radius_peak(y0, y1, r, dt)
-    t_peak = t0 + at * dt
-    pen_peak = r_peak - p[P_GAP_M]
-    # What loads the shaft: its end's deflection (inside the step where the stator does not move) and
-    # its torsion, each at its largest.
+    return fn_end, torque, slip, fn_step, torque_step, slip_step
+
+
+@hot(inline="always")
+def _extremes_update(acc, out, y1, r, r_peak, t_peak, s):
+    """The run's largest radius (and when, and at what speed), the run-up's peak until it freezes,
+    and what loads the shaft: its end's deflection (inside the step where the stator does not
+    move) and its torsion, each at its largest."""
+    omega = y1[I_OMEGA]
+    speed_hz = omega / TWO_PI
     deflection = _shaft_deflection(y1, r_peak)
     if deflection > out[M_SHAFT_AMP_MAX_M]:
         out[M_SHAFT_AMP_MAX_M] = deflection
     if abs(y1[I_PHI]) > out[M_TORSION_MAX_RAD]:
         out[M_TORSION_MAX_RAD] = abs(y1[I_PHI])
-
-    acc[A_TIME] += dt
     if r_peak > out[M_AMP_MAX_M]:
         out[M_AMP_MAX_M] = r_peak
         out[M_AMP_MAX_TIME_S] = t_peak
@@ -433,7 +476,11 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
         elif omega > acc[A_OMEGA_C] and r < (1.0 - s[S_PEAK_DROP_FRACTION]) * out[M_PEAK_AMP_M]:
             acc[A_PEAK_FROZEN] = 1.0
 
-    onset = in_contact and not was_in_contact
+
+@hot(inline="always")
+def _contact_update(acc, out, load, in_contact, onset, contact_share, fn_step, pen_peak, ring, dt):
+    """The run's contact time, F_n integral and extremes, and its impacts."""
+    acc[A_TIME] += dt
     acc[A_CONTACT_TIME] += contact_share * dt
     acc[A_FN_DT] += fn_step * dt  # F_n = 0 out of contact: the step's mean over its whole length
     if in_contact and load.f_n > out[M_FN_MAX_N]:
@@ -444,7 +491,12 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
         out[M_N_IMPACTS] += 1.0
     acc[A_IN_CONTACT] = 1.0 if in_contact else 0.0
 
-    # Unwrapped whirl angle: the angle between successive positions, no atan2 branch cut.
+
+@hot(inline="always")
+def _whirl_update(acc, out, y0, y1, t1, power, dt):
+    """The step's whirl angle (between successive positions, no atan2 branch cut), folded into the
+    unwrapped angle and the backward stretch it may start; the friction's work.  Returns the angle."""
+    x0, yy0, x1, yy1 = y0[I_X], y0[I_Y], y1[I_X], y1[I_Y]
     cross = x0 * yy1 - yy0 * x1
     dot = x0 * x1 + yy0 * yy1
     d_psi = math.atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
@@ -456,26 +508,15 @@ def metrics_update(acc, out, t0, y0, f0, t1, y1, f1, y_mid, p, s):
         acc[A_PSI_LOW] = psi
     elif psi < acc[A_PSI_LOW]:
         acc[A_PSI_LOW] = psi
-    out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + load.power) * dt
-    acc[A_FRICTION_POWER] = load.power
+    out[M_FRICTION_ENERGY_J] += 0.5 * (acc[A_FRICTION_POWER] + power) * dt
+    acc[A_FRICTION_POWER] = power
+    return d_psi
 
-    rolls = p[P_R_D_M] * omega > 0.0
-    _window_update(acc, np.int64(MAIN_WINDOW), t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
-                   in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
-                   r_ring, d_ring)
-    if acc[A_BEYOND_T] >= 0.0:  # a stretch beyond the model's range: the window it may stop on
-        _window_update(acc, np.int64(STOP_WINDOW), t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_peak, pen, load.f_n,
-                       in_contact, onset, contact_share, fn_step, slip_step, torque_step, torque, rolls, ring, moving,
-                       r_ring, d_ring)
-    acc[A_PREV_PEN] = pen
-    acc[A_PREV_FN] = fn_end
-    acc[A_PREV_TORQUE] = torque
-    acc[A_PREV_SLIP] = slip
 
-    if s[S_SETTLE_WINDOW_S] > 0.0:
-        _settle_update(acc, out, t1, y1, r, in_contact, dt, s)
-    if stop_beyond and _beyond_update(acc, out, t1, y1, dt, moving, r_ring, d_ring, p, s):
-        return True
+@hot(inline="always")
+def _target_update(acc, out, t1, y1, s):
+    """Whether the run is done: a run-up at its speed target and not held there (a held one opens
+    its hold window), or the end its settling set."""
     if acc[A_STOP_SPEED] > 0.0 and y1[I_OMEGA] >= acc[A_STOP_SPEED] and acc[A_HOLD_T0] < 0.0:
         if s[S_HOLD_S] == 0.0:
             return True
@@ -819,11 +860,6 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     stopped = acc[A_BEYOND_STOP] >= 0.0
     w = STOP_WINDOW if stopped else MAIN_WINDOW
     out[M_BEYOND_MODEL_STOP_S] = acc[A_BEYOND_STOP] if stopped else math.nan
-    out[M_WIN_AMP_MAX_M] = acc[w + W_AMP_MAX]
-    out[M_WIN_N_IMPACTS] = acc[w + W_N_IMPACTS]
-    out[M_WIN_FN_MAX_N] = acc[w + W_FN_MAX]
-    out[M_WIN_PEN_MAX_M] = acc[w + W_PEN_MAX]
-    out[M_TORQUE_MAX_NM] = acc[w + W_TORQUE_MAX]
     out[M_T_FINAL_S] = t
     out[M_N_ACCEPTED] = n_accepted
     out[M_N_REJECTED] = n_rejected
@@ -835,6 +871,29 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         out[M_IMPACT_RATE_HZ] = out[M_N_IMPACTS] / total
     if acc[A_CONTACT_TIME] > 0.0:
         out[M_FN_MEAN_N] = acc[A_FN_DT] / acc[A_CONTACT_TIME]
+    _window_columns(acc, out, w, y)
+    if acc[A_STOP_SPEED] > 0.0:
+        out[M_TARGET_REACHED] = 1.0 if y[I_OMEGA] >= acc[A_STOP_SPEED] else 0.0
+    else:
+        out[M_TARGET_REACHED] = math.nan
+    _settle_columns(acc, out, t, s)
+    _stator_columns(acc, out, w, y)
+    _drive_columns(acc, out, p, s)
+    out[M_HOLD_START_S] = acc[A_HOLD_T0] if acc[A_HOLD_T0] >= 0.0 else math.nan
+    revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
+    out[M_BACKWARD_REVS] = revs
+    out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else math.nan
+
+
+@hot
+def _window_columns(acc, out, w, y):
+    """The window's columns from the record at ``acc[w]``: its extremes, means and rates (NaN for
+    a window that never opened), its start."""
+    out[M_WIN_AMP_MAX_M] = acc[w + W_AMP_MAX]
+    out[M_WIN_N_IMPACTS] = acc[w + W_N_IMPACTS]
+    out[M_WIN_FN_MAX_N] = acc[w + W_FN_MAX]
+    out[M_WIN_PEN_MAX_M] = acc[w + W_PEN_MAX]
+    out[M_TORQUE_MAX_NM] = acc[w + W_TORQUE_MAX]
     win = acc[w + W_TIME]
     nan = math.nan
     if win > 0.0:
@@ -859,28 +918,40 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
     out[M_SLIP_RATIO] = acc[w + W_SLIP_DT] / acc[w + W_SLIP_TIME] if acc[w + W_SLIP_TIME] > 0.0 else nan
     if out[M_TORQUE_MAX_NM] == -math.inf:
         out[M_TORQUE_MAX_NM] = nan
-    if acc[A_STOP_SPEED] > 0.0:
-        out[M_TARGET_REACHED] = 1.0 if y[I_OMEGA] >= acc[A_STOP_SPEED] else 0.0
-    else:
-        out[M_TARGET_REACHED] = nan
     out[M_WIN_START_S] = acc[w + W_T0] if acc[w + W_STARTED] != 0.0 else nan
+
+
+@hot
+def _settle_columns(acc, out, t, s):
+    """Whether and when the motion settled (``settle_window_s``), and the run time that saved."""
     if s[S_SETTLE_WINDOW_S] > 0.0:
         out[M_SETTLED] = 1.0 if acc[A_SETTLED_T] >= 0.0 else 0.0
-        out[M_T_SETTLED_S] = acc[A_SETTLED_T] if acc[A_SETTLED_T] >= 0.0 else nan
+        out[M_T_SETTLED_S] = acc[A_SETTLED_T] if acc[A_SETTLED_T] >= 0.0 else math.nan
         out[M_SETTLE_SAVED_S] = s[S_T_END_S] - t if acc[A_STOP_T] < math.inf and t < s[S_T_END_S] else 0.0
     else:
-        out[M_SETTLED] = nan
-        out[M_T_SETTLED_S] = nan
+        out[M_SETTLED] = math.nan
+        out[M_T_SETTLED_S] = math.nan
         out[M_SETTLE_SAVED_S] = 0.0
+
+
+@hot
+def _stator_columns(acc, out, w, y):
+    """A moving stator's window means (NaN for one that does not move, or without a window)."""
     moving = y.shape[0] > N_STATE
+    win = acc[w + W_TIME]
     if moving and win > 0.0:
         out[M_WIN_RING_AMP_MEAN_M] = acc[w + W_RING_R_DT] / win
         out[M_WIN_RING_WHIRL_FREQ_HZ] = acc[w + W_RING_PSI] / win / TWO_PI
     else:
-        out[M_WIN_RING_AMP_MEAN_M] = nan
-        out[M_WIN_RING_WHIRL_FREQ_HZ] = nan
+        out[M_WIN_RING_AMP_MEAN_M] = math.nan
+        out[M_WIN_RING_WHIRL_FREQ_HZ] = math.nan
     if not moving:
-        out[M_RING_AMP_MAX_M] = nan
+        out[M_RING_AMP_MAX_M] = math.nan
+
+
+@hot
+def _drive_columns(acc, out, p, s):
+    """A run-up's fastest spin and its speed's trend over the last part of the run (NaN at a set speed)."""
     if p[P_DRIVE] != DRIVE_CONSTANT_SPEED:
         out[M_SPEED_MAX_HZ] = acc[A_SPEED_MAX] / TWO_PI
         s0 = acc[A_TR_S0]
@@ -890,11 +961,7 @@ def metrics_finalize(acc, out, t, y, n_accepted, n_rejected, n_rhs, p, s):
         if s0 >= 0.5 * TREND_FRACTION * s[S_T_END_S] and det > 0.0:
             out[M_SPEED_TREND_HZ_S] = (s0 * acc[A_TR_W1] - acc[A_TR_S1] * acc[A_TR_W0]) / det / TWO_PI
         else:
-            out[M_SPEED_TREND_HZ_S] = nan
+            out[M_SPEED_TREND_HZ_S] = math.nan
     else:
         for i in (M_SPEED_MAX_HZ, M_SPEED_DROP_MAX_HZ, M_SPEED_DROP_TIME_S, M_SPEED_TREND_HZ_S):
-            out[i] = nan
-    out[M_HOLD_START_S] = acc[A_HOLD_T0] if acc[A_HOLD_T0] >= 0.0 else nan
-    revs = (acc[A_ONSET_PSI] - acc[A_PSI_LOW]) / TWO_PI
-    out[M_BACKWARD_REVS] = revs
-    out[M_BACKWARD_ONSET_S] = acc[A_ONSET_T] if revs >= s[S_ONSET_REVOLUTIONS] else nan
+            out[i] = math.nan
