@@ -385,14 +385,21 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     acc = np.empty(N_ACC)
     atol = np.empty(n)
     _tolerances(s, n, atol)
+    counts = np.zeros(N_COUNTS, dtype=np.int64)
     status, n_rec = _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new, y_scratch, f_scratch,
-                               y_mid, MODEL_LANDS)
+                               y_mid, counts, MODEL_LANDS)
     return status, n_rec
+
+
+#: The loop's counters (int64), in one array its parts share: accepted and rejected steps, right-hand
+#: side calls, Jacobians, implicit steps, switches of method.
+C_ACCEPTED, C_REJECTED, C_RHS, C_JACOBIANS, C_IMPLICIT, C_SWITCHES = range(6)
+N_COUNTS = 6
 
 
 @hot
 def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new, y_scratch, f_scratch, y_mid,
-               model_lands):
+               counts, model_lands):
     """The case loop proper, on the arrays ``run_case_template`` made; ``p`` is the case's copy."""
     n = y.shape[0]
     drive = p[P_DRIVE]
@@ -403,17 +410,8 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
     landed_time = LANDED_FRACTION * contact_time(contact_mass(p), TYPICAL_APPROACH_SPEED_M_S, p)
     target = stop_speed(p, s)  # a run-up's target spin speed (rad/s), or 0
     hold = s[S_HOLD_S]  # how long a run-up is held at its target once there (0: it ends there)
-
-    initial_state(p, y)
-    metrics_init(acc, out, y, p, s)
-    h, n_rhs = _first_step(y, f, p, s, atol, y_scratch, f_scratch)
-    method_start(w, 0.0, y, f, h)
-    # The loop's counters and flags start as typed values, not literals: Numba types a loop in
-    # rounds, and a callee it first sees with a literal 0 or False it compiles once for the literal
-    # and again for the loop's int or bool, which cost a cold start a tenth of its time.
-    n_rec = _record_samples(rec_dt, rec_t, rec_y, np.int64(0), 0.0, y, f, 0.0, y, f, p)
+    h, n_rec = _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scratch, counts)
     t = 0.0
-    n_acc = n_rej = n_jac = n_implicit = n_switches = np.int64(0)
     implicit_time = 0.0
     status = np.int64(OK)
     rejected = bool(False)
@@ -421,36 +419,26 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
     landed = bool(False)  # f is already the derivative on the ring's side of a touch-down
     implicit, lands = method_implicit(w), model_lands and method_lands(w)
     while t < t_end:
-        if n_acc + n_rej >= max_steps:
+        if counts[C_ACCEPTED] + counts[C_REJECTED] >= max_steps:
             status = MAX_STEPS
             break
         h = min(h, h_max, t_end - t)
         if ring:
-            h, landed_now = _guard_contact(t, y, f, h, p, lands, landed,
-                                           overshoot_fraction, landed_time, y_scratch)
+            h, landed_now = _guard_contact(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
             if landed_now:
-                n_rhs += 1
+                counts[C_RHS] += 1
                 landed = True
         status = _step_status(h, t, last_nonfinite)
         if status != OK:
             break
-        norm, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)
-        n_rhs += n_stage_rhs
-        n_jac += n_new_jac
+        norm, known = _attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, counts)
         if not norm < 1.0:  # too large, or not finite
-            n_rej += 1
+            counts[C_REJECTED] += 1
             rejected = True
             factor, last_nonfinite = method_reject(w, norm)
             h *= factor
             continue
-        t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
-        if not known:
-            rhs(t_new, y_new, p, f_new)
-            n_rhs += 1
-        on_target = target > y[I_OMEGA] and y_new[I_OMEGA] >= target
-        if on_target:
-            t_new = _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch)
-            n_rhs += 1
+        t_new, on_target = _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch, counts)
         done = metrics_update(acc, out, t, y, f, t_new, y_new, f_new, y_mid, p, s)
         if rec_dt > 0.0:  # a call only where a trajectory is recorded: a sweep's loop never makes it
             n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
@@ -459,24 +447,19 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
         if ring:
             _tell_the_law(y, y_new, p[P_GAP_M], p)
         if implicit:
-            n_implicit += 1
+            counts[C_IMPLICIT] += 1
             implicit_time += h_step
-        in_contact = ring and y_new[I_X] * y_new[I_X] + y_new[I_Y] * y_new[I_Y] > p[P_GAP_M] * p[P_GAP_M]
-        n_policy_rhs, switched = method_after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact,
-                                                   n_acc + n_rej + 1)
-        n_rhs += n_policy_rhs
-        if switched:  # the method's answers change only here (a call passes its whole workspace)
-            n_switches += 1
+        if _policy(w, t_new, h_step, h, y_new, f_new, p, ring, counts):
             implicit, lands = method_implicit(w), model_lands and method_lands(w)
         if on_target and hold > 0.0:
             t_end = _hold_at_target(w, t_new, y_new, f_new, h, p, hold)
             target = 0.0
-            n_rhs += 1
+            counts[C_RHS] += 1
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
             f[i] = f_new[i]
-        n_acc += 1
+        counts[C_ACCEPTED] += 1
         landed = False
         rejected = False
         last_nonfinite = False
@@ -486,10 +469,70 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
         if done:  # a run-up at its speed target, or a settled case whose window is full
             break
     p[P_DRIVE] = drive  # a held run-up is still a run-up to the metrics
-    metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
-    out[M_N_JACOBIANS], out[M_IMPLICIT_STEPS], out[M_IMPLICIT_TIME_S] = n_jac, n_implicit, implicit_time
-    out[M_N_SWITCHES] = n_switches
+    _finish(acc, out, t, y, p, s, counts, implicit_time)
     return status, n_rec
+
+
+@hot(inline="always")
+def _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scratch, counts):
+    """The case's initial state, its metrics, the first step and the method's start, the first
+    sample; (the first step, the samples recorded)."""
+    initial_state(p, y)
+    metrics_init(acc, out, y, p, s)
+    h, n_rhs = _first_step(y, f, p, s, atol, y_scratch, f_scratch)
+    counts[C_RHS] += n_rhs
+    method_start(w, 0.0, y, f, h)
+    # The loop's counters and flags start as typed values, not literals: Numba types a loop in
+    # rounds, and a callee it first sees with a literal 0 or False it compiles once for the literal
+    # and again for the loop's int or bool, which cost a cold start a tenth of its time.
+    n_rec = _record_samples(rec_dt, rec_t, rec_y, np.int64(0), 0.0, y, f, 0.0, y, f, p)
+    return h, n_rec
+
+
+@hot(inline="always")
+def _attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, counts):
+    """The method's attempt at a step of ``h``, its calls counted; (its error norm, whether f_new is known)."""
+    norm, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)
+    counts[C_RHS] += n_stage_rhs
+    counts[C_JACOBIANS] += n_new_jac
+    return norm, known
+
+
+@hot(inline="always")
+def _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch, counts):
+    """Where an accepted step ends: at t_end when it lands within rounding of it, else t + h, and
+    at a run-up's speed target where it crosses it (``_end_on_target``); f_new evaluated there
+    unless the method knows it.  (The step's end, whether it ends on the target.)"""
+    t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
+    if not known:
+        rhs(t_new, y_new, p, f_new)
+        counts[C_RHS] += 1
+    on_target = target > y[I_OMEGA] and y_new[I_OMEGA] >= target
+    if on_target:
+        t_new = _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch)
+        counts[C_RHS] += 1
+    return t_new, on_target
+
+
+@hot(inline="always")
+def _policy(w, t_new, h_step, h, y_new, f_new, p, ring, counts):
+    """The method's policy after an accepted step (``auto`` switches method here): whether it switched."""
+    in_contact = ring and y_new[I_X] * y_new[I_X] + y_new[I_Y] * y_new[I_Y] > p[P_GAP_M] * p[P_GAP_M]
+    n_policy_rhs, switched = method_after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact,
+                                               counts[C_ACCEPTED] + counts[C_REJECTED] + 1)
+    counts[C_RHS] += n_policy_rhs
+    if switched:  # the method's answers change only here (a call passes its whole workspace)
+        counts[C_SWITCHES] += 1
+    return switched
+
+
+@hot(inline="always")
+def _finish(acc, out, t, y, p, s, counts, implicit_time):
+    """The metrics of the finished run, and the loop's counters among them."""
+    metrics_finalize(acc, out, t, y, counts[C_ACCEPTED], counts[C_REJECTED], counts[C_RHS], p, s)
+    out[M_N_JACOBIANS], out[M_IMPLICIT_STEPS], out[M_IMPLICIT_TIME_S] = (counts[C_JACOBIANS], counts[C_IMPLICIT],
+                                                                         implicit_time)
+    out[M_N_SWITCHES] = counts[C_SWITCHES]
 
 
 def run_block_template(P, s, OUT, status, runtime):

@@ -216,37 +216,11 @@ def bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, w, d,
         bs[B_EQUAL_STEPS] = 0.0
     a = ALPHA[order]
     g = a / h  # I - (h/alpha) J = (h/alpha) (g I - J)
-    inv_a = 1.0 / a
-    # The state index innermost, on whole vectors; each element summed over k in order.
-    for i in range(N_STATE):
-        y_pred[i] = 0.0
-        psi[i] = 0.0
-    for k in range(order + 1):
-        for i in range(N_STATE):
-            y_pred[i] += D[k, i]
-    for k in range(1, order + 1):
-        gamma = GAMMA[k]
-        for i in range(N_STATE):
-            psi[i] += gamma * D[k, i]
-    n_weighted = 0
-    for i in range(N_STATE):
-        psi[i] *= inv_a
-        if math.isinf(atol[i]):
-            w[i] = 0.0
-        else:
-            w[i] = 1.0 / (atol[i] + rtol * abs(y_pred[i]))
-            n_weighted += 1
+    n_weighted = _predict(D, order, 1.0 / a, y_pred, psi, w, rtol, atol)
     n_rhs = 0
     n_jac = 0
     while True:
-        if bs[B_HAVE_JAC] == 0.0 or bs[B_JAC_AGE] >= JAC_MAX_AGE:
-            jac(t + h, y_pred, p, jm, jwork)
-            n_jac += 1
-            bs[B_HAVE_JAC] = 1.0
-            bs[B_JAC_CURRENT] = 1.0
-            bs[B_JAC_AGE] = 0.0
-            bs[B_RATE] = FIRST_RATE
-            bs[B_LU_G] = 0.0
+        n_jac += _refresh_jacobian(t + h, y_pred, p, bs, jm, jwork)
         if bs[B_LU_G] != g:
             if not factor_reduced(jm, g, lu, piv):
                 bs[B_LU_G] = 0.0
@@ -267,6 +241,45 @@ def bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, w, d,
         y_err[i] = c * d[i]
         f[i] = g * (psi[i] + d[i])  # f(y_new), from the formula Newton's method has just solved
     return error_norm(y, y_new, y_err, rtol, atol), n_rhs, n_jac, n_iter
+
+
+def _predict(D, order, inv_a, y_pred, psi, w, rtol, atol):
+    """The predictor y_pred (the history's sum), psi (its weighted differences over alpha) and the
+    error weights ``w`` at y_pred (0 where atol is inf); how many components are weighted.  The
+    state index innermost, on whole vectors; each element summed over k in order."""
+    for i in range(N_STATE):
+        y_pred[i] = 0.0
+        psi[i] = 0.0
+    for k in range(order + 1):
+        for i in range(N_STATE):
+            y_pred[i] += D[k, i]
+    for k in range(1, order + 1):
+        gamma = GAMMA[k]
+        for i in range(N_STATE):
+            psi[i] += gamma * D[k, i]
+    n_weighted = 0
+    for i in range(N_STATE):
+        psi[i] *= inv_a
+        if math.isinf(atol[i]):
+            w[i] = 0.0
+        else:
+            w[i] = 1.0 / (atol[i] + rtol * abs(y_pred[i]))
+            n_weighted += 1
+    return n_weighted
+
+
+def _refresh_jacobian(t, y_pred, p, bs, jm, jwork):
+    """A fresh Jacobian at the predictor where there is none or it has aged out (its LU then stale);
+    the Jacobians evaluated (0 or 1)."""
+    if bs[B_HAVE_JAC] == 0.0 or bs[B_JAC_AGE] >= JAC_MAX_AGE:
+        jac(t, y_pred, p, jm, jwork)
+        bs[B_HAVE_JAC] = 1.0
+        bs[B_JAC_CURRENT] = 1.0
+        bs[B_JAC_AGE] = 0.0
+        bs[B_RATE] = FIRST_RATE
+        bs[B_LU_G] = 0.0
+        return 1
+    return 0
 
 
 @hot
@@ -362,8 +375,9 @@ def accept(w, y, y_new, norm, rejected, rtol, atol):
     return bdf_accept(D, bs, d, y, y_new, work, norm, bs[B_N_ITER], rtol, atol)
 
 
-_TEMPLATES = (bdf_start, rescale, _newton, bdf_attempt, bdf_accept, start, attempt, accept)
-_INLINE = (rescale, _newton)
+_TEMPLATES = (bdf_start, rescale, _newton, _predict, _refresh_jacobian, bdf_attempt, bdf_accept, start, attempt,
+              accept)
+_INLINE = (rescale, _newton, _predict, _refresh_jacobian)
 
 
 def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
