@@ -429,3 +429,86 @@ def test_the_rows_hash_sees_pandas_reading_and_each_columns_unit(swept):
     field = table.schema.field(i)
     renamed = table.schema.set(i, field.with_metadata({**field.metadata, b"unit": b"mm"}))
     assert content_sha256(pa.Table.from_arrays(table.columns, schema=renamed)) != sealed
+
+
+# --------------------------------------------------------------------------- each check a part must pass
+
+
+def _rewrite(path: Path, meta=None, column=None, own_metadata=True) -> None:
+    """Write part ``path`` again with CRCs on its pages, its own metadata changed by ``meta`` (a dict
+    of keys to set), one float column's first value changed (``column``), or its metadata gone."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from engine.io.parts import table_bytes
+
+    table = pq.read_table(path)
+    recorded = json.loads(table.schema.metadata[METADATA_KEY])
+    recorded.update(meta or {})
+    schema_meta = dict(table.schema.metadata)
+    if own_metadata:
+        schema_meta[METADATA_KEY] = json.dumps(recorded).encode()
+    else:
+        del schema_meta[METADATA_KEY]
+    if column is not None:
+        i = table.column_names.index(column)
+        values = table.column(i).to_numpy().copy()
+        values[0] = values[0] * 2.0 + 1.0
+        table = table.set_column(i, table.schema.field(i), pa.array(values, type=table.schema.field(i).type))
+    path.write_bytes(table_bytes(table.replace_schema_metadata(schema_meta)))
+
+
+def _flip_a_page_byte(path: Path) -> None:
+    """Flip the last byte of a plain float column's page: inside its data, which its CRC covers."""
+    import pyarrow.parquet as pq
+
+    meta = pq.ParquetFile(path).metadata.row_group(0)
+    chunk = next(meta.column(i) for i in range(meta.num_columns)
+                 if meta.column(i).physical_type == "DOUBLE" and not meta.column(i).has_dictionary_page)
+    data = bytearray(path.read_bytes())
+    data[chunk.data_page_offset + chunk.total_compressed_size - 1] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def _engine_of_another(path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    engine = json.loads(pq.read_table(path).schema.metadata[METADATA_KEY])["engine"]
+    _rewrite(path, meta={"engine": {**engine, "fingerprint": "feedfacefeedface"}})
+
+
+def _a_link(path: Path) -> None:
+    copy = path.with_name("copy.bin")
+    copy.write_bytes(path.read_bytes())
+    path.unlink()
+    os.symlink(copy, path)
+
+
+@pytest.mark.parametrize("damage, why", [
+    (None, ""),
+    (_a_link, "not a regular file"),
+    (_flip_a_page_byte, "does not read whole as Parquet"),
+    (lambda path: _rewrite(path, own_metadata=False), "has no rubmap metadata"),
+    (lambda path: _rewrite(path, meta={"command": "boundary"}), "its metadata says command 'boundary'"),
+    (lambda path: _rewrite(path, meta={"fingerprint": "0" * 16}), "its metadata says fingerprint"),
+    (lambda path: _rewrite(path, meta={"config_sha256": "0" * 64}), "its metadata says config_sha256"),
+    (_engine_of_another, "written by another engine (source fingerprint feedfacefeedface"),
+    (lambda path: _rewrite(path, meta={"unit": 3}), "its metadata's unit 3 or row count does not fit"),
+    (lambda path: _rewrite(path, meta={"n_cases": 3}), "or row count does not fit its name and table"),
+    (lambda path: _rewrite(path, column="win_amp_max_m"), "has rows that differ from the ones it was written with"),
+])
+def test_each_check_a_part_must_pass_to_prove_itself(swept, damage, why):
+    """One deterministic damage per check of ``prove_part``, every other check passing: dropping any
+    one check lets its damaged part prove itself, and this test names which."""
+    out, _, _ = swept
+    name = "part-00001.parquet"
+    (out / LEDGER).write_bytes(b"".join(line for line in _lines(out) if json.loads(line)["file"] != name))
+    if damage is not None:
+        damage(out / name)
+    manifest = json.loads((out / MANIFEST).read_text())
+    with Dir.open(out) as folder:
+        entry, said = prove_part(folder, name, manifest)
+    if damage is None:
+        assert entry is not None and entry["file"] == name and said == ""
+    else:
+        assert entry is None and why in said, said
