@@ -44,16 +44,21 @@ def source_fingerprint(patterns, root=None) -> str:
 
 
 @functools.cache
-def plugin_modules(group: str) -> tuple[str, ...]:
-    """The modules other distributions register under the entry-point group ``group`` (a stator:
-    ``engine.model.stator``), by entry-point name."""
+def plugin_points(group: str) -> tuple[tuple[str, str], ...]:
+    """(entry-point name, module) of what other distributions register under the entry-point group
+    ``group`` (a stator: ``engine.model.stator``; an integrator: ``engine.integrator.settings``), by name."""
     from importlib.metadata import entry_points
 
-    return tuple(point.value for point in sorted(entry_points(group=group), key=lambda point: point.name))
+    return tuple((point.name, point.value) for point in sorted(entry_points(group=group), key=lambda point: point.name))
+
+
+def plugin_modules(group: str) -> tuple[str, ...]:
+    """The modules of ``plugin_points``, in its order."""
+    return tuple(module for _, module in plugin_points(group))
 
 
 #: The entry-point groups whose modules hold kernels: their sources key the cache with the engine's.
-PLUGIN_GROUPS = ("rubmap.stators",)
+PLUGIN_GROUPS = ("rubmap.stators", "rubmap.integrators")
 
 
 def plugin_fingerprint() -> str:

@@ -24,6 +24,7 @@ from ._jit import entry, hot, jit, monotonic_s, rebind, specialise, unbound
 from .integrator.interpolate import crossing_time, hermite
 from .integrator.rkf45 import min_step
 from .integrator.settings import (
+    INTEGRATOR_MODULES,
     INTEGRATORS,
     S_ATOL_POS,
     S_ATOL_VEL,
@@ -606,7 +607,7 @@ class Model(SimpleNamespace):
     def method(self, name: str) -> SimpleNamespace:
         """The step protocol of the integrator ``name`` for this model (``engine.integrator.protocol``)."""
         if name not in self.methods:
-            self.methods[name] = importlib.import_module(f"{__package__}.integrator.{name}").bind(self)
+            self.methods[name] = importlib.import_module(INTEGRATOR_MODULES[name]).bind(self)
         return self.methods[name]
 
 

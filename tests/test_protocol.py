@@ -73,6 +73,7 @@ def heun(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, spec.name, module)
     spec.loader.exec_module(module)
     monkeypatch.setitem(settings.INTEGRATORS, "heun_test", max(settings.INTEGRATORS.values()) + 1)
+    monkeypatch.setitem(settings.INTEGRATOR_MODULES, "heun_test", spec.name)
     return module
 
 
@@ -91,6 +92,34 @@ def test_a_new_integrator_is_one_module_and_its_name(heun):
     # take about 3x, and its 2nd-order error at the end falls with h^2, about 100x.
     assert 6 < steps[1] / steps[0] < 16
     assert errors[1] < errors[0] / 30, errors
+
+
+def test_an_integrator_of_another_distribution_is_its_module_and_an_entry_point(tmp_path):
+    """The same module, outside the engine, registered under ``rubmap.integrators`` (one line in its
+    distribution's entry points): a run names it by its entry point, and its source keys the cache."""
+    (tmp_path / "heun_plugin.py").write_text(textwrap.dedent(HEUN))
+    info = tmp_path / "heun_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: heun-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[rubmap.integrators]\nheun = heun_plugin\n")
+    import os
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]), RUBMAP_CACHE_DIR=str(tmp_path / "c"))
+    env.pop("NUMBA_CACHE_DIR", None)
+    code = textwrap.dedent("""
+        import json, engine
+        from engine.integrator.settings import INTEGRATORS
+        row = engine.simulate(integrator="heun", mu=0.0, t_end_s=0.2)
+        print(json.dumps({"codes": INTEGRATORS, "status": row["status"], "rhs": row["n_rhs"],
+                          "steps": row["n_accepted"], "jacobians": row["n_jacobians"]}))
+    """)
+    result = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
+                            check=False)
+    assert result.returncode == 0, result.stderr[-3000:]
+    found = json.loads(result.stdout.strip().splitlines()[-1])
+    assert found["codes"] == {"rkf45": 0, "auto": 1, "rodas4": 2, "dop853": 3, "bdf": 4, "heun": 5}
+    # Heun's two calls a step: the loop ran it, not a built-in method.
+    assert found["status"] == "ok" and found["jacobians"] == 0 and found["rhs"] >= 2 * found["steps"] > 0
 
 
 def test_a_run_compiles_only_the_loop_it_uses():

@@ -27,7 +27,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, specialise, unbound
+from .._jit import unbound
+from . import protocol
+from .protocol import rhs
 
 NAME = "auto"
 EXPLICIT, IMPLICIT = "dop853", "bdf"
@@ -46,8 +48,7 @@ MAX_WAIT_FACTOR = 64
 N_AUTO_STATE = 10
 W_EXPLICIT, W_IMPLICIT, W_POLICY = range(3)
 
-# The templates below call these globals; ``bind`` compiles a copy of each with them rebound.
-rhs = unbound("rhs")
+# The templates below call ``rhs`` and these globals; ``bind`` compiles a copy of each with them rebound.
 explicit_workspace = unbound("explicit_workspace")
 explicit_attempt = unbound("explicit_attempt")
 explicit_reject = unbound("explicit_reject")
@@ -157,13 +158,10 @@ def bind(model) -> SimpleNamespace:
         for name in ("workspace", "start", "attempt", "reject", "accept"):
             bound[f"{role}_{name}"] = getattr(method, name)
     bound["explicit_stiffness"] = explicit.stiffness
-    kernels = {}
-    for template in _TEMPLATES:
-        # The workspace allocates: with reference counting; the rest, like engine._jit.hot, without,
-        # and inlined at Numba's level into the loop (``engine.core._integrate``, itself without
-        # reference counting): called, each passed both methods' workspaces, some twenty arrays, as
-        # arguments, and the rolling case of the bench took 20 % longer than with the loop's own
-        # branches; inlined, 4 %.
-        options = {} if template is workspace else {**HOT_OPTIONS, "inline": "always"}
-        kernels[template.__name__] = specialise(template, model.tag, bound, **options)
-    return SimpleNamespace(**kernels)
+    # The workspace allocates: with reference counting; the rest, like engine._jit.hot, without,
+    # and inlined at Numba's level into the loop (``engine.core._integrate``, itself without
+    # reference counting): called, each passed both methods' workspaces, some twenty arrays, as
+    # arguments, and the rolling case of the bench took 20 % longer than with the loop's own
+    # branches; inlined, 4 %.
+    policy = tuple(template for template in _TEMPLATES if template is not workspace)
+    return SimpleNamespace(**protocol.bind_templates(_TEMPLATES, bound, model.tag, inline=policy))

@@ -37,13 +37,13 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from .._jit import hot, unbound
 from . import protocol
+from .protocol import jac, rhs
 from .rkf45 import MAX_FACTOR, MIN_FACTOR, error_norm
 
-# The templates below call these globals; ``bind_bdf`` compiles a copy of each with them rebound.
-rhs = unbound("rhs")
-jac = unbound("jac")
+# The templates below call ``rhs``, ``jac``, Rodas4's reduced solve and these constants;
+# ``bind_bdf`` compiles a copy of each with them rebound (``protocol.bind_templates``).
 factor_reduced = unbound("factor_reduced")
 lu_solve_tail = unbound("lu_solve_tail")
 N_STATE = 0
@@ -387,12 +387,10 @@ def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
     bound = {"rhs": rhs, "jac": jac, "N_STATE": rosenbrock.n_state, "POSITIONS": rosenbrock.positions,
              "VELOCITIES": rosenbrock.velocities, "factor_reduced": rosenbrock.factor_reduced,
              "lu_solve_tail": rosenbrock.lu_solve_tail, "JACOBIAN_WORK_SHAPE": rosenbrock.jacobian_work_shape}
-    for template in _TEMPLATES:
-        # Nothing here allocates: compiled like engine._jit.hot, without reference counting.  The
-        # helpers are inlined at Numba's level: a call passes each of their many arrays as a struct.
-        options = {**HOT_OPTIONS, "inline": "always"} if template in _INLINE else HOT_OPTIONS
-        bound[template.__name__] = specialise(template, tag, bound, **options)
-    bound["workspace"] = specialise(workspace, tag, bound)  # it allocates: with reference counting
+    # Nothing here allocates but the workspace: compiled like engine._jit.hot, without reference
+    # counting.  The helpers are inlined at Numba's level: a call passes each of their many arrays as
+    # a struct.
+    bound = {**bound, **protocol.bind_templates((*_TEMPLATES, workspace), bound, tag, _TEMPLATES, _INLINE)}
     return SimpleNamespace(bdf_start=bound["bdf_start"], bdf_attempt=bound["bdf_attempt"],
                            bdf_accept=bound["bdf_accept"], rescale=bound["rescale"], workspace=bound["workspace"],
                            start=bound["start"], attempt=bound["attempt"], reject=reject, accept=bound["accept"],

@@ -27,13 +27,13 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from .._jit import hot
 from . import protocol
+from .protocol import rhs
 from .rkf45 import controller_factor, explicit_reject, real_stability_boundary
 
-# The templates below call these globals; the bind function compiles a copy of each with them
-# rebound to one model's right-hand side and state length (engine._jit.specialise).
-rhs = unbound("rhs")
+# The templates below call ``rhs`` and this length; the bind function compiles a copy of each with
+# them rebound to one model's (``protocol.bind_templates``).
 N_STATE = 0
 
 
@@ -313,12 +313,8 @@ def bind_dop853(rhs, tag: str, n_state: int) -> SimpleNamespace:
     Returns ``dop853_step``, ``stiffness_product`` and ``integrate_fixed`` with ``rhs`` and
     ``N_STATE`` bound, and the step protocol's kernels; ``tag`` keeps the cached code of different bindings apart.
     """
-    bound = {"rhs": rhs, "N_STATE": int(n_state)}
-    for template in _TEMPLATES:
-        # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-        options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
-        bound[template.__name__] = specialise(template, tag, bound, **options)
-    del bound["rhs"], bound["N_STATE"]
+    # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
+    bound = protocol.bind_templates(_TEMPLATES, {"rhs": rhs, "N_STATE": int(n_state)}, tag, _HOT_TEMPLATES)
     return SimpleNamespace(**bound, reject=reject, accept=accept, start=protocol.no_start,
                            implicit=protocol.never, lands=protocol.always, after_step=protocol.no_policy)
 

@@ -26,11 +26,37 @@ kernels, with these signatures, so the loop has one path for every method:
 ``after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts)`` -> ``(n_rhs, switched)``
     A policy's look at the accepted step (``auto`` switches method here), after ``accept``.
 
-The kernels below are the protocol's defaults for a method with no history and no policy.
+A method's kernels are templates over the placeholders below (``rhs``, ``jac``) and its own
+constants (its state's length ``N_STATE``...), compiled for one model by ``bind_templates``, the one
+bind loop every method uses.  Passing ``rhs`` as an argument would read more simply, but Numba
+cannot cache a function that takes a dispatcher argument, and a cold compile costs seconds per
+process.
+
+The kernels at the end are the protocol's defaults for a method with no history and no policy.
 """
 from __future__ import annotations
 
-from .._jit import hot
+from .._jit import HOT_OPTIONS, hot, specialise, unbound
+
+#: The model's right-hand side ``rhs(t, y, p, dydt)`` and Jacobian ``jac(t, y, p, jm, jwork)``, as a
+#: method's templates call them; ``bind_templates`` binds them to one model's.
+rhs = unbound("rhs")
+jac = unbound("jac")
+
+
+def bind_templates(templates, bound: dict, tag: str, hot_templates=(), inline=()) -> dict:
+    """Compile each of ``templates`` for one model (``engine._jit.specialise``, in order, each seeing
+    the copies made before it): its globals named in ``bound`` (``rhs``, ``jac``, ``N_STATE``...)
+    rebound.  Those in ``hot_templates`` or ``inline`` are compiled without reference counting
+    (they allocate nothing), those in ``inline`` also inlined at Numba's level into their callers.
+    ``tag`` keeps the cached code of different bindings apart.  Returns name -> compiled copy."""
+    bound = dict(bound)
+    for template in templates:
+        options = dict(HOT_OPTIONS) if template in hot_templates or template in inline else {}
+        if template in inline:
+            options["inline"] = "always"
+        bound[template.__name__] = specialise(template, tag, bound, **options)
+    return {template.__name__: bound[template.__name__] for template in templates}
 
 
 @hot

@@ -17,10 +17,9 @@ the motor angle theta, which grows without bound: its accuracy is held through t
 phi, which are in the norm, instead of letting a huge |theta| dilute the RMS.
 
 The functions that call the right-hand side (``rkf45_step``, ``initial_step``,
-``integrate_fixed``, ``integrate_adaptive``) are templates over a global ``rhs``:
-``bind_rhs(rhs, tag)`` compiles them for one jitted ``rhs(t, y, p, dydt)``.  Passing
-``rhs`` as an argument would be simpler, but Numba cannot cache a function that takes
-a dispatcher argument, and a cold compile of the engine costs seconds per process.
+``integrate_fixed``, ``integrate_adaptive``) are templates over the protocol's ``rhs``:
+``bind_rhs(rhs, tag)`` compiles them for one jitted ``rhs(t, y, p, dydt)``
+(``protocol.bind_templates``).
 """
 from __future__ import annotations
 
@@ -30,13 +29,13 @@ import numpy as np
 
 from types import SimpleNamespace
 
-from .._jit import HOT_OPTIONS, hot, jit, specialise, unbound
+from .._jit import hot, jit
 from . import protocol
+from .protocol import rhs
 from .settings import S_FIFTH_ORDER
 
-# The templates below call these globals; the bind function compiles a copy of each with them
-# rebound to one model's right-hand side and state length (engine._jit.specialise).
-rhs = unbound("rhs")
+# The templates below call ``rhs`` and this length; the bind function compiles a copy of each with
+# them rebound to one model's (``protocol.bind_templates``).
 N_STATE = 0
 
 
@@ -352,12 +351,8 @@ def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
         ``rkf45_step``, ``initial_step``, ``integrate_fixed`` and ``integrate_adaptive``,
         with the signatures of the templates, ``rhs`` bound, and the step protocol's kernels.
     """
-    bound = {"rhs": rhs, "N_STATE": int(n_state)}
-    for template in _TEMPLATES:
-        # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-        options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
-        bound[template.__name__] = specialise(template, tag, bound, **options)
-    del bound["rhs"], bound["N_STATE"]
+    # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
+    bound = protocol.bind_templates(_TEMPLATES, {"rhs": rhs, "N_STATE": int(n_state)}, tag, _HOT_TEMPLATES)
     return SimpleNamespace(**bound, reject=reject, accept=accept, start=protocol.no_start,
                            implicit=protocol.never, lands=protocol.never, after_step=protocol.no_policy)
 

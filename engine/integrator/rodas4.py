@@ -35,14 +35,13 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from .._jit import hot
 from . import protocol
+from .protocol import jac, rhs
 from .rkf45 import controller_factor, error_norm, explicit_reject
 
-# The templates below call these globals; the bind function compiles a copy of each with them
-# rebound to one model's right-hand side and state length (engine._jit.specialise).
-rhs = unbound("rhs")
-jac = unbound("jac")
+# The templates below call ``rhs``, ``jac`` and these constants; the bind function compiles a copy
+# of each with them rebound to one model's (``protocol.bind_templates``).
 N_STATE = 0
 POSITIONS = (0,)
 VELOCITIES = (0,)
@@ -372,12 +371,8 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
         raise ValueError(f"positions {positions} and velocities {velocities} must split the {n_state} states in two")
     bound = {"rhs": rhs, "jac": jac, "N_STATE": int(n_state), "POSITIONS": positions, "VELOCITIES": velocities,
              "JACOBIAN_WORK_SHAPE": tuple(int(k) for k in jacobian_work_shape)}
-    for template in _TEMPLATES:
-        # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
-        options = HOT_OPTIONS if template in _HOT_TEMPLATES else {}
-        if template in _INLINE:
-            options = {**options, "inline": "always"}
-        bound[template.__name__] = specialise(template, tag, bound, **options)
+    # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
+    bound = {**bound, **protocol.bind_templates(_TEMPLATES, bound, tag, _HOT_TEMPLATES, _INLINE)}
     return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"],
                            factor_reduced=bound["factor_reduced"], lu_solve_tail=bound["lu_solve_tail"],
                            n_state=int(n_state), positions=positions, velocities=velocities,

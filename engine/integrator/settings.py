@@ -5,11 +5,22 @@ Like the parameter vector, one ordered field list makes the index constants
 """
 from __future__ import annotations
 
+from .._jit import plugin_points
 from ..layout import check_indices
 from ..model.params import Field
 
-#: The integrators a run can use (the ``integrator`` setting), by name -> code.
-INTEGRATORS = {"rkf45": 0, "auto": 1, "rodas4": 2, "dop853": 3, "bdf": 4}
+#: The entry-point group an integrator of another distribution registers under: the entry point's
+#: name is the ``integrator`` setting's value, its value the module (``engine.integrator.protocol``).
+PLUGIN_GROUP = "rubmap.integrators"
+_BUILT_IN = ("rkf45", "auto", "rodas4", "dop853", "bdf")
+#: The module of each integrator a run can use, by name: a built-in one is ``engine.integrator.<name>``.
+INTEGRATOR_MODULES = {**{name: f"{__package__}.{name}" for name in _BUILT_IN}, **dict(plugin_points(PLUGIN_GROUP))}
+if len(INTEGRATOR_MODULES) != len(_BUILT_IN) + len(plugin_points(PLUGIN_GROUP)):
+    raise ImportError(f"an integrator registered under {PLUGIN_GROUP!r} takes a built-in one's name: "
+                      f"{[name for name, _ in plugin_points(PLUGIN_GROUP)]}")
+#: The integrators a run can use (the ``integrator`` setting), by name -> code; a plugin's after the
+#: built-in ones, in the order of their names.
+INTEGRATORS = {name: code for code, name in enumerate(INTEGRATOR_MODULES)}
 INTEGRATOR_RKF45 = INTEGRATORS["rkf45"]
 INTEGRATOR_AUTO = INTEGRATORS["auto"]
 INTEGRATOR_RODAS4 = INTEGRATORS["rodas4"]
