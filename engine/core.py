@@ -63,7 +63,7 @@ from .model.contact.forces import (
     touch_down,
 )
 from .model.contact.registry import LAWS
-from .model.params import N_FIELDS, MEMORY_START, N_MEMORY, N_PARAMS, RING_FIXED, RINGS, STATOR_BASES
+from .model.params import N_FIELDS, MEMORY_START, N_MEMORY, N_PARAMS, RINGS, STATOR_BASES
 from .model.rotor import (
     CONTACT_PAPER,
     DRIVE_CONSTANT_SPEED,
@@ -103,7 +103,7 @@ from .model.state import (
     POSITIONS,
     VELOCITIES,
 )
-from .model.stator.registry import stator_of
+from .model.stator.registry import RING_FIXED, stator_of
 
 #: DOP853 lands on a touch-down and on a lift-off instead of stepping across them.  The contact force
 #: jumps at a touch-down (by the damping force c v at the approach speed v) and, under the consistent

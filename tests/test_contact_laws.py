@@ -11,7 +11,8 @@ from engine.integrator.status import NONFINITE, STATUS_NAMES
 from engine.metrics.online import N_METRICS
 from engine.model.contact import forces, hunt_crossley
 from engine.model.contact.registry import HUNT_CROSSLEY, KELVIN_VOIGT, LAWS
-from engine.model.params import LAW_BASES, LAW_MEMORY, RING_FIXED
+from engine.model.params import LAW_BASES, LAW_MEMORY
+from engine.model.stator.registry import RING_FIXED
 from engine.model.rotor import P_CONTACT_LAW
 from engine.model.state import N_STATE
 

@@ -28,7 +28,7 @@ import numba
 import engine
 from engine.cases import param_vector, resolve_params, resolve_settings, settings_vector
 from engine.core import case_loop, run_block
-from engine.model.params import RING_FIXED
+from engine.model.stator.registry import RING_FIXED
 from engine.metrics.online import N_METRICS
 case, laws, integrators, keys = json.loads(sys.argv[1])
 plain = not hasattr(case_loop(RING_FIXED, 0, 0).run_case, "py_func") and numba.config.DISABLE_JIT

@@ -33,7 +33,7 @@ valid, invalid_reason
 a stator's own limits
     each an ``invalid_reason`` after ``penetration``: the case's stator moved beyond what it
     bounds (its module's ``LIMITS``, ``engine.model.stator``: a metric of the run above one of
-    its fields, such as ``ring_amp_max_m`` > ``ring_travel_m``).
+    its fields: the reasons each stator's module names).
 in_model_range
     a flag of its own, beside ``valid``: the window's frequencies (``range_freq_hz``: its whirl, its
     impact rate less one impact over the window, and the ring's whirl where the ring moves by more

@@ -58,5 +58,3 @@ del _law
 
 
 RING_NONE = RINGS["none"]
-#: The fixed ring: the paper's stator, whose loop a case without a ring (``none``) runs in, its contact off.
-RING_FIXED = RINGS["fixed"]
