@@ -386,21 +386,14 @@ def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
     acc = np.empty(N_ACC)
     atol = np.empty(n)
     _tolerances(s, n, atol)
-    counts = np.zeros(N_COUNTS, dtype=np.int64)
     status, n_rec = _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new, y_scratch, f_scratch,
-                               y_mid, counts, MODEL_LANDS)
+                               y_mid, MODEL_LANDS)
     return status, n_rec
-
-
-#: The loop's counters (int64), in one array its parts share: accepted and rejected steps, right-hand
-#: side calls, Jacobians, implicit steps, switches of method.
-C_ACCEPTED, C_REJECTED, C_RHS, C_JACOBIANS, C_IMPLICIT, C_SWITCHES = range(6)
-N_COUNTS = 6
 
 
 @hot
 def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new, y_scratch, f_scratch, y_mid,
-               counts, model_lands):
+               model_lands):
     """The case loop proper, on the arrays ``run_case_template`` made; ``p`` is the case's copy."""
     n = y.shape[0]
     drive = p[P_DRIVE]
@@ -411,35 +404,41 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
     landed_time = LANDED_FRACTION * contact_time(contact_mass(p), TYPICAL_APPROACH_SPEED_M_S, p)
     target = stop_speed(p, s)  # a run-up's target spin speed (rad/s), or 0
     hold = s[S_HOLD_S]  # how long a run-up is held at its target once there (0: it ends there)
-    h, n_rec = _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scratch, counts)
+    h, n_rhs, n_rec = _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scratch)
     t = 0.0
+    # The loop's counters and flags start as typed values, not literals: Numba types a loop in
+    # rounds, and a callee it first sees with a literal 0 or False it compiles once for the literal
+    # and again for the loop's int or bool, which cost a cold start a tenth of its time.  They are
+    # local scalars, not an array the loop's parts share: in memory, beside the arrays the step
+    # writes, they cost the explicit methods 3 % a step.
+    n_acc = n_rej = n_jac = n_implicit = n_switches = np.int64(0)
     implicit_time = 0.0
     status = np.int64(OK)
-    rejected = bool(False)
-    last_nonfinite = bool(False)
+    rejected = last_nonfinite = bool(False)
     landed = bool(False)  # f is already the derivative on the ring's side of a touch-down
     implicit, lands = method_implicit(w), model_lands and method_lands(w)
     while t < t_end:
-        if counts[C_ACCEPTED] + counts[C_REJECTED] >= max_steps:
+        if n_acc + n_rej >= max_steps:
             status = MAX_STEPS
             break
         h = min(h, h_max, t_end - t)
         if ring:
-            h, landed_now = _guard_contact(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
-            if landed_now:
-                counts[C_RHS] += 1
-                landed = True
+            h, landed, n_landed_rhs = _guard(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
+            n_rhs += n_landed_rhs
         status = _step_status(h, t, last_nonfinite)
         if status != OK:
             break
-        norm, known = _attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, counts)
+        norm, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)
+        n_rhs += n_stage_rhs
+        n_jac += n_new_jac
         if not norm < 1.0:  # too large, or not finite
-            counts[C_REJECTED] += 1
+            n_rej += 1
             rejected = True
             factor, last_nonfinite = method_reject(w, norm)
             h *= factor
             continue
-        t_new, on_target = _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch, counts)
+        t_new, on_target, n_end_rhs = _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch)
+        n_rhs += n_end_rhs
         done = metrics_update(acc, out, t, y, f, t_new, y_new, f_new, y_mid, p, s)
         if rec_dt > 0.0:  # a call only where a trajectory is recorded: a sweep's loop never makes it
             n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
@@ -448,92 +447,86 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
         if ring:
             _tell_the_law(y, y_new, p[P_GAP_M], p)
         if implicit:
-            counts[C_IMPLICIT] += 1
+            n_implicit += 1
             implicit_time += h_step
-        if _policy(w, t_new, h_step, h, y_new, f_new, p, ring, counts):
+        n_policy_rhs, switched = _policy(w, t_new, h_step, h, y_new, f_new, p, ring, n_acc + n_rej + 1)
+        n_rhs += n_policy_rhs
+        if switched:  # the method's answers change only here (a call passes its whole workspace)
+            n_switches += 1
             implicit, lands = method_implicit(w), model_lands and method_lands(w)
         if on_target and hold > 0.0:
             t_end = _hold_at_target(w, t_new, y_new, f_new, h, p, hold)
             target = 0.0
-            counts[C_RHS] += 1
+            n_rhs += 1
         t = t_new
         for i in range(n):
             y[i] = y_new[i]
             f[i] = f_new[i]
-        counts[C_ACCEPTED] += 1
-        landed = False
-        rejected = False
-        last_nonfinite = False
+        n_acc += 1
+        landed = rejected = last_nonfinite = False
         if y[I_X] * y[I_X] + y[I_Y] * y[I_Y] > r_diverge * r_diverge:
             status = DIVERGED
             break
         if done:  # a run-up at its speed target, or a settled case whose window is full
             break
     p[P_DRIVE] = drive  # a held run-up is still a run-up to the metrics
-    _finish(acc, out, t, y, p, s, counts, implicit_time)
+    _finish(acc, out, t, y, p, s, n_acc, n_rej, n_rhs, n_jac, n_implicit, implicit_time, n_switches)
     return status, n_rec
 
 
 @hot(inline="always")
-def _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scratch, counts):
+def _guard(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch):
+    """The step's length near the ring (``_guard_contact``): (the step, whether f is now the derivative
+    on the ring's side of a touch-down, the RHS calls that took)."""
+    h, landed_now = _guard_contact(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
+    if landed_now:
+        return h, True, 1
+    return h, landed, 0
+
+
+@hot(inline="always")
+def _finish(acc, out, t, y, p, s, n_acc, n_rej, n_rhs, n_jac, n_implicit, implicit_time, n_switches):
+    """The metrics of the finished run, the loop's counters among them."""
+    metrics_finalize(acc, out, t, y, n_acc, n_rej, n_rhs, p, s)
+    out[M_N_JACOBIANS], out[M_IMPLICIT_STEPS], out[M_IMPLICIT_TIME_S] = n_jac, n_implicit, implicit_time
+    out[M_N_SWITCHES] = n_switches
+
+
+@hot(inline="always")
+def _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scratch):
     """The case's initial state, its metrics, the first step and the method's start, the first
-    sample; (the first step, the samples recorded)."""
+    sample; (the first step, the RHS calls, the samples recorded)."""
     initial_state(p, y)
     metrics_init(acc, out, y, p, s)
     h, n_rhs = _first_step(y, f, p, s, atol, y_scratch, f_scratch)
-    counts[C_RHS] += n_rhs
     method_start(w, 0.0, y, f, h)
-    # The loop's counters and flags start as typed values, not literals: Numba types a loop in
-    # rounds, and a callee it first sees with a literal 0 or False it compiles once for the literal
-    # and again for the loop's int or bool, which cost a cold start a tenth of its time.
     n_rec = _record_samples(rec_dt, rec_t, rec_y, np.int64(0), 0.0, y, f, 0.0, y, f, p)
-    return h, n_rec
+    return h, n_rhs, n_rec
 
 
 @hot(inline="always")
-def _attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, counts):
-    """The method's attempt at a step of ``h``, its calls counted; (its error norm, whether f_new is known)."""
-    norm, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)
-    counts[C_RHS] += n_stage_rhs
-    counts[C_JACOBIANS] += n_new_jac
-    return norm, known
-
-
-@hot(inline="always")
-def _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch, counts):
+def _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch):
     """Where an accepted step ends: at t_end when it lands within rounding of it, else t + h, and
     at a run-up's speed target where it crosses it (``_end_on_target``); f_new evaluated there
-    unless the method knows it.  (The step's end, whether it ends on the target.)"""
+    unless the method knows it.  (The step's end, whether it ends on the target, the RHS calls.)"""
+    n_rhs = 0
     t_new = t_end if t_end - t <= h * (1.0 + 1e-12) else t + h
     if not known:
         rhs(t_new, y_new, p, f_new)
-        counts[C_RHS] += 1
+        n_rhs += 1
     on_target = target > y[I_OMEGA] and y_new[I_OMEGA] >= target
     if on_target:
         t_new = _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch)
-        counts[C_RHS] += 1
-    return t_new, on_target
+        n_rhs += 1
+    return t_new, on_target, n_rhs
 
 
 @hot(inline="always")
-def _policy(w, t_new, h_step, h, y_new, f_new, p, ring, counts):
-    """The method's policy after an accepted step (``auto`` switches method here): whether it switched."""
+def _policy(w, t_new, h_step, h, y_new, f_new, p, ring, attempts):
+    """The method's policy after an accepted step (``auto`` switches method here): (its RHS calls,
+    whether it switched)."""
     in_contact = ring and y_new[I_X] * y_new[I_X] + y_new[I_Y] * y_new[I_Y] > p[P_GAP_M] * p[P_GAP_M]
-    n_policy_rhs, switched = method_after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact,
-                                               counts[C_ACCEPTED] + counts[C_REJECTED] + 1)
-    counts[C_RHS] += n_policy_rhs
-    if switched:  # the method's answers change only here (a call passes its whole workspace)
-        counts[C_SWITCHES] += 1
-    return switched
-
-
-@hot(inline="always")
-def _finish(acc, out, t, y, p, s, counts, implicit_time):
-    """The metrics of the finished run, and the loop's counters among them."""
-    metrics_finalize(acc, out, t, y, counts[C_ACCEPTED], counts[C_REJECTED], counts[C_RHS], p, s)
-    out[M_N_JACOBIANS], out[M_IMPLICIT_STEPS], out[M_IMPLICIT_TIME_S] = (counts[C_JACOBIANS], counts[C_IMPLICIT],
-                                                                         implicit_time)
-    out[M_N_SWITCHES] = counts[C_SWITCHES]
+    return method_after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts)
 
 
 def run_block_template(P, s, OUT, status, runtime):
