@@ -6,5 +6,6 @@ method uses), ``dop853`` (Dormand-Prince 8(5,3)), ``rodas4`` (the L-stable Rosen
 crossing times found on it), ``settings`` (the run-settings vector) and ``status`` (the codes a
 case ends with).  ``auto`` is a policy over DOP853 and BDF.  Every method offers the case loop
 (``engine.core``) the same kernels, ``protocol``'s; a new method is its module and its name in
-``settings.INTEGRATORS``.
+``settings._BUILT_IN``, or a module of another distribution under the entry-point group
+``rubmap.integrators``.
 """

@@ -1,7 +1,8 @@
 """The step protocol: what the case loop (``engine.core``) calls of an integrator.
 
-Each integrator is a module of this package named as in ``settings.INTEGRATORS``, the one line that
-registers it.  Its ``bind(model)`` compiles it for one model (``engine.core.Model``: the right-hand
+Each integrator is a module of this package named in ``settings._BUILT_IN``, the one line that
+registers it, or a module of another distribution registered under the entry-point group
+``rubmap.integrators`` (``settings.INTEGRATOR_MODULES``).  Its ``bind(model)`` compiles it for one model (``engine.core.Model``: the right-hand
 side, the Jacobian, the state's length and its split into coordinates and rates) and returns these
 kernels, with these signatures, so the loop has one path for every method:
 
