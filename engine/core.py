@@ -242,9 +242,10 @@ def _tolerances(s, n, atol):
 
 @hot
 def _guard_contact(t, y, f, h, p, landing, landed, overshoot_fraction, landed_time, y_scratch):
-    """The step ``h`` from (t, y), cut short of the contact's next event, and whether it is on a
-    touch-down that ``f`` does not yet start from (``LANDED_FRACTION``): then the law has been told
-    the approach speed and ``f`` is now the derivative on the ring's side (one RHS call).
+    """(the step ``h`` from (t, y) cut short of the contact's next event, whether ``f`` starts from the
+    ring's side, the RHS calls that took).  On a touch-down that ``f`` does not yet start from
+    (``LANDED_FRACTION``) the law is told the approach speed and ``f`` becomes the derivative on the
+    ring's side (one RHS call).
 
     Every step short of the ring that approaches it ends no later than ``overshoot_fraction`` of
     the contact time past the predicted touch-down, so no impact is stepped over; where the method
@@ -259,20 +260,20 @@ def _guard_contact(t, y, f, h, p, landing, landed, overshoot_fraction, landed_ti
     r_times_rate = y[I_X] * y[I_VX] + y[I_Y] * y[I_VY]
     if not (r_sq > 0.0 and (landing or (r_sq < gap * gap * (1.0 + 8.0 * np.finfo(np.float64).eps)
                                          and r_times_rate > 0.0))):
-        return h, False
+        return h, landed, 0
     r = math.sqrt(r_sq)
     pen_rate = r_times_rate / r
     if r < gap and pen_rate > 0.0:
         h = min(h, (gap - r) / pen_rate + overshoot_fraction * contact_time(contact_mass(p), pen_rate, p))
     if not landing:
-        return h, False
+        return h, landed, 0
     if r < gap:
         t_touch = _touch_down_in(y, f, r, pen_rate, gap)
         if _event_reached(t_touch, t, landed_time):
             if not landed:  # on the touch-down: the step starts in contact,
                 touch_down(pen_rate, p)  # with the law told its approach speed now
                 _derivative_in_contact(t, y, r, gap, p, f, y_scratch)
-                return h, True
+                return h, True, 1
         elif t_touch < h:
             h = t_touch
     elif r > gap and p[P_CONTACT_MODEL] != CONTACT_PAPER:
@@ -280,7 +281,7 @@ def _guard_contact(t, y, f, h, p, landing, landed, overshoot_fraction, landed_ti
         t_zero = _force_zero_in(y, f, r, pen_rate, gap, p)
         if t_zero < h and not _event_reached(t_zero, t, landed_time):
             h = t_zero
-    return h, False
+    return h, landed, 0
 
 
 @hot
@@ -423,8 +424,8 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
             break
         h = min(h, h_max, t_end - t)
         if ring:
-            h, landed, n_landed_rhs = _guard(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
-            n_rhs += n_landed_rhs
+            h, landed, n_guard = _guard_contact(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
+            n_rhs += n_guard
         status = _step_status(h, t, last_nonfinite)
         if status != OK:
             break
@@ -472,16 +473,6 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
     p[P_DRIVE] = drive  # a held run-up is still a run-up to the metrics
     _finish(acc, out, t, y, p, s, n_acc, n_rej, n_rhs, n_jac, n_implicit, implicit_time, n_switches)
     return status, n_rec
-
-
-@hot(inline="always")
-def _guard(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch):
-    """The step's length near the ring (``_guard_contact``): (the step, whether f is now the derivative
-    on the ring's side of a touch-down, the RHS calls that took)."""
-    h, landed_now = _guard_contact(t, y, f, h, p, lands, landed, overshoot_fraction, landed_time, y_scratch)
-    if landed_now:
-        return h, True, 1
-    return h, landed, 0
 
 
 @hot(inline="always")

@@ -14,10 +14,11 @@ from ..model.params import Field
 PLUGIN_GROUP = "rubmap.integrators"
 _BUILT_IN = ("rkf45", "auto", "rodas4", "dop853", "bdf")
 #: The module of each integrator a run can use, by name: a built-in one is ``engine.integrator.<name>``.
-INTEGRATOR_MODULES = {**{name: f"{__package__}.{name}" for name in _BUILT_IN}, **dict(plugin_points(PLUGIN_GROUP))}
-if len(INTEGRATOR_MODULES) != len(_BUILT_IN) + len(plugin_points(PLUGIN_GROUP)):
+_PLUGINS = plugin_points(PLUGIN_GROUP)
+INTEGRATOR_MODULES = {**{name: f"{__package__}.{name}" for name in _BUILT_IN}, **dict(_PLUGINS)}
+if len(INTEGRATOR_MODULES) != len(_BUILT_IN) + len(_PLUGINS):
     raise ImportError(f"an integrator registered under {PLUGIN_GROUP!r} takes a built-in one's name: "
-                      f"{[name for name, _ in plugin_points(PLUGIN_GROUP)]}")
+                      f"{[name for name, _ in _PLUGINS]}")
 #: The integrators a run can use (the ``integrator`` setting), by name -> code; a plugin's after the
 #: built-in ones, in the order of their names.
 INTEGRATORS = {name: code for code, name in enumerate(INTEGRATOR_MODULES)}

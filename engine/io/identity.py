@@ -32,7 +32,7 @@ def engine_identity() -> dict:
     from .._jit import plugin_fingerprint, source_fingerprint
 
     digest = hashlib.sha256(source_fingerprint(RESULT_SOURCES).encode())
-    digest.update(plugin_fingerprint().encode())  # a plugin stator's source is the engine's too
+    digest.update(plugin_fingerprint().encode())  # a plugin's source (a stator, an integrator) is the engine's too
     digest.update(f"numba {numba.__version__} numpy {numpy.__version__}".encode())
     return {"version": __version__, "fingerprint": digest.hexdigest()[:16], "schema": schema_fingerprint()}
 

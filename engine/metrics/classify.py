@@ -31,9 +31,8 @@ valid, invalid_reason
     reason is ``none``.  A diverged case is a result (the rotor broke loose), valid unless
     its penetration exceeded the limit on the way.
 a stator's own limits
-    each an ``invalid_reason`` after ``penetration``: the case's stator moved beyond what it
-    bounds (its module's ``LIMITS``, ``engine.model.stator``: a metric of the run above one of
-    its fields: the reasons each stator's module names).
+    each an ``invalid_reason`` after ``penetration``, named by the stator's module (its ``LIMITS``,
+    ``engine.model.stator``): a metric of the run went above one of the stator's own fields.
 in_model_range
     a flag of its own, beside ``valid``: the window's frequencies (``range_freq_hz``: its whirl, its
     impact rate less one impact over the window, and the ring's whirl where the ring moves by more

@@ -17,10 +17,10 @@ STATORS = (fixed, flexible) + tuple(importlib.import_module(name) for name in pl
 #: ``ring = "none"`` is code 0, a free rotor: no stator, no contact.
 RING_NONE = 0
 RINGS = {"none": RING_NONE, **{stator.NAME: code for code, stator in enumerate(STATORS, start=1)}}
-#: The paper's stator, whose loop a case without a ring (``none``) runs in, its contact off.
-RING_FIXED = RINGS["fixed"]
 if len(RINGS) != len(STATORS) + 1:
     raise ImportError(f"two stators share a name: {[stator.NAME for stator in STATORS]}")
+#: The paper's stator, whose loop a case without a ring (``none``) runs in, its contact off.
+RING_FIXED = RINGS["fixed"]
 
 #: What a stator module defines (the package's docstring says what each is).
 PROTOCOL = ("NAME", "DESCRIPTION", "FIELDS", "STATE", "LANDS", "JACOBIAN_WORK_SHAPE", "LIMITS", "PREDICTED",
