@@ -22,7 +22,7 @@ import numpy as np
 
 from ._jit import entry, hot, jit, monotonic_s, rebind, specialise, unbound
 from .integrator.interpolate import crossing_time, hermite
-from .integrator.rkf45 import min_step
+from .integrator.control import min_step
 from .integrator.settings import (
     INTEGRATOR_MODULES,
     INTEGRATORS,
@@ -301,12 +301,12 @@ def _end_on_target(t, y, f, t_new, y_new, f_new, p, target, y_scratch):
 
 @hot
 def _first_step(y, f, p, s, atol, y_scratch, f_scratch):
-    """f = f(0, y), and the first step (``h0_s``, else scipy's automatic choice); the RHS calls."""
+    """f = f(0, y), and the first step (``h0_s``, else the method's automatic choice); the RHS calls."""
     rhs(0.0, y, p, f)
     h_max, t_end = s[S_H_MAX_S], s[S_T_END_S]
     if s[S_H0_S] > 0.0:
         return min(s[S_H0_S], h_max, t_end), 1
-    return initial_step(0.0, y, f, p, s[S_RTOL], atol, h_max, t_end, y_scratch, f_scratch), 2
+    return method_initial_step(0.0, y, f, p, s[S_RTOL], atol, h_max, t_end, y_scratch, f_scratch), 2
 
 
 @hot
@@ -351,22 +351,20 @@ def _hold_at_target(w, t, y, f, h, p, hold):
 
 # The template's globals that ``case_loop`` binds: the model's state length and whether its contact
 # lets a method land on its events, and, wherever the loop's kernels reach them, the integrator's
-# step protocol and RKF45's automatic first step for the model.
+# step protocol for the model.
 MODEL_N_STATE = 0
 MODEL_LANDS = False
-initial_step = unbound("initial_step")
 method_workspace = unbound("method_workspace")
+method_initial_step = unbound("method_initial_step")
 method_start = unbound("method_start")
 method_attempt = unbound("method_attempt")
-method_reject = unbound("method_reject")
-method_accept = unbound("method_accept")
 method_implicit = unbound("method_implicit")
 method_lands = unbound("method_lands")
 method_after_step = unbound("method_after_step")
 run_case_of_model = unbound("run_case_of_model")
-PROTOCOL = {"workspace": method_workspace, "start": method_start, "attempt": method_attempt,
-            "reject": method_reject, "accept": method_accept, "implicit": method_implicit,
-            "lands": method_lands, "after_step": method_after_step}
+PROTOCOL = {"workspace": method_workspace, "initial_step": method_initial_step, "start": method_start,
+            "attempt": method_attempt, "implicit": method_implicit, "lands": method_lands,
+            "after_step": method_after_step}
 
 
 def run_case_template(p_case, s, out, rec_dt, rec_t, rec_y):
@@ -429,13 +427,13 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
         status = _step_status(h, t, last_nonfinite)
         if status != OK:
             break
-        norm, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)
+        norm, factor, nonfinite, n_stage_rhs, n_new_jac, known = method_attempt(w, t, y, f, h, p, y_new, f_new, rtol,
+                                                                                atol, rejected)
         n_rhs += n_stage_rhs
         n_jac += n_new_jac
-        if not norm < 1.0:  # too large, or not finite
+        if not norm < 1.0:  # too large, or not finite: retried with the method's factor
             n_rej += 1
-            rejected = True
-            factor, last_nonfinite = method_reject(w, norm)
+            rejected, last_nonfinite = True, nonfinite
             h *= factor
             continue
         t_new, on_target, n_end_rhs = _step_end(t, h, t_end, known, y, f, y_new, f_new, p, target, y_scratch)
@@ -444,7 +442,7 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
         if rec_dt > 0.0:  # a call only where a trajectory is recorded: a sweep's loop never makes it
             n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
         h_step = t_new - t
-        h *= method_accept(w, y, y_new, norm, rejected, rtol, atol)
+        h *= factor  # the method's, for the step after this accepted one
         if ring:
             _tell_the_law(y, y_new, p[P_GAP_M], p)
         if implicit:
@@ -619,7 +617,6 @@ def case_loop(stator: int, law: int, integrator: int) -> SimpleNamespace:
     # The integrator's kernels first (copies of the loop's kernels that reach them: this loop's
     # alone), then the model's (copies shared by every loop of the model).
     protocol = {placeholder: getattr(method, kernel) for kernel, placeholder in PROTOCOL.items()}
-    protocol[initial_step] = m.method("rkf45").initial_step
     template = specialise(run_case_template, tag, {"MODEL_N_STATE": m.n_state, "MODEL_LANDS": m.lands})
     case = m.bind(rebind(template, protocol, tag))
     block = specialise(run_block_template, tag, {"MODEL_N_STATE": m.n_state, "run_case_of_model": case})

@@ -6,7 +6,8 @@ import pytest
 
 from engine._jit import jit
 from engine.integrator import rkf45
-from engine.integrator.rkf45 import B4, B5, C, E, bind_rhs, error_norm, step_factor
+from engine.integrator.control import MAX_FACTOR, MIN_FACTOR, error_norm
+from engine.integrator.rkf45 import B4, B5, C, E, bind_rhs, step_factor
 
 
 def test_tableau_is_consistent():
@@ -90,8 +91,8 @@ def test_inf_atol_leaves_a_component_out_of_the_norm():
 
 
 def test_controller_follows_scipy():
-    assert step_factor(0.0, False) == rkf45.MAX_FACTOR
+    assert step_factor(0.0, False) == MAX_FACTOR
     assert step_factor(1e-12, True) == 1.0  # no growth right after a rejection
     assert math.isclose(step_factor(0.5, False), 0.9 * 0.5 ** (-1 / 5))
-    assert step_factor(1e9, False) == rkf45.MIN_FACTOR
+    assert step_factor(1e9, False) == MIN_FACTOR
     assert math.isclose(step_factor(2.0, False), 0.9 * 2.0 ** (-1 / 5))

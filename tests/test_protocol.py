@@ -1,5 +1,6 @@
 """The step protocol: an integrator is one module and its name in ``settings.INTEGRATORS``, and a
 run compiles only the loop it uses."""
+import functools
 import json
 import subprocess
 import sys
@@ -10,71 +11,53 @@ import numpy as np
 import pytest
 
 import engine
+from engine import core
 from engine.integrator import settings
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Heun-Euler 2(1), written against the protocol alone: the explicit trapezoid rule, its error the
-#: difference from Euler's step.  Its order is checked below, so the loop must really run it.
+#: Heun-Euler 2(1), written as a new explicit method is: its tableau (the explicit trapezoid rule,
+#: its error the difference from Euler's step) and the order of its error estimate.  Its order is
+#: checked below, so the loop must really run it.
 HEUN = '''
-import numpy as np
-from types import SimpleNamespace
-from engine._jit import HOT_OPTIONS, specialise, unbound
-from engine.integrator import protocol
-from engine.integrator.rkf45 import controller_factor, error_norm, explicit_reject
+import sys
+
+from engine.integrator import explicit
 
 NAME = "heun_test"
-EXPONENT = -0.5
-rhs = unbound("rhs")
-N_STATE = 0
-
-
-def workspace(s):
-    return np.empty(N_STATE), np.empty(N_STATE)
-
-
-def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
-    k2, y_err = w
-    for i in range(N_STATE):
-        y_new[i] = y[i] + h * f[i]
-    rhs(t + h, y_new, p, k2)
-    for i in range(N_STATE):
-        y_err[i] = 0.5 * h * (k2[i] - f[i])
-        y_new[i] = y[i] + 0.5 * h * (f[i] + k2[i])
-    return error_norm(y, y_new, y_err, rtol, atol), 1, 0, False
-
-
-def reject(w, norm):
-    return explicit_reject(norm, EXPONENT)
-
-
-def accept(w, y, y_new, norm, rejected, rtol, atol):
-    return controller_factor(norm, rejected, EXPONENT)
+C = [0.0, 1.0]
+A = [[0.0, 0.0], [1.0, 0.0]]
+B = [0.5, 0.5]
+B_ERROR = [1.0, 0.0]
+ERROR_ESTIMATOR_ORDER = 1
 
 
 def bind(model):
-    bound = {"rhs": model.rhs, "N_STATE": model.n_state}
-    return SimpleNamespace(
-        workspace=specialise(workspace, model.tag, bound), attempt=specialise(attempt, model.tag, bound, **HOT_OPTIONS),
-        reject=specialise(reject, model.tag, bound), accept=specialise(accept, model.tag, bound),
-        start=protocol.no_start, implicit=protocol.never, lands=protocol.never, after_step=protocol.no_policy)
+    return explicit.bind_tableau(model, sys.modules[__name__])
 '''
+
+
+def _register(source, name, tmp_path, monkeypatch):
+    import importlib.util
+
+    path = tmp_path / f"{name}.py"
+    path.write_text(textwrap.dedent(source))
+    spec = importlib.util.spec_from_file_location(f"engine.integrator.{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, module)
+    spec.loader.exec_module(module)
+    monkeypatch.setitem(settings.INTEGRATORS, name, max(settings.INTEGRATORS.values()) + 1)
+    monkeypatch.setitem(settings.INTEGRATOR_MODULES, name, spec.name)
+    # The loops are cached by integrator code, and each test's module takes the same one: a cache of
+    # this test's own, the process's restored after it.
+    monkeypatch.setattr(core, "case_loop", functools.cache(core.case_loop.__wrapped__))
+    return module
 
 
 @pytest.fixture
 def heun(tmp_path, monkeypatch):
     """The module above registered as ``heun_test``, as if it were a file of engine/integrator."""
-    import importlib.util
-
-    path = tmp_path / "heun_test.py"
-    path.write_text(textwrap.dedent(HEUN))
-    spec = importlib.util.spec_from_file_location("engine.integrator.heun_test", path)
-    module = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, spec.name, module)
-    spec.loader.exec_module(module)
-    monkeypatch.setitem(settings.INTEGRATORS, "heun_test", max(settings.INTEGRATORS.values()) + 1)
-    monkeypatch.setitem(settings.INTEGRATOR_MODULES, "heun_test", spec.name)
-    return module
+    return _register(HEUN, "heun_test", tmp_path, monkeypatch)
 
 
 def test_a_new_integrator_is_one_module_and_its_name(heun):
@@ -92,6 +75,54 @@ def test_a_new_integrator_is_one_module_and_its_name(heun):
     # take about 3x, and its 2nd-order error at the end falls with h^2, about 100x.
     assert 6 < steps[1] / steps[0] < 16
     assert errors[1] < errors[0] / 30, errors
+
+
+RKF45_BY_TABLEAU = '''
+import sys
+
+import numpy as np
+
+from engine.integrator import explicit, rkf45
+
+NAME = "rkf45_by_tableau"
+C = rkf45.C
+A = np.hstack([rkf45.A, np.zeros((6, 1))])
+B, B_ERROR = rkf45.B5, rkf45.B4
+ERROR_ESTIMATOR_ORDER = rkf45.ERROR_ESTIMATOR_ORDER
+
+
+def bind(model):
+    return explicit.bind_tableau(model, sys.modules[__name__])
+'''
+
+
+def test_the_tableau_loop_takes_rkf45s_steps(tmp_path, monkeypatch):
+    """RKF45's tableau through ``explicit.bind_tableau`` is RKF45: the same first step, controller
+    and norm (the shared ones), so the same steps, accepted and rejected, and the same orbit.  Not to
+    the last bit: the hand-written step's first stage rounds (h a21) k1, the loop h (a21 k1).  A run-up
+    without contact, where a rounding difference stays one (in contact it grows, chaotically)."""
+    _register(RKF45_BY_TABLEAU, "rkf45_by_tableau", tmp_path, monkeypatch)
+    case = dict(ring="none", drive="motor", t_end_s=0.5, record=1e-3)
+    row, traj = engine.simulate(integrator="rkf45_by_tableau", **case)
+    want, want_traj = engine.simulate(integrator="rkf45", **case)
+    counts = ("n_accepted", "n_rejected", "n_rhs")
+    assert [row[k] for k in counts] == [want[k] for k in counts] and row["n_rejected"] > 0, counts
+    assert np.allclose(traj.to_numpy(), want_traj.to_numpy(), rtol=1e-9, atol=1e-15)
+
+
+def test_a_tableau_that_is_not_an_explicit_method_is_refused(tmp_path, monkeypatch):
+    bad = RKF45_BY_TABLEAU.replace("rkf45_by_tableau", "implicit_by_tableau").replace(
+        "A = np.hstack([rkf45.A, np.zeros((6, 1))])", "A = np.eye(6)")
+    _register(bad, "implicit_by_tableau", tmp_path, monkeypatch)
+    with pytest.raises(ValueError, match="implicit_by_tableau: an explicit method's A is strictly lower triangular"):
+        engine.simulate(integrator="implicit_by_tableau", t_end_s=0.01)
+
+
+def test_a_bind_that_gives_no_attempt_is_refused():
+    from engine.integrator import protocol
+
+    with pytest.raises(TypeError, match="gives no initial_step, attempt"):
+        protocol.method_kernels({"workspace": protocol.never}, implicit=False, lands=False)
 
 
 def test_an_integrator_of_another_distribution_is_its_module_and_an_entry_point(tmp_path):

@@ -2,7 +2,8 @@
 
 A policy over two registered methods, with the step protocol's signatures
 (``engine.integrator.protocol``): each kernel hands the step to the method now in charge, and
-``after_step`` decides whether to switch.  It runs DOP853 and tries BDF after ``STIFF_STEPS``
+``after_step``, a policy's own kernel, decides whether to switch.  The methods know nothing of it:
+it reads the explicit one's ``stiffness``, and starts the one it switches to.  It runs DOP853 and tries BDF after ``STIFF_STEPS``
 stiff-looking DOP853 steps without ``CALM_STEPS`` calm ones in between, or after ``CONTACT_STEPS``
 DOP853 steps in a row in contact (sustained contact is where BDF pays even before DOP853 is held
 by stability: at v_eps 1e-3 and rtol 1e-7 DOP853's step sits at h |lambda| of about 5 and BDF's
@@ -51,14 +52,10 @@ W_EXPLICIT, W_IMPLICIT, W_POLICY = range(3)
 # The templates below call ``rhs`` and these globals; ``bind`` compiles a copy of each with them rebound.
 explicit_workspace = unbound("explicit_workspace")
 explicit_attempt = unbound("explicit_attempt")
-explicit_reject = unbound("explicit_reject")
-explicit_accept = unbound("explicit_accept")
 explicit_stiffness = unbound("explicit_stiffness")
 implicit_workspace = unbound("implicit_workspace")
 implicit_start = unbound("implicit_start")
 implicit_attempt = unbound("implicit_attempt")
-implicit_reject = unbound("implicit_reject")
-implicit_accept = unbound("implicit_accept")
 
 
 def workspace(s):
@@ -72,22 +69,10 @@ def start(w, t, y, f, h):
         implicit_start(w[W_IMPLICIT], t, y, f, h)
 
 
-def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     if w[W_POLICY][A_IMPLICIT] != 0.0:
-        return implicit_attempt(w[W_IMPLICIT], t, y, f, h, p, y_new, f_new, rtol, atol)
-    return explicit_attempt(w[W_EXPLICIT], t, y, f, h, p, y_new, f_new, rtol, atol)
-
-
-def reject(w, norm):
-    if w[W_POLICY][A_IMPLICIT] != 0.0:
-        return implicit_reject(w[W_IMPLICIT], norm)
-    return explicit_reject(w[W_EXPLICIT], norm)
-
-
-def accept(w, y, y_new, norm, rejected, rtol, atol):
-    if w[W_POLICY][A_IMPLICIT] != 0.0:
-        return implicit_accept(w[W_IMPLICIT], y, y_new, norm, rejected, rtol, atol)
-    return explicit_accept(w[W_EXPLICIT], y, y_new, norm, rejected, rtol, atol)
+        return implicit_attempt(w[W_IMPLICIT], t, y, f, h, p, y_new, f_new, rtol, atol, rejected)
+    return explicit_attempt(w[W_EXPLICIT], t, y, f, h, p, y_new, f_new, rtol, atol, rejected)
 
 
 def implicit(w):
@@ -147,15 +132,16 @@ def after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts):
     return 1, True
 
 
-_TEMPLATES = (workspace, start, attempt, reject, accept, implicit, lands, after_step)
+_TEMPLATES = (workspace, start, attempt, implicit, lands, after_step)
 
 
 def bind(model) -> SimpleNamespace:
-    """The step protocol's kernels for one model, over the model's DOP853 and BDF bindings."""
+    """The step protocol's kernels for one model, over the model's DOP853 and BDF bindings; its
+    first step is the explicit method's, the one it starts with."""
     explicit, stiff = model.method(EXPLICIT), model.method(IMPLICIT)
     bound = {"rhs": model.rhs}
     for role, method in (("explicit", explicit), ("implicit", stiff)):
-        for name in ("workspace", "start", "attempt", "reject", "accept"):
+        for name in ("workspace", "start", "attempt"):
             bound[f"{role}_{name}"] = getattr(method, name)
     bound["explicit_stiffness"] = explicit.stiffness
     # The workspace allocates: with reference counting; the rest, like engine._jit.hot, without,
@@ -164,4 +150,5 @@ def bind(model) -> SimpleNamespace:
     # arguments, and the rolling case of the bench took 20 % longer than with the loop's own
     # branches; inlined, 4 %.
     policy = tuple(template for template in _TEMPLATES if template is not workspace)
-    return SimpleNamespace(**protocol.bind_templates(_TEMPLATES, bound, model.tag, inline=policy))
+    kernels = protocol.bind_templates(_TEMPLATES, bound, model.tag, inline=policy)
+    return SimpleNamespace(**kernels, initial_step=explicit.initial_step)

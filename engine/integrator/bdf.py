@@ -17,7 +17,7 @@ Jacobian is kept over steps.  What differs: Newton's iteration stops by LSODA's 
 (``NEWTON_TOL``), the Jacobian is also re-evaluated every ``JAC_MAX_AGE`` steps, not only when
 Newton's method fails with an old one, the linear solves use the ``[q, q']`` reduction of
 ``engine.integrator.rodas4`` (one half-size LU), and the error norm is the engine's
-(``rkf45.error_norm``), so a tolerance means the same in every integrator.
+(``control.error_norm``), so a tolerance means the same in every integrator.
 
 The method's state lives in the caller's arrays, so that the case loop can switch to it and away:
 ``D`` (``N_DIFFERENCES`` x n) and ``bs`` (``N_BDF_STATE``: the order, the step ``D`` is scaled to,
@@ -40,7 +40,7 @@ import numpy as np
 from .._jit import hot, unbound
 from . import protocol
 from .protocol import jac, rhs
-from .rkf45 import MAX_FACTOR, MIN_FACTOR, error_norm
+from .control import MAX_FACTOR, MIN_FACTOR, bind_initial_step, error_norm
 
 # The templates below call ``rhs``, ``jac``, Rodas4's reduced solve and these constants;
 # ``bind_bdf`` compiles a copy of each with them rebound (``protocol.bind_templates``).
@@ -53,6 +53,12 @@ JACOBIAN_WORK_SHAPE = (1,)
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
+#: The automatic first step's order (``control.initial_step``): RKF45's 4, as ``dop853`` explains
+#: (scipy's BDF takes 1).
+INITIAL_STEP_ORDER = 4
+IMPLICIT = True
+#: It steps across touch-downs and lift-offs (``engine.core.LANDED_FRACTION``: DOP853 alone lands).
+LANDS = False
 #: Klopfenstein-Shampine's kappa of the NDF of each order (order 0 unused; NDF5 = BDF5).
 KAPPA = np.array([0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0])
 GAMMA = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, MAX_ORDER + 1))))
@@ -62,8 +68,8 @@ ERROR_CONST = KAPPA * GAMMA + 1.0 / np.arange(1, MAX_ORDER + 2)
 N_DIFFERENCES = MAX_ORDER + 3
 
 #: ``bs``: the method's scalar state.
-B_ORDER, B_H, B_EQUAL_STEPS, B_LU_G, B_JAC_CURRENT, B_HAVE_JAC, B_RATE, B_JAC_AGE, B_N_ITER = range(9)
-N_BDF_STATE = 9
+B_ORDER, B_H, B_EQUAL_STEPS, B_LU_G, B_JAC_CURRENT, B_HAVE_JAC, B_RATE, B_JAC_AGE = range(8)
+N_BDF_STATE = 8
 #: Newton's convergence rate assumed after a fresh Jacobian, before one is measured (LSODA's).
 FIRST_RATE = 0.7
 #: Newton's iteration stops once the estimated remaining correction is below NEWTON_TOL / (order + 2)
@@ -352,32 +358,28 @@ def start(w, t, y, f, h):
     bdf_start(y, f, h, w[W_HISTORY], w[W_STATE])
 
 
-def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, d, weights, dy, x, y_err = w
     norm, n_rhs, n_jac, n_iter = bdf_attempt(t, y, h, p, D, Dw, R, bs, jm, jwork, lu, piv, y_pred, psi, weights, d,
                                              f_new, dy, x, y_new, y_err, rtol, atol)
-    bs[B_N_ITER] = n_iter
-    return norm, n_rhs, n_jac, True
+    if norm < 1.0:  # dy: scratch here
+        return norm, bdf_accept(D, bs, d, y, y_new, dy, norm, n_iter, rtol, atol), False, n_rhs, n_jac, True
+    factor, nonfinite = _retry(norm, n_iter, bs[B_ORDER])
+    return norm, factor, nonfinite, n_rhs, n_jac, True
 
 
 @hot
-def reject(w, norm):
-    bs = w[W_STATE]
+def _retry(norm, n_iter, order):
+    """The factor for the retry after an attempt whose ``norm`` is not < 1, and whether it was not finite."""
     if math.isnan(norm):
         return MIN_FACTOR, True
     if math.isinf(norm):  # Newton's method failed even with a fresh Jacobian: halve, as scipy's BDF does
         return 0.5, False
-    return bdf_reject_factor(norm, bs[B_N_ITER], bs[B_ORDER]), False
+    return bdf_reject_factor(norm, n_iter, order), False
 
 
-def accept(w, y, y_new, norm, rejected, rtol, atol):
-    D, bs, d, work = w[W_HISTORY], w[W_STATE], w[10], w[12]
-    return bdf_accept(D, bs, d, y, y_new, work, norm, bs[B_N_ITER], rtol, atol)
-
-
-_TEMPLATES = (bdf_start, rescale, _newton, _predict, _refresh_jacobian, bdf_attempt, bdf_accept, start, attempt,
-              accept)
-_INLINE = (rescale, _newton, _predict, _refresh_jacobian)
+_TEMPLATES = (bdf_start, rescale, _newton, _predict, _refresh_jacobian, bdf_attempt, bdf_accept, start, attempt)
+_INLINE = (rescale, _newton, _predict, _refresh_jacobian, attempt)
 
 
 def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
@@ -391,10 +393,11 @@ def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
     # counting.  The helpers are inlined at Numba's level: a call passes each of their many arrays as
     # a struct.
     bound = {**bound, **protocol.bind_templates((*_TEMPLATES, workspace), bound, tag, _TEMPLATES, _INLINE)}
+    kernels = {name: bound[name] for name in ("workspace", "start", "attempt")}
+    kernels["initial_step"] = bind_initial_step(rhs, tag, INITIAL_STEP_ORDER)
     return SimpleNamespace(bdf_start=bound["bdf_start"], bdf_attempt=bound["bdf_attempt"],
-                           bdf_accept=bound["bdf_accept"], rescale=bound["rescale"], workspace=bound["workspace"],
-                           start=bound["start"], attempt=bound["attempt"], reject=reject, accept=bound["accept"],
-                           implicit=protocol.always, lands=protocol.never, after_step=protocol.no_policy)
+                           bdf_accept=bound["bdf_accept"], rescale=bound["rescale"],
+                           **vars(protocol.method_kernels(kernels, implicit=IMPLICIT, lands=LANDS)))
 
 
 def bind(model) -> SimpleNamespace:

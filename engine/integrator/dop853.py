@@ -17,8 +17,9 @@ which behaves like the 5th-order estimate where the two agree and is not fooled 
 vanishes by chance; the step controller's exponent is -1/8 (scipy's error_estimator_order 7).
 The new point's derivative is the next step's first stage (FSAL): 12 RHS calls per accepted step.
 
-``dop853_step``, ``stiffness_product`` and ``integrate_fixed`` are templates over globals ``rhs``
-and ``N_STATE``, bound by ``bind_dop853`` as ``engine.integrator.rkf45.bind_rhs`` binds RKF45.
+``dop853_step``, ``stiffness_product``, ``integrate_fixed`` and the protocol's kernels are templates
+over globals ``rhs`` and ``N_STATE``, bound by ``bind_dop853`` as ``engine.integrator.rkf45.bind_rhs``
+binds RKF45; the step-size control is the shared one (``engine.integrator.control``).
 """
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ import numpy as np
 from .._jit import hot
 from . import protocol
 from .protocol import rhs
-from .rkf45 import controller_factor, explicit_reject, real_stability_boundary
+from .control import bind_initial_step, step_answer
+from .rkf45 import real_stability_boundary
 
 # The templates below call ``rhs`` and this length; the bind function compiles a copy of each with
 # them rebound to one model's (``protocol.bind_templates``).
@@ -42,6 +44,13 @@ ORDER = 8
 #: The order scipy gives the combined estimate for the step controller: exponent -1/(7 + 1).
 ERROR_ESTIMATOR_ORDER = 7
 ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+#: The automatic first step's order (``control.initial_step``): RKF45's 4, the first step every
+#: built-in method has taken since the engine began.  scipy's DOP853 would take its 7; that would
+#: move the last bits of every map run on ``dop853`` or ``auto`` (docs/flagship.md counts such maps).
+INITIAL_STEP_ORDER = 4
+IMPLICIT = False
+#: It lands on touch-downs and lift-offs (``engine.core.LANDED_FRACTION``).
+LANDS = True
 
 C = np.array([0.0,
               0.526001519587677318785587544488e-01,
@@ -279,22 +288,14 @@ def workspace(s):
     return np.empty((N_STAGES, n)), np.empty(n), np.empty(n), np.empty(n)
 
 
-def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     K, y_stage, err5, err3 = w
     for i in range(N_STATE):
         K[0, i] = f[i]
     dop853_step(t, y, h, p, K, y_stage, y_new, err5, err3)
-    return error_norm(y, y_new, err5, err3, h, rtol, atol), N_STAGES - 1, 0, False
-
-
-@hot
-def reject(w, norm):
-    return explicit_reject(norm, ERROR_EXPONENT)
-
-
-@hot
-def accept(w, y, y_new, norm, rejected, rtol, atol):
-    return controller_factor(norm, rejected, ERROR_EXPONENT)
+    norm = error_norm(y, y_new, err5, err3, h, rtol, atol)
+    factor, nonfinite = step_answer(norm, rejected, ERROR_EXPONENT)
+    return norm, factor, nonfinite, N_STAGES - 1, 0, False
 
 
 def stiffness(w, h, y_new, f_new):
@@ -314,9 +315,9 @@ def bind_dop853(rhs, tag: str, n_state: int) -> SimpleNamespace:
     ``N_STATE`` bound, and the step protocol's kernels; ``tag`` keeps the cached code of different bindings apart.
     """
     # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-    bound = protocol.bind_templates(_TEMPLATES, {"rhs": rhs, "N_STATE": int(n_state)}, tag, _HOT_TEMPLATES)
-    return SimpleNamespace(**bound, reject=reject, accept=accept, start=protocol.no_start,
-                           implicit=protocol.never, lands=protocol.always, after_step=protocol.no_policy)
+    bound = protocol.bind_templates(_TEMPLATES, {"rhs": rhs, "N_STATE": int(n_state)}, tag, _HOT_TEMPLATES, (attempt,))
+    bound["initial_step"] = bind_initial_step(rhs, tag, INITIAL_STEP_ORDER)
+    return protocol.method_kernels(bound, implicit=IMPLICIT, lands=LANDS)
 
 
 def bind(model) -> SimpleNamespace:

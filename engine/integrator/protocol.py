@@ -2,40 +2,49 @@
 
 Each integrator is a module of this package named in ``settings._BUILT_IN``, the one line that
 registers it, or a module of another distribution registered under the entry-point group
-``rubmap.integrators`` (``settings.INTEGRATOR_MODULES``).  Its ``bind(model)`` compiles it for one model (``engine.core.Model``: the right-hand
-side, the Jacobian, the state's length and its split into coordinates and rates) and returns these
-kernels, with these signatures, so the loop has one path for every method:
+``rubmap.integrators`` (``settings.INTEGRATOR_MODULES``).  Its ``bind(model)`` compiles it for one
+model (``engine.core.Model``: the right-hand side ``model.rhs``, the Jacobian ``model.jacobian``, the
+state's length and its split into coordinates and rates) and returns ``method_kernels(...)``: these
+kernels, with these signatures, so the loop has one path for every method.
 
 ``workspace(s)``
     The method's arrays for one case, from the run settings ``s``: a tuple that only the method reads.
+``initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1)`` -> ``h``
+    The method's automatic first step from (t0, y0), f0 = f(t0, y0) (``y1``, ``f1``: scratch);
+    ``control.bind_initial_step`` gives Hairer's for the method's order.
 ``start(w, t, y, f, h)``
     Begin (or begin again, where the right-hand side changed) from ``y`` with derivative ``f``, the
-    next step ``h``: a multistep method's history.
-``attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol)`` -> ``(norm, n_rhs, n_jacobians, known)``
-    Try a step of ``h`` from (t, y), ``f`` = f(t, y): ``y_new`` and its error norm (< 1 accepts;
-    NaN or inf where the attempt was not finite), the right-hand side calls and Jacobians it took,
+    next step ``h``: a multistep method's history.  Default: nothing to begin.
+``attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected)`` -> ``(norm, factor, nonfinite, n_rhs, n_jacobians, known)``
+    Try a step of ``h`` from (t, y), ``f`` = f(t, y) (``rejected``: an attempt at this step failed
+    before): ``y_new`` and its error norm.  The step is accepted if ``norm`` < 1, and the method has
+    then taken it (its history moved on), ``factor`` the next step's; otherwise it is rejected and
+    ``factor`` is the retry's, ``nonfinite`` whether the attempt was not finite (the loop's status,
+    should the step fall below its floor).  Then the right-hand side calls and Jacobians it took,
     and whether ``f_new`` already holds f(t + h, y_new) (else the loop evaluates it).
-``reject(w, norm)`` -> ``(factor, nonfinite)``
-    The factor for the retry after a norm that is not < 1, and whether the attempt was not finite
-    (the loop's status, should the step then fall below its floor).
-``accept(w, y, y_new, norm, rejected, rtol, atol)`` -> ``factor``
-    Take the accepted step (``rejected``: an attempt at it failed first); the next step's factor.
-``implicit(w)``, ``lands(w)``
-    Whether the method now stepping is implicit (the ``implicit_*`` columns), and whether it lands
-    on touch-downs and lift-offs instead of stepping across them (``engine.core.LANDED_FRACTION``);
-    asked at the start and after each step on which ``after_step`` switched, not every step.
-``after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts)`` -> ``(n_rhs, switched)``
-    A policy's look at the accepted step (``auto`` switches method here), after ``accept``.
+    ``control.step_answer`` is a one-step method's answer.  Each built-in method compiles its
+    ``attempt`` to be inlined into the loop (``bind_templates``' ``inline``): called, its six
+    answers came back through memory, and a BDF step took 5 % longer, an RKF45 step 4 %.
+
+And two constants, given to ``method_kernels``: whether the method is implicit (the ``implicit_*``
+columns), and whether it lands on touch-downs and lift-offs instead of stepping across them
+(``engine.core.LANDED_FRACTION``).  An explicit method may also give ``stiffness(w, h, y_new,
+f_new)``, h |lambda| of the step just accepted: what a stiffness switch (``auto``) reads.
+
+A policy over other methods (``auto``, and only it) gives its own ``implicit(w)`` and ``lands(w)``
+(asked at the start and after each step on which it switched) and
+``after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts)`` -> ``(n_rhs, switched)``,
+its look at each accepted step; a method's are the constants' and no policy.
 
 A method's kernels are templates over the placeholders below (``rhs``, ``jac``) and its own
 constants (its state's length ``N_STATE``...), compiled for one model by ``bind_templates``, the one
 bind loop every method uses.  Passing ``rhs`` as an argument would read more simply, but Numba
 cannot cache a function that takes a dispatcher argument, and a cold compile costs seconds per
 process.
-
-The kernels at the end are the protocol's defaults for a method with no history and no policy.
 """
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 from .._jit import HOT_OPTIONS, hot, specialise, unbound
 
@@ -43,6 +52,10 @@ from .._jit import HOT_OPTIONS, hot, specialise, unbound
 #: method's templates call them; ``bind_templates`` binds them to one model's.
 rhs = unbound("rhs")
 jac = unbound("jac")
+
+#: The kernels every method gives, and those a policy gives beside them.
+METHOD_KERNELS = ("workspace", "initial_step", "start", "attempt")
+POLICY_KERNELS = ("implicit", "lands", "after_step")
 
 
 def bind_templates(templates, bound: dict, tag: str, hot_templates=(), inline=()) -> dict:
@@ -58,6 +71,19 @@ def bind_templates(templates, bound: dict, tag: str, hot_templates=(), inline=()
             options["inline"] = "always"
         bound[template.__name__] = specialise(template, tag, bound, **options)
     return {template.__name__: bound[template.__name__] for template in templates}
+
+
+def method_kernels(kernels: dict, *, implicit: bool, lands: bool) -> SimpleNamespace:
+    """A method's step protocol, for its ``bind``: its compiled ``kernels`` (name -> kernel: at least
+    ``workspace``, ``initial_step`` and ``attempt``, and any others it gives), the protocol's defaults
+    where it gives none (no history to ``start``; ``implicit`` and ``lands`` the constants; no
+    policy)."""
+    missing = [name for name in ("workspace", "initial_step", "attempt") if name not in kernels]
+    if missing:
+        raise TypeError(f"an integrator's bind gives no {', '.join(missing)} (engine.integrator.protocol)")
+    defaults = {"start": no_start, "implicit": always if implicit else never, "lands": always if lands else never,
+                "after_step": no_policy}
+    return SimpleNamespace(**{**defaults, **kernels})
 
 
 @hot

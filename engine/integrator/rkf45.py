@@ -7,36 +7,30 @@ Equations I*, 2nd ed., section II.4, Table 4.1.  The solution is propagated with
 5th-order weights (local extrapolation; the paper's "5th order"), or optionally with the
 4th-order ones, and the difference of the two is the error estimate.
 
-The step-size controller follows ``scipy.integrate._ivp.rk``: an RMS norm of the error
-scaled by ``atol + rtol * max(|y|, |y_new|)``, the factors SAFETY, MIN_FACTOR and
-MAX_FACTOR, no growth right after a rejection, a floor of 10 ulp of t from ``nextafter``,
-and scipy's automatic initial step (Hairer, Norsett & Wanner, II.4).
-
-A component whose ``atol`` is ``inf`` is left out of the norm.  The engine does this for
-the motor angle theta, which grows without bound: its accuracy is held through theta' and
-phi, which are in the norm, instead of letting a huge |theta| dilute the RMS.
+The step-size controller, the error norm and the automatic first step are the ones every method
+shares (``engine.integrator.control``), here with RKF45's 4th-order error estimate.
 
 The functions that call the right-hand side (``rkf45_step``, ``initial_step``,
-``integrate_fixed``, ``integrate_adaptive``) are templates over the protocol's ``rhs``:
+``integrate_fixed``, ``integrate_adaptive``, ``attempt``) are templates over the protocol's ``rhs``:
 ``bind_rhs(rhs, tag)`` compiles them for one jitted ``rhs(t, y, p, dydt)``
 (``protocol.bind_templates``).
 """
 from __future__ import annotations
 
-import math
+from types import SimpleNamespace
 
 import numpy as np
 
-from types import SimpleNamespace
-
-from .._jit import hot, jit
+from .._jit import hot, jit, unbound
 from . import protocol
+from .control import bind_initial_step, controller_factor, error_norm, min_step, step_answer
 from .protocol import rhs
 from .settings import S_FIFTH_ORDER
 
-# The templates below call ``rhs`` and this length; the bind function compiles a copy of each with
-# them rebound to one model's (``protocol.bind_templates``).
+# The templates below call ``rhs``, the first step and this length; the bind function compiles a copy
+# of each with them rebound to one model's (``protocol.bind_templates``).
 N_STATE = 0
+initial_step = unbound("initial_step")
 
 
 C = np.array([0.0, 1.0 / 4.0, 3.0 / 8.0, 12.0 / 13.0, 1.0, 1.0 / 2.0])
@@ -57,11 +51,13 @@ N_STAGES = 6
 ORDER = 5
 ERROR_ESTIMATOR_ORDER = 4
 
-SAFETY = 0.9
-MIN_FACTOR = 0.2
-MAX_FACTOR = 10.0
 #: The step controller's exponent -1/(q + 1) for RKF45's 4th-order error estimate.
 ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+#: The automatic first step's order (``control.initial_step``): the method's own.
+INITIAL_STEP_ORDER = ERROR_ESTIMATOR_ORDER
+IMPLICIT = False
+#: It steps across touch-downs and lift-offs, as the paper's method did (``engine.core.LANDED_FRACTION``).
+LANDS = False
 
 # Scalars for the unrolled kernel, taken from the arrays above so the two cannot drift.
 _C2, _C3, _C4, _C5, _C6 = (float(c) for c in C[1:])
@@ -129,38 +125,8 @@ def stage_arrays(n):
 
 
 @hot
-def error_norm(y, y_new, y_err, rtol, atol):
-    """RMS of ``y_err / (atol + rtol max(|y|, |y_new|))`` over the components with finite atol."""
-    total = 0.0
-    count = 0
-    for i in range(y.shape[0]):
-        if math.isinf(atol[i]):
-            continue
-        scale = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
-        e = y_err[i] / scale
-        total += e * e
-        count += 1
-    return math.sqrt(total / max(count, 1))
-
-
-@hot
-def controller_factor(norm, rejected_before, exponent):
-    """Factor for the next step after an error norm ``norm`` (< 1 means accepted), for a method
-    whose error estimate has order q: ``exponent`` = -1/(q + 1).  Shared by RKF45 and Rodas4."""
-    if norm < 1.0:
-        if norm == 0.0:
-            factor = MAX_FACTOR
-        else:
-            factor = min(MAX_FACTOR, SAFETY * norm**exponent)
-        if rejected_before:
-            factor = min(1.0, factor)
-        return factor
-    return max(MIN_FACTOR, SAFETY * norm**exponent)
-
-
-@hot
 def step_factor(norm, rejected_before):
-    """RKF45's step factor: ``controller_factor`` with its 4th-order error estimate."""
+    """RKF45's step factor: ``control.controller_factor`` with its 4th-order error estimate."""
     return controller_factor(norm, rejected_before, ERROR_EXPONENT)
 
 
@@ -185,49 +151,6 @@ def real_stability_boundary(a, b) -> float:
 
 #: h |lambda| at the edge of RKF45's stability region on the negative real axis (about 3.68).
 STABILITY_BOUNDARY = real_stability_boundary(A, B5)
-
-
-@hot
-def min_step(t):
-    """The smallest step allowed at time t: 10 ulp, as scipy does."""
-    return 10.0 * abs(np.nextafter(t, np.inf) - t)
-
-
-@hot
-def _scaled_rms(v, y, rtol, atol):
-    total = 0.0
-    count = 0
-    for i in range(y.shape[0]):
-        if math.isinf(atol[i]):
-            continue
-        e = v[i] / (atol[i] + rtol * abs(y[i]))
-        total += e * e
-        count += 1
-    return math.sqrt(total / max(count, 1))
-
-
-def initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1):
-    """scipy's ``select_initial_step`` (Hairer, Norsett & Wanner, II.4), using scratch y1, f1."""
-    if span <= 0.0:
-        return 0.0
-    d0 = _scaled_rms(y0, y0, rtol, atol)
-    d1 = _scaled_rms(f0, y0, rtol, atol)
-    if d0 < 1e-5 or d1 < 1e-5:
-        h0 = 1e-6
-    else:
-        h0 = 0.01 * d0 / d1
-    h0 = min(h0, span)
-    for i in range(y0.shape[0]):
-        y1[i] = y0[i] + h0 * f0[i]
-    rhs(t0 + h0, y1, p, f1)
-    for i in range(y0.shape[0]):
-        y1[i] = f1[i] - f0[i]
-    d2 = _scaled_rms(y1, y0, rtol, atol) / h0
-    if d1 <= 1e-15 and d2 <= 1e-15:
-        h1 = max(1e-6, h0 * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / (ERROR_ESTIMATOR_ORDER + 1))
-    return min(100.0 * h0, h1, span, h_max)
 
 
 def integrate_fixed(t0, y0, t_end, n_steps, p, fifth_order):
@@ -293,15 +216,6 @@ def integrate_adaptive(t0, y0, t_end, p, rtol, atol, h_max, max_steps, fifth_ord
     return y, n_acc, n_rej, n_fev
 
 
-@hot
-def explicit_reject(norm, exponent):
-    """The step factor after a rejected attempt of a one-step method whose error estimate has the
-    controller's ``exponent``, and whether the attempt was not finite (``engine.integrator.protocol``)."""
-    if not math.isfinite(norm):
-        return MIN_FACTOR, True
-    return controller_factor(norm, bool(True), exponent), False  # bool(), not a literal: one compiled controller
-
-
 # The step protocol (``engine.integrator.protocol``): the workspace holds the five later stages,
 # the stage state, the error estimate and the fifth_order setting.
 NAME = "rkf45"
@@ -313,23 +227,15 @@ def workspace(s):
             np.array([s[S_FIFTH_ORDER]]))
 
 
-def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     k2, k3, k4, k5, k6, y_stage, y_err, fifth_order = w
     rkf45_step(t, y, h, p, f, k2, k3, k4, k5, k6, y_stage, y_new, y_err, fifth_order[0] != 0.0)
-    return error_norm(y, y_new, y_err, rtol, atol), N_STAGES - 1, 0, False
+    norm = error_norm(y, y_new, y_err, rtol, atol)
+    factor, nonfinite = step_answer(norm, rejected, ERROR_EXPONENT)
+    return norm, factor, nonfinite, N_STAGES - 1, 0, False
 
 
-@hot
-def reject(w, norm):
-    return explicit_reject(norm, ERROR_EXPONENT)
-
-
-@hot
-def accept(w, y, y_new, norm, rejected, rtol, atol):
-    return controller_factor(norm, rejected, ERROR_EXPONENT)
-
-
-_TEMPLATES = (rkf45_step, initial_step, integrate_fixed, integrate_adaptive, workspace, attempt)
+_TEMPLATES = (rkf45_step, integrate_fixed, integrate_adaptive, workspace, attempt)
 _HOT_TEMPLATES = (rkf45_step, attempt)
 
 
@@ -352,9 +258,10 @@ def bind_rhs(rhs, tag: str, n_state: int) -> SimpleNamespace:
         with the signatures of the templates, ``rhs`` bound, and the step protocol's kernels.
     """
     # The step allocates nothing: compiled like engine._jit.hot, without reference counting.
-    bound = protocol.bind_templates(_TEMPLATES, {"rhs": rhs, "N_STATE": int(n_state)}, tag, _HOT_TEMPLATES)
-    return SimpleNamespace(**bound, reject=reject, accept=accept, start=protocol.no_start,
-                           implicit=protocol.never, lands=protocol.never, after_step=protocol.no_policy)
+    first = bind_initial_step(rhs, tag, INITIAL_STEP_ORDER)
+    bound = protocol.bind_templates(_TEMPLATES, {"rhs": rhs, "N_STATE": int(n_state), "initial_step": first}, tag,
+                                    _HOT_TEMPLATES, (attempt,))
+    return protocol.method_kernels({**bound, "initial_step": first}, implicit=IMPLICIT, lands=LANDS)
 
 
 def bind(model) -> SimpleNamespace:

@@ -38,7 +38,7 @@ import numpy as np
 from .._jit import hot
 from . import protocol
 from .protocol import jac, rhs
-from .rkf45 import controller_factor, error_norm, explicit_reject
+from .control import bind_initial_step, error_norm, step_answer
 
 # The templates below call ``rhs``, ``jac`` and these constants; the bind function compiles a copy
 # of each with them rebound to one model's (``protocol.bind_templates``).
@@ -309,6 +309,11 @@ W_FLAGS = 8  # the workspace's flags
 W_NEW_JACOBIAN = 0
 #: The controller's exponent for Rodas4's 3rd-order error estimate.
 ERROR_EXPONENT = -1.0 / (ERROR_ESTIMATOR_ORDER + 1)
+#: The automatic first step's order (``control.initial_step``): RKF45's 4, as ``dop853`` explains.
+INITIAL_STEP_ORDER = 4
+IMPLICIT = True
+#: It steps across touch-downs and lift-offs (``engine.core.LANDED_FRACTION``: DOP853 alone lands).
+LANDS = False
 
 
 def workspace(s):
@@ -318,16 +323,18 @@ def workspace(s):
             np.empty((m, n)), np.empty((N_STAGES, n)), np.empty(n), np.empty(n), np.ones(1))
 
 
-def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol):
+def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     jm, jwork, lu, piv, winv, stages, y_stage, y_err, flags = w
     fresh = flags[W_NEW_JACOBIAN] != 0.0
     flags[W_NEW_JACOBIAN] = 0.0
     # f_new is the stages' scratch: the loop evaluates f(y_new) after an accepted step.
     n_rhs = rodas4_step(t, y, h, p, f, jm, jwork, lu, piv, winv, stages, y_stage, f_new, y_new, y_err, fresh)
     n_jac = 1 if fresh else 0
-    if n_rhs < 0:  # W singular or not finite: retried smaller, as a non-finite step
-        return math.nan, 0, n_jac, False
-    return error_norm(y, y_new, y_err, rtol, atol), n_rhs, n_jac, False
+    norm = math.nan if n_rhs < 0 else error_norm(y, y_new, y_err, rtol, atol)  # W singular or not finite: NaN
+    factor, nonfinite = step_answer(norm, rejected, ERROR_EXPONENT)
+    if norm < 1.0:
+        flags[W_NEW_JACOBIAN] = 1.0  # the next step, from the new point, needs its own
+    return norm, factor, nonfinite, max(n_rhs, 0), n_jac, False
 
 
 @hot
@@ -335,20 +342,9 @@ def start(w, t, y, f, h):
     w[W_FLAGS][W_NEW_JACOBIAN] = 1.0
 
 
-@hot
-def reject(w, norm):
-    return explicit_reject(norm, ERROR_EXPONENT)
-
-
-@hot
-def accept(w, y, y_new, norm, rejected, rtol, atol):
-    w[W_FLAGS][W_NEW_JACOBIAN] = 1.0
-    return controller_factor(norm, rejected, ERROR_EXPONENT)
-
-
 _HOT_TEMPLATES = (lu_factor, lu_solve_tail, factor_reduced, _inverse_rows, _solve_stage, rodas4_step, attempt)
 #: Inlined into the kernels that call them (a call passes each of their arrays as a struct).
-_INLINE = (lu_factor, lu_solve_tail, factor_reduced)
+_INLINE = (lu_factor, lu_solve_tail, factor_reduced, attempt)
 _TEMPLATES = (*_HOT_TEMPLATES, integrate_fixed, workspace)
 
 
@@ -373,12 +369,14 @@ def bind_rosenbrock(rhs, jac, tag: str, n_state: int, positions=None, velocities
              "JACOBIAN_WORK_SHAPE": tuple(int(k) for k in jacobian_work_shape)}
     # The stage kernels allocate nothing: compiled like engine._jit.hot, without reference counting.
     bound = {**bound, **protocol.bind_templates(_TEMPLATES, bound, tag, _HOT_TEMPLATES, _INLINE)}
+    first = bind_initial_step(rhs, tag, INITIAL_STEP_ORDER)
     return SimpleNamespace(rodas4_step=bound["rodas4_step"], integrate_fixed=bound["integrate_fixed"],
                            factor_reduced=bound["factor_reduced"], lu_solve_tail=bound["lu_solve_tail"],
                            n_state=int(n_state), positions=positions, velocities=velocities,
-                           jacobian_work_shape=bound["JACOBIAN_WORK_SHAPE"], workspace=bound["workspace"], attempt=bound["attempt"],
-                           start=start, reject=reject, accept=accept, implicit=protocol.always,
-                           lands=protocol.never, after_step=protocol.no_policy)
+                           jacobian_work_shape=bound["JACOBIAN_WORK_SHAPE"],
+                           **vars(protocol.method_kernels({"workspace": bound["workspace"], "attempt": bound["attempt"],
+                                                           "start": start, "initial_step": first},
+                                                          implicit=IMPLICIT, lands=LANDS)))
 
 
 def bind(model) -> SimpleNamespace:
