@@ -34,6 +34,7 @@ FIELDS = (
 M_A, K_AX, K_AY, C_A, TRAVEL_A = range(len(FIELDS))
 STATE = (("xa_m", "ring x"), ("ya_m", "ring y"), ("vxa_m_s", "ring x'"), ("vya_m_s", "ring y'"))
 I_XA, I_YA, I_VXA, I_VYA = range(N_STATE, N_STATE + 4)
+CENTRE = ("xa_m", "ya_m")
 LANDS = False
 JACOBIAN_WORK_SHAPE = None
 LIMITS = (("anisotropic_travel", "ring_amp_max_m", "travel_a_m"),)
@@ -198,3 +199,33 @@ def test_the_plugins_source_keys_the_compiled_code_cache(tmp_path):
                           text=True, check=True)
     dirs = {with_plugin.stdout.strip(), edited.stdout.strip(), bare.stdout.strip()}
     assert len(dirs) == 3, dirs
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(CENTRE=("vxs_m_s", "vys_m_s")), r"its CENTRE \('vxs_m_s', 'vys_m_s'\) must be the first two coordinates of "
+                                          r"its STATE, \('xs_m', 'ys_m'\)"),
+    (dict(CENTRE=()), r"its CENTRE \(\) must be the first two coordinates"),
+    (dict(LIMITS=(("ring_travel", "ring_amp_max_m", "gap_m"),)), r"its limit 'ring_travel' is on 'gap_m', not one of its FIELDS"),
+    (dict(DEVIATIONS=(("dev_x", "-", "", "whirl_freq_hz", "pred_whirl_hz", "backward_slipping"),)),
+     r"its deviation 'dev_x' compares with 'pred_whirl_hz', not one of its PREDICTED columns"),
+    (dict(predictions=None), r"does not define predictions"),
+])
+def test_the_registry_refuses_a_stator_that_misplaces_what_it_declares(change, message):
+    """Each check of ``registry.check_stator``, on the flexible ring with one declaration changed; the
+    ring as it is passes."""
+    import types
+
+    from engine.model.stator import flexible
+    from engine.model.stator.registry import check_stator
+
+    check_stator(flexible)
+    stator = types.ModuleType("changed_flexible")
+    stator.__dict__.update({k: v for k, v in vars(flexible).items() if not k.startswith("__")})
+    for name, value in change.items():
+        if value is None:
+            delattr(stator, name)
+        else:
+            setattr(stator, name, value)
+    with pytest.raises(ImportError, match=f"stator module changed_flexible: {message}|stator module changed_flexible "
+                                          f"{message}"):
+        check_stator(stator)

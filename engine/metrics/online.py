@@ -56,7 +56,7 @@ from ..model.rhs import drive_torque_from_contact
 from ..model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
 from .modes import case_mode_hz
 
-#: A moving stator's centre: its first two states, after the rotor's (``engine.model.stator``).
+#: A moving stator's centre: its first two states, after the rotor's (its ``CENTRE``, ``engine.model.stator``).
 I_STATOR_X, I_STATOR_Y = N_STATE, N_STATE + 1
 
 TWO_PI = 2.0 * math.pi

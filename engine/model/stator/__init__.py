@@ -14,8 +14,12 @@ compiled with its kernels the first time a case uses it (``engine.core.model``).
 * ``STATE``: ``(name, meaning)`` of the states it adds after the rotor's 8, its coordinates and
   then their rates in the same order (a recorded trajectory's columns carry the names).  The rotor's
   first 8 are then the disk's state *relative to the stator*, so the contact, its law and every
-  metric read them as they do against a fixed ring.  A stator that moves has its centre's x and y
-  as its first two coordinates: the ``ring_*`` metrics are of them;
+  metric read them as they do against a fixed ring;
+* ``CENTRE``: the names of its centre's x and y among ``STATE``, its first two coordinates (the case
+  loop's metrics read them there; the registry refuses others), or ``()`` for a stator that does not
+  move.  The ``ring_*`` metrics are of its centre, and its whirl is the stator's term of the
+  frequency range: where the centre's mean displacement is over 2 % of the gap, a window's
+  ``range_freq_hz`` is at least its |whirl| (``engine.metrics.classify.range_frequency_hz``);
 * ``LANDS``: whether an integrator may land on the contact's events (DOP853's landing is written
   for a stator that does not move);
 * ``JACOBIAN_WORK_SHAPE``: the scratch its Jacobian needs (None: the rotor's);

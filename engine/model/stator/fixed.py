@@ -19,6 +19,7 @@ NAME = "fixed"
 DESCRIPTION = "the paper's: a rigid ring that does not move"
 FIELDS = ()
 STATE = ()
+CENTRE = ()  # it does not move: no term of the frequency range
 LANDS = True
 JACOBIAN_WORK_SHAPE = None
 #: No limit of its own: a ring that stays put has no travel.

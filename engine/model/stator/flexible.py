@@ -43,6 +43,8 @@ STATE = (
 )
 I_XS, I_YS, I_VXS, I_VYS = range(N_STATE, N_STATE + len(STATE))
 N_STATE_RING = N_STATE + len(STATE)
+#: Its centre, whose whirl counts against the model's frequency range where the ring moves.
+CENTRE = ("xs_m", "ys_m")
 LANDS = False  # the contact is on the relative orbit, where DOP853's landing is not written
 #: The Jacobian's scratch: the contact's partials in its first rows, the shaft's block after them.
 JACOBIAN_WORK_SHAPE = (4 + N_STATE, N_STATE)

@@ -23,17 +23,24 @@ if len(RINGS) != len(STATORS) + 1:
 RING_FIXED = RINGS["fixed"]
 
 #: What a stator module defines (the package's docstring says what each is).
-PROTOCOL = ("NAME", "DESCRIPTION", "FIELDS", "STATE", "LANDS", "JACOBIAN_WORK_SHAPE", "LIMITS", "PREDICTED",
-            "DEVIATIONS", "kernels", "predictions")
+PROTOCOL = ("NAME", "DESCRIPTION", "FIELDS", "STATE", "CENTRE", "LANDS", "JACOBIAN_WORK_SHAPE", "LIMITS",
+            "PREDICTED", "DEVIATIONS", "kernels", "predictions")
 
 
 def check_stator(stator) -> None:
     """An ImportError naming the stator module and what it lacks or misnames: every name of
-    ``PROTOCOL``, each limit on a field of its own, each deviation of a column it predicts."""
+    ``PROTOCOL``, its centre the first two coordinates of its state (where the case loop's metrics
+    read it) or none for a stator without a state, each limit on a field of its own, each deviation
+    of a column it predicts."""
     missing = [name for name in PROTOCOL if not hasattr(stator, name)]
     if missing:
         raise ImportError(f"stator module {stator.__name__} does not define {', '.join(missing)} "
                           f"(engine.model.stator lists what a stator defines)")
+    centre = tuple(name for name, _ in stator.STATE[:2])
+    if tuple(stator.CENTRE) != centre:
+        raise ImportError(f"stator module {stator.__name__}: its CENTRE {tuple(stator.CENTRE)} must be the first two "
+                          f"coordinates of its STATE, {centre} (the ring_* metrics and the frequency range read them "
+                          f"there)")
     own = {field.name for field in stator.FIELDS}
     for reason, _metric, field in stator.LIMITS:
         if field not in own:
