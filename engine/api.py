@@ -69,7 +69,8 @@ def simulate(*, record: float | None = None, thresholds: dict | None = None, **k
     Parameters
     ----------
     record : float, optional
-        Also return the trajectory sampled every ``record`` seconds.
+        Also return the trajectory sampled every ``record`` seconds (on the integrator's own dense
+        output where it has one, BDF's; on the step's cubic Hermite curve otherwise).
     rig : str, optional
         ``"paper"``: the paper's test rig as built (``engine.rig``: the experiment's unbalance, the
         ring on its support, the contact's stiffness), under any parameter given by name; with

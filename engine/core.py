@@ -310,9 +310,9 @@ def _first_step(y, f, p, s, atol, y_scratch, f_scratch):
 
 
 @hot
-def _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p):
-    """Record the samples at multiples of ``rec_dt`` up to ``t_new`` on the step's Hermite curve
-    (the first, at t = 0, from ``y`` itself); the count recorded so far."""
+def _record_samples(rec_dt, rec_t, rec_y, n_rec, w, t, y, f, t_new, y_new, f_new, p):
+    """Record the samples at multiples of ``rec_dt`` up to ``t_new`` on the method's dense output
+    of the step (the first, at t = 0, from ``y`` itself); the count recorded so far."""
     if not rec_dt > 0.0:
         return n_rec
     if n_rec == 0 and rec_t.shape[0] > 0:
@@ -321,7 +321,7 @@ def _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p
         n_rec = 1
     while n_rec < rec_t.shape[0] and n_rec * rec_dt <= t_new:
         rec_t[n_rec] = n_rec * rec_dt
-        hermite(t, y, f, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
+        method_dense(w, t, y, f, t_new, y_new, f_new, rec_t[n_rec], rec_y[n_rec])
         _record(rec_y, n_rec, y_new, p)
         n_rec += 1
     return n_rec
@@ -357,13 +357,14 @@ MODEL_LANDS = False
 method_workspace = unbound("method_workspace")
 method_initial_step = unbound("method_initial_step")
 method_start = unbound("method_start")
+method_dense = unbound("method_dense")
 method_attempt = unbound("method_attempt")
 method_implicit = unbound("method_implicit")
 method_lands = unbound("method_lands")
 method_after_step = unbound("method_after_step")
 run_case_of_model = unbound("run_case_of_model")
 PROTOCOL = {"workspace": method_workspace, "initial_step": method_initial_step, "start": method_start,
-            "attempt": method_attempt, "implicit": method_implicit, "lands": method_lands,
+            "attempt": method_attempt, "dense": method_dense, "implicit": method_implicit, "lands": method_lands,
             "after_step": method_after_step}
 
 
@@ -440,7 +441,7 @@ def _integrate(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, y_new, f, f_new
         n_rhs += n_end_rhs
         done = metrics_update(acc, out, t, y, f, t_new, y_new, f_new, y_mid, p, s)
         if rec_dt > 0.0:  # a call only where a trajectory is recorded: a sweep's loop never makes it
-            n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, t, y, f, t_new, y_new, f_new, p)
+            n_rec = _record_samples(rec_dt, rec_t, rec_y, n_rec, w, t, y, f, t_new, y_new, f_new, p)
         h_step = t_new - t
         h *= factor  # the method's, for the step after this accepted one
         if ring:
@@ -489,7 +490,7 @@ def _start(p, s, out, rec_dt, rec_t, rec_y, w, acc, atol, y, f, y_scratch, f_scr
     metrics_init(acc, out, y, p, s)
     h, n_rhs = _first_step(y, f, p, s, atol, y_scratch, f_scratch)
     method_start(w, 0.0, y, f, h)
-    n_rec = _record_samples(rec_dt, rec_t, rec_y, np.int64(0), 0.0, y, f, 0.0, y, f, p)
+    n_rec = _record_samples(rec_dt, rec_t, rec_y, np.int64(0), w, 0.0, y, f, 0.0, y, f, p)
     return h, n_rhs, n_rec
 
 

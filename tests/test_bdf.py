@@ -141,3 +141,38 @@ def test_a_run_up_window_does_not_depend_on_the_steps():
     assert max(ends) - min(ends) < 2e-6
     assert max(starts) - min(starts) < 1e-5
     assert np.abs(means / means[0] - 1.0).max() < 1e-4
+
+
+def test_the_dense_output_is_the_historys_polynomial(vectors):
+    """A recorded sample inside a BDF step comes from BDF's own interpolating polynomial (``bdf.dense``):
+    from a history of exact points at order 5 it passes through the step's end and the points before
+    it, and in the middle of the step it is far closer to the exact orbit than the cubic Hermite
+    curve of the step's ends (error O(h^6) against O(h^4))."""
+    from engine.integrator.interpolate import hermite
+
+    p, s = vectors(FREE)
+    order, h = bdf.MAX_ORDER, 2e-3
+    halves = _reference(p, 0.5 * h * np.arange(2 * order + 1))
+    times, exact, middle = h * np.arange(order + 1), halves[::2], halves[2 * order - 1]
+    method = model().method("bdf")
+    w = method.workspace(s)
+    D, bs = w[bdf.W_HISTORY], w[bdf.W_STATE]
+    diff = exact[order::-1][: order + 1].copy()  # y_n, y_{n-1}, ..., y_{n-order}
+    for j in range(order + 1):
+        D[j] = diff[0]
+        diff = diff[:-1] - diff[1:]
+    bs[B_ORDER], bs[B_H] = order, h
+    t0, t1 = times[-2], times[-1]
+    y0, y1 = exact[order - 1], exact[order]
+    f0, f1 = np.empty(N_STATE), np.empty(N_STATE)
+    rhs(t0, y0, p, f0)
+    rhs(t1, y1, p, f1)
+    at = np.empty(N_STATE)
+    for k, t in enumerate(times):
+        method.dense(w, t0, y0, f0, t1, y1, f1, t, at)
+        assert np.allclose(at[:2], exact[k, :2], rtol=1e-12, atol=1e-18), k
+    method.dense(w, t0, y0, f0, t1, y1, f1, t1 - 0.5 * h, at)
+    curve = np.empty(N_STATE)
+    hermite(t0, y0, f0, t1, y1, f1, t1 - 0.5 * h, curve)
+    own, cubic = np.abs(at[:2] - middle[:2]).max(), np.abs(curve[:2] - middle[:2]).max()
+    assert own < cubic / 10, (own, cubic)

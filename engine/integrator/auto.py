@@ -56,6 +56,8 @@ explicit_stiffness = unbound("explicit_stiffness")
 implicit_workspace = unbound("implicit_workspace")
 implicit_start = unbound("implicit_start")
 implicit_attempt = unbound("implicit_attempt")
+explicit_dense = unbound("explicit_dense")
+implicit_dense = unbound("implicit_dense")
 
 
 def workspace(s):
@@ -73,6 +75,13 @@ def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     if w[W_POLICY][A_IMPLICIT] != 0.0:
         return implicit_attempt(w[W_IMPLICIT], t, y, f, h, p, y_new, f_new, rtol, atol, rejected)
     return explicit_attempt(w[W_EXPLICIT], t, y, f, h, p, y_new, f_new, rtol, atol, rejected)
+
+
+def dense(w, t, y, f, t_new, y_new, f_new, t_out, out):
+    if w[W_POLICY][A_IMPLICIT] != 0.0:
+        implicit_dense(w[W_IMPLICIT], t, y, f, t_new, y_new, f_new, t_out, out)
+    else:
+        explicit_dense(w[W_EXPLICIT], t, y, f, t_new, y_new, f_new, t_out, out)
 
 
 def implicit(w):
@@ -132,7 +141,7 @@ def after_step(w, t_new, h_step, h, y_new, f_new, p, in_contact, attempts):
     return 1, True
 
 
-_TEMPLATES = (workspace, start, attempt, implicit, lands, after_step)
+_TEMPLATES = (workspace, start, attempt, dense, implicit, lands, after_step)
 
 
 def bind(model) -> SimpleNamespace:
@@ -141,7 +150,7 @@ def bind(model) -> SimpleNamespace:
     explicit, stiff = model.method(EXPLICIT), model.method(IMPLICIT)
     bound = {"rhs": model.rhs}
     for role, method in (("explicit", explicit), ("implicit", stiff)):
-        for name in ("workspace", "start", "attempt"):
+        for name in ("workspace", "start", "attempt", "dense"):
             bound[f"{role}_{name}"] = getattr(method, name)
     bound["explicit_stiffness"] = explicit.stiffness
     # The workspace allocates: with reference counting; the rest, like engine._jit.hot, without,

@@ -368,6 +368,22 @@ def attempt(w, t, y, f, h, p, y_new, f_new, rtol, atol, rejected):
     return norm, factor, nonfinite, n_rhs, n_jac, True
 
 
+def dense(w, t, y, f, t_new, y_new, f_new, t_out, out):
+    """BDF's own dense output (scipy's ``BdfDenseOutput``): the polynomial the history ``D``
+    interpolates, at the order now chosen, through the newest point (D[0], at the step's end t + h)
+    and those h, 2h... before it."""
+    D, bs = w[W_HISTORY], w[W_STATE]
+    h = bs[B_H]
+    t_step = t + h  # the step's own end: a run-up's target crossing moves t_new inside it
+    for i in range(N_STATE):
+        out[i] = D[0, i]
+    weight = 1.0
+    for k in range(1, int(bs[B_ORDER]) + 1):
+        weight *= (t_out - (t_step - (k - 1) * h)) / (k * h)
+        for i in range(N_STATE):
+            out[i] += weight * D[k, i]
+
+
 @hot
 def _retry(norm, n_iter, order):
     """The factor for the retry after an attempt whose ``norm`` is not < 1, and whether it was not finite."""
@@ -378,7 +394,8 @@ def _retry(norm, n_iter, order):
     return bdf_reject_factor(norm, n_iter, order), False
 
 
-_TEMPLATES = (bdf_start, rescale, _newton, _predict, _refresh_jacobian, bdf_attempt, bdf_accept, start, attempt)
+_TEMPLATES = (bdf_start, rescale, _newton, _predict, _refresh_jacobian, bdf_attempt, bdf_accept, start, attempt,
+              dense)
 _INLINE = (rescale, _newton, _predict, _refresh_jacobian, attempt)
 
 
@@ -393,7 +410,7 @@ def bind_bdf(rhs, jac, rosenbrock, tag: str) -> SimpleNamespace:
     # counting.  The helpers are inlined at Numba's level: a call passes each of their many arrays as
     # a struct.
     bound = {**bound, **protocol.bind_templates((*_TEMPLATES, workspace), bound, tag, _TEMPLATES, _INLINE)}
-    kernels = {name: bound[name] for name in ("workspace", "start", "attempt")}
+    kernels = {name: bound[name] for name in ("workspace", "start", "attempt", "dense")}
     kernels["initial_step"] = bind_initial_step(rhs, tag, INITIAL_STEP_ORDER)
     return SimpleNamespace(bdf_start=bound["bdf_start"], bdf_attempt=bound["bdf_attempt"],
                            bdf_accept=bound["bdf_accept"], rescale=bound["rescale"],

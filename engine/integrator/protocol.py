@@ -12,6 +12,11 @@ kernels, with these signatures, so the loop has one path for every method.
 ``initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1)`` -> ``h``
     The method's automatic first step from (t0, y0), f0 = f(t0, y0) (``y1``, ``f1``: scratch);
     ``control.bind_initial_step`` gives Hairer's for the method's order.
+``dense(w, t, y, f, t_new, y_new, f_new, t_out, out)``
+    ``out`` = the state at ``t_out`` in the accepted step from (t, y, f) to (t_new, y_new, f_new):
+    the method's own dense output where it has one (BDF's interpolating polynomial), else the
+    cubic Hermite curve of the step's ends (``interpolate.hermite``), the default.  A recorded
+    trajectory's samples are read from it.
 ``start(w, t, y, f, h)``
     Begin (or begin again, where the right-hand side changed) from ``y`` with derivative ``f``, the
     next step ``h``: a multistep method's history.  Default: nothing to begin.
@@ -47,6 +52,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 from .._jit import HOT_OPTIONS, hot, specialise, unbound
+from .interpolate import hermite
 
 #: The model's right-hand side ``rhs(t, y, p, dydt)`` and Jacobian ``jac(t, y, p, jm, jwork)``, as a
 #: method's templates call them; ``bind_templates`` binds them to one model's.
@@ -54,7 +60,7 @@ rhs = unbound("rhs")
 jac = unbound("jac")
 
 #: The kernels every method gives, and those a policy gives beside them.
-METHOD_KERNELS = ("workspace", "initial_step", "start", "attempt")
+METHOD_KERNELS = ("workspace", "initial_step", "start", "attempt", "dense")
 POLICY_KERNELS = ("implicit", "lands", "after_step")
 
 
@@ -76,19 +82,24 @@ def bind_templates(templates, bound: dict, tag: str, hot_templates=(), inline=()
 def method_kernels(kernels: dict, *, implicit: bool, lands: bool) -> SimpleNamespace:
     """A method's step protocol, for its ``bind``: its compiled ``kernels`` (name -> kernel: at least
     ``workspace``, ``initial_step`` and ``attempt``, and any others it gives), the protocol's defaults
-    where it gives none (no history to ``start``; ``implicit`` and ``lands`` the constants; no
-    policy)."""
+    where it gives none (no history to ``start``; the Hermite curve as its ``dense`` output;
+    ``implicit`` and ``lands`` the constants; no policy)."""
     missing = [name for name in ("workspace", "initial_step", "attempt") if name not in kernels]
     if missing:
         raise TypeError(f"an integrator's bind gives no {', '.join(missing)} (engine.integrator.protocol)")
-    defaults = {"start": no_start, "implicit": always if implicit else never, "lands": always if lands else never,
-                "after_step": no_policy}
+    defaults = {"start": no_start, "dense": hermite_dense, "implicit": always if implicit else never,
+                "lands": always if lands else never, "after_step": no_policy}
     return SimpleNamespace(**{**defaults, **kernels})
 
 
 @hot
 def no_start(w, t, y, f, h):
     pass
+
+
+@hot
+def hermite_dense(w, t, y, f, t_new, y_new, f_new, t_out, out):
+    hermite(t, y, f, t_new, y_new, f_new, t_out, out)
 
 
 @hot
