@@ -114,16 +114,25 @@ def cmd_repair(args) -> int:
 
 
 def _parse_assignments(items) -> dict:
-    """``["mu=0.2", "drive=motor"]`` -> {"mu": 0.2, "drive": "motor"}."""
-    given = {}
+    """``["mu=0.2", "drive=motor"]`` -> {"mu": 0.2, "drive": "motor"}.  A name given twice and a
+    number written with underscores (Python's float reads ``1_0`` as 10) are refused."""
+    given, written = {}, {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ValueError(f"parameters are given as name=value, got {item!r}")
+        if key in written:
+            raise ValueError(f"{key} is given twice ({written[key]} and {item}): give each parameter once")
+        written[key] = item
         try:
-            given[key] = float(value)
+            number = float(value)
         except ValueError:
             given[key] = value
+            continue
+        if "_" in value:
+            raise ValueError(f"{item}: write the number without underscores ({value.replace('_', '')} "
+                             f"if that is what you mean)")
+        given[key] = number
     return given
 
 
@@ -160,6 +169,17 @@ def _metric_json(row: dict) -> str:
     return json.dumps({key: plain(value) for key, value in row.items()})
 
 
+def _run_title(case_id, overrides) -> str:
+    """What ``rubmap run`` prints above the row: the map's case, the case with some values changed
+    (then no longer the map's cell), or the parameters given."""
+    given = " ".join(overrides)
+    if case_id and overrides:
+        return f"case {case_id} with {given} (an override: not the map's cell)"
+    if case_id:
+        return f"case {case_id}"
+    return f"case {given}" if given else "default case"
+
+
 def cmd_run(args) -> int:
     import hashlib
     from pathlib import Path
@@ -172,6 +192,12 @@ def cmd_run(args) -> int:
         given = _parse_assignments(args.params)
         thresholds = None
         label = None
+        if args.case_id and not args.sweep:
+            raise ValueError(f"--case-id {args.case_id} needs --sweep, the map folder that holds the case "
+                             f"(e.g. --sweep results/friction)")
+        if args.sweep and not args.case_id:
+            raise ValueError(f"--sweep {args.sweep} is read with --case-id, the case of that map to rerun "
+                             f"(`rubmap explore {args.sweep}` shows each cell's id)")
         if args.case_id:
             from .figures import case_from_sweep
 
@@ -186,10 +212,11 @@ def cmd_run(args) -> int:
             record = args.record_dt
         result = simulate(record=record, thresholds=thresholds, **kwargs)
     except (ValueError, KeyError, FileNotFoundError, FolderError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        # A KeyError's str() is its message quoted: its message as written.
+        print(f"error: {exc.args[0] if isinstance(exc, KeyError) and exc.args else exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     row, traj = result if record else (result, None)
-    title = f"case {label}" if label else "case " + " ".join(args.params) if args.params else "default case"
+    title = _run_title(label, args.params)
     if args.json:
         print(_metric_json(row))
     else:

@@ -241,10 +241,14 @@ def runup_figure(scales, title: str = "", gaps_m=(), **params):
 def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     """(parameters, settings) of one case of a sweep, to run it again in detail.
 
+    Only the folder's listed parts are read, as ``rubmap status`` counts them.
+
     Raises
     ------
     KeyError
-        If no case has that id (a prefix of at least 6 characters is enough).
+        If no case has that id (a prefix of at least 6 characters is enough), or the folder holds no map.
+    FolderError
+        If the folder is not one this engine wrote.
     """
     import pyarrow.dataset as ds
 
@@ -252,10 +256,15 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
     from .model.params import ENUMS, NAMES
 
+    from .io.report import inspect_folder
+
     if len(case_id) < 6:
         raise KeyError(f"give at least 6 characters of the case id, got {case_id!r}")
-    dataset = ds.dataset(str(sweep_dir), format="parquet")
-    table = dataset.to_table(columns=["_case_id", "grid", *NAMES])
+    report = inspect_folder(sweep_dir, verify=False)
+    if report.manifest.get("kind") != "sweep" or not report.case_files:
+        what = f"a {report.manifest.get('kind')} run" if report.manifest.get("kind") != "sweep" else "no cases yet"
+        raise KeyError(f"{sweep_dir} holds {what}, not a map's cases to rerun (a folder `rubmap sweep CONFIG` wrote)")
+    table = ds.dataset([str(f) for f in report.case_files], format="parquet").to_table(columns=["_case_id", "grid", *NAMES])
     frame = table.to_pandas()
     hits = frame[frame["_case_id"].str.startswith(case_id)]
     if len(hits) != 1:

@@ -258,3 +258,66 @@ def test_plot_writes_where_and_in_the_formats_asked(smoke, tmp_path, capsys):
     assert (out / "map_constant_speed_regimes_mu_speed_hz_gap_m.pdf").read_bytes()[:4] == b"%PDF"
     assert cli.main(["plot", str(smoke), "--format", "gif"]) == 2
     assert "--format 'gif': one of png, svg, pdf" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["mu=0.1", "mu=0.2"], ["mu is given twice (mu=0.1 and mu=0.2)"]),
+    (["mu=1_0"], ["mu=1_0: write the number without underscores (10"]),
+    (["--case-id", "591c973c"], ["--case-id 591c973c needs --sweep, the map folder"]),
+    (["--sweep", "results/friction"], ["--sweep results/friction is read with --case-id"]),
+])
+def test_run_refuses_what_it_cannot_read_in_one_line(argv, words, capsys):
+    from engine import cli
+
+    assert cli.main(["run", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+
+
+def test_run_reads_a_maps_listed_parts_and_refuses_a_folder_that_is_none(smoke, tmp_path, capsys):
+    """``--sweep`` reads the map as ``rubmap status`` counts it: a foreign file beside the listed parts
+    (here a copy of one, every case id twice over) is not read; a folder the engine did not write is
+    refused in one line; an override of a case is titled as one."""
+    import shutil
+
+    from engine import cli
+
+    copy = tmp_path / "map"
+    shutil.copytree(smoke, copy)
+    part = sorted(copy.glob("part-*.parquet"))[0]
+    shutil.copy(part, copy / "foreign.parquet")
+    case = pd.read_parquet(part).iloc[0]["_case_id"]
+    assert cli.main(["run", "--case-id", case[:8], "--sweep", str(copy)]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == f"case {case}"
+    assert cli.main(["run", "--case-id", case[:8], "--sweep", str(copy), "mu=0.25"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == f"case {case} with mu=0.25 (an override: not the map's cell)"
+    (tmp_path / "plain").mkdir()
+    assert cli.main(["run", "--case-id", case[:8], "--sweep", str(tmp_path / "plain")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a folder this engine wrote" in err, err
+
+
+def test_the_docs_case_id_is_the_flagships_dry_cell():
+    """docs/figures.md's ``--case-id`` example is a real case of the flagship map, the dry experiment's
+    cell, as the docs say: ids hash a case's parameter and settings vectors, so the plan gives them."""
+    import re
+    from pathlib import Path
+
+    from engine.model.params import NAMES
+    from engine.sweep.grid import Plan
+
+    docs = (Path(__file__).parents[1] / "docs" / "figures.md").read_text()
+    quoted = re.search(r"rubmap run --case-id ([0-9a-f]+) --sweep results/friction", docs).group(1)
+    assert f"`{quoted}` above is the flagship's dry experiment's cell (12 Hz, 0.9 mm, μ 0.3, from" in docs
+    plan = Plan(load_config("sweeps/friction.toml"))
+    found = []
+    for block in plan.blocks:
+        P, ids = plan.block_cases(block)
+        grid = plan.config.grids[block.grid].name
+        for p, case in zip(P, ids):
+            if case.startswith(quoted):
+                found.append((grid, dict(zip(NAMES, p))))
+    assert len(found) == 1
+    grid, p = found[0]
+    assert grid == "constant_speed" and p["mu"] == pytest.approx(0.3) and p["gap_m"] == pytest.approx(0.9e-3)
+    assert p["speed_hz"] == pytest.approx(12.0) and p["x0_m"] == p["y0_m"] == p["vx0_m_s"] == p["vy0_m_s"] == 0.0

@@ -243,7 +243,9 @@ def test_a_restitution_below_what_its_damping_form_can_give_is_refused(form, alp
     with pytest.raises(ValueError, match=f"'restitution' = {floor * 0.99!r} is below what hc_damping = '{form}'"):
         resolve_params({**base, "restitution": floor * 0.99})
     resolve_params({**base, "restitution": floor * 1.01})  # within what the form gives
-    with pytest.raises(ValueError, match="below what hc_damping = 'exact' can give"):
+    with pytest.raises(ValueError, match=f"below what hc_damping = '{form}' can give.*: raise it, or use hc_damping = 'exact'$"):
+        resolve_params({**base, "restitution": floor * 0.99})
+    with pytest.raises(ValueError, match="below what hc_damping = 'exact' can give.*: raise it$"):  # not 'exact' again
         resolve_params({**base, "hc_damping": "exact", "restitution": 1e-300})  # beyond exact_alpha's bracket
     resolve_params({**base, "hc_damping": "exact", "restitution": 1e-3})
 

@@ -512,3 +512,17 @@ def test_each_check_a_part_must_pass_to_prove_itself(swept, damage, why):
         assert entry is not None and entry["file"] == name and said == ""
     else:
         assert entry is None and why in said, said
+
+
+def test_a_refused_file_is_named_with_its_reason_as_the_proof_gave_it():
+    """The refusal quotes why a file does not prove itself as ``prove_part`` said it (once read
+    "it its metadata says ...")."""
+    from pathlib import Path
+
+    from engine.io.folder import FolderError
+    from engine.io.rebuild import refuse_foreign
+
+    why = "its metadata says fingerprint 'aaaa', the folder 'bbbb'"
+    with pytest.raises(FolderError) as refused:
+        refuse_foreign(Path("/m"), [("part-00001.parquet", why)])
+    assert f"holds 'part-00001.parquet', which is not this engine's output ({why}; 1 such file(s))" in str(refused.value)

@@ -174,7 +174,7 @@ class OutputFolder:
             # Proved against the folder's owner, or, where its manifest is lost, against this run.
             owner = manifest or new_manifest(self.kind, self.header)
             plan = plan_rebuild(self.dir, owner, ledger, found)
-            refuse_foreign(self.path, plan.refused, proved=True)
+            refuse_foreign(self.path, plan.refused)
             if not self.force:
                 raise DamagedFolder(damage_message(self.path, ledger, found, manifest is None, problem))
             write_rebuilt(self.dir, plan)

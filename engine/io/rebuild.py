@@ -68,14 +68,14 @@ def write_rebuilt(folder: Dir, plan: Rebuild) -> None:
     folder.replace("".join(lines).encode(), LEDGER)
 
 
-def refuse_foreign(path: Path, foreign: list, proved: bool = False) -> None:
-    """``FolderError`` naming the first of ``foreign`` ((name, what it is, or, where ``proved``,
-    why it does not prove itself)), if there is any."""
+def refuse_foreign(path: Path, foreign: list) -> None:
+    """``FolderError`` naming the first of ``foreign`` ((name, what it is, or why it does not prove
+    itself)), if there is any."""
     if not foreign:
         return
     name, why = foreign[0]
     raise FolderError(
-        f"{path} holds {name!r}, which is not this engine's output ({'it ' if proved else ''}{why}; "
+        f"{path} holds {name!r}, which is not this engine's output ({why}; "
         f"{len(foreign)} such file(s)). Refusing to use a folder that "
         f"holds other files, even with --force: move them away, or give another --out")
 

@@ -120,6 +120,12 @@ class FolderReport:
                 and self.holder is None)
 
     @property
+    def case_files(self) -> list[Path]:
+        """The listed parts that hold cases, as paths: what a reader of the map's rows reads, and
+        nothing else in the folder (an unlisted or foreign file is not this run's)."""
+        return [self.path / e["file"] for e in self.entries.values() if _counts_as_case_file(e["file"])]
+
+    @property
     def complete(self) -> bool:
         """Whole, and nothing wrong with any file."""
         return self.whole and not self.problems

@@ -198,6 +198,7 @@ def check(params) -> str | None:
     floor = least_restitution(form)
     if e < floor:
         names = {code: name for name, code in DAMPING_FORMS.items()}
+        way = "raise it" if form == DAMPING_EXACT else "raise it, or use hc_damping = 'exact'"
         return (f"parameter 'restitution' = {e!r} is below what hc_damping = {names[int(form)]!r} can give (no "
-                f"impact under it ends below {floor:.3g}, whatever e is): raise it, or use hc_damping = 'exact'")
+                f"impact under it ends below {floor:.3g}, whatever e is): {way}")
     return None
