@@ -136,15 +136,49 @@ def _parse_assignments(items) -> dict:
     return given
 
 
-def _metric_table(row: dict) -> str:
-    from .metrics.classify import DERIVED
-    from .metrics.online import METRICS
+#: What ``rubmap run`` shows by default after the verdict: the label and the numbers it rests on.
+BRIEF_COLUMNS = ("regime", "whirl_direction", "contact_regime", "whirl_freq_hz", "whirl_ratio", "slip_ratio",
+                 "win_amp_max_m", "win_contact_fraction", "win_impact_rate_hz", "fn_max_n", "pen_ratio",
+                 "range_freq_hz", "model_max_hz", "drive_torque_ratio", "shaft_shear_ratio", "status", "t_final_s")
+#: Units of the row's columns that are not a map's (a map's come from ``column_info``).
+_ROW_UNITS = {"status": "-", "runtime_s": "s"}
 
-    units = {name: unit for name, unit, _ in (*METRICS, *DERIVED)}
-    lines = []
-    for key, value in row.items():
+
+def _verdict(row: dict) -> str:
+    """One line: whether the case can be trusted as the rig's (``engine.analysis.trusted_cells``, the
+    map's own answer), and if not, each reason."""
+    import pandas as pd
+
+    from .analysis import trusted_cells
+
+    if bool(trusted_cells(pd.DataFrame([row])).iloc[0]):
+        return "verdict: trusted (valid physics, inside the model's frequency range, within the rig's strength)"
+    reasons = []
+    if not row["valid"]:
+        reasons.append(f"not valid physics ({row['invalid_reason']})")
+    if not row["in_model_range"]:
+        reasons.append(f"beyond the model's frequency range ({row['range_freq_hz']:.4g} Hz over its "
+                       f"{row['model_max_hz']:.4g} Hz)")
+    if row.get("within_rig_limits") is not None and not row["within_rig_limits"]:  # None: not judged
+        reasons.append(f"beyond the rig's strength ({row['rig_limit']})")
+    return "verdict: not trusted: " + "; ".join(reasons)
+
+
+def _metric_table(row: dict, full: bool = False) -> str:
+    """The verdict, then the brief columns (``BRIEF_COLUMNS``) or, with ``full``, every column,
+    each with its unit."""
+    from .io.parquet import column_info
+
+    info = column_info()
+    keys = list(row) if full else [k for k in BRIEF_COLUMNS if k in row]
+    lines = [_verdict(row)]
+    for key in keys:
+        value = row[key]
         text = f"{value:.6g}" if isinstance(value, float) else "not judged" if value is None else str(value)
-        lines.append(f"  {key:<22} {text:>14}  {units.get(key, '')}")
+        unit = info[key][0] if key in info else _ROW_UNITS.get(key, "-")
+        lines.append(f"  {key:<24} {text:>14}  {unit}")
+    if not full:
+        lines.append(f"  ({len(row) - len(keys)} more columns: --full shows every one, --json prints the row)")
     return "\n".join(lines)
 
 
@@ -221,7 +255,7 @@ def cmd_run(args) -> int:
         print(_metric_json(row))
     else:
         print(title)
-        print(_metric_table(row))
+        print(_metric_table(row, args.full))
     if traj is not None:
         from .cases import resolve_params
         from .figures import write_case_figure
@@ -492,6 +526,8 @@ def _add_map_commands(sub) -> None:
     _add_figure_options(p)
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (NaN as null) instead "
                                                        "of the table")
+    p.add_argument("--full", action="store_true", help="print every column of the row, not only the verdict and the "
+                                                       "numbers it rests on")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("plot", help="draw a sweep's maps",

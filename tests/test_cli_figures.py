@@ -59,8 +59,8 @@ def test_run_command_prints_metrics_and_plots(tmp_path):
 def test_run_command_reruns_a_sweep_case(smoke):
     df = pd.read_parquet(smoke)
     row = df.iloc[5]
-    proc = subprocess.run([sys.executable, "-m", "engine", "run", "--case-id", row["_case_id"][:8], "--sweep", str(smoke)],
-                          capture_output=True, text=True, check=True)
+    proc = subprocess.run([sys.executable, "-m", "engine", "run", "--case-id", row["_case_id"][:8], "--sweep", str(smoke),
+                           "--full"], capture_output=True, text=True, check=True)
     assert row["_case_id"] in proc.stdout
     regime_line = next(line for line in proc.stdout.splitlines() if line.strip().startswith("regime "))
     assert regime_line.split()[1] == row["regime"]
@@ -321,3 +321,32 @@ def test_the_docs_case_id_is_the_flagships_dry_cell():
     grid, p = found[0]
     assert grid == "constant_speed" and p["mu"] == pytest.approx(0.3) and p["gap_m"] == pytest.approx(0.9e-3)
     assert p["speed_hz"] == pytest.approx(12.0) and p["x0_m"] == p["y0_m"] == p["vx0_m_s"] == p["vy0_m_s"] == 0.0
+
+
+def test_run_says_its_verdict_first_and_a_unit_on_every_line(capsys):
+    """The line after the title is the map's own trust answer (``analysis.trusted_cells``) with each
+    reason; the brief view is the label and the numbers it rests on; ``--full`` is every column, each
+    with its unit (the map's, ``column_info``)."""
+    import engine
+    from engine import cli
+    from engine.analysis import trusted_cells
+    from engine.io.parquet import column_info
+
+    given = ["rig=paper", "mu=0.3", "speed_hz=12", "t_end_s=1"]
+    row = engine.simulate(rig="paper", mu=0.3, speed_hz=12, t_end_s=1)
+    assert not trusted_cells(pd.DataFrame([row])).iloc[0] and row["valid"] and not row["in_model_range"]
+    assert cli.main(["run", *given]) == 0
+    brief = capsys.readouterr().out.splitlines()
+    assert brief[1] == (f"verdict: not trusted: beyond the model's frequency range ({row['range_freq_hz']:.4g} Hz over "
+                        f"its {row['model_max_hz']:.4g} Hz)")
+    assert [line.split()[0] for line in brief[2:-1]] == list(cli.BRIEF_COLUMNS)
+    assert cli.main(["run", *given, "--full"]) == 0
+    full = capsys.readouterr().out.splitlines()
+    assert full[1] == brief[1] and len(full) == len(row) + 2
+    info = column_info()
+    for line, (name, value) in zip(full[2:], row.items()):
+        unit = info[name][0] if name in info else {"status": "-", "runtime_s": "s"}[name]
+        assert line.split()[0] == name and line.endswith(f"  {unit}") and unit, line
+    trusted = ["rig=paper", "mu=0.3", "gap_mm=0.9", "speed_hz=12", "t_end_s=4"]
+    assert cli.main(["run", *trusted]) == 0
+    assert capsys.readouterr().out.splitlines()[1].startswith("verdict: trusted (valid physics, inside")
