@@ -270,12 +270,32 @@ def test_a_lost_manifest_is_written_anew_from_the_config(tmp_path, capsys, swept
     assert "no part proves itself" in error_line(capsys.readouterr().err)
     assert run_cli("repair", out, "--config", config) == 0
     rebuilt = json.loads((out / MANIFEST).read_text())
-    for key in ("kind", "config_text", "config_sha256", "fingerprint", "n_cases", "engine", "columns"):
+    for key in ("kind", "config_text", "config_sha256", "fingerprint", "n_cases", "engine", "columns", "status_counts"):
         assert rebuilt[key] == manifest[key], key
+    capsys.readouterr()
+    assert run_cli("status", out) == 0  # every case is there: complete, as the run that wrote them left it
+    assert f"complete: 8 of 8 cases in {len(_lines(out))} files, finished {rebuilt['finished_utc']}" in capsys.readouterr().out
     assert run_cli("sweep", config, "--out", out, "--quiet") == 0
     assert "0 computed" in capsys.readouterr().out
     pd.testing.assert_frame_equal(frame(out), reference)
     assert run_cli("verify", out) == 0
+
+
+def test_a_manifest_written_anew_vouches_for_no_part_another_engine_computed(capsys, swept):
+    """The manifest is lost and the list is whole, but the parts are another engine's: repair with the
+    right config writes no manifest of this engine over them (a rerun would then resume another
+    engine's rows), and says why in one line."""
+    out, config, _ = swept
+    for part in sorted(out.glob("part-*.parquet")):
+        _engine_of_another(part)
+    (out / MANIFEST).unlink()
+    assert run_cli("status", out) == 1
+    said = capsys.readouterr().out
+    assert "its manifest missing" in said and f"`rubmap repair {out} --config CONFIG` (the config it was run" in said
+    assert run_cli("repair", out, "--config", config) == 2
+    err = error_line(capsys.readouterr().err)
+    assert "no part proves itself" in err and "written by another engine (source fingerprint feedfacefeedface" in err
+    assert not (out / MANIFEST).exists()
 
 
 def test_repair_refuses_a_folder_a_run_holds(tmp_path, capsys, swept):

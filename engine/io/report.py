@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .identity import identity_mismatch
+from .identity import identity_mismatch, utc_now
 from .ledger import (
     MANIFEST_FORMAT,
     DamagedFolder,
@@ -71,18 +71,38 @@ def _repair(folder: Dir, header) -> Rebuild:
     if owner.get("format") != MANIFEST_FORMAT:
         raise FolderError(f"{folder.path} holds results of rubmap {version_of(owner)}, written before output "
                           f"folders listed their parts: this engine cannot repair it")
-    ledger = read_ledger(folder)
+    # A manifest written anew vouches for no part: every one, listed or not, proves itself against it
+    # (its config, and the engine that computed it), or is left alone.
+    ledger = read_ledger(folder) if fresh is None else Ledger({}, 0, present=False)
     found = survey(folder, ledger.entries)
     plan = plan_rebuild(folder, owner, ledger, found)
     plan.foreign = found.foreign
     if fresh is not None:
         if not plan.proved and not plan.kept:
-            raise FolderError(f"{folder.path}: no part proves itself a part of this config's `{fresh['kind']}` run: "
-                              f"give the config it was run with; nothing was changed")
+            first = f" ({plan.refused[0][0]} {plan.refused[0][1]}{', ...' if len(plan.refused) > 1 else ''})" \
+                if plan.refused else ""
+            raise FolderError(f"{folder.path}: no part proves itself a part of this config's `{fresh['kind']}` run"
+                              f"{first}: give the config it was run with, and run this engine's repair on parts this "
+                              f"engine computed; nothing was changed")
+        _finished_if_whole(fresh, plan)
         folder.replace(json.dumps(fresh, indent=2).encode(), MANIFEST)
         plan.manifest_rebuilt = True
     write_rebuilt(folder, plan)
     return plan
+
+
+def _finished_if_whole(manifest: dict, plan: Rebuild) -> None:
+    """A manifest written anew whose parts hold every case of the run: finished, as the run that wrote
+    them had recorded (its status counts summed from the parts' own, the time the repair's), so that
+    ``status`` calls the folder complete and a rerun has nothing to do."""
+    parts = [e for e in (*plan.kept.values(), *plan.proved.values()) if _counts_as_case_file(e["file"])]
+    if manifest.get("n_cases") and sum(e["rows"] for e in parts) == manifest["n_cases"]:
+        counts = {}
+        for entry in parts:
+            for name, n in entry.get("status_counts", {}).items():
+                counts[name] = counts.get(name, 0) + n
+        now = utc_now()
+        manifest.update(status_counts=counts, finished_utc=now, repaired_utc=now)
 
 
 # --------------------------------------------------------------------------- status and verify
@@ -135,14 +155,17 @@ class FolderReport:
         engine = m.get("engine") if isinstance(m.get("engine"), dict) else {}
         out = [f"{self.path}: {m.get('kind')} {m.get('name')!r} from {m.get('config_path')} "
                f"(config {m.get('fingerprint')}, engine {engine.get('version')} / {engine.get('fingerprint')})"
-               if m else f"{self.path}: a folder with this engine's bookkeeping, its manifest unreadable"]
+               if m else f"{self.path}: a folder with this engine's bookkeeping, its manifest "
+                         f"{'missing' if any(d == f'{MANIFEST} is missing' for d in self.damage) else 'unreadable'}"]
         n = self.n_expected
         files = sum(1 for e in self.entries.values() if _counts_as_case_file(e["file"]))
         if self.holder:
             out.append(f"running: held by {describe_holder(self.holder)}")
         if self.damaged:
-            out.append(f"damaged: {'; '.join(self.damage)}. `rubmap repair {self.path}` rebuilds the list from the "
-                       f"parts that prove themselves" + ("" if m else " (give --config CONFIG to rebuild the manifest)"))
+            way = (f"`rubmap repair {self.path}` rebuilds the list from the parts that prove themselves" if m else
+                   f"`rubmap repair {self.path} --config CONFIG` (the config it was run with) writes the manifest "
+                   f"anew and rebuilds the list from the parts that prove themselves")
+            out.append(f"damaged: {'; '.join(self.damage)}. {way}")
         elif n is None:
             state = "finished" if "finished_utc" in m else "unfinished"
             out.append(f"{state}: {self.n_rows} cases in {files} files")
