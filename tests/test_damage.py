@@ -546,3 +546,25 @@ def test_a_refused_file_is_named_with_its_reason_as_the_proof_gave_it():
     with pytest.raises(FolderError) as refused:
         refuse_foreign(Path("/m"), [("part-00001.parquet", why)])
     assert f"holds 'part-00001.parquet', which is not this engine's output ({why}; 1 such file(s))" in str(refused.value)
+
+
+@pytest.mark.parametrize("where", ["a listed part", "an extra file"])
+def test_status_names_a_link_pandas_would_follow(tmp_path, capsys, swept, where):
+    """pandas follows a link in the folder (and reads what it points at, here rows from outside);
+    the engine follows none, but says what pandas reads, the link named with where it points."""
+    out, _, _ = swept
+    outside = tmp_path / "outside.parquet"
+    first = sorted(out.glob("part-*.parquet"))[0]
+    outside.write_bytes(first.read_bytes())
+    name = first.name if where == "a listed part" else "extra.parquet"
+    if where == "a listed part":
+        first.unlink()
+    os.symlink(outside, out / name)
+    n_files = len(list(out.glob("*.parquet")))
+    assert len(pd.read_parquet(out)) > 0  # pandas reads through it
+    capsys.readouterr()
+    assert run_cli("status", out) == 1
+    said = capsys.readouterr().out
+    assert (f"pandas.read_parquet({str(out)!r}) reads {n_files} file(s) here, of which 1 not whole listed part(s) "
+            f"({name}, a symbolic link (to {str(outside)!r}), which pandas follows)") in said, said
+    assert f"checksums: not checked (`rubmap verify {out}` hashes every listed file)" in said

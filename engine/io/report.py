@@ -118,6 +118,7 @@ class FolderReport:
     verified: bool
     damage: list[str] = field(default_factory=list)  # the manifest's or the list's own
     readable: list[str] = field(default_factory=list)  # what pandas.read_parquet(path) reads
+    links: dict[str, str] = field(default_factory=dict)  # those of them that are links, and what they are
 
     @property
     def n_rows(self) -> int:
@@ -178,18 +179,21 @@ class FolderReport:
         if self.verified:
             bad = len(self.problems)
             out.append(f"checksums: {len(self.entries)} files verified, {bad} problem(s)")
+        else:
+            out.append(f"checksums: not checked (`rubmap verify {self.path}` hashes every listed file)")
         out += [f"problem: {p}" for p in self.problems]
         return out
 
     def _pandas_line(self) -> str:
         whole = {e["file"] for e in self.entries.values()}
-        odd = [name for name in self.readable if name not in whole]
+        odd = [name for name in self.readable if name not in whole or name in self.links]
         text = f"pandas.read_parquet({str(self.path)!r}) reads {len(self.readable)} file(s) here"
         if not self.readable:
             return text + ": no rows"
         if not odd:
             return text + f", all whole listed parts ({self.n_rows} cases)"
-        return (text + f", of which {len(odd)} not whole listed part(s) ({odd[0]}{', ...' if len(odd) > 1 else ''}):"
+        first = odd[0] + (f", {self.links[odd[0]]}, which pandas follows" if odd[0] in self.links else "")
+        return (text + f", of which {len(odd)} not whole listed part(s) ({first}{', ...' if len(odd) > 1 else ''}):"
                        f" it may fail or mix in rows that are not this run's; repair or rerun first")
 
 
@@ -197,10 +201,12 @@ def _counts_as_case_file(name: str) -> bool:
     return name.rsplit("/", 1)[-1].startswith("part-")
 
 
-def _pandas_reads(folder: Dir) -> list[str]:
-    """The files ``pandas.read_parquet`` reads in a folder: pyarrow's dataset discovery takes every
-    file, in any sub-folder, whose name does not start with ``_`` or ``.``."""
-    found = []
+def _pandas_reads(folder: Dir) -> tuple[list[str], dict[str, str]]:
+    """The files ``pandas.read_parquet`` reads in a folder, and those of them that are links (name ->
+    what the link is): pyarrow's dataset discovery takes every file, in any sub-folder, whose name
+    does not start with ``_`` or ``.``, and follows a link to read what it points at.  This engine
+    follows none: a link is named, not read."""
+    found, links = [], {}
 
     def walk(where: Dir, prefix: str):
         for name, kind in where.entries():
@@ -209,14 +215,16 @@ def _pandas_reads(folder: Dir) -> list[str]:
             if kind == "folder":
                 with where.sub(name) as sub:
                     walk(sub, f"{prefix}{name}/")
-            elif kind == "file":
+            elif kind in ("file", "symbolic link"):
                 found.append(prefix + name)
+                if kind == "symbolic link":
+                    links[prefix + name] = where.describe(name)
 
     try:
         walk(folder, "")
     except (OSError, FolderError):
         pass
-    return found
+    return found, links
 
 
 def inspect_folder(folder, verify: bool = True) -> FolderReport:
@@ -273,4 +281,5 @@ def _inspect(opened: Dir, path: Path, verify: bool) -> FolderReport:
     reason = identity_mismatch(manifest.get("engine")) if manifest else None
     if reason:
         problems.append(f"written by {reason}: a rerun here refuses to resume")
-    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, _pandas_reads(opened))
+    readable, links = _pandas_reads(opened)
+    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, readable, links)
