@@ -11,6 +11,7 @@ wherever the replicas stop at different times; the Kaplan-Meier product-limit es
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -142,6 +143,10 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
     ok = df[df["_status"].astype(str) == "ok"]
     if valid_only:
         ok = ok[ok["valid"].astype(bool)]
+    if len(ok) and ok.groupby(list(by), observed=True, dropna=False).size().max() == 1:
+        warnings.warn("onset_probability: every cell has one start, no ensemble: each p_backward is 0 or 1 and its "
+                      "interval only says one draw cannot tell (run an [ensemble] of replicas per cell)",
+                      stacklevel=2)
     if t_s is None:
         t_s = float(ok["t_final_s"].max())
     rows = []
@@ -255,12 +260,22 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     return pd.DataFrame(rows, columns=columns)
 
 
-def to_xarray(df: pd.DataFrame, grid: str | None = None, dims=None):
+#: Significant digits a Dataset's coordinates are rounded to (``to_xarray``): a grid's step sum
+#: 0.07500000000000001 is selected as the 0.075 a user types.
+COORDINATE_DIGITS = 12
+
+
+def to_xarray(df: pd.DataFrame, grid: str | None = None, dims=None, bookkeeping: bool = False):
     """One sub-grid of a map as an ``xarray.Dataset``: the grid's axes as dimensions (default
     ``map_axes``), every other column a variable over them, each with its ``units`` and
     ``description`` as attributes (the map's own, ``engine.io.parquet.column_info``); parameters the
-    grid holds constant are the Dataset's attributes.  Needs xarray (``pip install rubmap[xarray]``).
+    grid holds constant are the Dataset's attributes.  The engine's bookkeeping (the ``_`` columns:
+    case ids, step counts, runtimes) is left out unless ``bookkeeping``.  Needs xarray
+    (``pip install rubmap[xarray]``).
 
+    The coordinates are rounded to ``COORDINATE_DIGITS`` significant digits, so ``.sel(mu=0.075)``
+    finds the cells a grid's arithmetic put at 0.07500000000000001; a value between the grid's
+    (``speed_hz`` of a geometric axis) is selected with ``.sel(speed_hz=12, method="nearest")``.
     Categorical labels become strings, nullable booleans (``settled``, ``target_reached``) floats
     1 / 0 / NaN.
 
@@ -295,7 +310,11 @@ def to_xarray(df: pd.DataFrame, grid: str | None = None, dims=None):
     info = column_info()
     constant = {name: part[name].iloc[0] for name in NAMES if name in part and name not in dims
                 and part[name].nunique(dropna=False) == 1}
-    frame = part.drop(columns=[c for c in (*constant, "grid") if c in part])
+    hidden = [] if bookkeeping else [c for c in part.columns if str(c).startswith("_")]
+    frame = part.drop(columns=[c for c in (*constant, "grid", *hidden) if c in part])
+    for name in dims:
+        if pd.api.types.is_float_dtype(frame[name]):
+            frame[name] = frame[name].map(lambda v: float(f"{v:.{COORDINATE_DIGITS}g}"))
     for name in frame.columns:
         if isinstance(frame[name].dtype, pd.CategoricalDtype):
             frame[name] = frame[name].astype(str)

@@ -1,5 +1,7 @@
 """Survival of the wait for backward whirl: Kaplan-Meier against lifelines and a textbook case,
 Wilson's interval, and the bias of the share that the maps used before."""
+import warnings
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -179,8 +181,10 @@ def test_a_grid_of_a_map_as_an_xarray_dataset(tmp_path):
     ds = to_xarray(df, grid="constant_speed")
     assert dict(ds.sizes) == {"gap_m": 2, "mu": 2, "speed_hz": 2}
     cs = df[df.grid == "constant_speed"]
-    for _, row in cs.iterrows():  # every cell is its row
-        cell = ds.sel(mu=row.mu, gap_m=row.gap_m, speed_hz=row.speed_hz)
+    assert not [name for name in ds.variables if str(name).startswith("_")]  # the engine's bookkeeping left out
+    assert "_case_id" in to_xarray(df, grid="constant_speed", bookkeeping=True)
+    for _, row in cs.iterrows():  # every cell is its row (its own values, at most rounding off the coordinates)
+        cell = ds.sel(mu=row.mu, gap_m=row.gap_m, speed_hz=row.speed_hz, method="nearest")
         assert cell["whirl_ratio"].item() == row.whirl_ratio or np.isnan(row.whirl_ratio)
         assert cell["regime"].item() == row.regime and bool(cell["valid"].item()) == row.valid
     assert ds["win_amp_max_m"].attrs["units"] == "m" and ds["gap_m"].attrs["units"] == "m"
@@ -245,3 +249,27 @@ def test_the_onset_table_marks_what_it_cannot_trust_and_two_maps_differ_per_grid
     compared = comparison(other, second)
     assert compared["per_grid"] == {"constant_speed": (8, 8)}
     assert compared["moves"][0] == ("backward_rolling", "no_contact", 5)
+
+
+def test_a_datasets_coordinates_select_with_the_values_a_user_types():
+    """A grid's arithmetic puts mu at 0.07500000000000001; ``.sel(mu=0.075)`` finds it."""
+    from engine.analysis import to_xarray
+
+    mu = np.arange(0.0, 0.2, 0.025)
+    assert 0.075 not in set(mu)  # the grid's own sum, not the decimal
+    df = pd.DataFrame({"mu": mu, "gap_m": 0.9e-3, "whirl_ratio": np.linspace(0, -1, len(mu)), "grid": "cs",
+                       "_case_id": [f"{i:016x}" for i in range(len(mu))]})
+    ds = to_xarray(df, grid="cs")
+    assert ds["whirl_ratio"].sel(mu=0.075).item() == df["whirl_ratio"].iloc[3]
+    assert ds["whirl_ratio"].sel(mu=0.074, method="nearest").item() == df["whirl_ratio"].iloc[3]
+
+
+def test_onset_probability_says_a_map_of_single_starts_is_no_ensemble():
+    one = pd.DataFrame({"mu": [0.1, 0.2], "_status": "ok", "t_final_s": 5.0, "backward_onset_s": [np.nan, 2.0],
+                        "backward_censored": [True, False], "valid": True})
+    with pytest.warns(UserWarning, match="every cell has one start, no ensemble"):
+        onset_probability(one, ["mu"])
+    two = pd.concat([one, one])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        onset_probability(two, ["mu"])
