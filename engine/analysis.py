@@ -216,13 +216,17 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
     * ``trusted``: both cells trusted (``trusted_cells``: valid, inside the planar model's frequency
       range and within the rig's strength), so the onset lies in (below, onset] by the model's own
       account and on a rig that could be there.  An onset at the grid's first value is not trusted
-      (it may lie lower), nor is "no onset" unless every cell along the axis is trusted;
+      (it may lie lower); NA where there is no onset;
+    * ``at_grid_edge``: the onset is the grid's first value or the one after it, so it lies in the
+      grid's first step (or below the grid): its value is the grid's spacing there, not the
+      physics' (refine the grid to place it); NA where there is no onset;
+    * ``all_trusted``: every cell along the axis is trusted, what a "no onset" rests on;
     * ``monotonic``: the predicate holds at every value above the onset too;
     * ``n_cells``, ``n_invalid``: the cells along the axis, and how many are invalid.
 
     >>> from engine.analysis import onset
     >>> first = onset(df[df.grid == "constant_speed"], axis="mu", by=["gap_m", "speed_hz"])
-    >>> first[first.trusted].pivot(index="gap_m", columns="speed_hz", values="onset")
+    >>> first[first.trusted.fillna(False)].pivot(index="gap_m", columns="speed_hz", values="onset")
     """
     if callable(where):
         holds = where(df)
@@ -246,18 +250,19 @@ def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backwar
         row = dict(zip(by, key if isinstance(key, tuple) else (key,)))
         first = int(np.argmax(hold)) if hold.any() else None
         if first is None:
-            row.update(onset=np.nan, below=np.nan, onset_valid=False, below_valid=False, trusted=bool(trust.all()),
-                       monotonic=True)
+            row.update(onset=np.nan, below=np.nan, onset_valid=False, below_valid=False, trusted=pd.NA,
+                       at_grid_edge=pd.NA, monotonic=True)
         else:
             below_ok = bool(ok[first - 1]) if first > 0 else False
             row.update(onset=values[first], below=values[first - 1] if first > 0 else np.nan,
                        onset_valid=bool(ok[first]), below_valid=below_ok,
                        trusted=bool(trust[first]) and first > 0 and bool(trust[first - 1]),
-                       monotonic=bool(hold[first:].all()))
-        row.update(n_cells=len(cells), n_invalid=int((~ok).sum()))
+                       at_grid_edge=first <= 1, monotonic=bool(hold[first:].all()))
+        row.update(all_trusted=bool(trust.all()), n_cells=len(cells), n_invalid=int((~ok).sum()))
         rows.append(row)
-    columns = [*by, "onset", "below", "onset_valid", "below_valid", "trusted", "monotonic", "n_cells", "n_invalid"]
-    return pd.DataFrame(rows, columns=columns)
+    columns = [*by, "onset", "below", "onset_valid", "below_valid", "trusted", "at_grid_edge", "all_trusted",
+               "monotonic", "n_cells", "n_invalid"]
+    return pd.DataFrame(rows, columns=columns).astype({"trusted": "boolean", "at_grid_edge": "boolean"})
 
 
 #: Significant digits a Dataset's coordinates are rounded to (``to_xarray``): a grid's step sum
@@ -555,14 +560,18 @@ def onset_lines(df: pd.DataFrame) -> list[str]:
         entries = []
         for speed in speeds:
             row = cells.loc[speed]
-            value = "-" if math.isnan(row["onset"]) else f"{row['onset']:g}"
-            entries.append(value + ("" if row["trusted"] else "*"))
+            none = math.isnan(row["onset"])  # then the absence is as trusted as every cell along mu
+            value = "-" if none else f"{row['onset']:g}"
+            entries.append(value + ("" if (row["all_trusted"] if none else row["trusted"]) else "*"))
         lines.append(f"| {gap * 1e3:g} | " + " | ".join(entries) + " |")
-    trusted = table[table["onset"].notna()]
-    return [f"Backward whirl sets in along mu at constant speed ({int(table['onset'].notna().sum())} of the "
-            f"{len(table)} gap and speed pairs, {int(trusted['trusted'].sum())} of those onsets trusted: the onset cell "
-            "and the one below it valid, in range and within the rig's strength; '-': none up to the grid's largest "
-            "mu, '*': not trusted, an onset at the grid's first mu among them):", "", *lines]
+    onsets = table[table["onset"].notna()]
+    edge = int(onsets["at_grid_edge"].astype(bool).sum())
+    return [f"Backward whirl sets in along mu at constant speed ({len(onsets)} of the "
+            f"{len(table)} gap and speed pairs, {int(onsets['trusted'].astype(bool).sum())} of those onsets trusted: the "
+            "onset cell and the one below it valid, in range and within the rig's strength; "
+            f"{edge} of them in the grid's first step of mu (at_grid_edge), where the grid's spacing, not the physics, "
+            "sets the value; '-': none up to the grid's largest mu, '*': not trusted, an onset at the grid's first mu "
+            "among them):", "", *lines]
 
 
 def comparison(a: pd.DataFrame, b: pd.DataFrame) -> dict:

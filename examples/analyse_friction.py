@@ -26,7 +26,9 @@ first["gap_mm"] = first.pop("gap_m") * 1e3
 print("\nsmallest mu with backward whirl, per gap (mm, rows) and speed (Hz, columns); blank: none up to the largest mu;"
       " * where the onset cell or the one below it is not trusted (invalid, beyond the model's range or the rig's"
       " strength):")
-first["shown"] = [("" if pd.isna(m) else f"{m:.3f}") + ("" if t else "*") for m, t in zip(first.onset, first.trusted)]
+# trusted is NA where no onset: that absence is as trusted as every cell along mu (all_trusted).
+first["shown"] = [("" if pd.isna(m) else f"{m:.3f}") + ("" if (a if pd.isna(m) else t) else "*")
+                  for m, t, a in zip(first.onset, first.trusted, first.all_trusted)]
 table = first.pivot(index="gap_mm", columns="speed_hz", values="shown")
 table.columns = [f"{c:.2f}" for c in table.columns]
 print(table.to_string(na_rep=""))

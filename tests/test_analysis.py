@@ -130,6 +130,7 @@ def test_the_onset_is_the_first_cell_that_holds_and_says_whether_the_map_vouches
     f, b = "forward", "backward"
     df = pd.concat([
         _line([f, f, b, b], [True] * 4, gap_m=0.5e-3, speed_hz=2.0),  # clean: onset 0.2, in (0.1, 0.2]
+        _line([f, b, b, b], [True] * 4, gap_m=0.7e-3, speed_hz=2.0),  # in the grid's first step, (0, 0.1]
         _line([f, f, b, b], [True, True, False, True], gap_m=0.9e-3, speed_hz=2.0),  # the onset cell invalid
         _line([f, f, b, b], [True, False, True, True], gap_m=1.2e-3, speed_hz=2.0),  # the cell below invalid
         _line([b, b, b, b], [True] * 4, gap_m=1.6e-3, speed_hz=2.0),  # at the grid's first value
@@ -149,10 +150,18 @@ def test_the_onset_is_the_first_cell_that_holds_and_says_whether_the_map_vouches
     assert first.loc[(1.2e-3, 2.0)].below_valid == False and not first.loc[(1.2e-3, 2.0)].trusted  # noqa: E712
     row = first.loc[(1.6e-3, 2.0)]
     assert row.onset == 0.0 and np.isnan(row.below) and not row.trusted  # it may lie below the grid
-    assert np.isnan(first.loc[(2.0e-3, 2.0)].onset) and first.loc[(2.0e-3, 2.0)].trusted
-    assert np.isnan(first.loc[(0.5e-3, 5.0)].onset) and not first.loc[(0.5e-3, 5.0)].trusted
+    assert row.at_grid_edge and first.loc[(1.2e-3, 2.0)].at_grid_edge == False  # noqa: E712  (0.2: the third)
+    # No onset: trusted and at_grid_edge are NA; all_trusted says what the absence rests on.
+    none = first.loc[(2.0e-3, 2.0)]
+    assert np.isnan(none.onset) and pd.isna(none.trusted) and pd.isna(none.at_grid_edge) and none.all_trusted
+    assert np.isnan(first.loc[(0.5e-3, 5.0)].onset) and not first.loc[(0.5e-3, 5.0)].all_trusted
+    # The share of trusted onsets counts onsets only (NA left out), as the README's line says.
+    with_onset = first[first.onset.notna()]
+    assert first["trusted"].mean() == with_onset["trusted"].astype(bool).mean()
     row = first.loc[(0.9e-3, 5.0)]
     assert (row.onset, row.monotonic) == (0.1, False)
+    edge = first.loc[(0.7e-3, 2.0)]
+    assert (edge.onset, edge.below, edge.trusted, edge.at_grid_edge) == (0.1, 0.0, True, True)
     # The predicate as a callable and as a mask give the same; another axis and predicate too.
     same = onset(df, where=lambda d: d.whirl_direction == b, by=["gap_m", "speed_hz"])
     assert same.equals(onset(df, where=df.whirl_direction == b, by=["gap_m", "speed_hz"]))
@@ -273,3 +282,20 @@ def test_onset_probability_says_a_map_of_single_starts_is_no_ensemble():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         onset_probability(two, ["mu"])
+
+
+def test_the_flagship_report_counts_the_onsets_the_grid_places():
+    """docs/flagship.md's onset sentence says how many onsets lie in the grid's first step of mu
+    (``at_grid_edge``): counted from the map, so it moves with it."""
+    from engine.analysis import onset_lines
+
+    f, b = "forward", "backward"
+    lines = [_line([f, b, b, b], [True] * 4, gap_m=0.5e-3, speed_hz=2.0),  # in (0, 0.1]: the grid's first step
+             _line([f, f, b, b], [True] * 4, gap_m=0.9e-3, speed_hz=2.0),
+             _line([f, f, f, f], [True] * 4, gap_m=1.2e-3, speed_hz=2.0)]
+    df = pd.concat(lines, ignore_index=True).assign(drive="constant_speed", replica=0)
+    said = onset_lines(df)[0]
+    assert "(2 of the 3 gap and speed pairs, 2 of those onsets trusted" in said
+    assert "; 1 of them in the grid's first step of mu (at_grid_edge)" in said
+    df.loc[(df.gap_m == 0.9e-3) & (df.mu == 0.1), "whirl_direction"] = b  # now in the first step too
+    assert "; 2 of them in the grid's first step of mu" in onset_lines(df)[0]
