@@ -406,6 +406,20 @@ def _formats(args) -> tuple[str, ...]:
     return tuple(dict.fromkeys(asked))
 
 
+def _port_problem(port: int) -> str | None:
+    """Why the page cannot listen on 127.0.0.1:``port``, or None."""
+    import socket
+
+    if not 1 <= port <= 65535:
+        return "a port is a number from 1 to 65535 (leave --port out for a free one)"
+    with socket.socket() as probe:
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError as exc:
+            return f"cannot listen there ({exc.strerror}): give another, or leave --port out for a free one"
+    return None
+
+
 def cmd_explore(args) -> int:
     """``explore``: the map of a results folder as a page to click, on 127.0.0.1."""
     from .io.report import FolderError, inspect_folder
@@ -414,9 +428,20 @@ def cmd_explore(args) -> int:
         report = inspect_folder(args.folder, verify=False)
     except FolderError as exc:
         return _refused(f"{exc} (run `rubmap sweep CONFIG` first)")
+    if report.damaged:  # its manifest or list lost or unreadable: the way back is repair's
+        return _refused(f"{args.folder}: {report.lines()[1]}")
+    # Another engine's map can be looked at (a click reruns its case on this one); a file that is not
+    # a whole listed part cannot.
+    bad = [p for p in report.problems if not p.startswith("written by ")]
+    if bad:
+        more = f" (and {len(bad) - 1} more: `rubmap status {args.folder}` lists them)" if len(bad) > 1 else ""
+        return _refused(f"{args.folder}: {bad[0]}{more}. `rubmap repair {args.folder}` keeps the parts that prove "
+                        f"themselves and leaves the rest alone; move those away")
     if report.manifest.get("kind") != "sweep" or report.n_rows == 0:
         return _refused(f"{args.folder}: explore shows a sweep's map; this folder holds "
                         f"{'no cases yet' if report.n_rows == 0 else 'a ' + str(report.manifest.get('kind')) + ' run'}")
+    if args.port is not None and (why := _port_problem(args.port)):
+        return _refused(f"--port {args.port}: {why}")
     try:
         from .explore import serve
     except ImportError as exc:

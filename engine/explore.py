@@ -72,9 +72,17 @@ def _case_summary(row: pd.Series, params: dict) -> str:
             f"whirl {row['whirl_direction']}, {row['contact_regime']}; <b>{validity_text(row)}</b>")
 
 
+def map_frame(folder) -> pd.DataFrame:
+    """The map's rows the page shows: the folder's listed parts, read as ``rubmap status`` counts
+    them (an unlisted or foreign file in the folder is not the map's)."""
+    from .io.report import inspect_folder
+
+    return inspect_folder(folder, verify=False).read_cases()
+
+
 def make_document(folder):
     """The Bokeh application of a results folder: ``doc`` -> the page (``Page``)."""
-    df = pd.read_parquet(folder)
+    df = map_frame(folder)
     return lambda doc: Page(folder, df, doc)
 
 
@@ -174,10 +182,11 @@ class Page:
         from .api import simulate
         from .figures import case_from_sweep
 
-        if not new:
+        ids = self.cells.data["case_id"]
+        if not new or not 0 <= new[0] < len(ids):  # nothing, or an index no cell has (-1 is not the last)
             return
         df = self.df
-        case_id = self.cells.data["case_id"][new[0]]
+        case_id = ids[new[0]]
         row = df[df["_case_id"].astype(str) == case_id].iloc[0]
         params, settings = case_from_sweep(self.folder, case_id)
         settings = {k: v for k, v in settings.items() if not k.startswith("_")}

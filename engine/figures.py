@@ -250,8 +250,6 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     FolderError
         If the folder is not one this engine wrote.
     """
-    import pyarrow.dataset as ds
-
     from .cases import ignored_parameters, resolve_params
     from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
     from .model.params import ENUMS, NAMES
@@ -264,8 +262,7 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     if report.manifest.get("kind") != "sweep" or not report.case_files:
         what = f"a {report.manifest.get('kind')} run" if report.manifest.get("kind") != "sweep" else "no cases yet"
         raise KeyError(f"{sweep_dir} holds {what}, not a map's cases to rerun (a folder `rubmap sweep CONFIG` wrote)")
-    table = ds.dataset([str(f) for f in report.case_files], format="parquet").to_table(columns=["_case_id", "grid", *NAMES])
-    frame = table.to_pandas()
+    frame = report.read_cases()[["_case_id", "grid", *NAMES]]
     hits = frame[frame["_case_id"].str.startswith(case_id)]
     if len(hits) != 1:
         raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")

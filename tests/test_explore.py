@@ -86,3 +86,64 @@ def test_explore_refuses_what_is_not_a_sweep_map(tmp_path, capsys):
 
     assert cli.main(["explore", str(tmp_path / "nothing")]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def smoke_map(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("explore_map") / "smoke"
+    run_sweep(load_config(ROOT / "sweeps" / "smoke.toml"), out=folder, workers=2, progress=False)
+    return folder
+
+
+def _damaged(smoke_map, tmp_path, how):
+    folder = tmp_path / "map"
+    shutil.copytree(smoke_map, folder)
+    first = sorted(folder.glob("part-*.parquet"))[0]
+    if how == "a foreign unlisted part":
+        shutil.copy(first, folder / "part-00099.parquet")
+    elif how == "a truncated part":
+        first.write_bytes(first.read_bytes()[:100])
+    elif how == "a lost list":
+        (folder / "_parts.jsonl").unlink()
+    elif how == "a lost manifest":
+        (folder / "_manifest.json").unlink()
+    return folder
+
+
+@pytest.mark.parametrize("how, words", [
+    ("a foreign unlisted part", ["part-00099.parquet", "rubmap repair"]),
+    ("a truncated part", ["part-00000.parquet", "rubmap repair"]),
+    ("a lost list", ["damaged", "_parts.jsonl", "rubmap repair"]),
+    ("a lost manifest", ["damaged: _manifest.json is missing", "rubmap repair", "--config CONFIG"]),
+])
+def test_explore_refuses_a_folder_status_calls_damaged_in_one_line(smoke_map, tmp_path, capsys, how, words):
+    from engine import cli
+
+    folder = _damaged(smoke_map, tmp_path, how)
+    assert cli.main(["explore", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+
+
+def test_the_page_reads_the_listed_parts_only(smoke_map, tmp_path):
+    from engine.explore import map_frame
+
+    folder = _damaged(smoke_map, tmp_path, "a foreign unlisted part")
+    assert len(pd.read_parquet(folder)) > len(pd.read_parquet(smoke_map))  # pandas would read the extra copy
+    df = map_frame(folder)
+    assert len(df) == len(pd.read_parquet(smoke_map)) and not df["_case_id"].duplicated().any()
+
+
+@pytest.mark.parametrize("port, words", [(70000, "a port is a number from 1 to 65535"), ("taken", "cannot listen there")])
+def test_explore_refuses_a_port_it_cannot_listen_on_in_one_line(smoke_map, capsys, port, words):
+    import socket
+
+    from engine import cli
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        number = taken.getsockname()[1] if port == "taken" else port
+        assert cli.main(["explore", str(smoke_map), "--port", str(number)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"--port {number}: {words}" in err, err

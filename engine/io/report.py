@@ -143,8 +143,16 @@ class FolderReport:
     @property
     def case_files(self) -> list[Path]:
         """The listed parts that hold cases, as paths: what a reader of the map's rows reads, and
-        nothing else in the folder (an unlisted or foreign file is not this run's)."""
-        return [self.path / e["file"] for e in self.entries.values() if _counts_as_case_file(e["file"])]
+        nothing else in the folder (an unlisted or foreign file is not this run's).  In the order of
+        their names, as pandas reads a folder (the list's order is the order they were finished in)."""
+        return sorted(self.path / e["file"] for e in self.entries.values() if _counts_as_case_file(e["file"]))
+
+    def read_cases(self):
+        """The map's rows as pandas reads them, from the listed parts alone (``case_files``): one
+        DataFrame, its labels categorical as in each part."""
+        import pyarrow.dataset as ds
+
+        return ds.dataset([str(f) for f in self.case_files], format="parquet").to_table().to_pandas()
 
     @property
     def complete(self) -> bool:
