@@ -3,8 +3,9 @@
 A policy over two registered methods, with the step protocol's signatures
 (``engine.integrator.protocol``): each kernel hands the step to the method now in charge, and
 ``after_step``, a policy's own kernel, decides whether to switch.  The methods know nothing of it:
-it reads the explicit one's ``stiffness``, and starts the one it switches to.  It runs DOP853 and tries BDF after ``STIFF_STEPS``
-stiff-looking DOP853 steps without ``CALM_STEPS`` calm ones in between, or after ``CONTACT_STEPS``
+it reads the explicit one's ``stiffness``, and starts the one it switches to.  It runs DOP853 and
+tries BDF after ``STIFF_STEPS`` stiff-looking DOP853 steps without ``CALM_STEPS`` calm ones in
+between, or after ``CONTACT_STEPS``
 DOP853 steps in a row in contact (sustained contact is where BDF pays even before DOP853 is held
 by stability: at v_eps 1e-3 and rtol 1e-7 DOP853's step sits at h |lambda| of about 5 and BDF's
 steps are 7x longer).  A step looks stiff when h |lambda| of the fastest mode it excites
