@@ -200,6 +200,28 @@ def trusted_cells(df: pd.DataFrame) -> pd.Series:
     return trust
 
 
+def trust_reasons(row) -> list[str]:
+    """Why one row (a dict or a Series) is not trusted as the rig's, each reason in words: what
+    ``trusted_cells`` asks, empty where it is trusted."""
+    reasons = []
+    if "valid" in row and not bool(row["valid"]):
+        reasons.append(f"INVALID: {row['invalid_reason']}")
+    if "in_model_range" in row and not bool(row["in_model_range"]):
+        reasons.append(f"beyond the model's range ({row['range_freq_hz']:.0f} Hz > {row['model_max_hz']:.1f} Hz)")
+    within = row.get("within_rig_limits", None)  # True, False, or not judged (None, NA)
+    if within is not None and not pd.isna(within) and not bool(within):
+        reasons.append(f"beyond the rig's strength ({row['rig_limit']})")
+    return reasons
+
+
+def trust_text(row) -> str:
+    """The one answer to "can I trust this cell", in words, for every place a user reads it (the
+    case figure's title, the page, ``rubmap run``): "trusted", or "NOT TRUSTED: " and each reason
+    (``trust_reasons``)."""
+    reasons = trust_reasons(row)
+    return "NOT TRUSTED: " + "; ".join(reasons) if reasons else "trusted"
+
+
 def onset(df: pd.DataFrame, axis: str = "mu", where="whirl_direction == 'backward'", by=None) -> pd.DataFrame:
     """Where, along ``axis``, the predicate ``where`` first holds, per combination of the other
     axes ``by`` (default ``map_axes(df, axis)``): the core question of a map, "at which mu does

@@ -145,23 +145,11 @@ _ROW_UNITS = {"status": "-", "runtime_s": "s"}
 
 
 def _verdict(row: dict) -> str:
-    """One line: whether the case can be trusted as the rig's (``engine.analysis.trusted_cells``, the
-    map's own answer), and if not, each reason."""
-    import pandas as pd
+    """One line: whether the case can be trusted as the rig's, and if not, each reason: the answer
+    every view gives (``engine.analysis.trust_text``)."""
+    from .analysis import trust_text
 
-    from .analysis import trusted_cells
-
-    if bool(trusted_cells(pd.DataFrame([row])).iloc[0]):
-        return "verdict: trusted (valid physics, inside the model's frequency range, within the rig's strength)"
-    reasons = []
-    if not row["valid"]:
-        reasons.append(f"not valid physics ({row['invalid_reason']})")
-    if not row["in_model_range"]:
-        reasons.append(f"beyond the model's frequency range ({row['range_freq_hz']:.4g} Hz over its "
-                       f"{row['model_max_hz']:.4g} Hz)")
-    if row.get("within_rig_limits") is not None and not row["within_rig_limits"]:  # None: not judged
-        reasons.append(f"beyond the rig's strength ({row['rig_limit']})")
-    return "verdict: not trusted: " + "; ".join(reasons)
+    return "verdict: " + trust_text(row)
 
 
 def _metric_table(row: dict, full: bool = False) -> str:

@@ -19,7 +19,7 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
-from .analysis import window_start  # noqa: E402
+from .analysis import trust_text, window_start  # noqa: E402
 
 REGIME_COLOURS = {
     "no_contact": "#d9d9d9",
@@ -530,16 +530,10 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
 
 
 def validity_text(row) -> str:
-    """A row's validity in words: "valid", or "INVALID: " and its ``invalid_reason``; then, where the row
-    says so, that it lies beyond the planar model's frequency range or the rig's strength."""
-    said = "valid" if bool(row["valid"]) else f"INVALID: {row['invalid_reason']}"
-    if "in_model_range" in row and not bool(row["in_model_range"]) and "range_freq_hz" in row \
-            and np.isfinite(row["range_freq_hz"]):
-        said += f"; beyond the model's range ({row['range_freq_hz']:.0f} Hz > {row['model_max_hz']:.1f} Hz)"
-    within = row.get("within_rig_limits", None)  # True, False, or not judged (None, NA)
-    if within is not None and not pd.isna(within) and not bool(within):
-        said += f"; beyond the rig's strength ({row['rig_limit']})"
-    return said
+    """A row's trust in words, as every place says it (``engine.analysis.trust_text``): "trusted", or
+    "NOT TRUSTED: " and each reason (invalid and why, beyond the model's range, beyond the rig's
+    strength)."""
+    return trust_text(row)
 
 
 def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
@@ -581,7 +575,11 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     ax.axhline(0, color="0.5", lw=0.5)
     ax.set_ylabel("psi'/Omega")
     ax.set_xlabel("t (s)")
-    full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win)
+    # The model's frequency limit for the case's whirl direction (backward where it does not whirl forward).
+    limit = row.get("model_max_hz", np.nan)
+    side = 1.0 if row.get("whirl_direction") == "forward" else -1.0
+    full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win,
+                  marks={"model max": side * limit} if np.isfinite(limit) else None)
     validity = validity_text(row) if "valid" in row else ""
     fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
                  f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")

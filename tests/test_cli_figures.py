@@ -181,8 +181,20 @@ def test_the_case_figure_says_whether_the_case_is_valid(tmp_path):
     import engine
 
     row, traj = engine.simulate(mu=0.2, gap_mm=0.9, speed_hz=2.29, t_end_s=1.0, record=1e-3)
-    title = plots.case_figure(traj, row, 0.9e-3)._suptitle.get_text()
-    assert ("; valid" in title) == bool(row["valid"]) and (f"INVALID: {row['invalid_reason']}" in title) != row["valid"]
+    fig = plots.case_figure(traj, row, 0.9e-3)
+    title = fig._suptitle.get_text()
+    assert (f"INVALID: {row['invalid_reason']}" in title) != row["valid"]
+    # The one trust answer: the title says trusted exactly where the map's trusted_cells does.
+    from engine.analysis import trusted_cells
+
+    trusted = bool(trusted_cells(pd.DataFrame([row])).iloc[0])
+    assert title.endswith("; trusted") == trusted and ("NOT TRUSTED: " in title) != trusted
+    # The spectrum marks the model's frequency limit on the side the case whirls.
+    spectrum_ax = fig.axes[-1] if "frequency" in fig.axes[-1].get_xlabel() else next(
+        a for a in fig.axes if "frequency" in a.get_xlabel())
+    side = 1.0 if row["whirl_direction"] == "forward" else -1.0
+    assert any(list(line.get_xdata()) == [side * row["model_max_hz"]] * 2 for line in spectrum_ax.lines)
+    assert "model max" in [t.get_text() for t in spectrum_ax.texts]
 
 
 def test_the_case_figure_draws_the_window_the_labels_were_judged_on():
@@ -337,8 +349,8 @@ def test_run_says_its_verdict_first_and_a_unit_on_every_line(capsys):
     assert not trusted_cells(pd.DataFrame([row])).iloc[0] and row["valid"] and not row["in_model_range"]
     assert cli.main(["run", *given]) == 0
     brief = capsys.readouterr().out.splitlines()
-    assert brief[1] == (f"verdict: not trusted: beyond the model's frequency range ({row['range_freq_hz']:.4g} Hz over "
-                        f"its {row['model_max_hz']:.4g} Hz)")
+    assert brief[1] == (f"verdict: NOT TRUSTED: beyond the model's range ({row['range_freq_hz']:.0f} Hz > "
+                        f"{row['model_max_hz']:.1f} Hz)")
     assert [line.split()[0] for line in brief[2:-1]] == list(cli.BRIEF_COLUMNS)
     assert cli.main(["run", *given, "--full"]) == 0
     full = capsys.readouterr().out.splitlines()
@@ -349,4 +361,4 @@ def test_run_says_its_verdict_first_and_a_unit_on_every_line(capsys):
         assert line.split()[0] == name and line.endswith(f"  {unit}") and unit, line
     trusted = ["rig=paper", "mu=0.3", "gap_mm=0.9", "speed_hz=12", "t_end_s=4"]
     assert cli.main(["run", *trusted]) == 0
-    assert capsys.readouterr().out.splitlines()[1].startswith("verdict: trusted (valid physics, inside")
+    assert capsys.readouterr().out.splitlines()[1] == "verdict: trusted"

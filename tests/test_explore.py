@@ -73,7 +73,10 @@ def test_clicking_a_cell_shows_that_case_run_again(page_of_smoke):
         browser.close()
     row = df[df["_case_id"] == where["id"]].iloc[0]
     assert f"mu = {row.mu:g}" in text and f"gap_m = {row.gap_m:g}" in text and row["regime"] in text
-    assert ("<b>valid" in text) == bool(row["valid"])  # "valid", then whatever else the row says of it
+    # The one trust answer (engine.analysis.trust_text), as the case figure and rubmap run give it.
+    from engine.analysis import trust_text
+
+    assert f"<b>{trust_text(row)}</b>" in text
     assert "run again" not in text  # the same engine gives the same regime
     assert orbit_points > 1000 and spectrum_points >= 5  # a short smoke run: a coarse spectrum
     spin = row["speed_hz"] if row["drive"] == "constant_speed" else row["speed_mean_hz"]
