@@ -66,9 +66,7 @@ def step_answer(norm, rejected_before, exponent):
     """What an attempt of a one-step method answers the case loop besides its norm
     (``engine.integrator.protocol``): the factor for the next step (norm < 1) or for the retry, and
     whether the attempt was not finite (retried at MIN_FACTOR)."""
-    if norm < 1.0:
-        return controller_factor(norm, rejected_before, exponent), False
-    if not math.isfinite(norm):
+    if not norm < 1.0 and not math.isfinite(norm):
         return MIN_FACTOR, True
     return controller_factor(norm, rejected_before, exponent), False
 
@@ -79,26 +77,14 @@ def min_step(t):
     return 10.0 * abs(np.nextafter(t, np.inf) - t)
 
 
-@hot
-def _scaled_rms(v, y, rtol, atol):
-    total = 0.0
-    count = 0
-    for i in range(y.shape[0]):
-        if math.isinf(atol[i]):
-            continue
-        e = v[i] / (atol[i] + rtol * abs(y[i]))
-        total += e * e
-        count += 1
-    return math.sqrt(total / max(count, 1))
-
-
 def initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1):
     """scipy's ``select_initial_step`` (Hairer, Norsett & Wanner, II.4) for a method whose error
-    estimate has order ``INITIAL_STEP_ORDER``, using scratch y1, f1."""
+    estimate has order ``INITIAL_STEP_ORDER``, using scratch y1, f1.  Its norms are ``error_norm``
+    scaled by y0 alone."""
     if span <= 0.0:
         return 0.0
-    d0 = _scaled_rms(y0, y0, rtol, atol)
-    d1 = _scaled_rms(f0, y0, rtol, atol)
+    d0 = error_norm(y0, y0, y0, rtol, atol)
+    d1 = error_norm(y0, y0, f0, rtol, atol)
     if d0 < 1e-5 or d1 < 1e-5:
         h0 = 1e-6
     else:
@@ -109,7 +95,7 @@ def initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1):
     rhs(t0 + h0, y1, p, f1)
     for i in range(y0.shape[0]):
         y1[i] = f1[i] - f0[i]
-    d2 = _scaled_rms(y1, y0, rtol, atol) / h0
+    d2 = error_norm(y0, y0, y1, rtol, atol) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:

@@ -59,9 +59,8 @@ from .interpolate import hermite
 rhs = unbound("rhs")
 jac = unbound("jac")
 
-#: The kernels every method gives, and those a policy gives beside them.
-METHOD_KERNELS = ("workspace", "initial_step", "start", "attempt", "dense")
-POLICY_KERNELS = ("implicit", "lands", "after_step")
+#: The kernels a method's ``bind`` must give; ``method_kernels`` supplies the rest.
+REQUIRED_KERNELS = ("workspace", "initial_step", "attempt")
 
 
 def bind_templates(templates, bound: dict, tag: str, hot_templates=(), inline=()) -> dict:
@@ -84,7 +83,7 @@ def method_kernels(kernels: dict, *, implicit: bool, lands: bool) -> SimpleNames
     ``workspace``, ``initial_step`` and ``attempt``, and any others it gives), the protocol's defaults
     where it gives none (no history to ``start``; the Hermite curve as its ``dense`` output;
     ``implicit`` and ``lands`` the constants; no policy)."""
-    missing = [name for name in ("workspace", "initial_step", "attempt") if name not in kernels]
+    missing = [name for name in REQUIRED_KERNELS if name not in kernels]
     if missing:
         raise TypeError(f"an integrator's bind gives no {', '.join(missing)} (engine.integrator.protocol)")
     defaults = {"start": no_start, "dense": hermite_dense, "implicit": always if implicit else never,
