@@ -417,10 +417,10 @@ def cmd_explore(args) -> int:
     except FolderError as exc:
         return _refused(f"{exc} (run `rubmap sweep CONFIG` first)")
     if report.damaged:  # its manifest or list lost or unreadable: the way back is repair's
-        return _refused(f"{args.folder}: {report.lines()[1]}")
+        return _refused(f"{args.folder}: {report.damage_text()}")
     # Another engine's map can be looked at (a click reruns its case on this one); a file that is not
     # a whole listed part cannot.
-    bad = [p for p in report.problems if not p.startswith("written by ")]
+    bad = [p for p in report.problems if p != report.engine_problem]
     if bad:
         more = f" (and {len(bad) - 1} more: `rubmap status {args.folder}` lists them)" if len(bad) > 1 else ""
         return _refused(f"{args.folder}: {bad[0]}{more}. `rubmap repair {args.folder}` keeps the parts that prove "

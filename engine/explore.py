@@ -18,8 +18,8 @@ import sys
 import numpy as np
 import pandas as pd
 
-from .analysis import window_start
-from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, spectrum, validity_text
+from .analysis import trust_text, window_start
+from .plots import REGIME_COLOURS, is_signed, label, metric_cmap, metric_norm, spectrum
 
 #: The metrics the page offers to colour by, after the regime.
 METRIC_CHOICES = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "win_fn_mean_n", "fn_max_n",
@@ -69,7 +69,7 @@ def _case_summary(row: pd.Series, params: dict) -> str:
     shown = ", ".join(f"{name} = {params[name]:g}" for name in ("mu", "gap_m", "speed_hz", "torque_scale")
                       if name in params and isinstance(params[name], float))
     return (f"<b>case {row['_case_id']}</b> ({row['grid']}): {shown}<br>regime <b>{row['regime']}</b>, "
-            f"whirl {row['whirl_direction']}, {row['contact_regime']}; <b>{validity_text(row)}</b>")
+            f"whirl {row['whirl_direction']}, {row['contact_regime']}; <b>{trust_text(row)}</b>")
 
 
 def map_frame(folder) -> pd.DataFrame:

@@ -252,9 +252,8 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     """
     from .cases import ignored_parameters, resolve_params
     from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
-    from .model.params import ENUMS, NAMES
-
     from .io.report import inspect_folder
+    from .model.params import ENUMS, NAMES
 
     if len(case_id) < 6:
         raise KeyError(f"give at least 6 characters of the case id, got {case_id!r}")
@@ -262,7 +261,7 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     if report.manifest.get("kind") != "sweep" or not report.case_files:
         what = f"a {report.manifest.get('kind')} run" if report.manifest.get("kind") != "sweep" else "no cases yet"
         raise KeyError(f"{sweep_dir} holds {what}, not a map's cases to rerun (a folder `rubmap sweep CONFIG` wrote)")
-    frame = report.read_cases()[["_case_id", "grid", *NAMES]]
+    frame = report.read_cases(columns=["_case_id", "grid", *NAMES])
     hits = frame[frame["_case_id"].str.startswith(case_id)]
     if len(hits) != 1:
         raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")

@@ -529,13 +529,6 @@ def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = Non
     return fig
 
 
-def validity_text(row) -> str:
-    """A row's trust in words, as every place says it (``engine.analysis.trust_text``): "trusted", or
-    "NOT TRUSTED: " and each reason (invalid and why, beyond the model's range, beyond the rig's
-    strength)."""
-    return trust_text(row)
-
-
 def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     """One case in detail: orbit, R, F_n, spin speed, whirl ratio over time, full spectrum.
 
@@ -580,7 +573,7 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     side = 1.0 if row.get("whirl_direction") == "forward" else -1.0
     full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win,
                   marks={"model max": side * limit} if np.isfinite(limit) else None)
-    validity = validity_text(row) if "valid" in row else ""
+    validity = trust_text(row) if "valid" in row else ""
     fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
                  f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")
     return fig

@@ -46,7 +46,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .identity import identity_mismatch, this_run, utc_now
-from .ledger import DamagedFolder, MANIFEST_FORMAT, check_entry, new_manifest, read_ledger, read_manifest, survey, version_of
+from .ledger import (
+    DamagedFolder,
+    MANIFEST_FORMAT,
+    check_entry,
+    new_manifest,
+    read_ledger,
+    read_manifest,
+    status_counts,
+    survey,
+    version_of,
+)
 from .lock import FolderLock
 from .names import DATA_DIRS, FIGURES, LEDGER, MANIFEST, TEMP_PATTERN, located
 from .parts import entry_for, sealed, table_bytes
@@ -332,11 +342,7 @@ class OutputFolder:
     def status_counts(self) -> dict[str, int]:
         """How many cases of the listed files ended with each status (from their entries, so no
         data file is read)."""
-        counts: dict[str, int] = {}
-        for entry in self.entries.values():
-            for name, n in entry.get("status_counts", {}).items():
-                counts[name] = counts.get(name, 0) + n
-        return counts
+        return status_counts(self.entries.values())
 
     def finish(self, **fields) -> None:
         """Record the end of the run (and ``fields``) in the manifest."""

@@ -153,6 +153,16 @@ def _sort_entry(full, kind, listed, foreign, unlisted, folder: Dir, name):
         foreign.append((full, "a file of another name than the engine's"))
 
 
+def status_counts(entries) -> dict[str, int]:
+    """How many cases of the listed ``entries`` ended with each status, from the entries alone (no
+    data file is read)."""
+    counts: dict[str, int] = {}
+    for entry in entries:
+        for name, n in entry.get("status_counts", {}).items():
+            counts[name] = counts.get(name, 0) + n
+    return counts
+
+
 def check_entry(folder: Dir, entry: dict, verify: bool = True) -> str | None:
     """What is wrong with a listed file (missing, not a file, other size, other checksum), or None."""
     with located(folder, entry["file"]) as (where, base):

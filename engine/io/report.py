@@ -16,6 +16,7 @@ from .ledger import (
     new_manifest,
     read_ledger,
     read_manifest,
+    status_counts,
     survey,
     version_of,
 )
@@ -97,12 +98,8 @@ def _finished_if_whole(manifest: dict, plan: Rebuild) -> None:
     ``status`` calls the folder complete and a rerun has nothing to do."""
     parts = [e for e in (*plan.kept.values(), *plan.proved.values()) if _counts_as_case_file(e["file"])]
     if manifest.get("n_cases") and sum(e["rows"] for e in parts) == manifest["n_cases"]:
-        counts = {}
-        for entry in parts:
-            for name, n in entry.get("status_counts", {}).items():
-                counts[name] = counts.get(name, 0) + n
         now = utc_now()
-        manifest.update(status_counts=counts, finished_utc=now, repaired_utc=now)
+        manifest.update(status_counts=status_counts(parts), finished_utc=now, repaired_utc=now)
 
 
 # --------------------------------------------------------------------------- status and verify
@@ -119,6 +116,7 @@ class FolderReport:
     damage: list[str] = field(default_factory=list)  # the manifest's or the list's own
     readable: list[str] = field(default_factory=list)  # what pandas.read_parquet(path) reads
     links: dict[str, str] = field(default_factory=dict)  # those of them that are links, and what they are
+    engine_problem: str | None = None  # another engine wrote it: among ``problems``, but no file is at fault
 
     @property
     def n_rows(self) -> int:
@@ -147,12 +145,22 @@ class FolderReport:
         their names, as pandas reads a folder (the list's order is the order they were finished in)."""
         return sorted(self.path / e["file"] for e in self.entries.values() if _counts_as_case_file(e["file"]))
 
-    def read_cases(self):
+    def read_cases(self, columns=None):
         """The map's rows as pandas reads them, from the listed parts alone (``case_files``): one
-        DataFrame, its labels categorical as in each part."""
+        DataFrame (of ``columns`` only, where given), its labels categorical as in each part."""
         import pyarrow.dataset as ds
 
-        return ds.dataset([str(f) for f in self.case_files], format="parquet").to_table().to_pandas()
+        return ds.dataset([str(f) for f in self.case_files], format="parquet").to_table(columns=columns).to_pandas()
+
+    def damage_text(self) -> str:
+        """The folder's damage and the way back (``repair``, with ``--config`` where the manifest is
+        lost), in one line; "" where it is not damaged."""
+        if not self.damaged:
+            return ""
+        way = (f"`rubmap repair {self.path}` rebuilds the list from the parts that prove themselves" if self.manifest
+               else f"`rubmap repair {self.path} --config CONFIG` (the config it was run with) writes the manifest "
+                    f"anew and rebuilds the list from the parts that prove themselves")
+        return f"damaged: {'; '.join(self.damage)}. {way}"
 
     @property
     def complete(self) -> bool:
@@ -167,14 +175,11 @@ class FolderReport:
                if m else f"{self.path}: a folder with this engine's bookkeeping, its manifest "
                          f"{'missing' if any(d == f'{MANIFEST} is missing' for d in self.damage) else 'unreadable'}"]
         n = self.n_expected
-        files = sum(1 for e in self.entries.values() if _counts_as_case_file(e["file"]))
+        files = len(self.case_files)
         if self.holder:
             out.append(f"running: held by {describe_holder(self.holder)}")
         if self.damaged:
-            way = (f"`rubmap repair {self.path}` rebuilds the list from the parts that prove themselves" if m else
-                   f"`rubmap repair {self.path} --config CONFIG` (the config it was run with) writes the manifest "
-                   f"anew and rebuilds the list from the parts that prove themselves")
-            out.append(f"damaged: {'; '.join(self.damage)}. {way}")
+            out.append(self.damage_text())
         elif n is None:
             state = "finished" if "finished_utc" in m else "unfinished"
             out.append(f"{state}: {self.n_rows} cases in {files} files")
@@ -287,7 +292,9 @@ def _inspect(opened: Dir, path: Path, verify: bool) -> FolderReport:
             whole[name] = entry
     problems += [f"{name}: not this engine's output ({why})" for name, why in found.foreign]
     reason = identity_mismatch(manifest.get("engine")) if manifest else None
-    if reason:
-        problems.append(f"written by {reason}: a rerun here refuses to resume")
+    engine_problem = f"written by {reason}: a rerun here refuses to resume" if reason else None
+    if engine_problem:
+        problems.append(engine_problem)
     readable, links = _pandas_reads(opened)
-    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, readable, links)
+    return FolderReport(path, manifest, whole, problems, lock_holder(opened), verify, damage, readable, links,
+                        engine_problem)
