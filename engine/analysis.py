@@ -137,7 +137,8 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
     onset minus the earliest), ``one_draw`` (several switched, all within ``ONSET_RESOLUTION_S``
     of one another: the perturbation did not spread the outcome beyond what the onset rule can
     resolve, and the cell is one draw, not a probability) and
-    ``valid`` (every replica valid).  Cases that did not end ok are left out, and with
+    ``valid``, ``in_model_range`` and ``within_rig_limits`` (every replica valid, in the model's range,
+    within the rig's strength: what ``untrusted_marks`` reads of a cell).  Cases that did not end ok are left out, and with
     ``valid_only`` so are the replicas the model cannot vouch for (``n_replicas`` counts the rest).
     """
     ok = df[df["_status"].astype(str) == "ok"]
@@ -164,9 +165,17 @@ def onset_probability(df: pd.DataFrame, by, t_s: float | None = None, valid_only
                    wilson_lower=float(lo), wilson_upper=float(hi), n_replicas=len(cell), n_switched=n_by, t_s=t_s,
                    distinct_onsets=distinct, onset_spread_s=spread,
                    one_draw=n_by > 1 and is_one_draw(onsets),
-                   valid=bool(cell["valid"].astype(bool).all()) if "valid" in cell else True)
+                   **_every_replica(cell))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _every_replica(cell: pd.DataFrame) -> dict:
+    """Whether every replica of a cell is valid, in the model's range and within the rig's strength
+    (a flag the map does not have holds)."""
+    marks = untrusted_marks(cell)
+    return {"valid": not marks["invalid"].any(), "in_model_range": not marks["beyond_model_range"].any(),
+            "within_rig_limits": not marks["beyond_rig_strength"].any()}
 
 
 #: Parameters that place a start, not a cell: an ensemble's replicas differ in them.
@@ -186,18 +195,37 @@ def map_axes(df: pd.DataFrame, axis: str | None = None) -> list[str]:
     return varying + labels
 
 
+#: Why a map marks a cell untrusted, in the order its marks are drawn: the columns of ``untrusted_marks``.
+UNTRUSTED_MARKS = ("invalid", "beyond_model_range", "beyond_rig_strength")
+
+
+def untrusted_marks(df: pd.DataFrame) -> pd.DataFrame:
+    """Per row, each reason a map marks it untrusted (the columns ``UNTRUSTED_MARKS``):
+
+    * ``invalid``: not valid physics (``valid`` false: see ``invalid_reason``);
+    * ``beyond_model_range``: valid, but whirling beyond the planar model's frequency range
+      (``in_model_range`` false);
+    * ``beyond_rig_strength``: valid, but breaking a limit of the rig's strength
+      (``within_rig_limits`` false; not judged, without a material, does not count against it).
+
+    An invalid cell is marked invalid alone: nothing else about it is physics to vouch for.  A
+    column a map does not have counts against no row.  ``trusted_cells`` is the rows with no mark."""
+    def column(name):
+        if name not in df:
+            return pd.Series(True, index=df.index)
+        return df[name].astype("boolean").fillna(True).astype(bool)
+
+    valid = column("valid")
+    return pd.DataFrame({"invalid": ~valid, "beyond_model_range": valid & ~column("in_model_range"),
+                         "beyond_rig_strength": valid & ~column("within_rig_limits")}, index=df.index)
+
+
 def trusted_cells(df: pd.DataFrame) -> pd.Series:
     """Per row, whether the cell can be trusted as the rig's: valid physics (``valid``), inside the planar
     model's frequency range (``in_model_range``) and within the rig's strength (``within_rig_limits``:
-    false where a limit is broken; not judged, without a material, does not count against it).  A
-    column a map does not have does not count against it either."""
-    trust = pd.Series(True, index=df.index)
-    for name in ("valid", "in_model_range"):
-        if name in df:
-            trust &= df[name].astype(bool)
-    if "within_rig_limits" in df:
-        trust &= df["within_rig_limits"].astype("boolean").fillna(True).astype(bool)
-    return trust
+    false where a limit is broken; not judged, without a material, does not count against it): the rows
+    ``untrusted_marks`` marks for no reason.  A column a map does not have does not count against it."""
+    return ~untrusted_marks(df).any(axis=1)
 
 
 def trust_reasons(row) -> list[str]:

@@ -184,7 +184,7 @@ def ensemble_figures(df: pd.DataFrame, out: Path, name: str, formats, n_cells: i
         curves = []
         for key in keys:
             mask = np.logical_and.reduce([part[c] == v for c, v in key.items()]) & (part["_status"].astype(str) == "ok")
-            label = ", ".join(f"{plots.label(c)} = {v:g}" for c, v in key.items())
+            label = ", ".join(plots.named_value(c, v) for c, v in key.items())
             curves.append(kaplan_meier(*cell_survival(part[mask])).assign(cell=label))
         fig = plots.survival_curves(pd.concat(curves, ignore_index=True), t_s,
                                     title=f"{name}/{grid_name}: the {len(keys)} cells nearest 50 %")
@@ -207,7 +207,7 @@ def hysteresis_figures(df: pd.DataFrame, out: Path, name: str, formats) -> list[
             one = part[part["branch"] == branch]
             plots.regime_map(one, "speed_hz", y, ax=ax, legend=False,
                              title=f"{branch}: speed stepped {'up' if branch == 'up' else 'down'}")
-        plots.regime_legend(axes[-1], part["regime"])
+        plots.regime_legend(axes[-1], part)
         suffix = f"_gap{gap * 1e3:g}mm" if gap is not None else ""
         fig.suptitle(f"{name}: hysteresis" + (f", gap {gap * 1e3:g} mm" if gap is not None else ""))
         written += save_figure(fig, out / f"hysteresis_regimes{suffix}", formats)

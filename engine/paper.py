@@ -854,8 +854,7 @@ def figure_dry_whip(df: pd.DataFrame, path: Path) -> None:
     for ax, k_s in zip(axes.flat, stiffnesses):
         plots.category_map(rest[rest["k_s"] == k_s], "c_s", "mu", "class", WHIP_COLOURS, ax=ax, legend=False,
                            title=f"k_s = {k_s:.3g} N/m")
-    handles = [plots.invalid_handle()] if not rest["valid"].all() else []
-    plots.category_legend(axes.flat[-1], rest["class"], WHIP_COLOURS, handles)
+    plots.category_legend(axes.flat[-1], rest["class"], WHIP_COLOURS, plots.untrusted_handles(rest))
     fig.suptitle(f"12 Hz from rest on a flexible ring (m_s {rest['m_s'].min():g} kg): where the rotor whips")
     save_figure(fig, path, dpi=120)
 

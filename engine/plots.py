@@ -8,6 +8,7 @@ cases are drawn in black and dark red with a cross, never hidden; cells that are
 from __future__ import annotations
 
 import math
+import textwrap
 
 import matplotlib
 
@@ -19,7 +20,7 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
-from .analysis import trust_text, window_start  # noqa: E402
+from .analysis import trust_text, untrusted_marks, window_start  # noqa: E402
 
 REGIME_COLOURS = {
     "no_contact": "#d9d9d9",
@@ -39,26 +40,44 @@ CONTACT_COLOURS = {"no_contact": "#d9d9d9", "impacting": "#fdb863", "full_rub": 
 PREDICATE_MAPS = {"backward": ("whirl_direction", WHIRL_COLOURS), "contact": ("contact_regime", CONTACT_COLOURS),
                   "regime": ("regime", REGIME_COLOURS)}
 DIRECTION_MARKERS = {"forward": "^", "backward": "v"}
-INVALID_HATCH = "////"
 
-# Units from the column-name suffixes, for axis labels and colour bars.
-_SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_hz", "Hz"), ("_mm", "mm"), ("_m", "m"), ("_n", "N"), ("_nm", "N m"),
-                 ("_j", "J"), ("_s", "s"))
+# Units from the column-name suffixes, for axis labels and colour bars (the longer suffix first).
+_SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_m_s", "m/s"), ("_hz", "Hz"), ("_mm", "mm"), ("_m", "mm"), ("_nm", "N m"),
+                 ("_n", "N"), ("_j", "J"), ("_pa", "Pa"), ("_kg", "kg"), ("_rad", "rad"), ("_s", "s"))
 
 
 #: Axis labels in the notation of the physics notes, where the column name is not it.
-_LABELS = {"mu": "friction coefficient μ", "speed_hz": "spin speed Ω (Hz)", "gap_m": "radial gap δ (m)",
-           "torque_scale": "motor-torque scale s (%)", "whirl_ratio": "whirl ratio ψ'/Ω"}
+_LABELS = {"mu": "friction coefficient μ", "speed_hz": "spin speed Ω (Hz)", "gap_m": "radial gap δ (mm)",
+           "torque_scale": "motor-torque scale s (%)", "whirl_ratio": "whirl ratio ψ'/Ω",
+           "m_s": "ring mass m_s (kg)", "k_s": "support stiffness k_s (N/m)", "c_s": "support damping c_s (N s/m)"}
 
 
 def label(column: str) -> str:
-    """'gap_m' -> 'radial gap δ (m)', 'win_fn_mean_n' -> 'win fn mean (N)'."""
+    """'gap_m' -> 'radial gap δ (mm)', 'win_fn_mean_n' -> 'win fn mean (N)': the column in the units it
+    is drawn in (``display_scale``)."""
     if column in _LABELS:
         return _LABELS[column]
     for suffix, unit in _SUFFIX_UNITS:
         if column.endswith(suffix):
             return f"{column[: -len(suffix)].replace('_', ' ')} ({unit})"
     return column.replace("_", " ")
+
+
+def display_scale(column: str) -> float:
+    """What a column's values are multiplied by where they are drawn: lengths (``_m``, metres in
+    the map) are drawn in mm, the scale of a gap and an orbit; everything else as stored."""
+    return 1e3 if column.endswith("_m") else 1.0
+
+
+def named_value(column: str, value) -> str:
+    """'radial gap δ (mm) = 0.9' for ``gap_m`` = 0.0009: a value with its label, in display units."""
+    return f"{label(column)} = {value * display_scale(column):g}"
+
+
+def _in_display_units(df: pd.DataFrame, columns) -> pd.DataFrame:
+    """``df`` with ``columns`` in the units they are drawn in (``display_scale``)."""
+    scaled = {c: df[c] * display_scale(c) for c in dict.fromkeys(columns) if c in df and display_scale(c) != 1.0}
+    return df.assign(**scaled) if scaled else df
 
 
 def _new_axes(ax):
@@ -122,12 +141,12 @@ def _check_single_valued(df, x, y):
 
 
 def category_map(df, x: str, y: str, column: str, colours: dict, ax=None, legend: bool = True,
-                 title: str | None = None, extra_handles=()):
+                 title: str | None = None, extra_handles=(), legend_frame=None):
     """One colour per value of a label column over two axes.
 
-    Failed and diverged cases are crossed, and cells whose ``valid`` is false (outside the
-    contact model's validity, or failed: see ``invalid_reason``) are hatched, with a legend
-    entry, so no cell that cannot be trusted looks like one that can.
+    Failed and diverged cases are crossed, and every cell that cannot be trusted as the rig's is
+    hatched, each reason its own hatch and legend entry (``UNTRUSTED_HATCHES``: invalid, beyond the
+    model's frequency range, beyond the rig's strength), so no such cell looks like a trusted one.
 
     Parameters
     ----------
@@ -139,9 +158,23 @@ def category_map(df, x: str, y: str, column: str, colours: dict, ax=None, legend
         The label column (``"regime"``, ``"whirl_direction"``, ``"contact_regime"``).
     colours : dict
         Label -> colour, in legend order.
+    legend_frame : DataFrame, optional
+        The rows the legend speaks for (default ``df``): a faceted figure's whole frame, so that its
+        one legend covers every panel.
     """
     _check_single_valued(df, x, y)
     fig, ax = _new_axes(ax)
+    _category_panel(ax, _in_display_units(df, (x, y)), x, y, column, colours)
+    if title:
+        ax.set_title(title, fontsize=10)
+    if legend:
+        frame = df if legend_frame is None else legend_frame
+        category_legend(ax, frame[column], colours, [*extra_handles, *untrusted_handles(frame)])
+    return fig
+
+
+def _category_panel(ax, df, x, y, column, colours) -> None:
+    """``category_map``'s cells, crosses and hatches, from a frame in display units."""
     names = list(colours)
     codes = df[column].astype(str).map({n: i for i, n in enumerate(names)}).to_numpy(dtype=float)
     xs, ys, image = _grid_image(df, x, y, codes)
@@ -151,53 +184,89 @@ def category_map(df, x: str, y: str, column: str, colours: dict, ax=None, legend
     bad = df[df[column].astype(str).isin(FAILED_REGIMES)]
     if len(bad):
         ax.scatter(bad[x], bad[y], marker="x", color="white", s=25, linewidths=1.2, zorder=3)
-    n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
+    _mark_untrusted(ax, df, x, y, xs, ys)
     _set_scale(ax, x, y, xs, ys)
     mark_critical_speed(ax, df, x, y)
+
+
+#: How a map marks an untrusted cell, per ``engine.analysis.untrusted_marks`` column: (hatch, legend
+#: words).  A cell beyond both the model's range and the rig's strength carries both hatches.
+UNTRUSTED_HATCHES = {
+    "invalid": ("////", "invalid (see invalid_reason)"),
+    "beyond_model_range": ("\\\\\\\\", "valid, beyond the model's frequency range"),
+    "beyond_rig_strength": ("....", "valid, beyond the rig's strength (rig_limit)"),
+}
+
+
+def _mark_untrusted(ax, df, x, y, xs, ys) -> None:
+    """Hatch every untrusted cell (``engine.analysis.untrusted_marks``), each reason its own hatch
+    (``UNTRUSTED_HATCHES``)."""
+    marks = untrusted_marks(df)
+    ex, ey = _edges(xs), _edges(ys)
+    for mark, (hatch, _) in UNTRUSTED_HATCHES.items():
+        marked = df[marks[mark]]
+        for xv, yv in zip(marked[x], marked[y]):
+            i, j = np.searchsorted(xs, xv), np.searchsorted(ys, yv)
+            ax.add_patch(Rectangle((ex[i], ey[j]), ex[i + 1] - ex[i], ey[j + 1] - ey[j], fill=False, hatch=hatch,
+                                   edgecolor="0.15", linewidth=0, zorder=2))
+
+
+def untrusted_handles(df, words: dict | None = None) -> list:
+    """The legend entries of the hatches ``_mark_untrusted`` draws on the rows ``df``, each with its
+    count (new artists for each legend); ``words`` replaces a mark's own words where given."""
+    counts = untrusted_marks(df).sum()
+    return [Patch(facecolor="white", edgecolor="0.15", hatch=hatch,
+                  label=f"{(words or {}).get(mark, own)}: {_count(counts[mark])}")
+            for mark, (hatch, own) in UNTRUSTED_HATCHES.items() if counts[mark]]
+
+
+def _count(n: int) -> str:
+    return f"{n} cell" if n == 1 else f"{n} cells"
+
+
+def untrusted_legend(fig, df) -> None:
+    """The hatches' legend of a figure whose panels have no legend of their own (a metric's), below
+    them."""
+    handles = untrusted_handles(df)
+    if handles:
+        from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+        outside = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+        fig.legend(handles=handles, loc="outside lower center" if outside else "lower center", ncols=len(handles),
+                   fontsize=7, frameon=False)
+
+
+def _impacting(df, direction: str):
+    """The impacting cells of ``df`` whose whirl is ``direction``."""
+    if "whirl_direction" not in df:
+        return df.iloc[:0]
+    return df[(df["regime"].astype(str) == "impacting") & (df["whirl_direction"].astype(str) == direction)]
+
+
+def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | None = None, legend_frame=None):
+    """Regimes over two axes, one colour each (``category_map``); an impacting cell also
+    shows its whirl direction, a triangle up (forward) or down (backward)."""
+    _check_single_valued(df, x, y)
+    fig, ax = _new_axes(ax)
+    shown = _in_display_units(df, (x, y))
+    _category_panel(ax, shown, x, y, "regime", REGIME_COLOURS)
+    for direction, marker in DIRECTION_MARKERS.items():
+        part = _impacting(shown, direction)
+        if len(part):
+            ax.scatter(part[x], part[y], marker=marker, s=16, color="0.15", linewidths=0, zorder=3)
     if title:
         ax.set_title(title, fontsize=10)
     if legend:
-        handles = list(extra_handles) + ([invalid_handle()] if n_invalid else [])
-        category_legend(ax, df[column], colours, handles)
+        regime_legend(ax, df if legend_frame is None else legend_frame)
     return fig
 
 
-def _hatch_invalid(ax, df, x, y, xs, ys) -> int:
-    """Hatch every cell whose ``valid`` is false; return how many."""
-    if "valid" not in df.columns:
-        return 0
-    invalid = df[~df["valid"].astype(bool)]
-    ex, ey = _edges(xs), _edges(ys)
-    for xv, yv in zip(invalid[x], invalid[y]):
-        i, j = np.searchsorted(xs, xv), np.searchsorted(ys, yv)
-        ax.add_patch(Rectangle((ex[i], ey[j]), ex[i + 1] - ex[i], ey[j + 1] - ey[j], fill=False, hatch=INVALID_HATCH,
-                               edgecolor="0.15", linewidth=0, zorder=2))
-    return len(invalid)
-
-
-def invalid_handle():
-    """The legend entry of hatched cells (a new artist for each legend)."""
-    return Patch(facecolor="white", edgecolor="0.15", hatch=INVALID_HATCH, label="invalid (see invalid_reason)")
-
-
-def regime_map(df, x: str, y: str, ax=None, legend: bool = True, title: str | None = None):
-    """Regimes over two axes, one colour each (``category_map``); an impacting cell also
-    shows its whirl direction, a triangle up (forward) or down (backward)."""
-    fig = category_map(df, x, y, "regime", REGIME_COLOURS, ax, legend=False, title=title)
-    ax = ax or fig.axes[0]
-    handles = []
-    if "whirl_direction" in df.columns:
-        impacting = df[df["regime"].astype(str) == "impacting"]
-        for direction, marker in DIRECTION_MARKERS.items():
-            part = impacting[impacting["whirl_direction"].astype(str) == direction]
-            if len(part):
-                ax.scatter(part[x], part[y], marker=marker, s=16, color="0.15", linewidths=0, zorder=3)
-                handles.append(Line2D([], [], marker=marker, ls="", color="0.15", label=f"impacting, {direction} whirl"))
-    if legend:
-        if "valid" in df.columns and not df["valid"].astype(bool).all():
-            handles.append(invalid_handle())
-        category_legend(ax, df["regime"], REGIME_COLOURS, handles)
-    return fig
+def regime_legend(ax, df) -> None:
+    """The legend of a regime map of the rows ``df`` (a faceted figure's whole frame): their regimes,
+    the impacting cells' whirl marks and the untrusted cells' hatches."""
+    handles = [Line2D([], [], marker=marker, ls="", color="0.15", label=f"impacting, {direction} whirl")
+               for direction, marker in DIRECTION_MARKERS.items() if len(_impacting(df, direction))]
+    category_legend(ax, df["regime"], REGIME_COLOURS, handles + untrusted_handles(df))
 
 
 #: The colour of a cell that has the same regime in both maps of a comparison.
@@ -205,7 +274,7 @@ SAME_COLOUR = "#ffffff"
 
 
 def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: str | None = None,
-                   names=("a", "b"), legend_regimes=None):
+                   names=("a", "b"), legend_regimes=None, legend_frame=None):
     """Where two maps of the same grid differ: a cell whose regime is the same in both is white;
     one that differs takes the colour of its regime in the second map (``regime_b``) and is
     outlined, with the first map's regime drawn as a small square of its colour in the corner.
@@ -218,35 +287,38 @@ def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: s
     names : (str, str)
         The two maps' names, for the legend.
     legend_regimes : sequence of str, optional
-        The regimes the legend lists (default: those of this panel's differing cells), so that
-        the one legend of a faceted figure covers every panel.
+        The regimes the legend lists (default: those of the legend frame's differing cells).
+    legend_frame : DataFrame, optional
+        The pairs the legend speaks for (default ``pairs``), as ``category_map``'s.
     """
     _check_single_valued(pairs, x, y)
     fig, ax = _new_axes(ax)
-    a, b = pairs["regime_a"].astype(str), pairs["regime_b"].astype(str)
+    shown = _in_display_units(pairs, (x, y))
+    a, b = shown["regime_a"].astype(str), shown["regime_b"].astype(str)
     differ = (a != b).to_numpy()
     names_b = list(REGIME_COLOURS)
     codes = np.where(differ, b.map({n: i for i, n in enumerate(names_b)}).to_numpy(dtype=float), len(names_b))
-    xs, ys, image = _grid_image(pairs, x, y, codes)
+    xs, ys, image = _grid_image(shown, x, y, codes)
     cmap = ListedColormap(list(REGIME_COLOURS.values()) + [SAME_COLOUR])
     ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, vmin=-0.5,
                   vmax=len(names_b) + 0.5, shading="flat", edgecolors="face")
-    changed = pairs[differ]
+    changed = shown[differ]
     if len(changed):
         ax.scatter(changed[x], changed[y], marker="s", s=9, c=[REGIME_COLOURS[r] for r in a[differ]],
                    edgecolors="0.1", linewidths=0.4, zorder=3)
-    n_invalid = _hatch_invalid(ax, pairs, x, y, xs, ys)
+    _mark_untrusted(ax, shown, x, y, xs, ys)
     _set_scale(ax, x, y, xs, ys)
     ax.set_title((title + ": " if title else "") + f"{int(differ.sum())} of {len(pairs)} cells differ", fontsize=10)
     if legend:
+        frame = pairs if legend_frame is None else legend_frame
         extra = [Patch(facecolor=SAME_COLOUR, edgecolor="0.4", label="same regime in both"),
                  Line2D([], [], marker="s", ls="", color="0.5", markeredgecolor="0.1",
-                        label=f"small square: the regime in {names[0]}")]
-        if n_invalid:
-            extra.append(Patch(facecolor="white", edgecolor="0.15", hatch=INVALID_HATCH,
-                               label="invalid in either map"))
-        shown = list(legend_regimes) if legend_regimes is not None else list(b[differ]) + list(a[differ])
-        category_legend(ax, shown, REGIME_COLOURS, extra)
+                        label=f"small square: the regime in {names[0]}"),
+                 *untrusted_handles(frame, {"invalid": "invalid in either map"})]
+        if legend_regimes is None:
+            differing = frame[frame["regime_a"].astype(str) != frame["regime_b"].astype(str)]
+            legend_regimes = [*differing["regime_b"].astype(str), *differing["regime_a"].astype(str)]
+        category_legend(ax, legend_regimes, REGIME_COLOURS, extra)
         ax.get_legend().set_title(f"regime in {names[1]} (cell) and {names[0]} (square)", prop={"size": 7})
     return fig
 
@@ -260,14 +332,12 @@ def category_legend(ax, values, colours: dict, extra_handles=()) -> None:
               frameon=False)
 
 
-def regime_legend(ax, regimes) -> None:
-    """The regime legend (for panels drawn with ``legend=False``)."""
-    category_legend(ax, regimes, REGIME_COLOURS)
-
-
 #: Metrics whose sign means something (backward < 0 < forward, below < 0 < above a closed form):
 #: drawn on a diverging scale centred at 0.
 SIGNED_METRICS = ("whirl_ratio", "whirl_freq_hz", "whirl_speed_rad_s")
+#: The colour of a map cell without a value (no case there, or a metric that does not apply): no
+#: colour of any scale, and never white, the diverging scales' 0.
+MISSING_COLOUR = "0.6"
 
 
 def is_signed(metric: str) -> bool:
@@ -279,6 +349,14 @@ def metric_cmap(metric: str) -> str:
     return "RdBu_r" if is_signed(metric) else "viridis"
 
 
+def metric_colormap(metric: str, cmap: str | None = None):
+    """The Colormap a metric is drawn with (``cmap``, default ``metric_cmap``), grey where a cell has
+    no value (``MISSING_COLOUR``)."""
+    from matplotlib import colormaps
+
+    return colormaps[cmap or metric_cmap(metric)].with_extremes(bad=MISSING_COLOUR)
+
+
 def metric_label(metric: str) -> str:
     """A colour bar's label: the metric and its unit, and for a ``dev_*`` column what it is, a
     relative deviation from its closed form (``engine.metrics.predict``)."""
@@ -288,11 +366,13 @@ def metric_label(metric: str) -> str:
 
 
 def metric_norm(df, metric: str, valid_only: bool = False):
-    """One colour scale for every panel of a figure: from the finite values of the whole frame
-    (its valid cells only, with ``valid_only``), symmetric about 0 for a signed metric."""
+    """One colour scale for every panel of a figure, in display units: from the finite values of the
+    whole frame (its valid cells only, with ``valid_only``).  A signed metric is centred at 0: each
+    side its own slope where it has values on both (a forward whirl ratio of +1 beside backward ones
+    of -55 is still red, and ``metric_colorbar`` ticks both sides), else symmetric about 0."""
     from matplotlib.colors import Normalize, TwoSlopeNorm
 
-    values = df[metric].to_numpy(dtype=float)
+    values = df[metric].to_numpy(dtype=float) * display_scale(metric)
     if valid_only and "valid" in df.columns:
         values = values[df["valid"].astype(bool).to_numpy()]
     values = values[np.isfinite(values)]
@@ -300,45 +380,73 @@ def metric_norm(df, metric: str, valid_only: bool = False):
         return Normalize()
     lo, hi = float(values.min()), float(values.max())
     if is_signed(metric):
-        # Each side its own slope: a forward whirl ratio of +1 beside backward ones of -55 is still red.
+        if lo < 0.0 < hi:
+            return TwoSlopeNorm(vcenter=0.0, vmin=lo, vmax=hi)
         reach = max(abs(lo), abs(hi)) or 1.0
-        return TwoSlopeNorm(vcenter=0.0, vmin=min(lo, -1e-3 * reach), vmax=max(hi, 1e-3 * reach))
+        return Normalize(vmin=-reach, vmax=reach)
     return Normalize(vmin=lo, vmax=hi if hi > lo else lo + (abs(lo) or 1.0))
 
 
-def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str | None = None,
-               valid_only: bool = False, norm=None, colorbar: bool = True):
-    """A metric column as continuous colour over two axes, with a colour bar in its unit.
+def signed_ticks(norm, n: int = 4) -> list[float]:
+    """Ticks of a ``TwoSlopeNorm`` colour bar, each side its own steps (a colour bar ticks the long
+    side alone, and leaves the short one blank)."""
+    from matplotlib.ticker import MaxNLocator
 
-    Cells whose ``valid`` is false are hatched and counted in the colour bar's label;
-    ``valid_only`` also leaves their colour blank, so that a colour scale is not set by values
-    the contact model cannot vouch for.  ``norm`` (default ``metric_norm`` of ``df``) is the colour
-    scale: ``faceted`` gives every panel the figure's one.  A signed metric (``is_signed``) takes a
+    sides = (MaxNLocator(n).tick_values(norm.vmin, 0.0), MaxNLocator(n).tick_values(0.0, norm.vmax))
+    return sorted({float(t) for side in sides for t in side if norm.vmin <= t <= norm.vmax})
+
+
+def metric_colorbar(fig, mappable, ax, metric: str, hidden: bool = False, missing: bool = False):
+    """The colour bar of a metric map: its label and unit, what is left out (``hidden``: the invalid
+    cells, with ``valid_only``; ``missing``: grey cells without a value), ticks on both sides of 0 on a
+    two-slope scale."""
+    from matplotlib.colors import TwoSlopeNorm
+
+    note = (" (valid cells only)" if hidden else "") + ("; grey: no value" if missing else "")
+    bar = fig.colorbar(mappable, ax=ax, label=metric_label(metric) + note)
+    if isinstance(mappable.norm, TwoSlopeNorm):
+        bar.set_ticks(signed_ticks(mappable.norm))
+    return bar
+
+
+def _metric_image(df, x, y, metric, hidden):
+    """(xs, ys, image) of a metric over a frame in display units, NaN where there is no value (or an
+    invalid cell's, when ``hidden``)."""
+    values = df[metric].to_numpy(dtype=float)
+    if hidden:
+        values = np.where(df["valid"].astype(bool).to_numpy(), values, np.nan)
+    return _grid_image(df, x, y, values)
+
+
+def metric_map(df, x: str, y: str, metric: str, ax=None, title: str | None = None, cmap: str | None = None,
+               valid_only: bool = False, norm=None, colorbar: bool = True, legend: bool = True, legend_frame=None):
+    """A metric column as continuous colour over two axes, with a colour bar in its unit (lengths in
+    mm), grey where a cell has no value.
+
+    Untrusted cells are hatched as on the regime maps, with their legend below; ``valid_only`` also
+    leaves the invalid cells' colour blank, so that a colour scale is not set by values the contact
+    model cannot vouch for.  ``norm`` (default ``metric_norm`` of ``df``) is the colour scale:
+    ``faceted`` gives every panel the figure's one.  A signed metric (``is_signed``) takes a
     diverging map centred at 0.
     """
     _check_single_valued(df, x, y)
     fig, ax = _new_axes(ax)
-    values = df[metric].to_numpy(dtype=float)
+    shown = _in_display_units(df, (x, y, metric))
     hidden = valid_only and "valid" in df.columns
-    if hidden:
-        values = np.where(df["valid"].astype(bool).to_numpy(), values, np.nan)
-    xs, ys, image = _grid_image(df, x, y, values)
-    cmap = cmap or metric_cmap(metric)
+    xs, ys, image = _metric_image(shown, x, y, metric, hidden)
     norm = norm or metric_norm(df, metric, valid_only)
-    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=cmap, norm=norm, shading="flat")
-    n_invalid = _hatch_invalid(ax, df, x, y, xs, ys)
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap=metric_colormap(metric, cmap),
+                         norm=norm, shading="flat")
+    _mark_untrusted(ax, shown, x, y, xs, ys)
     if colorbar:
-        fig.colorbar(mesh, ax=ax, label=metric_label(metric) + _invalid_note(hidden, n_invalid))
+        metric_colorbar(fig, mesh, ax, metric, hidden, missing=bool(np.isnan(image).any()))
+    if legend:
+        untrusted_legend(fig, df if legend_frame is None else legend_frame)
     _set_scale(ax, x, y, xs, ys)
     mark_critical_speed(ax, df, x, y)
     if title:
         ax.set_title(title, fontsize=10)
     return fig
-
-
-def _invalid_note(hidden: bool, n_invalid: int) -> str:
-    """What a metric's colour bar says of the invalid cells: left blank, and how many are hatched."""
-    return (" (valid cells only)" if hidden else "") + (f"; {n_invalid} invalid, hatched" if n_invalid else "")
 
 
 def mark_critical_speed(ax, df, x: str, y: str) -> None:
@@ -355,21 +463,25 @@ def mark_critical_speed(ax, df, x: str, y: str) -> None:
 
 
 def probability_map(cells, x: str, y: str, column: str = "p_backward", ax=None, title: str | None = None,
-                    levels=(0.1, 0.5, 0.9)):
-    """A probability (0..1) over two axes, with iso-probability contours.
+                    levels=(0.1, 0.5, 0.9), legend: bool = True, legend_frame=None):
+    """A probability (0..1) over two axes, with iso-probability contours; a cell with a replica
+    that cannot be trusted is hatched as on the regime maps, with the hatches' legend below.
 
     Parameters
     ----------
     cells : DataFrame
         One row per (x, y) point with ``column``, for example the share of an ensemble's
         replicas whose whirl had turned backward to stay by the end of the run.
+    legend_frame : DataFrame, optional
+        The cells the hatches' legend speaks for (default ``cells``), as ``category_map``'s.
     """
     _check_single_valued(cells, x, y)
     fig, ax = _new_axes(ax)
-    xs, ys, image = _grid_image(cells, x, y, cells[column].to_numpy(dtype=float))
-    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image), cmap="RdBu_r", vmin=0.0, vmax=1.0,
-                         shading="flat")
-    bar = fig.colorbar(mesh, ax=ax, label=label(column))
+    shown = _in_display_units(cells, (x, y))
+    xs, ys, image = _grid_image(shown, x, y, shown[column].to_numpy(dtype=float))
+    mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(image),
+                         cmap=metric_colormap(column, "RdBu_r"), vmin=0.0, vmax=1.0, shading="flat")
+    bar = fig.colorbar(mesh, ax=ax, label=label(column) + ("; grey: no value" if np.isnan(image).any() else ""))
     if len(xs) > 1 and len(ys) > 1 and np.isfinite(image).all():
         styles = ["--" if abs(v - 0.5) > 1e-9 else "-" for v in levels]
         lines = ax.contour(xs, ys, image, levels=list(levels), colors="k", linewidths=0.8, linestyles=styles)
@@ -378,7 +490,9 @@ def probability_map(cells, x: str, y: str, column: str = "p_backward", ax=None, 
         bar.add_lines(lines)
         if 0.5 in levels:
             ax.clabel(lines, levels=[0.5], fmt=lambda v: f"{v:.0%}", fontsize=7)
-    _hatch_invalid(ax, cells, x, y, xs, ys)  # a cell with any replica the model cannot vouch for
+    _mark_untrusted(ax, shown, x, y, xs, ys)
+    if legend:
+        untrusted_legend(fig, cells if legend_frame is None else legend_frame)
     _set_scale(ax, x, y, xs, ys)
     if title:
         ax.set_title(title, fontsize=10)
@@ -410,15 +524,16 @@ def survival_curves(curves, t_end_s: float, ax=None, title: str | None = None):
     ax.set_xlabel("time (s)")
     ax.set_ylabel("share not yet whirling backward to stay")
     ax.plot([], [], "|", color="0.3", label="censored (stopped before switching)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)  # beside, never over a curve
     if title:
         ax.set_title(title + " (Kaplan-Meier, 95 % band)", fontsize=10)
     return fig
 
 
 def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
-    """One panel of ``plot`` (``regime_map`` or ``metric_map``) per value of ``facet``.  A metric's
-    panels share one colour scale and one colour bar, so that panels that look alike are alike."""
+    """One panel of ``plot`` (``regime_map``, ``category_map``, ``metric_map``, ``difference_map`` or
+    ``probability_map``) per value of ``facet``, and one legend for the whole frame.  A metric's panels
+    share one colour scale and one colour bar, so that panels that look alike are alike."""
     values = np.sort(df[facet].unique())
     nrows = math.ceil(len(values) / ncols)
     fig, axes = plt.subplots(nrows, min(ncols, len(values)), figsize=(4.2 * min(ncols, len(values)) + 1.5, 3.4 * nrows),
@@ -426,21 +541,22 @@ def faceted(plot, df, x: str, y: str, facet: str, ncols: int = 3, **kwargs):
     if plot is metric_map:
         kwargs = {**kwargs, "norm": metric_norm(df, kwargs["metric"], kwargs.get("valid_only", False)),
                   "colorbar": False}
+    missing = False
     for k, value in enumerate(values):
         ax = axes.flat[k]
-        scale = 1e3 if facet.endswith("_m") else 1.0
-        name = facet[:-2] + " (mm)" if facet.endswith("_m") else label(facet)
-        last = k == len(values) - 1
-        extra = {"legend": last} if plot is not metric_map else {}
-        plot(df[df[facet] == value], x, y, ax=ax, title=f"{name} = {value * scale:g}", **extra, **kwargs)
+        panel = df[df[facet] == value]
+        plot(panel, x, y, ax=ax, title=named_value(facet, value), legend=k == len(values) - 1, legend_frame=df,
+             **kwargs)
+        if plot is metric_map:
+            hidden = kwargs.get("valid_only", False) and "valid" in df.columns
+            missing |= bool(np.isnan(_metric_image(panel, x, y, kwargs["metric"], hidden)[2]).any())
     for ax in list(axes.flat)[len(values):]:
         ax.set_visible(False)
     if plot is metric_map:
-        metric, valid_only = kwargs["metric"], kwargs.get("valid_only", False)
-        n_invalid = int((~df["valid"].astype(bool)).sum()) if "valid" in df.columns else 0
-        mappable = plt.cm.ScalarMappable(norm=kwargs["norm"], cmap=kwargs.get("cmap") or metric_cmap(metric))
-        fig.colorbar(mappable, ax=list(axes.flat[:len(values)]),
-                     label=metric_label(metric) + _invalid_note(valid_only, n_invalid))
+        metric = kwargs["metric"]
+        mappable = plt.cm.ScalarMappable(norm=kwargs["norm"], cmap=metric_colormap(metric, kwargs.get("cmap")))
+        metric_colorbar(fig, mappable, list(axes.flat[:len(values)]), metric,
+                        kwargs.get("valid_only", False) and "valid" in df.columns, missing)
     return fig
 
 
@@ -459,10 +575,12 @@ def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None, gaps_m=()):
         ring is struck.
     """
     fig, ax = _new_axes(ax)
+    gap_labels = []
     for k, gap in enumerate(sorted(gaps_m)):
         ax.axhline(gap * 1e3, color="0.55", lw=0.6, ls=":", label="the sweep's gaps" if k == 0 else None)
-        ax.annotate(f"{gap * 1e3:g} mm", xy=(1.0, gap * 1e3), xycoords=("axes fraction", "data"), fontsize=6,
-                    ha="right", va="bottom", color="0.4")
+        gap_labels.append(ax.annotate(f"{gap * 1e3:g} mm", xy=(1.0, gap * 1e3), xycoords=("axes fraction", "data"),
+                                      xytext=(3, 0), textcoords="offset points", fontsize=6, ha="left", va="center",
+                                      color="0.4", annotation_clip=False))
     for scale, one in curves.groupby("torque_scale"):
         ax.plot(one["speed_hz"] / omega_c_hz, one["r_m"] * 1e3, lw=0.8, label=f"{scale:.0%} torque")
     if peaks is not None:
@@ -471,8 +589,29 @@ def runup_curves(curves, omega_c_hz: float, ax=None, peaks=None, gaps_m=()):
     ax.text(1.02, 0.02, r"$\omega_c$", transform=ax.get_xaxis_transform(), va="bottom")
     ax.set_xlabel(f"spin speed / omega_c (omega_c = {omega_c_hz:.2f} Hz)")
     ax.set_ylabel("R (mm)")
-    ax.legend(fontsize=8)
+    # Below the axes, never over a curve; the gaps' labels right of it, moved apart where gaps lie close.
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncols=4, frameon=False)
+    declutter(fig, gap_labels, (0.0, 1.0))
     return fig
+
+
+def declutter(fig, texts, step) -> None:
+    """Move each text after the first (annotations placed in offset points) by ``step`` (a direction in
+    text heights and widths: (0, 1) is up a line) until it overlaps none before it, once the figure's
+    layout has placed them: labels at close values stay readable."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    placed = []
+    for text in texts:
+        box = text.get_window_extent(renderer)
+        points = 72.0 / fig.dpi
+        for _ in range(len(texts)):
+            if not any(box.overlaps(other) for other in placed):
+                break
+            x, y = text.xyann
+            text.xyann = (x + step[0] * box.width * points, y + step[1] * box.height * points)
+            box = text.get_window_extent(renderer)
+        placed.append(box)
 
 
 def orbit(traj, gap_m: float, ax=None, title: str | None = None, t_from: float = 0.0):
@@ -514,19 +653,33 @@ def spectrum(traj, t_from: float = 0.0, max_hz: float | None = None, marks=None)
 
 def full_spectrum(traj, ax=None, t_from: float = 0.0, max_hz: float | None = None, marks=None):
     """|FFT of x + iy| over positive (forward) and negative (backward) frequencies, with the spin's
-    +1X and -1X lines marked, and ``marks`` (name -> Hz: a measured frequency to compare with)."""
+    +1X and -1X lines marked, and ``marks`` (name -> Hz: a measured frequency or a limit to compare
+    with); marks' names that would overlap are stacked."""
     fig, ax = _new_axes(ax)
     freq, spec, spin_hz, max_hz, marks = spectrum(traj, t_from, max_hz, marks)
     ax.plot(freq, spec * 1e3, lw=0.7)
     ax.axvline(0, color="0.5", lw=0.5)
-    for name, f in marks:
+    names = []
+    for name, f in sorted(marks, key=lambda mark: mark[1]):
         if np.isfinite(f) and abs(f) <= max_hz:
             ax.axvline(f, color="C3" if "X" in name else "C2", ls="--", lw=0.7)
-            ax.annotate(name, xy=(f, 1.0), xycoords=("data", "axes fraction"), fontsize=7, ha="center", va="bottom")
+            names.append(ax.annotate(name, xy=(f, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 1),
+                                     textcoords="offset points", fontsize=7, ha="center", va="bottom"))
     ax.set_xlim(-max_hz, max_hz)
     ax.set_xlabel("frequency (Hz): < 0 backward, > 0 forward")
     ax.set_ylabel("|X + iY| (mm)")
+    declutter(fig, names, (0.0, 1.0))
     return fig
+
+
+def spectrum_marks(row) -> dict:
+    """The marks a case's spectrum carries besides the spin's 1X lines, name -> Hz: the model's
+    frequency limit on the side the case whirls (backward where it does not whirl forward), beyond
+    which no whirl line is the model's."""
+    limit = row.get("model_max_hz", np.nan)
+    if limit is None or not np.isfinite(limit):
+        return {}
+    return {"model max": (1.0 if row.get("whirl_direction") == "forward" else -1.0) * float(limit)}
 
 
 def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
@@ -568,14 +721,12 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     ax.axhline(0, color="0.5", lw=0.5)
     ax.set_ylabel("psi'/Omega")
     ax.set_xlabel("t (s)")
-    # The model's frequency limit for the case's whirl direction (backward where it does not whirl forward).
-    limit = row.get("model_max_hz", np.nan)
-    side = 1.0 if row.get("whirl_direction") == "forward" else -1.0
-    full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win,
-                  marks={"model max": side * limit} if np.isfinite(limit) else None)
     validity = trust_text(row) if "valid" in row else ""
-    fig.suptitle(title or f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
-                 f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")
+    heading = title or (f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
+                        f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")
+    fig.suptitle("\n".join(textwrap.wrap(heading, 140)))  # every reason it is not trusted, on the page
+    # Last, once every other panel and the title hold their place: its marks' names are placed apart.
+    full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win, marks=spectrum_marks(row))
     return fig
 
 
@@ -593,20 +744,23 @@ def boundary_curves(crossings, x: str, by=None, ax=None, axis_label: str | None 
     fig, ax = _new_axes(ax)
     by = [by] if isinstance(by, str) else list(by or [])
     groups = crossings.groupby(by) if by else [((), crossings)]
+    axis = str(crossings["axis"].iloc[0])
+    sx, sy = display_scale(x), display_scale(axis)
     for value, group in groups:
         value = value if isinstance(value, tuple) else (value,)
-        name = ", ".join(f"{label(b)} = {v:g}" if isinstance(v, (int, float)) else f"{b} = {v}"
+        name = ", ".join(named_value(b, v) if isinstance(v, (int, float)) else f"{b} = {v}"
                          for b, v in zip(by, value)) or "boundary"
         for k, one in group.groupby("crossing"):
             one = one.sort_values(x)
-            ax.errorbar(one[x], one["estimate"], yerr=[one["estimate"] - one["lower"], one["upper"] - one["estimate"]],
-                        marker="o", ms=3, lw=1, capsize=2, label=name if k == 0 else None)
+            ax.errorbar(one[x] * sx, one["estimate"] * sy, marker="o", ms=3, lw=1, capsize=2,
+                        yerr=[(one["estimate"] - one["lower"]) * sy, (one["upper"] - one["estimate"]) * sy],
+                        label=name if k == 0 else None)
     values = np.sort(crossings[x].unique())
     if len(values) > 1 and values[0] > 0 and values[-1] / values[0] > 5:
         ax.set_xscale("log")
     ax.set_xlabel(label(x))
-    ax.set_ylabel(axis_label or f"{crossings['axis'].iloc[0]} at the crossing")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(axis_label or f"{label(axis)} at the crossing")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return fig
 
 
@@ -668,7 +822,8 @@ def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, fa
             if points is not None and points.empty:  # the search did not look at this panel's facet value
                 note = f"not searched: the boundary's {label(facet_key or facet)} are {searched}"
             else:
-                span = f" in {label(x)} {x_range[0]:g} to {x_range[1]:g}" if x_range is not None else ""
+                span = (f" in {label(x)} {x_range[0] * display_scale(x):g} to {x_range[1] * display_scale(x):g}"
+                        if x_range is not None else "")
                 note = f"no crossing{span}:\n'{predicate}' does not change along it"
             ax.text(0.5, 0.5, note, ha="center", va="center", transform=ax.transAxes, fontsize=8,
                     bbox=dict(boxstyle="round", fc="white", ec="0.5", alpha=0.85))
@@ -678,6 +833,7 @@ def boundary_over_map(sweep_df, crossings, x: str, y: str, facet: str | None, fa
             runs = [range(len(one))] if points is None else _adjacent_runs(one[y].to_numpy(), points[y].unique())
             for run in runs:
                 piece = one.iloc[list(run)]
-                ax.plot(piece["estimate"], piece[y], "w-", lw=2.2)
-                ax.plot(piece["estimate"], piece[y], "k.-", lw=1, ms=4)
+                along, up = piece["estimate"] * display_scale(x), piece[y] * display_scale(y)  # as the map draws
+                ax.plot(along, up, "w-", lw=2.2)
+                ax.plot(along, up, "k.-", lw=1, ms=4)
     return fig

@@ -151,22 +151,35 @@ def _grid_frame():
 
 def test_a_faceted_metric_figure_has_one_colour_scale_and_says_how_many_cells_are_invalid():
     from matplotlib.collections import QuadMesh
-    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.colors import TwoSlopeNorm, to_rgba
 
     df = _grid_frame()
     fig = plots.faceted(plots.metric_map, df, "mu", "speed_hz", "gap_m", metric="win_amp_max_m")
     meshes = [c for ax in fig.axes[:2] for c in ax.collections if isinstance(c, QuadMesh)]  # the panels
     assert len(meshes) == 2 and len({(m.norm.vmin, m.norm.vmax) for m in meshes}) == 1
-    assert meshes[0].norm.vmin == df.win_amp_max_m.min() and meshes[0].norm.vmax == df.win_amp_max_m.max()
-    bars = [ax for ax in fig.axes if ax.get_ylabel().startswith("win amp max (m)")]
-    assert len(bars) == 1 and "1 invalid, hatched" in bars[0].get_ylabel()
+    # Lengths are drawn in mm, as the label says.
+    assert meshes[0].norm.vmin == df.win_amp_max_m.min() * 1e3 and meshes[0].norm.vmax == df.win_amp_max_m.max() * 1e3
+    bars = [ax for ax in fig.axes if ax.get_ylabel().startswith("win amp max (mm)")]
+    assert len(bars) == 1 and "grey" not in bars[0].get_ylabel()  # every cell has a value
+    (legend,) = fig.legends  # one, for every panel
+    assert [t.get_text() for t in legend.get_texts()] == ["invalid (see invalid_reason): 1 cell"]
+    assert [ax.get_title() for ax in fig.axes[:2]] == ["radial gap δ (mm) = 0.5", "radial gap δ (mm) = 0.9"]
     signed = plots.faceted(plots.metric_map, df, "mu", "speed_hz", "gap_m", metric="whirl_ratio")
     mesh = next(c for c in signed.axes[0].collections if isinstance(c, QuadMesh))
-    assert isinstance(mesh.norm, TwoSlopeNorm) and mesh.norm.vcenter == 0.0 and mesh.cmap.name == "RdBu_r"
+    assert isinstance(mesh.norm, TwoSlopeNorm) and mesh.norm.vcenter == 0.0 and mesh.cmap.name.startswith("RdBu_r")
     assert mesh.norm.vmin == -50.0 * 1.9 and mesh.norm.vmax == 1.0  # each side of 0 its own slope
+    (bar,) = [ax for ax in signed.axes if ax.get_ylabel().startswith("whirl ratio")]
+    ticks = bar.get_yticks()
+    assert (ticks < 0).sum() >= 2 and (ticks > 0).sum() >= 2  # the short side is read too
     one = df[df.gap_m == 0.5e-3]
-    dev = plots.metric_map(one.assign(dev_roll_fn=one.whirl_ratio / 100), "mu", "speed_hz", "dev_roll_fn")
-    assert any("relative deviation from the closed form" in ax.get_ylabel() for ax in dev.axes)
+    # A closed form that does not apply to a cell leaves it without a value: grey, not white (0: as predicted).
+    deviation = (one.whirl_ratio / 100).where(one.whirl_ratio < 0)  # only the backward cells have one
+    dev = plots.metric_map(one.assign(dev_roll_fn=deviation), "mu", "speed_hz", "dev_roll_fn")
+    (label,) = [ax.get_ylabel() for ax in dev.axes if "relative deviation from the closed form" in ax.get_ylabel()]
+    assert label.endswith("grey: no value")
+    mesh = next(c for c in dev.axes[0].collections if isinstance(c, QuadMesh))
+    assert mesh.cmap.get_bad() == pytest.approx(to_rgba(plots.MISSING_COLOUR))
+    assert to_rgba(plots.MISSING_COLOUR) != pytest.approx(mesh.cmap(mesh.norm(0.0)))
 
 
 def test_a_speed_axis_marks_the_critical_speed_and_reads_in_plain_numbers():

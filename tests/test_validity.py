@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 import engine
-from engine import plots
+from engine import analysis, plots
 from engine.integrator.status import DIVERGED, MAX_STEPS, OK
 from engine.metrics.classify import classify
 from engine.metrics.online import METRIC_NAMES, N_METRICS
@@ -83,13 +83,44 @@ def test_the_regime_map_hatches_invalid_cells_and_shows_impact_directions():
     x0, y0 = cell.get_xy()
     assert x0 < 0.3 < x0 + cell.get_width() and y0 < 4.0 < y0 + cell.get_height()
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "invalid (see invalid_reason)" in legend
+    assert "invalid (see invalid_reason): 1 cell" in legend
     assert "impacting, forward whirl" in legend and "impacting, backward whirl" in legend
     markers = {c.get_paths()[0].vertices.tobytes(): len(c.get_offsets()) for c in ax.collections[1:]}
     assert sorted(markers.values()) == [3, 3]  # three impacting cells each way, one marker per cell
     all_valid = plots.regime_map(df.assign(valid=True), "mu", "speed_hz").axes[0]
-    assert not _hatched(all_valid) and "invalid (see invalid_reason)" not in [
-        t.get_text() for t in all_valid.get_legend().get_texts()]
+    assert not _hatched(all_valid) and not any("invalid" in t.get_text() for t in all_valid.get_legend().get_texts())
+
+
+def _cells_hatched(ax, hatch):
+    """The (mu, speed) centres of the cells ``ax`` hatches with ``hatch``."""
+    return sorted((round(p.get_x() + p.get_width() / 2, 3), round(p.get_y() + p.get_height() / 2, 3))
+                  for p in _hatched(ax) if p.get_hatch() == hatch)
+
+
+def test_a_cell_beyond_the_models_range_or_the_rigs_strength_is_drawn_apart_from_invalid_and_trusted_ones():
+    """The one answer (analysis.untrusted_marks) on the map: each reason its own hatch and its own
+    legend entry with its count, a trusted cell none; a cell beyond both carries both."""
+    df = _map_frame()
+    df["in_model_range"] = ~((df["mu"] == 0.3) & df["speed_hz"].isin([1.0, 2.0]))
+    df["within_rig_limits"] = ~((df["mu"] == 0.3) & (df["speed_hz"] == 1.0))
+    ax = plots.regime_map(df, "mu", "speed_hz").axes[0]
+    hatches = {mark: hatch for mark, (hatch, _) in plots.UNTRUSTED_HATCHES.items()}
+    assert len(set(hatches.values())) == 3
+    assert len(_cells_hatched(ax, hatches["invalid"])) == 1
+    # The edges are geometric on this log-spaced speed axis: the centres sit near, not at, the speeds.
+    rolling_range = _cells_hatched(ax, hatches["beyond_model_range"])
+    assert len(rolling_range) == 2 and all(abs(mu - 0.3) < 0.01 for mu, _ in rolling_range)
+    (rig,) = _cells_hatched(ax, hatches["beyond_rig_strength"])
+    assert rig == min(rolling_range, key=lambda cell: cell[1])  # the slowest: beyond both
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "valid, beyond the model's frequency range: 2 cells" in legend
+    assert "valid, beyond the rig's strength (rig_limit): 1 cell" in legend
+    trusted = df[analysis.trusted_cells(df)]
+    assert len(trusted) == len(df) - 3
+    # A metric map marks the same cells, with the same legend below the panel.
+    metric = plots.metric_map(df, "mu", "speed_hz", "win_amp_max_m")
+    assert _cells_hatched(metric.axes[0], hatches["beyond_model_range"]) == rolling_range
+    assert "valid, beyond the model's frequency range: 2 cells" in [t.get_text() for t in metric.legends[0].get_texts()]
 
 
 def test_metric_maps_hide_invalid_cells_on_request():
