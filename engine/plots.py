@@ -232,7 +232,8 @@ def untrusted_legend(fig, df) -> None:
         from matplotlib.layout_engine import ConstrainedLayoutEngine
 
         outside = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
-        fig.legend(handles=handles, loc="outside lower center" if outside else "lower center", ncols=len(handles),
+        columns = max(1, min(len(handles), int(fig.get_figwidth() // 3.4)))  # an entry is about 3 inches wide
+        fig.legend(handles=handles, loc="outside lower center" if outside else "lower center", ncols=columns,
                    fontsize=7, frameon=False)
 
 
@@ -403,7 +404,8 @@ def metric_colorbar(fig, mappable, ax, metric: str, hidden: bool = False, missin
     from matplotlib.colors import TwoSlopeNorm
 
     note = (" (valid cells only)" if hidden else "") + ("; grey: no value" if missing else "")
-    bar = fig.colorbar(mappable, ax=ax, label=metric_label(metric) + note)
+    # Wrapped: a deviation's label is longer than a panel is high.
+    bar = fig.colorbar(mappable, ax=ax, label="\n".join(textwrap.wrap(metric_label(metric) + note, 48)))
     if isinstance(mappable.norm, TwoSlopeNorm):
         bar.set_ticks(signed_ticks(mappable.norm))
     return bar
@@ -609,7 +611,8 @@ def declutter(fig, texts, step) -> None:
             if not any(box.overlaps(other) for other in placed):
                 break
             x, y = text.xyann
-            text.xyann = (x + step[0] * box.width * points, y + step[1] * box.height * points)
+            # A tenth more than its size: boxes that touch read as one label.
+            text.xyann = (x + 1.1 * step[0] * box.width * points, y + 1.1 * step[1] * box.height * points)
             box = text.get_window_extent(renderer)
         placed.append(box)
 
@@ -724,7 +727,7 @@ def case_figure(traj, row: dict, gap_m: float, title: str | None = None):
     validity = trust_text(row) if "valid" in row else ""
     heading = title or (f"regime: {row.get('regime')}  (whirl {row.get('whirl_direction')}, "
                         f"{row.get('contact_regime')}, status {row.get('status')}){'; ' + validity if validity else ''}")
-    fig.suptitle("\n".join(textwrap.wrap(heading, 140)))  # every reason it is not trusted, on the page
+    fig.suptitle("\n".join(textwrap.wrap(heading, 110)))  # every reason it is not trusted, on the page
     # Last, once every other panel and the title hold their place: its marks' names are placed apart.
     full_spectrum(traj, ax=fig.add_subplot(grid[2:4, 0]), t_from=t_win, marks=spectrum_marks(row))
     return fig

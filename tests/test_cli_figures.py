@@ -175,7 +175,8 @@ def test_a_faceted_metric_figure_has_one_colour_scale_and_says_how_many_cells_ar
     # A closed form that does not apply to a cell leaves it without a value: grey, not white (0: as predicted).
     deviation = (one.whirl_ratio / 100).where(one.whirl_ratio < 0)  # only the backward cells have one
     dev = plots.metric_map(one.assign(dev_roll_fn=deviation), "mu", "speed_hz", "dev_roll_fn")
-    (label,) = [ax.get_ylabel() for ax in dev.axes if "relative deviation from the closed form" in ax.get_ylabel()]
+    labels = [ax.get_ylabel().replace("\n", " ") for ax in dev.axes]  # wrapped to the panel's height
+    (label,) = [text for text in labels if "relative deviation from the closed form" in text]
     assert label.endswith("grey: no value")
     mesh = next(c for c in dev.axes[0].collections if isinstance(c, QuadMesh))
     assert mesh.cmap.get_bad() == pytest.approx(to_rgba(plots.MISSING_COLOUR))
