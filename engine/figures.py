@@ -250,10 +250,8 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     FolderError
         If the folder is not one this engine wrote.
     """
-    from .cases import ignored_parameters, resolve_params
-    from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
     from .io.report import inspect_folder
-    from .model.params import ENUMS, NAMES
+    from .model.params import NAMES
 
     if len(case_id) < 6:
         raise KeyError(f"give at least 6 characters of the case id, got {case_id!r}")
@@ -265,13 +263,26 @@ def case_from_sweep(sweep_dir, case_id: str) -> tuple[dict, dict]:
     hits = frame[frame["_case_id"].str.startswith(case_id)]
     if len(hits) != 1:
         raise KeyError(f"{len(hits)} cases of {sweep_dir} have an id starting with {case_id!r}")
-    row = hits.iloc[0]
+    return case_of_row(hits.iloc[0], sweep_config(sweep_dir))
+
+
+def sweep_config(sweep_dir):
+    """The parsed config a sweep folder's manifest holds: what its cases were run with."""
+    manifest = read_manifest(Path(sweep_dir))
+    return parse_config(manifest["config_text"], manifest.get("config_path", "<manifest>"))
+
+
+def case_of_row(row, config) -> tuple[dict, dict]:
+    """(parameters, settings) of the case a map's row is, under its sweep's ``config``
+    (``sweep_config``): its parameters from the row, its grid's solver settings."""
+    from .cases import ignored_parameters, resolve_params
+    from .integrator.settings import SETTING_DEFAULTS, SETTING_NAMES
+    from .model.params import ENUMS, NAMES
+
     # A parameter the case never reads is missing in its row; the rest are the case's own values.
     params = {name: (str(row[name]) if name in ENUMS else float(row[name])) for name in NAMES if pd.notna(row[name])}
     ignored = ignored_parameters(resolve_params(params))
     params = {name: value for name, value in params.items() if name not in ignored}
-    manifest = read_manifest(Path(sweep_dir))
-    config = parse_config(manifest["config_text"], manifest.get("config_path", "<manifest>"))
     grid = next(g for g in config.grids if g.name == str(row["grid"]))
     settings = {k: grid.solver[k] for k in SETTING_NAMES if grid.solver[k] != SETTING_DEFAULTS[k]}  # as the grid set
     return params, {**settings, "_case_id": row["_case_id"], "_classify": config.classify}

@@ -97,11 +97,26 @@ def _grid_image(df, x, y, values):
     return xs, ys, image
 
 
+def is_log_spread(values) -> bool:
+    """Whether an axis over the sorted ``values`` is drawn on a log scale: positive values over more
+    than a factor 5 (the static maps' and the page's axes alike)."""
+    values = np.asarray(values, dtype=float)
+    return len(values) > 1 and bool(np.all(values > 0)) and values[-1] / values[0] > 5
+
+
+def log_ticks(values) -> list[float]:
+    """Plain-number ticks at 1-2-5 steps over the sorted ``values`` of a log axis (a log axis's own
+    ticks are its decades alone, 10^0 and 10^1, which cannot be read 2.29 Hz off)."""
+    lo, hi = np.floor(np.log10(values[0])), np.ceil(np.log10(values[-1]))
+    ticks = [m * 10.0 ** e for e in np.arange(lo, hi + 1) for m in (1, 2, 5)]
+    return [float(t) for t in ticks if values[0] * 0.8 <= t <= values[-1] * 1.25]
+
+
 def _edges(v):
     v = np.asarray(v, dtype=float)
     if len(v) == 1:
         return np.array([v[0] - 0.5, v[0] + 0.5]) if v[0] == 0 else np.array([v[0] * 0.9, v[0] * 1.1])
-    if np.all(v > 0) and v[-1] / v[0] > 5:  # log-spaced axes get geometric edges
+    if is_log_spread(v):  # log-spaced axes get geometric edges
         mid = np.sqrt(v[1:] * v[:-1])
         return np.concatenate([[v[0] ** 2 / mid[0]], mid, [v[-1] ** 2 / mid[-1]]])
     mid = 0.5 * (v[1:] + v[:-1])
@@ -109,17 +124,14 @@ def _edges(v):
 
 
 def _set_scale(ax, x, y, xs, ys):
-    """Log axes for values spread over more than a factor 5, with plain-number ticks at 1-2-5
-    steps (a log axis's own ticks are its decades alone, 10^0 and 10^1, which cannot be read
-    2.29 Hz off)."""
+    """Log axes for values spread over more than a factor 5 (``is_log_spread``), with plain-number
+    ticks at 1-2-5 steps (``log_ticks``)."""
     from matplotlib.ticker import FixedFormatter, FixedLocator, NullFormatter, ScalarFormatter
 
     for values, setter, axis in ((xs, ax.set_xscale, ax.xaxis), (ys, ax.set_yscale, ax.yaxis)):
-        if len(values) > 1 and np.all(values > 0) and values[-1] / values[0] > 5:
+        if is_log_spread(values):
             setter("log")
-            lo, hi = np.floor(np.log10(values[0])), np.ceil(np.log10(values[-1]))
-            ticks = [m * 10.0 ** e for e in np.arange(lo, hi + 1) for m in (1, 2, 5)]
-            axis.set_major_locator(FixedLocator([t for t in ticks if values[0] * 0.8 <= t <= values[-1] * 1.25]))
+            axis.set_major_locator(FixedLocator(log_ticks(values)))
             axis.set_major_formatter(ScalarFormatter())
             axis.set_minor_formatter(NullFormatter())
     for column, values, axis in ((x, xs, ax.xaxis), (y, ys, ax.yaxis)):
@@ -758,8 +770,7 @@ def boundary_curves(crossings, x: str, by=None, ax=None, axis_label: str | None 
             ax.errorbar(one[x] * sx, one["estimate"] * sy, marker="o", ms=3, lw=1, capsize=2,
                         yerr=[(one["estimate"] - one["lower"]) * sy, (one["upper"] - one["estimate"]) * sy],
                         label=name if k == 0 else None)
-    values = np.sort(crossings[x].unique())
-    if len(values) > 1 and values[0] > 0 and values[-1] / values[0] > 5:
+    if is_log_spread(np.sort(crossings[x].unique())):
         ax.set_xscale("log")
     ax.set_xlabel(label(x))
     ax.set_ylabel(axis_label or f"{label(axis)} at the crossing")
