@@ -37,6 +37,40 @@ def engine_identity() -> dict:
     return {"version": __version__, "fingerprint": digest.hexdigest()[:16], "schema": schema_fingerprint()}
 
 
+#: The CPU features that choose which code computes a result's transcendental functions: the C
+#: library's math (glibc picks its FMA or AVX2 variants of sin, exp, atan2 ...) and NumPy's SIMD
+#: loops (AVX-512).  Machines that differ in them may differ in a row's last bits (docs/reliability.md).
+MATH_FEATURES = ("fma", "avx2", "avx512f")
+
+
+@functools.cache
+def numeric_platform() -> dict:
+    """What decides a result's last bits beyond the engine itself, on this machine: which of
+    ``MATH_FEATURES`` the CPU has, the C library whose math the kernels call, and NumPy's SIMD
+    extensions in use (``label``, what two platforms are compared by), with the CPU's name and the
+    target the kernels are compiled for (``NUMBA_CPU_NAME``, else the host's) for the reader.
+
+    The kernels' own arithmetic is the same on every x86-64 CPU target (no fast-math: LLVM neither
+    fuses nor reorders it, and the host's code and ``generic`` code give equal rows), but the math
+    library's variants are not: a map computed on two platforms is valid on both, not bit-identical."""
+    import platform
+
+    import llvmlite.binding as llvm
+    import numba
+    import numpy
+
+    host = set(llvm.get_host_cpu_features().flatten().split(","))
+    features = [name for name in MATH_FEATURES if f"+{name}" in host]
+    libc = " ".join(part for part in platform.libc_ver() if part) or platform.system()
+    try:
+        simd = list(numpy.show_config(mode="dicts").get("SIMD Extensions", {}).get("found", []))
+    except Exception:  # an older NumPy without the dicts mode: say nothing rather than guess
+        simd = []
+    label = (f"{platform.machine()} with {', '.join(features) or 'none of ' + ', '.join(MATH_FEATURES)}, {libc}"
+             + (f", NumPy SIMD {' '.join(simd)}" if simd else ""))
+    return {"label": label, "cpu": llvm.get_host_cpu_name(), "kernels_for": numba.config.CPU_NAME or "host"}
+
+
 @functools.cache
 def software() -> dict:
     """The versions a run's results depend on, and the engine's git commit where its source is a
@@ -71,7 +105,7 @@ def this_run(**fields) -> dict:
     and ``fields`` (its workers or scheduler)."""
     argv = ["rubmap", *sys.argv[1:]] if sys.argv and sys.argv[0].endswith(("rubmap", "__main__.py")) else sys.argv
     return {"started_utc": utc_now(), "host": socket.gethostname(), "pid": os.getpid(), "command_line": argv,
-            **fields, "software": software()}
+            **fields, "software": software(), "platform": numeric_platform()}
 
 
 def identity_mismatch(recorded: dict | None, current: dict | None = None) -> str | None:

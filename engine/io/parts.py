@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 
-from .identity import engine_identity, identity_mismatch, utc_now
+from .identity import engine_identity, identity_mismatch, numeric_platform, utc_now
 from .names import located, unit_of
 from .parquet import METADATA_KEY
 from .safedir import Dir, FolderError
@@ -14,11 +14,12 @@ from .safedir import Dir, FolderError
 def part_metadata(config, command: str, unit: int, n_rows: int, **extra) -> dict:
     """What a part says of itself (JSON under ``METADATA_KEY``): the command and unit it belongs
     to, its row count, the config (fingerprint and the SHA-256 of its text, which the manifest
-    holds once) and the engine.  A part copied out alone still says where it came from, and a
-    folder's list can be rebuilt from its parts (``prove_part``)."""
+    holds once), the engine, and the numeric platform its rows were computed on (``numeric_platform``:
+    it is made where they were, a cluster's worker).  A part copied out alone still says where it came
+    from, and a folder's list can be rebuilt from its parts (``prove_part``)."""
     return {"command": command, "unit": int(unit), "n_cases": int(n_rows), "sweep": config.name,
             "fingerprint": config.fingerprint, "config_sha256": config.text_sha256, "engine": engine_identity(),
-            **extra, "written_utc": utc_now()}
+            "platform": numeric_platform(), **extra, "written_utc": utc_now()}
 
 
 def metadata_of(table) -> dict | None:
@@ -90,7 +91,7 @@ def entry_for(name: str, data: bytes, table) -> dict:
     meta = metadata_of(table) or {}
     entry = {"file": name, "unit": int(meta.get("unit", unit_of(name))), "rows": table.num_rows,
              "bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-    for key in ("digest", "status_counts"):
+    for key in ("digest", "status_counts", "platform"):
         if key in meta:
             entry[key] = meta[key]
     entry["written_utc"] = meta.get("written_utc") or utc_now()

@@ -152,6 +152,17 @@ class FolderReport:
 
         return ds.dataset([str(f) for f in self.case_files], format="parquet").to_table(columns=columns).to_pandas()
 
+    @property
+    def platforms(self) -> dict[str, int]:
+        """The numeric platforms the listed parts were computed on (``identity.numeric_platform``'s
+        label), and how many parts each: "not recorded" for a part written before parts said it."""
+        counts: dict[str, int] = {}
+        for entry in self.entries.values():
+            if _counts_as_case_file(entry["file"]):
+                label = (entry.get("platform") or {}).get("label", "not recorded")
+                counts[label] = counts.get(label, 0) + 1
+        return counts
+
     def damage_text(self) -> str:
         """The folder's damage and the way back (``repair``, with ``--config`` where the manifest is
         lost), in one line; "" where it is not damaged."""
@@ -189,6 +200,8 @@ class FolderReport:
             out.append(f"partial: {self.n_rows} of {n} cases in {files} whole files. Rerun the same command to "
                        f"finish")
         out.append(self._pandas_line())
+        if self.platforms:
+            out.append(platform_line(self.platforms))
         if self.verified:
             bad = len(self.problems)
             out.append(f"checksums: {len(self.entries)} files verified, {bad} problem(s)")
@@ -208,6 +221,17 @@ class FolderReport:
         first = odd[0] + (f", {self.links[odd[0]]}, which pandas follows" if odd[0] in self.links else "")
         return (text + f", of which {len(odd)} not whole listed part(s) ({first}{', ...' if len(odd) > 1 else ''}):"
                        f" it may fail or mix in rows that are not this run's; repair or rerun first")
+
+
+def platform_line(platforms: dict[str, int]) -> str:
+    """Where a folder's parts were computed (label -> parts), in one line; on more than one
+    platform, what that means for its rows."""
+    listed = "; ".join(f"{label} ({n} file{'s' if n != 1 else ''})" for label, n in platforms.items())
+    if len(platforms) == 1:
+        return f"computed on: {listed}"
+    return (f"computed on {len(platforms)} numeric platforms: {listed}. Every row is valid, but rows from different "
+            f"platforms are not bit-identical and a chaotic cell's label may differ from one platform's map "
+            f"(docs/reliability.md)")
 
 
 def _counts_as_case_file(name: str) -> bool:
