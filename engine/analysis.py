@@ -392,7 +392,8 @@ CELL_KEYS = ("grid", "initial", "mu", "gap_m", "speed_hz", "torque_scale")
 
 def paired_cells(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     """The cells two sweeps share (same grid, start and axis values; replica 0), with each one's
-    regime and whether both are valid.
+    regime and whether both are valid, in the model's range and within the rig's strength (the
+    columns ``untrusted_marks`` reads: a cell untrusted in either map is untrusted in the pair).
 
     Raises
     ------
@@ -400,13 +401,16 @@ def paired_cells(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
         If the two have no cell in common.
     """
     keys = [k for k in CELL_KEYS if k in a.columns and k in b.columns]
-    pick = [*keys, "regime", "valid"]
+    flags = [f for f in ("valid", "in_model_range", "within_rig_limits") if f in a.columns and f in b.columns]
+    pick = [*keys, "regime", *flags]
     left = a[a["replica"] == 0][pick].astype({"grid": str, "initial": str})
     right = b[b["replica"] == 0][pick].astype({"grid": str, "initial": str})
     pairs = left.merge(right, on=keys, suffixes=("_a", "_b"))
     if pairs.empty:
         raise ValueError("the two sweeps have no cell in common (the same grid names and axis values)")
-    pairs["valid"] = pairs.pop("valid_a").astype(bool) & pairs.pop("valid_b").astype(bool)
+    for flag in flags:  # not judged (NA) counts against neither, as in untrusted_marks
+        both = [pairs.pop(f"{flag}_{side}").astype("boolean").fillna(True).astype(bool) for side in "ab"]
+        pairs[flag] = both[0] & both[1]
     return pairs
 
 

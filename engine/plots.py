@@ -291,12 +291,13 @@ def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: s
     """Where two maps of the same grid differ: a cell whose regime is the same in both is white;
     one that differs takes the colour of its regime in the second map (``regime_b``) and is
     outlined, with the first map's regime drawn as a small square of its colour in the corner.
-    A cell invalid in either map is hatched.
+    A cell untrusted in either map is hatched for its reason, as ``category_map`` hatches.
 
     Parameters
     ----------
     pairs : DataFrame
-        One row per cell: ``x``, ``y``, ``regime_a``, ``regime_b``, ``valid`` (both valid).
+        One row per cell: ``x``, ``y``, ``regime_a``, ``regime_b``, and ``valid``, ``in_model_range``,
+        ``within_rig_limits`` of both (``engine.analysis.paired_cells``).
     names : (str, str)
         The two maps' names, for the legend.
     legend_regimes : sequence of str, optional
@@ -327,7 +328,8 @@ def difference_map(pairs, x: str, y: str, ax=None, legend: bool = True, title: s
         extra = [Patch(facecolor=SAME_COLOUR, edgecolor="0.4", label="same regime in both"),
                  Line2D([], [], marker="s", ls="", color="0.5", markeredgecolor="0.1",
                         label=f"small square: the regime in {names[0]}"),
-                 *untrusted_handles(frame, {"invalid": "invalid in either map"})]
+                 *untrusted_handles(frame, {mark: f"{words} in either map"
+                                            for mark, (_, words) in UNTRUSTED_HATCHES.items()})]
         if legend_regimes is None:
             differing = frame[frame["regime_a"].astype(str) != frame["regime_b"].astype(str)]
             legend_regimes = [*differing["regime_b"].astype(str), *differing["regime_a"].astype(str)]
