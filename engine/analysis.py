@@ -717,10 +717,12 @@ def main(argv=None) -> int:
                         help="another map of the same grids (may be given more than once)")
     parser.add_argument("--write", metavar="FILE", help="write the summary as Markdown to FILE")
     args = parser.parse_args(argv)
-    df = pd.read_parquet(args.sweep)
+    from .io.report import read_map
+
+    df = read_map(args.sweep)
     others = []
     for other in args.compare:
-        odf = pd.read_parquet(other)
+        odf = read_map(other)
         others.append((Path(other).name, map_summary(odf), comparison(odf, df)))
     lines = summary_lines(Path(args.sweep).name, map_summary(df), others)
     onsets = onset_lines(df)

@@ -287,10 +287,8 @@ def _draw(args, sweep) -> list:
     where another sweep's regimes differ (--compare)."""
     from pathlib import Path
 
-    import pandas as pd
-
     from . import figures, plots
-    from .io.report import inspect_folder
+    from .io.report import inspect_folder, read_map
 
     if args.compare:
         other = Path(args.compare)
@@ -298,7 +296,7 @@ def _draw(args, sweep) -> list:
         return figures.comparison_figures(sweep, other, _formats(args), out=args.out)
     if not args.x:
         return figures.standard_figures(sweep, _formats(args), valid_only=args.valid_only, out=args.out)
-    df = pd.read_parquet(sweep)
+    df = read_map(sweep)
     if args.grid:
         df = df[df["grid"] == args.grid]
     for column in (args.x, args.y, args.facet, args.metric):
@@ -319,6 +317,7 @@ def cmd_boundary(args) -> int:
     from . import figures, plots
     from .cases import canonical_name
     from .io.config import load_config, resolve_config_path
+    from .io.report import read_map
     from .sweep.boundary import BoundarySearch
 
     try:
@@ -353,7 +352,7 @@ def cmd_boundary(args) -> int:
         fig = plots.boundary_curves(crossings, x, others)
         written = figures.save_figure(fig, Path(search.out) / "_figures" / "boundary", formats)
         if over is not None:
-            sweep_df = pd.read_parquet(over)
+            sweep_df = read_map(over)
             sweep_df = sweep_df[sweep_df["drive"] == search.grid.drive]
             y_col = "speed_hz" if x.startswith("speed") else x
             facet_col = canonical_name(by)[0] if by else None

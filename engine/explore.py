@@ -55,14 +55,6 @@ def _runner() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=2, thread_name_prefix="rubmap-explore-case")
 
 
-def map_frame(folder) -> pd.DataFrame:
-    """The map's rows the page shows: the folder's listed parts, read as ``rubmap status`` counts
-    them (an unlisted or foreign file in the folder is not the map's)."""
-    from .io.report import inspect_folder
-
-    return inspect_folder(folder, verify=False).read_cases()
-
-
 def page_rows(df: pd.DataFrame) -> pd.DataFrame:
     """The map's rows with what every page shows of each, worked out once for all pages: the trust
     answer in words (``_trust``), whether it is trusted (``_trusted``) and each mark."""
@@ -145,8 +137,9 @@ def make_document(folder):
     """The Bokeh application of a results folder: ``doc`` -> the page (``Page``).  The folder's rows
     and config are read here, once."""
     from .figures import sweep_config
+    from .io.report import read_map
 
-    df, config = page_rows(map_frame(folder)), sweep_config(folder)
+    df, config = page_rows(read_map(folder)), sweep_config(folder)
     return lambda doc: Page(folder, df, config, doc)
 
 

@@ -17,6 +17,7 @@ from .api import simulate
 from .io.config import parse_config
 from .io.folder import write_outputs
 from .io.ledger import read_manifest
+from .io.report import read_map
 
 METRICS_TO_MAP = ("win_amp_max_m", "win_contact_fraction", "whirl_ratio", "fn_max_n", "drive_torque_ratio",
                   "shaft_shear_ratio")
@@ -84,7 +85,7 @@ def standard_figures(sweep_dir, formats=("png",), runup_mu: float | None = None,
     Regime maps hatch the cells that are not ``valid``; with ``valid_only`` the metric maps
     leave them blank."""
     sweep_dir = Path(sweep_dir)
-    df = pd.read_parquet(sweep_dir)
+    df = read_map(sweep_dir)
     out = Path(out) if out is not None else sweep_dir / "_figures"
     if "branch" in df.columns:  # a hysteresis run: both branches side by side
         return hysteresis_figures(df, out, sweep_dir.name, formats)
@@ -133,7 +134,7 @@ def comparison_figures(sweep_dir, other_dir, formats=("png",), out=None) -> list
     """``plot SWEEP --compare OTHER``: for every grid, where the regimes of OTHER and SWEEP
     differ, in ``<sweep>/_figures/compare_<other>_<grid>``."""
     sweep_dir, other_dir = Path(sweep_dir), Path(other_dir)
-    pairs = paired_cells(pd.read_parquet(other_dir), pd.read_parquet(sweep_dir))
+    pairs = paired_cells(read_map(other_dir), read_map(sweep_dir))
     written: list[Path] = []
     for grid_name, grid_pairs in pairs.groupby("grid"):
         drive = "motor" if grid_pairs["torque_scale"].nunique() > 1 else "constant_speed"

@@ -20,6 +20,7 @@ from . import rig
 from .calibration import runup_peak_ratio
 from .model.params import DEFAULTS
 from .model.rotor import J_M_CALIBRATED
+from .io.report import read_map
 
 MODELS = ("consistent", "paper")
 #: Fig. 5's first-passage peaks, as ratios to the paper's omega_c = 2.29 Hz.
@@ -762,7 +763,7 @@ def rig_maps(out: Path, reduced: bool = False) -> dict[str, pd.DataFrame]:
             run_sweep(config, out=folder, progress=not reduced)
         except FolderError:  # another engine's or config's map: the report is this engine's
             run_sweep(config, out=folder, force=True, progress=not reduced)
-        maps[name] = pd.read_parquet(folder)
+        maps[name] = read_map(folder)
     return maps
 
 
@@ -813,7 +814,7 @@ def dry_whip_study(out: Path, reduced: bool = False) -> pd.DataFrame:
 
     folder = out / "dry_whip"
     run_sweep(dry_whip_config(reduced), out=folder, force=True, progress=not reduced)
-    return pd.read_parquet(folder)
+    return read_map(folder)
 
 
 def whip_class(df: pd.DataFrame) -> pd.Series:

@@ -201,13 +201,18 @@ def test_explore_refuses_a_folder_status_calls_damaged_in_one_line(smoke_map, tm
     assert len(err.splitlines()) == 1 and all(w in err for w in words), err
 
 
-def test_the_page_reads_the_listed_parts_only(smoke_map, tmp_path):
-    from engine.explore import map_frame
+def test_the_page_and_plot_read_the_listed_parts_only(smoke_map, tmp_path, capsys):
+    from engine import cli
+    from engine.io.report import read_map
 
     folder = _damaged(smoke_map, tmp_path, "a foreign unlisted part")
     assert len(pd.read_parquet(folder)) > len(pd.read_parquet(smoke_map))  # pandas would read the extra copy
-    df = map_frame(folder)
+    df = read_map(folder)
     assert len(df) == len(pd.read_parquet(smoke_map)) and not df["_case_id"].duplicated().any()
+    # The copy's rows would put two cases on each of its cells, which a map refuses to draw.
+    assert cli.main(["plot", str(folder), "--grid", "constant_speed", "--x", "mu", "--y", "speed_hz",
+                     "--facet", "gap_m", "--out", str(tmp_path / "figures")]) == 0
+    assert "part-00099.parquet" in capsys.readouterr().err  # and the foreign file is named
 
 
 @pytest.mark.parametrize("port, words", [(70000, "a port is a number from 1 to 65535"), ("taken", "cannot listen there")])
@@ -228,10 +233,11 @@ def test_explore_refuses_a_port_it_cannot_listen_on_in_one_line(smoke_map, capsy
 def _page(folder):
     from bokeh.document import Document
 
-    from engine.explore import Page, map_frame, page_rows
+    from engine.explore import Page, page_rows
+    from engine.io.report import read_map
     from engine.figures import sweep_config
 
-    return Page(folder, page_rows(map_frame(folder)), sweep_config(folder), Document())
+    return Page(folder, page_rows(read_map(folder)), sweep_config(folder), Document())
 
 
 def test_the_pages_speed_or_torque_axis_is_log_where_the_static_maps_is(smoke_map):
@@ -286,7 +292,9 @@ def test_the_page_hatches_each_reason_as_the_static_maps_do(smoke_map):
     from engine import explore
     from engine.plots import _edges
 
-    df = explore.map_frame(smoke_map)
+    from engine.io.report import read_map
+
+    df = read_map(smoke_map)
     panel = df[df.grid == "constant_speed"].sort_values(["gap_m", "speed_hz", "mu"]).head(4).copy()
     panel["valid"] = [True, True, True, False]
     panel["in_model_range"] = [True, False, False, True]

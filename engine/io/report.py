@@ -264,6 +264,18 @@ def _pandas_reads(folder: Dir) -> tuple[list[str], dict[str, str]]:
     return found, links
 
 
+def read_map(folder, columns=None):
+    """A results folder's rows as every command reads them: its listed parts alone, as ``rubmap status``
+    counts them (an unlisted or foreign file in the folder is not its run's), as one DataFrame.
+
+    Raises
+    ------
+    FolderError
+        If ``folder`` is not a folder the engine wrote.
+    """
+    return inspect_folder(folder, verify=False).read_cases(columns)
+
+
 def inspect_folder(folder, verify: bool = True) -> FolderReport:
     """What a results folder holds, without changing it: ``rubmap status | verify``.
 

@@ -167,9 +167,9 @@ def _chains_distributed(config, pending, speeds, folder, client, bar):
 
 def branch_differences(out_dir):
     """Speeds where the up and the down branch of a chain end in different regimes."""
-    import pandas as pd
+    from ..io.report import read_map
 
-    df = pd.read_parquet(out_dir)
+    df = read_map(out_dir)
     keys = [k for k in NAMES if k not in ("speed_hz", *CARRIED) and df[k].nunique() > 1]
     up = df[df["branch"] == "up"].set_index([*keys, "speed_hz"])
     down = df[df["branch"] == "down"].set_index([*keys, "speed_hz"])
