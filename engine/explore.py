@@ -164,7 +164,7 @@ class Page:
         self.orbit_src, self.circle_src = ColumnDataSource(dict(x=[], y=[])), ColumnDataSource(dict(x=[], y=[]))
         self.time_src = ColumnDataSource(dict(t=[], r=[], fn=[], ratio=[]))
         self.spec_src = ColumnDataSource(dict(f=[], a=[]))
-        self.marks_src = ColumnDataSource(dict(f=[], name=[], top=[], colour=[]), name="marks")
+        self.marks_src = ColumnDataSource(dict(f=[], name=[], top=[], label_y=[], colour=[]), name="marks")
         self.map_fig = self._map_figure()
         self.cells.selected.on_change("indices", self.show_case)
         for widget in (self.grid_select, self.colour_select, self.facet_select, self.show_select):
@@ -216,8 +216,9 @@ class Page:
                           name="spectrum")
         spec_fig.line("f", "a", source=self.spec_src, line_width=0.7)
         spec_fig.segment(x0="f", x1="f", y0=0, y1="top", source=self.marks_src, line_dash="dashed", color="colour")
-        spec_fig.add_layout(LabelSet(x="f", y="top", text="name", source=self.marks_src, text_font_size="8pt",
-                                     text_align="center", text_baseline="bottom"))
+        # Below each line's top, inside the plot's range (which fits the lines, not their names).
+        spec_fig.add_layout(LabelSet(x="f", y="label_y", text="name", source=self.marks_src, text_font_size="8pt",
+                                     text_align="center", text_baseline="top"))
         return orbit_fig, r_fig, fn_fig, ratio_fig, spec_fig
 
     def grid_frame(self):
@@ -302,16 +303,17 @@ class Page:
 
 
 def _spectrum_marks(lines, max_hz: float, top: float) -> dict:
-    """The spectrum's marked lines within its range, each name one step higher than a close
-    neighbour's (closer than a tenth of the range) so that names do not sit on one another."""
+    """The spectrum's marked lines within its range, up to the spectrum's ``top``, each name one
+    step lower than a close neighbour's (closer than a tenth of the range) so that names do not sit
+    on one another."""
     shown = sorted((f, name) for name, f in lines if np.isfinite(f) and abs(f) <= max_hz)
     heights, last = [], None
     for f, _ in shown:
         step = heights[-1] + 1 if last is not None and f - last < 0.1 * max_hz else 0
         heights.append(step)
         last = f
-    return dict(f=[f for f, _ in shown], name=[n for _, n in shown], top=[top * (1 + 0.12 * k) for k in heights],
-                colour=["red" if "X" in n else "green" for _, n in shown])
+    return dict(f=[f for f, _ in shown], name=[n for _, n in shown], top=[top] * len(shown),
+                label_y=[top * (1 - 0.12 * k) for k in heights], colour=["red" if "X" in n else "green" for _, n in shown])
 
 
 def free_port() -> int:
