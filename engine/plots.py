@@ -2,8 +2,9 @@
 draws one panel) and returns the Figure; none computes physics.
 
 Colours: one fixed colour per regime, so every map reads the same; failed and diverged
-cases are drawn in black and dark red with a cross, never hidden; cells that are not
-``valid`` are hatched.
+cases are drawn in black and dark red with a cross, never hidden; a cell that cannot be
+trusted as the rig's is hatched for its reason (``UNTRUSTED_HATCHES``), a cell without a value
+is grey, and lengths are drawn in mm.
 """
 from __future__ import annotations
 
@@ -49,7 +50,10 @@ _SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_m_s", "m/s"), ("_hz", "Hz"), ("_mm", "m
 #: Axis labels in the notation of the physics notes, where the column name is not it.
 _LABELS = {"mu": "friction coefficient μ", "speed_hz": "spin speed Ω (Hz)", "gap_m": "radial gap δ (mm)",
            "torque_scale": "motor-torque scale s (%)", "whirl_ratio": "whirl ratio ψ'/Ω",
-           "m_s": "ring mass m_s (kg)", "k_s": "support stiffness k_s (N/m)", "c_s": "support damping c_s (N s/m)"}
+           "m_s": "ring mass m_s (kg)", "k_s": "support stiffness k_s (N/m)", "c_s": "support damping c_s (N s/m)",
+           "J_m": "motor inertia J_m (kg m²)"}
+#: Columns whose names end in ``_m`` that are not lengths in metres.
+_NOT_LENGTHS = ("J_m",)
 
 
 def label(column: str) -> str:
@@ -66,7 +70,7 @@ def label(column: str) -> str:
 def display_scale(column: str) -> float:
     """What a column's values are multiplied by where they are drawn: lengths (``_m``, metres in
     the map) are drawn in mm, the scale of a gap and an orbit; everything else as stored."""
-    return 1e3 if column.endswith("_m") else 1.0
+    return 1e3 if column.endswith("_m") and column not in _NOT_LENGTHS else 1.0
 
 
 def named_value(column: str, value) -> str:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 
 from .metrics.limits import contact_modulus, contact_relative_radius
+from .model.same_math import same
 
 #: The disk (paper, section 3): 100 mm across, 40 mm thick.
 DISK_RADIUS_M = 0.050
@@ -147,7 +148,7 @@ def line_contact_stiffness(force_n: float, width_m: float, gap_m: float, youngs_
     a = line_contact_half_width(force_n, width_m, gap_m, youngs_modulus, poisson, disk_radius_m)
     bore = disk_radius_m + gap_m
     approach = (2.0 * force_n * (1.0 - poisson**2) / (math.pi * width_m * youngs_modulus)
-                * (math.log(4.0 * disk_radius_m / a) + math.log(4.0 * bore / a) - 1.0))
+                * (same.log(4.0 * disk_radius_m / a) + same.log(4.0 * bore / a) - 1.0))
     return force_n / approach
 
 

@@ -55,6 +55,14 @@ FIRST_CELL = """() => {
 }"""
 
 
+def _open_map(browser, url):
+    """A new page of ``url`` once its map is drawn, and its first cell (``FIRST_CELL``)."""
+    page = browser.new_page(viewport={"width": 1500, "height": 1100})
+    page.goto(url)
+    page.wait_for_function(MAP_READY, timeout=60_000)
+    return page, page.evaluate(FIRST_CELL)
+
+
 def _case_text(page) -> str:
     return page.evaluate("() => Bokeh.documents[0].get_model_by_name('case').text")
 
@@ -66,10 +74,7 @@ def test_clicking_a_cell_shows_that_case_run_again(page_of_smoke):
     df = pd.read_parquet(folder)
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-        page = browser.new_page(viewport={"width": 1500, "height": 1100})
-        page.goto(url)
-        page.wait_for_function(MAP_READY, timeout=60_000)
-        where = page.evaluate(FIRST_CELL)
+        page, where = _open_map(browser, url)
         assert where["n"] == 4 and "of 4 cells not trusted (hatched)" in where["title"]  # one gap's 2 x 2 cells
         legend = page.evaluate("() => Bokeh.documents[0].get_model_by_name('legend').text")
         page.mouse.click(where["px"], where["py"])
@@ -137,18 +142,13 @@ def test_a_second_page_opens_while_a_clicked_case_runs(tmp_path):
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-            first = browser.new_page(viewport={"width": 1500, "height": 1100})
-            first.goto(url)
-            first.wait_for_function(MAP_READY, timeout=60_000)
-            where = first.evaluate(FIRST_CELL)
+            first, where = _open_map(browser, url)
             first.mouse.click(where["px"], where["py"])
             first.wait_for_function("() => Bokeh.documents[0].get_model_by_name('case').text.startsWith('running')",
                                     timeout=30_000)
-            second = browser.new_page()
-            second.goto(url)
-            second.wait_for_function(MAP_READY, timeout=60_000)
+            second, second_where = _open_map(browser, url)
             assert _case_text(first).startswith(f"running case {where['id']}")  # still running: the loop was free
-            assert second.evaluate(FIRST_CELL)["id"] == where["id"]
+            assert second_where["id"] == where["id"]
             first.wait_for_function(f"() => Bokeh.documents[0].get_model_by_name('case').text.includes('<b>case "
                                     f"{where['id']}')", timeout=120_000)
             browser.close()

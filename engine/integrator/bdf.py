@@ -40,6 +40,7 @@ import numpy as np
 from .._jit import hot, unbound
 from . import protocol
 from .protocol import jac, rhs
+from ..model.same_math import power
 from .control import MAX_FACTOR, MIN_FACTOR, bind_initial_step, error_norm
 
 # The templates below call ``rhs``, ``jac``, Rodas4's reduced solve and these constants;
@@ -297,7 +298,7 @@ def _safety(n_iter):
 @hot
 def bdf_reject_factor(norm, n_iter, order):
     """The step factor after a rejected attempt (error norm >= 1)."""
-    return max(MIN_FACTOR, _safety(n_iter) * norm ** (-1.0 / (order + 1)))
+    return max(MIN_FACTOR, _safety(n_iter) * power(norm, -1.0 / (order + 1)))
 
 
 def bdf_accept(D, bs, d, y, y_new, work, norm, n_iter, rtol, atol):
@@ -316,19 +317,19 @@ def bdf_accept(D, bs, d, y, y_new, work, norm, n_iter, rtol, atol):
             D[k, i] += D[k + 1, i]
     if bs[B_EQUAL_STEPS] < order + 1:
         return 1.0
-    factor_same = MAX_FACTOR if norm == 0.0 else norm ** (-1.0 / (order + 1))
+    factor_same = MAX_FACTOR if norm == 0.0 else power(norm, -1.0 / (order + 1))
     factor_lower = 0.0
     if order > 1:
         for i in range(N_STATE):
             work[i] = ERROR_CONST[order - 1] * D[order, i]
         e = error_norm(y, y_new, work, rtol, atol)
-        factor_lower = MAX_FACTOR if e == 0.0 else e ** (-1.0 / order)
+        factor_lower = MAX_FACTOR if e == 0.0 else power(e, -1.0 / order)
     factor_higher = 0.0
     if order < MAX_ORDER:
         for i in range(N_STATE):
             work[i] = ERROR_CONST[order + 1] * D[order + 2, i]
         e = error_norm(y, y_new, work, rtol, atol)
-        factor_higher = MAX_FACTOR if e == 0.0 else e ** (-1.0 / (order + 2))
+        factor_higher = MAX_FACTOR if e == 0.0 else power(e, -1.0 / (order + 2))
     best = factor_same
     if factor_lower > best:
         best = factor_lower

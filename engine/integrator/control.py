@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from .._jit import hot
+from ..model.same_math import power
 from . import protocol
 from .protocol import rhs
 
@@ -54,11 +55,11 @@ def controller_factor(norm, rejected_before, exponent):
         if norm == 0.0:
             factor = MAX_FACTOR
         else:
-            factor = min(MAX_FACTOR, SAFETY * norm**exponent)
+            factor = min(MAX_FACTOR, SAFETY * power(norm, exponent))
         if rejected_before:
             factor = min(1.0, factor)
         return factor
-    return max(MIN_FACTOR, SAFETY * norm**exponent)
+    return max(MIN_FACTOR, SAFETY * power(norm, exponent))
 
 
 @hot(inline="always")
@@ -99,7 +100,7 @@ def initial_step(t0, y0, f0, p, rtol, atol, h_max, span, y1, f1):
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / (INITIAL_STEP_ORDER + 1))
+        h1 = power(0.01 / max(d1, d2), 1.0 / (INITIAL_STEP_ORDER + 1))
     return min(100.0 * h0, h1, span, h_max)
 
 

@@ -60,6 +60,7 @@ from ..integrator.settings import SETTING_NAMES
 from ..metrics.classify import THRESHOLDS, check_thresholds
 from ..model.params import DEFAULTS, ENUMS, RING_NONE
 from ..model.rotor import DRIVES
+from ..model.same_math import geomspace, same
 from ..model.stator.registry import stator_of
 
 TOP_KEYS = {"name", "description", "block_size", "output", "max_cases", "fixed", "solver", "classify", "grid",
@@ -123,10 +124,10 @@ class InitialState:
             psi_dot = 2.0 * math.pi * self.whirl_hz
         else:
             psi_dot = (self.whirl_ratio or 0.0) * omega
-        a = math.radians(self.angle_deg)
+        sin_a, cos_a = same.sincos(math.radians(self.angle_deg))  # the same start on every machine
         r = self.radius_m
         v = psi_dot * r
-        return {"x0_m": r * math.cos(a), "y0_m": r * math.sin(a), "vx0_m_s": -v * math.sin(a), "vy0_m_s": v * math.cos(a)}
+        return {"x0_m": r * cos_a, "y0_m": r * sin_a, "vx0_m_s": -v * sin_a, "vy0_m_s": v * cos_a}
 
 
 @dataclass(frozen=True)
@@ -313,7 +314,7 @@ def _range_axis(path, key, spec: dict, limit: int) -> tuple:
     if scale == "log":
         if start <= 0 or stop <= 0:
             _fail(path, key, f"a log range needs start and stop > 0, got {start!r}, {stop!r}")
-        values = np.geomspace(start, stop, num)
+        values = np.array(geomspace(start, stop, num))
     else:
         values = np.linspace(start, stop, num)
     if len(set(values.tolist())) != num:

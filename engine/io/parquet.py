@@ -38,7 +38,7 @@ METADATA_KEY = b"rubmap"
 
 #: The engine sources that decide a row (values, labels, ids, schema), relative to ``engine/``;
 #: ``engine.io.identity.engine_identity`` hashes them, so editing any makes results another engine's.
-RESULT_SOURCES = ("_jit.py", "layout.py", "core.py", "cases.py", "model/*.py", "model/contact/*.py",
+RESULT_SOURCES = ("_jit.py", "layout.py", "core.py", "cases.py", "rig.py", "model/*.py", "model/contact/*.py",
                   "model/stator/*.py", "integrator/*.py", "metrics/*.py", "io/*.py", "sweep/grid.py", "sweep/run.py",
                   "sweep/boundary.py", "sweep/hysteresis.py")
 

@@ -93,7 +93,7 @@ def coupled_mode_hz(P: np.ndarray, spin_hz, backward) -> np.ndarray:
     spin = P[:, P_J] * 2.0 * math.pi * np.broadcast_to(np.asarray(spin_hz, dtype=float), (n,))
     direction = np.where(np.broadcast_to(np.asarray(backward, dtype=bool), (n,)), -1.0, 1.0)
     with np.errstate(invalid="ignore", divide="ignore"):  # zero sizes are refused by their bounds: NaN here
-        rows = np.column_stack([P[:, P_K_B] * length**3 / 3.0, P[:, P_SHAFT_MASS_KG] / length, length,
+        rows = np.column_stack([P[:, P_K_B] * (length * length * length) / 3.0, P[:, P_SHAFT_MASS_KG] / length, length,
                                 P[:, P_M_D] + P[:, P_M_E], P[:, P_J_D], spin, direction]).astype(np.float64)
     # A block's rows share their shaft and disk, and many their spin: each distinct row is solved once.
     distinct, back = np.unique(rows, axis=0, return_inverse=True) if n > 1 else (rows, np.zeros(n, dtype=np.int64))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from .._jit import jit
+from ..model.same_math import sincos, sinh_cosh
 from ..model.rotor import P_J, P_J_D, P_K_B, P_M_D, P_M_E, P_SHAFT_LENGTH_M, P_SHAFT_MASS_KG
 
 #: Points of the scan in beta L that brackets the modes before bisection refines them (a step of 0.08: the
@@ -31,7 +32,8 @@ def _frequency_determinant(lam, ei, rho_a, length, tip_mass, tilt_inertia, spin,
     it stays of order one."""
     beta = lam / length
     w = beta * beta * math.sqrt(ei / rho_a)
-    ch, sh, c, s = math.cosh(lam), math.sinh(lam), math.cos(lam), math.sin(lam)
+    sh, ch = sinh_cosh(lam)
+    s, c = sincos(lam)
     rotary = tilt_inertia * w * w - direction * spin * w  # J_eff w^2, the gyroscopic share J_p Omega w
     translational = tip_mass * w * w
     a11 = ei * beta**2 * (ch + c) - rotary * beta * (sh + s)
@@ -75,9 +77,9 @@ def second_mode_hz(ei, rho_a, length, tip, tilt, spin, direction):
 @jit
 def case_mode_hz(p, spin_hz, backward):
     """The coupled mode (Hz) of the case ``p`` at spin ``spin_hz`` (Hz) for backward (``backward``) or
-    forward whirl: ``engine.metrics.limits.coupled_mode_hz``'s row, term for term (EI = k_b L^3 / 3 by
-    the C library's pow, as NumPy takes it)."""
+    forward whirl: ``engine.metrics.limits.coupled_mode_hz``'s row, term for term (EI = k_b L^3 / 3, L^3
+    as two products, as there)."""
     length = p[P_SHAFT_LENGTH_M]
-    return second_mode_hz(p[P_K_B] * math.pow(length, 3.0) / 3.0, p[P_SHAFT_MASS_KG] / length, length,
+    return second_mode_hz(p[P_K_B] * (length * length * length) / 3.0, p[P_SHAFT_MASS_KG] / length, length,
                           p[P_M_D] + p[P_M_E], p[P_J_D], p[P_J] * 2.0 * math.pi * spin_hz,
                           -1.0 if backward else 1.0)

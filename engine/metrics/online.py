@@ -53,6 +53,7 @@ from ..model.rotor import (
     P_SPEED_HZ,
 )
 from ..model.rhs import drive_torque_from_contact
+from ..model.same_math import atan2, hypot
 from ..model.state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_STATE
 from .modes import case_mode_hz
 
@@ -256,7 +257,7 @@ def metrics_init(acc, out, y, p, s):
     acc[A_PREV_SLIP] = _slip(load.v_slip, y[I_OMEGA], p)
     acc[A_SIMPSON_DT] = SIMPSON_STEP_FRACTION * contact_time(contact_mass(p), TYPICAL_APPROACH_SPEED_M_S, p)
     acc[A_OMEGA_C] = math.sqrt(p[P_K_B] / (p[P_M_D] + p[P_M_E]))
-    r = math.hypot(y[I_X], y[I_Y])
+    r = hypot(y[I_X], y[I_Y])
     out[M_AMP_MAX_M] = r
     out[M_TORSION_MAX_RAD] = abs(y[I_PHI])
     out[M_SHAFT_AMP_MAX_M] = _shaft_deflection(y, r)
@@ -294,7 +295,7 @@ def _shaft_deflection(y, r):
     stator at ``y``."""
     if y.shape[0] == N_STATE:
         return r
-    return math.hypot(y[I_X] + y[I_STATOR_X], y[I_Y] + y[I_STATOR_Y])
+    return hypot(y[I_X] + y[I_STATOR_X], y[I_Y] + y[I_STATOR_Y])
 
 
 @hot
@@ -418,12 +419,12 @@ def _stator_update(acc, out, y0, y1, t1, moving, stop_beyond):
     where a window or the stop will read it."""
     r_ring = d_ring = 0.0
     if moving:
-        r_ring = math.hypot(y1[I_STATOR_X], y1[I_STATOR_Y])
+        r_ring = hypot(y1[I_STATOR_X], y1[I_STATOR_Y])
         if r_ring > out[M_RING_AMP_MAX_M]:
             out[M_RING_AMP_MAX_M] = r_ring
         if stop_beyond or t1 > acc[MAIN_WINDOW + W_T0]:
             sx0, sy0, sx1, sy1 = y0[I_STATOR_X], y0[I_STATOR_Y], y1[I_STATOR_X], y1[I_STATOR_Y]
-            d_ring = math.atan2(sx0 * sy1 - sy0 * sx1, sx0 * sx1 + sy0 * sy1)
+            d_ring = atan2(sx0 * sy1 - sy0 * sx1, sx0 * sx1 + sy0 * sy1)
     return r_ring, d_ring
 
 
@@ -499,7 +500,7 @@ def _whirl_update(acc, out, y0, y1, t1, power, dt):
     x0, yy0, x1, yy1 = y0[I_X], y0[I_Y], y1[I_X], y1[I_Y]
     cross = x0 * yy1 - yy0 * x1
     dot = x0 * x1 + yy0 * yy1
-    d_psi = math.atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
+    d_psi = atan2(cross, dot) if cross != 0.0 or dot != 0.0 else 0.0
     psi = acc[A_PSI] + d_psi
     acc[A_PSI] = psi
     if psi > acc[A_PSI_LOW] + ONSET_FORWARD_TOLERANCE_RAD:  # turned forward: any backward stretch starts anew
@@ -555,7 +556,7 @@ def _window_update(acc, w, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_pea
         y_w = h00 * yy0 + h10 * dt * y0[I_VY] + h01 * yy1 + h11 * dt * vy
         cross_w = x_w * yy1 - y_w * x1
         dot_w = x_w * x1 + y_w * yy1
-        d_psi_win = math.atan2(cross_w, dot_w) if cross_w != 0.0 or dot_w != 0.0 else 0.0
+        d_psi_win = atan2(cross_w, dot_w) if cross_w != 0.0 or dot_w != 0.0 else 0.0
     if acc[w + W_STARTED] == 0.0:
         acc[w + W_STARTED] = 1.0
         if share < 1.0:
@@ -587,7 +588,7 @@ def _window_update(acc, w, t0, y0, t1, y1, d_psi, r0, r, r_peak, t_peak, pen_pea
             acc[w + W_SLIP_DT] += slip_step * contact_share * dt_win
             acc[w + W_SLIP_TIME] += contact_share * dt_win
     if moving:  # its centre's radius (trapezoid) and the angle it turns through (as the disk's whirl)
-        acc[w + W_RING_R_DT] += 0.5 * (math.hypot(y0[I_STATOR_X], y0[I_STATOR_Y]) + r_ring) * dt_win
+        acc[w + W_RING_R_DT] += 0.5 * (hypot(y0[I_STATOR_X], y0[I_STATOR_Y]) + r_ring) * dt_win
         acc[w + W_RING_PSI] += share * d_ring
     if ring and t_peak >= t_win and pen_peak > acc[w + W_PEN_MAX]:
         acc[w + W_PEN_MAX] = pen_peak

@@ -72,7 +72,9 @@ if _unknown:
 def free_amplitude(P: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Radius (m) of the linear unbalance orbit without the ring at spin ``omega`` (rad/s)."""
     m1 = P[:, P_M_D] + P[:, P_M_E]
-    return unbalance_moment(P) * omega**2 / np.hypot(P[:, P_K_B] - m1 * omega**2, P[:, P_C_B] * omega)
+    stiffness, damping = P[:, P_K_B] - m1 * omega**2, P[:, P_C_B] * omega
+    # sqrt(a^2 + b^2), which IEEE rounds the same on every machine (C's hypot is the library's own).
+    return unbalance_moment(P) * omega**2 / np.sqrt(stiffness * stiffness + damping * damping)
 
 
 def reach_band(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

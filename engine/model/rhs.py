@@ -32,6 +32,7 @@ from .contact.forces import (
     contact_partials,
     impact_mass,
 )
+from .same_math import sincos
 from .motor import controlled_torque, controlled_torque_slope, motor_torque, motor_torque_slope
 from .rotor import (
     DRIVE_CONTROLLED,
@@ -73,8 +74,7 @@ def _rotor_terms(x, y, theta, phi, vx, vy, omega, phi_dot, load, p):
     r4 and alpha''.  The accelerations and the Jacobian both start from them."""
     alpha = theta + phi
     alpha_dot = omega + phi_dot
-    sin_a = math.sin(alpha)
-    cos_a = math.cos(alpha)
+    sin_a, cos_a = sincos(alpha)
     m_e = p[P_M_E]
     ex = p[P_EX_M]
     ey = p[P_EY_M]

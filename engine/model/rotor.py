@@ -107,4 +107,4 @@ FRICTION_STRIBECK = FRICTIONS["stribeck"]
 
 def unbalance_moment(P: np.ndarray) -> np.ndarray:
     """m_e e (kg m) of each row of a parameter block."""
-    return P[:, P_M_E] * np.hypot(P[:, P_EX_M], P[:, P_EY_M])
+    return P[:, P_M_E] * np.sqrt(P[:, P_EX_M] * P[:, P_EX_M] + P[:, P_EY_M] * P[:, P_EY_M])  # as same_math.hypot

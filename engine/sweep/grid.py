@@ -19,6 +19,7 @@ import numpy as np
 from ..cases import param_vector, resolve_params, settings_vector
 from ..io.config import REPLICA, REST, ConfigError, SweepConfig
 from ..model.rotor import P_CONTACT_LAW, P_RING, P_X0_M, P_Y0_M
+from ..model.same_math import same
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,8 @@ def perturbation(p: np.ndarray, replica: int, size_m: float) -> np.ndarray:
     rng = np.random.default_rng(int.from_bytes(seed[:8], "little"))
     angle, share = rng.random(2)
     radius = size_m * np.sqrt(share)
-    return radius * np.array([np.cos(2.0 * np.pi * angle), np.sin(2.0 * np.pi * angle)])
+    sin_a, cos_a = same.sincos(2.0 * np.pi * float(angle))  # the same replica on every machine
+    return radius * np.array([cos_a, sin_a])
 
 
 def case_id(p: np.ndarray, s: np.ndarray) -> str:

@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 from ..._jit import hot, jit, kept_options, python_of, specialise
 from ..params import LAW_BASES, LAW_MEMORY
+from ..same_math import exp
 from ..rotor import (
     CONTACT_PAPER,
     FRICTION_STRIBECK,
@@ -148,7 +149,7 @@ def stribeck_mu(v_slip, p):
     mu(v) = mu + (mu_static - mu) exp(-(v / v_stribeck)^2), the static value at rest falling to
     the kinetic ``mu`` above a few v_stribeck."""
     u = v_slip / p[P_V_STRIBECK_M_S]
-    bump = (p[P_MU_STATIC] - p[P_MU]) * math.exp(-u * u)
+    bump = (p[P_MU_STATIC] - p[P_MU]) * exp(-u * u)
     return p[P_MU] + bump, -2.0 * u / p[P_V_STRIBECK_M_S] * bump
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from ..._jit import hot, jit
 from ...layout import check_indices
 from ..field import Field
+from ..same_math import gamma, log1p, power
 
 NAME = "hunt_crossley"
 DAMPING_HUNT_CROSSLEY, DAMPING_LANKARANI_NIKRAVESH, DAMPING_EXACT = range(3)
@@ -74,7 +75,7 @@ def exact_alpha(e):
         hi = EXACT_ALPHA_MAX  # e below 1e-6: G is positive long before
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if math.log1p(mid) - math.log1p(-mid * e) - mid * (1.0 + e) < 0.0:
+        if log1p(mid) - log1p(-mid * e) - mid * (1.0 + e) < 0.0:
             lo = mid
         else:
             hi = mid
@@ -105,7 +106,7 @@ def restitution(alpha: float) -> float:
         return 1.0
 
     def g(e):
-        return math.log1p(alpha) - math.log1p(-alpha * e) - alpha * (1.0 + e)
+        return log1p(alpha) - log1p(-alpha * e) - alpha * (1.0 + e)
 
     lo, hi = 0.0, min(1.0, (1.0 - 1e-15) / alpha)
     for _ in range(200):
@@ -130,7 +131,7 @@ def _power(pen, n):
         return pen
     if n == 1.5:
         return pen * math.sqrt(pen)
-    return pen ** n
+    return power(pen, n)
 
 
 @jit
@@ -163,8 +164,8 @@ def contact_time(m, v, p, base):
     n = p[base + HC_EXPONENT]
     k = n + 1.0
     v = max(abs(v), p[base + HC_V_REF_M_S])
-    p_max = (k * m * v * v / (2.0 * p[base + K_HC])) ** (1.0 / k)
-    integral = math.gamma(1.0 / k) * math.sqrt(math.pi) / (k * math.gamma(1.0 / k + 0.5))
+    p_max = power(k * m * v * v / (2.0 * p[base + K_HC]), 1.0 / k)
+    integral = gamma(1.0 / k) * math.sqrt(math.pi) / (k * gamma(1.0 / k + 0.5))
     return 2.0 * p_max / v * integral
 
 

@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..._jit import entry, jit
+from ..same_math import hypot
 from ..rotor import P_C_B, P_GAP_M, P_K_B, P_M_D, P_M_E, P_MU, P_R_D_M, unbalance_moment
 
 NAME = "fixed"
@@ -163,7 +164,7 @@ def _rub_acceleration(wx, wy, vx, vy, omega, m1, c_b, k_b, k_c, c_c, gap, mu, fx
     position ``(wx, wy)`` and velocity ``(vx, vy)`` in that frame, in contact with friction along -t
     (a forward slip), under the unbalance force ``(fx, fy)``.  Written in real arithmetic: Numba
     compiles complex division and abs into several times the code."""
-    r = math.hypot(wx, wy)
+    r = hypot(wx, wy)
     nx, ny = wx / r, wy / r
     r_dot = (wx * vx + wy * vy) / r
     f_n = k_c * (r - gap) + c_c * r_dot
