@@ -126,7 +126,6 @@ class OutputFolder:
         self.dir: Dir | None = None
         self._lock: FolderLock | None = None
         self._subs: dict[str, Dir] = {}
-        self._platforms_noted: set[str] = set()
 
     # -- claiming
     def __enter__(self):
@@ -311,19 +310,6 @@ class OutputFolder:
         except OSError as exc:
             raise FolderError(f"writing {self.path}: {io_message(exc)}") from None
 
-    def _note_platform(self, name: str, entry: dict) -> None:
-        """Say so, once per platform, where a part was computed on another numeric platform than the
-        folder's other parts (a resume on another machine, a cluster of mixed CPUs): its rows are
-        valid, but not bit-identical with what the others' platform gives (docs/reliability.md)."""
-        label = (entry.get("platform") or {}).get("label")
-        others = {(e.get("platform") or {}).get("label", "not recorded") for e in self.entries.values()}
-        if label is None or not others or label in others or label in self._platforms_noted:
-            return
-        self._platforms_noted.add(label)
-        self.log(f"note: {name} was computed on {label}, this folder's other parts on {'; '.join(sorted(others))}: "
-                 f"each row is valid, but rows from different numeric platforms are not bit-identical and a "
-                 f"chaotic cell's label may differ (docs/reliability.md)")
-
     def _commit(self, table, name: str) -> dict:
         table = sealed(table)
         data = table_bytes(table)
@@ -338,7 +324,6 @@ class OutputFolder:
                     raise FolderError(where.refusal(base))
                 self._append(entry)
                 os.replace(tmp, base, src_dir_fd=where.fd, dst_dir_fd=where.fd)
-                self._note_platform(name, entry)
                 self.entries[name] = entry
         except BaseException:
             where.unlink_temp(tmp)

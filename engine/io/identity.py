@@ -37,9 +37,9 @@ def engine_identity() -> dict:
     return {"version": __version__, "fingerprint": digest.hexdigest()[:16], "schema": schema_fingerprint()}
 
 
-#: The CPU features that choose which code computes a result's transcendental functions: the C
-#: library's math (glibc picks its FMA or AVX2 variants of sin, exp, atan2 ...) and NumPy's SIMD
-#: loops (AVX-512).  Machines that differ in them may differ in a row's last bits (docs/reliability.md).
+#: The CPU features that choose which code a C library's math (glibc picks its FMA or AVX2 variants of
+#: sin, exp, atan2 ...) and NumPy's SIMD loops (AVX-512) run.  The engine computes a row without either
+#: (``engine.model.same_math``), so its bits do not depend on them; a part records them to show it.
 MATH_FEATURES = ("fma", "avx2", "avx512f")
 
 
@@ -51,8 +51,9 @@ def numeric_platform() -> dict:
     target the kernels are compiled for (``NUMBA_CPU_NAME``, else the host's) for the reader.
 
     The kernels' own arithmetic is the same on every x86-64 CPU target (no fast-math: LLVM neither
-    fuses nor reorders it, and the host's code and ``generic`` code give equal rows), but the math
-    library's variants are not: a map computed on two platforms is valid on both, not bit-identical."""
+    fuses nor reorders it, and the host's code and ``generic`` code give equal rows), and the
+    functions the C library would give differently are the engine's own (``engine.model.same_math``):
+    a map computed on two platforms is the same bits."""
     import platform
 
     import llvmlite.binding as llvm

@@ -224,14 +224,13 @@ class FolderReport:
 
 
 def platform_line(platforms: dict[str, int]) -> str:
-    """Where a folder's parts were computed (label -> parts), in one line; on more than one
-    platform, what that means for its rows."""
+    """Where a folder's parts were computed (label -> parts), in one line: the engine computes the same
+    bits on each (``engine.model.same_math``), and the record lets a reader check it."""
     listed = "; ".join(f"{label} ({n} file{'s' if n != 1 else ''})" for label, n in platforms.items())
     if len(platforms) == 1:
         return f"computed on: {listed}"
-    return (f"computed on {len(platforms)} numeric platforms: {listed}. Every row is valid, but rows from different "
-            f"platforms are not bit-identical and a chaotic cell's label may differ from one platform's map "
-            f"(docs/reliability.md)")
+    return (f"computed on {len(platforms)} numeric platforms: {listed} (the engine computes the same bits on each: "
+            f"docs/reliability.md)")
 
 
 def _counts_as_case_file(name: str) -> bool:

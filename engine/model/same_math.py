@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import math
 
-from .._jit import hot
+import numpy as np
+
+from .._jit import hot, jit
 
 # sin and cos on [-pi/4, pi/4] (__sin.c, __cos.c).
 _S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
@@ -36,7 +38,7 @@ _PIO2_1, _PIO2_1T = 1.57079632673412561417e+00, 6.07710050650619224932e-11
 _PIO2_2, _PIO2_2T = 6.07710050630396597660e-11, 2.02226624879595063154e-21
 _PIO2_3, _PIO2_3T = 2.02226624871116645580e-21, 8.47842766036889956997e-32
 _TO_INT = 1.5 / 2.220446049250313e-16  # adding and taking it away rounds to the nearest integer
-#: Beyond it the reduction's n no longer fits the pieces' 33 bits: 2^20 pi/2, 167 000 turns of an angle.
+#: Beyond it the reduction's n no longer fits the pieces' 33 bits: 2^20 pi/2, 262 144 turns of an angle.
 REDUCTION_LIMIT = 1048576.0 * 1.5707963267948966
 
 # atan (atan.c, atan2.c).
@@ -341,6 +343,26 @@ def geomspace(start: float, stop: float, num: int) -> list[float]:
         return [float(start)]
     lo, hi = same.log(start), same.log(stop)
     return [float(start), *(same.exp(lo + i * (hi - lo) / (num - 1)) for i in range(1, num - 1)), float(stop)]
+
+
+@jit
+def geomspace_rows(start, stop, num):
+    """``geomspace`` for each row: ``num`` log-spaced values from ``start[i]`` to ``stop[i]`` (arrays of
+    positive values), the ends exactly theirs."""
+    out = np.empty((len(start), num))
+    for i in range(len(start)):
+        lo, hi = log(start[i]), log(stop[i])
+        out[i, 0] = start[i]
+        for j in range(1, num - 1):
+            out[i, j] = exp(lo + j * (hi - lo) / (num - 1))
+        out[i, num - 1] = stop[i]
+    return out
+
+
+def modulus(z):
+    """|z| of a complex array as sqrt(re^2 + im^2), which IEEE rounds the same everywhere (NumPy's
+    abs takes the C library's hypot)."""
+    return np.sqrt(z.real * z.real + z.imag * z.imag)
 
 
 class same:

@@ -14,9 +14,10 @@ import math
 
 import numpy as np
 
-from ..._jit import HOT_OPTIONS, specialise, unbound
+from ..._jit import HOT_OPTIONS, entry, specialise, unbound
 from ...layout import check_indices
 from ..field import Field
+from ..same_math import geomspace_rows, modulus
 from ..rotor import CONTACT_PAPER, FRICTION_STRIBECK, P_C_B, P_CONTACT_MODEL, P_FRICTION, P_GAP_M, P_K_B, P_M_D
 from ..rotor import P_M_E, P_R_D_M, P_V_EPS_M_S
 from ..state import I_OMEGA, I_PHI, I_PHIDOT, I_THETA, I_VX, I_VY, I_X, I_Y, N_COORDS, N_STATE
@@ -227,7 +228,7 @@ def _whip_root(P: np.ndarray, ring: np.ndarray, mu: np.ndarray) -> np.ndarray:
         m = mu[:, None] if nu.ndim == 2 else mu
         return g.imag + m * g.real
 
-    grid = np.geomspace(lower, black, WHIP_SCAN_POINTS, axis=1)
+    grid = entry(geomspace_rows)(lower, black, WHIP_SCAN_POINTS)  # the same scan on every machine
     values = f(grid)
     # f > 0 at Black's frequency (Im G > 0 for any damping); the root is the last rise through zero.
     rises = (values[:, :-1] < 0.0) & (values[:, 1:] >= 0.0)
@@ -266,7 +267,7 @@ def dry_whip_state(P: np.ndarray, omega: np.ndarray, base: int, terms) -> dict[s
             nu = _whip_root(P, ring, mu)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         a, b = _whip_stiffnesses(nu, *_whip_bodies(P, ring))
-        lever = np.abs(1.0 / a + 1.0 / b) * np.sqrt(1.0 + mu**2)  # relative radius per newton
+        lever = modulus(1.0 / a + 1.0 / b) * np.sqrt(1.0 + mu**2)  # relative radius per newton
         f_n = gap / (lever - 1.0 / k_c)
         f_n = np.where(np.isfinite(f_n) & (f_n > 0.0), f_n, np.nan)
         pen = f_n / k_c
@@ -276,8 +277,8 @@ def dry_whip_state(P: np.ndarray, omega: np.ndarray, base: int, terms) -> dict[s
     return {
         "whirl_hz": -nu / (2.0 * math.pi),
         "fn": f_n,
-        "orbit": np.abs(z_rotor),
-        "ring_orbit": np.abs(z_ring),
+        "orbit": modulus(z_rotor),
+        "ring_orbit": modulus(z_ring),
         "pen_ratio": pen / gap,
         "slip": np.where(slip > 0.0, slip, np.nan),
         "nu": nu,
