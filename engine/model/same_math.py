@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .._jit import hot, jit
+from .._jit import hot, jit, python_of
 
 # sin and cos on [-pi/4, pi/4] (__sin.c, __cos.c).
 _S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
@@ -286,6 +286,8 @@ def power(x, y):
     |y ln x| does not reach the result."""
     if x == 0.0:
         return 0.0 if y > 0.0 else (1.0 if y == 0.0 else math.inf)
+    if y == 0.5:  # a square root, which IEEE rounds correctly
+        return math.sqrt(x)
     if not (x > 0.0 and x < math.inf):
         return exp(y * log(x))  # NaN, a negative x (NaN) or infinity
     k, f, rest = _log_parts(x)
@@ -367,14 +369,14 @@ def modulus(z):
 
 class same:
     """The same functions for Python code that decides a row (a grid's log spacing, a start's angle):
-    the kernels' sources run as Python, whose floats are the same IEEE doubles, so they give the
-    compiled bits without compiling."""
+    the kernels' sources run as Python (``python_of``), whose floats are the same IEEE doubles, so
+    they give the compiled bits without compiling."""
 
-    sincos = staticmethod(sincos.py_func)
-    atan2 = staticmethod(atan2.py_func)
-    exp = staticmethod(exp.py_func)
-    log = staticmethod(log.py_func)
-    log1p = staticmethod(log1p.py_func)
-    power = staticmethod(power.py_func)
-    gamma = staticmethod(gamma.py_func)
-    hypot = staticmethod(hypot.py_func)
+    sincos = staticmethod(python_of(sincos))
+    atan2 = staticmethod(python_of(atan2))
+    exp = staticmethod(python_of(exp))
+    log = staticmethod(python_of(log))
+    log1p = staticmethod(python_of(log1p))
+    power = staticmethod(python_of(power))
+    gamma = staticmethod(python_of(gamma))
+    hypot = staticmethod(python_of(hypot))

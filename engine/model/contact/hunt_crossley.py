@@ -165,7 +165,10 @@ def contact_time(m, v, p, base):
     k = n + 1.0
     v = max(abs(v), p[base + HC_V_REF_M_S])
     p_max = power(k * m * v * v / (2.0 * p[base + K_HC]), 1.0 / k)
-    integral = gamma(1.0 / k) * math.sqrt(math.pi) / (k * gamma(1.0 / k + 0.5))
+    if n == 1.0:  # the linear spring's pi / 2, to the bit, as the Kelvin-Voigt law's pi sqrt(m / K) has it
+        integral = 0.5 * math.pi
+    else:
+        integral = gamma(1.0 / k) * math.sqrt(math.pi) / (k * gamma(1.0 / k + 0.5))
     return 2.0 * p_max / v * integral
 
 
