@@ -195,6 +195,14 @@ def map_axes(df: pd.DataFrame, axis: str | None = None) -> list[str]:
     return varying + labels
 
 
+def _flag(df: pd.DataFrame, name: str) -> pd.Series:
+    """A row flag (``valid``, ``in_model_range``, ``within_rig_limits``) as plain booleans: not judged
+    (NA) holds, and so does a flag the frame does not have."""
+    if name not in df:
+        return pd.Series(True, index=df.index)
+    return df[name].astype("boolean").fillna(True).astype(bool)
+
+
 #: Why a map marks a cell untrusted, in the order its marks are drawn: the columns of ``untrusted_marks``.
 UNTRUSTED_MARKS = ("invalid", "beyond_model_range", "beyond_rig_strength")
 
@@ -210,14 +218,9 @@ def untrusted_marks(df: pd.DataFrame) -> pd.DataFrame:
 
     An invalid cell is marked invalid alone: nothing else about it is physics to vouch for.  A
     column a map does not have counts against no row.  ``trusted_cells`` is the rows with no mark."""
-    def column(name):
-        if name not in df:
-            return pd.Series(True, index=df.index)
-        return df[name].astype("boolean").fillna(True).astype(bool)
-
-    valid = column("valid")
-    return pd.DataFrame({"invalid": ~valid, "beyond_model_range": valid & ~column("in_model_range"),
-                         "beyond_rig_strength": valid & ~column("within_rig_limits")}, index=df.index)
+    valid = _flag(df, "valid")
+    return pd.DataFrame({"invalid": ~valid, "beyond_model_range": valid & ~_flag(df, "in_model_range"),
+                         "beyond_rig_strength": valid & ~_flag(df, "within_rig_limits")}, index=df.index)
 
 
 def trusted_cells(df: pd.DataFrame) -> pd.Series:
@@ -409,8 +412,8 @@ def paired_cells(a: pd.DataFrame, b: pd.DataFrame) -> pd.DataFrame:
     if pairs.empty:
         raise ValueError("the two sweeps have no cell in common (the same grid names and axis values)")
     for flag in flags:  # not judged (NA) counts against neither, as in untrusted_marks
-        both = [pairs.pop(f"{flag}_{side}").astype("boolean").fillna(True).astype(bool) for side in "ab"]
-        pairs[flag] = both[0] & both[1]
+        pairs[flag] = _flag(pairs, f"{flag}_a") & _flag(pairs, f"{flag}_b")
+        pairs.drop(columns=[f"{flag}_a", f"{flag}_b"], inplace=True)
     return pairs
 
 

@@ -82,8 +82,8 @@ def standard_figures(sweep_dir, formats=("png",), runup_mu: float | None = None,
     """Regime and metric maps of every grid, and run-up curves, under ``out`` (default
     ``<sweep>/_figures/``).
 
-    Regime maps hatch the cells that are not ``valid``; with ``valid_only`` the metric maps
-    leave them blank."""
+    Every map hatches the cells that cannot be trusted, each reason its own hatch
+    (``plots.UNTRUSTED_HATCHES``); with ``valid_only`` the metric maps also leave the invalid ones blank."""
     sweep_dir = Path(sweep_dir)
     df = read_map(sweep_dir)
     out = Path(out) if out is not None else sweep_dir / "_figures"

@@ -45,10 +45,10 @@ MATH_FEATURES = ("fma", "avx2", "avx512f")
 
 @functools.cache
 def numeric_platform() -> dict:
-    """What decides a result's last bits beyond the engine itself, on this machine: which of
-    ``MATH_FEATURES`` the CPU has, the C library whose math the kernels call, and NumPy's SIMD
-    extensions in use (``label``, what two platforms are compared by), with the CPU's name and the
-    target the kernels are compiled for (``NUMBA_CPU_NAME``, else the host's) for the reader.
+    """What could decide a result's last bits beyond the engine itself, on this machine: which of
+    ``MATH_FEATURES`` the CPU has, the C library, and NumPy's SIMD extensions in use (``label``, what
+    two platforms are compared by), with the CPU's name and the target the kernels are compiled for
+    (``NUMBA_CPU_NAME``, else the host's) for the reader.
 
     The kernels' own arithmetic is the same on every x86-64 CPU target (no fast-math: LLVM neither
     fuses nor reorders it, and the host's code and ``generic`` code give equal rows), and the
